@@ -1,0 +1,64 @@
+"""rfvol: 3-D path planning on R-function fields and their medial zones.
+
+Conventions, stated once for the whole package:
+
+* Coordinates are world units; a grid is C-ordered with x the slowest axis,
+  and voxel ``(i, j, k)`` is centred at ``origin + (i, j, k) · pitch``.
+* Distances are positive in free space; a watertight obstacle is negative
+  inside, an open surface gets the unsigned distance.
+* ``r_and`` (min-like) combines the boundary and the obstacles, folded
+  boundary first, then obstacles by id.
+* Weights λ > 1 attract the skeleton to an obstacle, λ < 1 repel it
+  (λ = tan θ, θ in degrees).
+"""
+
+from rfvol.errors import (
+    GridTooLargeError,
+    InvalidParameterError,
+    MeshError,
+    NoPathError,
+    PointBlockedError,
+    PointOutsideBoundsError,
+    RfvolError,
+    SceneFileError,
+)
+from rfvol.field import SceneFields
+from rfvol.grid import Grid
+from rfvol.planner import MODES, Leg, Planner, PlanResult
+from rfvol.rfunctions import fold_and, r_and, r_not, r_or, r_sub
+from rfvol.roadmap import Roadmap, build_roadmap
+from rfvol.scene import Obstacle, Scene, load_mesh, load_scene, scene_from_dict
+from rfvol.zones import laplacian, medial_zone
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "GridTooLargeError",
+    "Grid",
+    "InvalidParameterError",
+    "Leg",
+    "MODES",
+    "MeshError",
+    "NoPathError",
+    "Obstacle",
+    "PlanResult",
+    "Planner",
+    "PointBlockedError",
+    "PointOutsideBoundsError",
+    "Roadmap",
+    "RfvolError",
+    "Scene",
+    "SceneFields",
+    "SceneFileError",
+    "build_roadmap",
+    "fold_and",
+    "laplacian",
+    "load_mesh",
+    "load_scene",
+    "medial_zone",
+    "r_and",
+    "r_not",
+    "r_or",
+    "r_sub",
+    "scene_from_dict",
+]

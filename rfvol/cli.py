@@ -1,0 +1,162 @@
+"""Command line: ``rfvol plan``, ``rfvol roadmap`` and ``rfvol demo``.
+
+``rfvol plan SCENE.json --start X Y Z --goal X Y Z`` prints the plan as JSON
+on stdout; a failure prints ``{"error": kind, "detail": message}`` and exits
+with status 1 (2 for bad command-line usage). Building the distance fields
+shows a progress bar on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from rfvol.errors import RfvolError
+from rfvol.planner import DEFAULT_CLEARANCE_WEIGHT, DEFAULT_OUTSIDE_PENALTY, MODES, Planner
+from rfvol.scene import load_scene
+
+__all__ = ["main", "demo_scene_path"]
+
+
+def demo_scene_path() -> Path:
+    """Path of the bundled demo scene (``meshes/demo.json``)."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here.parent / "meshes" / "demo.json", Path(str(resources.files("rfvol"))) / "meshes" / "demo.json"):
+        if candidate.is_file():
+            return candidate
+    raise RfvolError("the bundled demo scene meshes/demo.json is missing from this install", parameter="scene")
+
+
+class _Bar:
+    """Progress callback drawing one tqdm bar on stderr."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.bar = tqdm(total=1000, desc="fields", unit="‰", file=sys.stderr, disable=not enabled, leave=False)
+
+    def __call__(self, fraction: float, label: str) -> None:
+        self.bar.set_description(label[:40])
+        self.bar.update(max(0, int(fraction * 1000) - self.bar.n))
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _planner(scene_path: str, args: argparse.Namespace) -> Planner:
+    scene = load_scene(scene_path)
+    bar = _Bar(enabled=not args.quiet)
+    try:
+        return Planner(scene, backend=args.backend, max_voxels=args.max_voxels, progress=bar)
+    finally:
+        bar.close()
+
+
+def _plan(planner: Planner, args: argparse.Namespace) -> dict[str, Any]:
+    result = planner.plan(
+        args.start,
+        args.goal,
+        via=args.via or [],
+        radius=args.radius,
+        mode=args.mode,
+        alpha=args.alpha,
+        tau=args.tau,
+        outside_penalty=args.outside_penalty,
+        clearance_weight=args.clearance_weight,
+        smooth=not args.no_smooth,
+    )
+    out = result.as_dict()
+    out["timings"] = {"build": planner.build_seconds, **out["timings"]}
+    return out
+
+
+def _add_query_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "Z"), required=True)
+    parser.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "Z"), required=True)
+    parser.add_argument("--via", nargs=3, type=float, metavar=("X", "Y", "Z"), action="append",
+                        help="a site to visit on the way; repeat for several, in order")
+    parser.add_argument("--radius", type=float, default=0.0, help="robot (ball) radius; 0 is a point (default 0)")
+    _add_search_options(parser)
+
+
+def _add_search_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--mode", choices=MODES, default="zone", help="default: zone")
+    parser.add_argument("--alpha", type=float, default=None, help="R-function alpha (default: the scene's)")
+    parser.add_argument("--tau", type=float, default=None, help="zone threshold on -ΔF·F (default: the scene's)")
+    parser.add_argument("--outside-penalty", type=float, default=DEFAULT_OUTSIDE_PENALTY,
+                        help=f"cost factor outside the zone (default {DEFAULT_OUTSIDE_PENALTY:g})")
+    parser.add_argument("--clearance-weight", type=float, default=DEFAULT_CLEARANCE_WEIGHT,
+                        help=f"weight of the clearance term (default {DEFAULT_CLEARANCE_WEIGHT:g}; 0 turns it off)")
+    parser.add_argument("--no-smooth", action="store_true", help="return the voxel path unshortened")
+
+
+def _add_build_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--backend", choices=("auto", "open3d", "reference"), default="auto")
+    parser.add_argument("--max-voxels", type=int, default=16_000_000, help="voxel limit (default 16000000)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rfvol", description="3-D path planning on R-function medial zones.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    plan = sub.add_parser("plan", help="plan a path in a scene file and print it as JSON")
+    plan.add_argument("scene", help="scene JSON file")
+    _add_query_options(plan)
+    _add_build_options(plan)
+    roadmap = sub.add_parser("roadmap", help="print the skeleton roadmap of a scene as node-link JSON")
+    roadmap.add_argument("scene", help="scene JSON file")
+    roadmap.add_argument("--tau", type=float, default=None)
+    _add_build_options(roadmap)
+    demo = sub.add_parser("demo", help="plan on the bundled demo scene and print a summary")
+    _add_build_options(demo)
+    return parser
+
+
+def _summary(data: dict[str, Any], scene: str) -> str:
+    lines = [
+        f"scene        {scene}",
+        f"grid         {' × '.join(map(str, data['shape']))} voxels, pitch {data['pitch']:.4g}",
+        f"mode         {data['mode']} (alpha {data['alpha']:g}, tau {data['tau']:g}), radius {data['radius']:g}",
+        f"path         {len(data['path'])} vertices ({len(data['voxel_path'])} before shortcuts), "
+        f"length {data['length']:.4g}",
+        f"clearance    {data['min_clearance']:.4g} (minimum, exact, along every segment)",
+        f"in zone      {100 * data['zone_fraction']:.1f}% of the path",
+        "timings      " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in data["timings"].items()),
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``rfvol`` command; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "plan":
+            print(json.dumps(_plan(_planner(args.scene, args), args)))
+        elif args.command == "roadmap":
+            planner = _planner(args.scene, args)
+            print(json.dumps(planner.roadmap(tau=args.tau).to_node_link()))
+        else:
+            path = demo_scene_path()
+            spec = json.loads(path.read_text(encoding="utf-8"))
+            query = spec.get("query", {})
+            args.scene = str(path)
+            demo_args = argparse.Namespace(
+                **vars(args),
+                start=query.get("start"), goal=query.get("goal"), via=query.get("via"),
+                radius=query.get("radius", 0.0), mode="zone", alpha=None, tau=None,
+                outside_penalty=DEFAULT_OUTSIDE_PENALTY, clearance_weight=DEFAULT_CLEARANCE_WEIGHT, no_smooth=False,
+            )
+            print(_summary(_plan(_planner(str(path), demo_args), demo_args), path.name))
+    except RfvolError as exc:
+        print(json.dumps({"error": exc.kind, "detail": exc.message, "parameter": exc.parameter}))
+        return 1
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,198 @@
+"""Fields over the voxel grid: per-obstacle distances, the boundary, F_alpha, clearance.
+
+Per-obstacle distance fields do not depend on λ, α, the robot or the query,
+so :class:`SceneFields` computes each once and keeps it; a new α or weight
+only re-folds the cached arrays. Fields are float32 (4 bytes per voxel each).
+
+* ``d_B`` — distance to the faces of the bounds box, positive inside.
+* ``d_i`` — distance to obstacle i (positive in free space, DESIGN §1.2).
+* ``F_alpha = r_and(λ_B d_B, λ_1 d_1, …, λ_n d_n; α)`` folded boundary first,
+  then obstacles by id (the canonical order; ``r_and`` is not associative).
+* clearance ``d = min(d_B, d_1, …, d_n)`` — exact, unweighted, α = 1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rfvol.distance import Backend, MeshDistance
+from rfvol.errors import InvalidParameterError
+from rfvol.grid import Grid, check_points
+from rfvol.rfunctions import check_alpha, fold_and
+from rfvol.scene import Obstacle, check_weight
+
+__all__ = ["SceneFields", "boundary_distance", "Progress"]
+
+Progress = Callable[[float, str], None]
+"""Progress callback: fraction done in [0, 1] and a short label of the stage."""
+
+
+def boundary_distance(points: ArrayLike, bounds: ArrayLike) -> NDArray[np.float64]:
+    """Signed distance to the faces of the bounds box, positive inside.
+
+    Parameters
+    ----------
+    points : (n, 3) array_like
+    bounds : (2, 3) array_like
+
+    Returns
+    -------
+    (n,) float64 ndarray
+        ``min`` over the six half-spaces (exact inside the box).
+    """
+    pts = check_points(points)
+    box = np.asarray(bounds, dtype=np.float64)
+    return np.minimum((pts - box[0]).min(axis=1), (box[1] - pts).min(axis=1))
+
+
+def _boundary_grid(grid: Grid) -> NDArray[np.float32]:
+    # Strategy: the box distance is separable, min over axes of min(x − lo, hi − x);
+    # each axis contributes a 1-D profile broadcast over the other two.
+    profiles = [np.minimum(axis - grid.bounds[0, a], grid.bounds[1, a] - axis) for a, axis in enumerate(grid.axes())]
+    field = np.minimum(profiles[0][:, None, None], profiles[1][None, :, None])
+    return np.minimum(field, profiles[2][None, None, :]).astype(np.float32)
+
+
+class SceneFields:
+    """Cached fields of a set of obstacles over one grid.
+
+    Parameters
+    ----------
+    grid : Grid
+    obstacles : sequence of Obstacle
+    backend : {'auto', 'open3d', 'reference'}
+        Distance implementation (see :mod:`rfvol.distance`).
+    progress : callable, optional
+        Called with (fraction, label) while the distance fields are computed.
+    """
+
+    def __init__(
+        self,
+        grid: Grid,
+        obstacles: tuple[Obstacle, ...] | list[Obstacle],
+        *,
+        backend: Backend = "auto",
+        progress: Progress | None = None,
+    ) -> None:
+        self.grid = grid
+        self.backend = backend
+        self.obstacles: dict[str, Obstacle] = {o.id: o for o in sorted(obstacles, key=lambda o: o.id)}
+        self.meshes: dict[str, MeshDistance] = {}
+        self.distances: dict[str, NDArray[np.float32]] = {}
+        self.boundary = _boundary_grid(grid)
+        self._clearance: NDArray[np.float32] | None = None
+        self._owner: NDArray[np.int16] | None = None
+        total = max(1, len(self.obstacles))
+        for n, obstacle in enumerate(self.obstacles.values()):
+            def report(fraction: float, n: int = n, oid: str = obstacle.id) -> None:
+                if progress is not None:
+                    progress((n + fraction) / total, f"distance to {oid}")
+
+            self.meshes[obstacle.id] = MeshDistance(
+                obstacle.vertices, obstacle.faces, watertight=obstacle.watertight, backend=backend
+            )
+            self.distances[obstacle.id] = self._distance_grid(obstacle, report)
+        if progress is not None:
+            progress(1.0, "distances done")
+
+    @property
+    def ids(self) -> list[str]:
+        """Obstacle ids in canonical (sorted) order."""
+        return list(self.obstacles)
+
+    def _distance_grid(self, obstacle: Obstacle, report: Callable[[float], None]) -> NDArray[np.float32]:
+        field = np.empty(self.grid.shape, dtype=np.float32)
+        mesh = self.meshes[obstacle.id]
+        for start, stop in self.grid.slabs():
+            points = obstacle.to_local(self.grid.slab_points(start, stop))
+            field[start:stop] = mesh.distance(points).reshape(stop - start, *self.grid.shape[1:])
+            report(stop / self.grid.shape[0])
+        return field
+
+    def combined(
+        self,
+        *,
+        alpha: float,
+        weights: Mapping[str, float] | None = None,
+        boundary_weight: float = 1.0,
+    ) -> NDArray[np.float32]:
+        """``F_alpha``: weighted fields folded with ``r_and``, boundary first, then by id.
+
+        Parameters
+        ----------
+        alpha : float
+        weights : mapping of obstacle id to λ, optional
+            Overrides of the obstacles' own weights.
+        boundary_weight : float
+
+        Returns
+        -------
+        grid-shaped float32 ndarray
+        """
+        alpha = check_alpha(alpha)
+        weights = dict(weights or {})
+        unknown = sorted(set(weights) - set(self.obstacles))
+        if unknown:
+            raise InvalidParameterError(
+                f"weights name unknown obstacles {unknown}; ids are {self.ids}", parameter="weights", value=unknown
+            )
+        lam_b = np.float32(check_weight(boundary_weight, parameter="boundary_weight"))
+        terms = [lam_b * self.boundary]
+        for oid, obstacle in self.obstacles.items():
+            lam = np.float32(check_weight(weights.get(oid, obstacle.weight), parameter=f"weights[{oid!r}]"))
+            terms.append(lam * self.distances[oid])
+        return fold_and(terms, alpha=alpha).astype(np.float32, copy=False)
+
+    @property
+    def clearance(self) -> NDArray[np.float32]:
+        """Exact clearance at every voxel centre: min over the boundary and all obstacles."""
+        if self._clearance is None:
+            self._clearance = fold_and([self.boundary, *self.distances.values()], alpha=1.0).astype(np.float32)
+        return self._clearance
+
+    @property
+    def owner(self) -> NDArray[np.int16]:
+        """Index of the nearest obstacle at every voxel (−1: the boundary is nearest)."""
+        if self._owner is None:
+            stack = np.stack([self.boundary, *self.distances.values()])
+            self._owner = (np.argmin(stack, axis=0) - 1).astype(np.int16)
+        return self._owner
+
+    def exact_clearance(self, points: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Exact clearance at arbitrary world points, from the meshes themselves.
+
+        Parameters
+        ----------
+        points : (n, 3) array_like
+
+        Returns
+        -------
+        clearance : (n,) float64 ndarray
+            min of the boundary distance and every obstacle's distance.
+        nearest : (n,) int64 ndarray
+            Index into :attr:`ids` of the nearest obstacle, −1 for the boundary.
+        """
+        pts = check_points(points)
+        values = [boundary_distance(pts, self.grid.bounds)]
+        for oid, obstacle in self.obstacles.items():
+            values.append(self.meshes[oid].distance(obstacle.to_local(pts)))
+        stack = np.stack(values)
+        return stack.min(axis=0), np.argmin(stack, axis=0) - 1
+
+    def obstacle_name(self, index: int) -> str | None:
+        """Id for an index from :meth:`exact_clearance` (``None`` for the boundary)."""
+        return None if index < 0 else self.ids[index]
+
+    def describe(self) -> dict[str, Any]:
+        """Plain summary for reports: grid and obstacles."""
+        return {
+            "shape": list(self.grid.shape),
+            "pitch": self.grid.pitch,
+            "voxels": self.grid.size,
+            "obstacles": {oid: len(o.faces) for oid, o in self.obstacles.items()},
+            "backend": next(iter(self.meshes.values())).backend if self.meshes else "none",
+        }

@@ -1,0 +1,607 @@
+"""Compose the pipeline: prepare a scene once, then answer path queries on it.
+
+``Planner(scene)`` computes the per-obstacle distance fields (the expensive,
+query-independent part). ``Planner.plan(start, goal, ...)`` then:
+
+1. folds the cached fields into ``F_alpha`` and finds the medial zone;
+2. keeps the clearance region of the ball, ``d ≥ r + h·√3/2`` (every
+   26-neighbour edge between two such voxels is collision-free);
+3. attaches each site (start, via sites, goal) to a region voxel it can reach
+   along a certified segment;
+4. runs Dijkstra leg by leg on the voxel graph, with per-voxel cost
+   ``c = (1 in the zone, else outside_penalty) · (1 + w · (m*/m)²)`` where
+   ``m = d − r`` is the voxel's clearance margin and ``m*`` the leg's
+   bottleneck margin (the widest margin any path can keep) — the clearance
+   term keeps the path off the rims of medial sheets (DESIGN §3);
+5. shortcuts the voxel path only along segments certified free for a ball
+   that keeps the clearance the search achieved there;
+6. reports length, minimum exact clearance (sampled at ≤ h/4), the fraction
+   inside the zone, the legs and timings.
+
+Modes: ``zone`` (default α < 1), ``skeleton`` (α = 1) and ``shortest`` (the
+clearance region only: no zone, no clearance term, shortcuts keep ``d ≥ r``).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Hashable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import sparse
+
+from rfvol.distance import Backend
+from rfvol.errors import InvalidParameterError, NoPathError, PointBlockedError
+from rfvol.field import Progress, SceneFields
+from rfvol.graph import VoxelGraph, bottleneck_clearance, build_voxel_graph, same_component
+from rfvol.grid import DEFAULT_MAX_VOXELS, Grid
+from rfvol.rfunctions import check_alpha
+from rfvol.roadmap import Roadmap, build_roadmap
+from rfvol.scene import Scene, check_tau
+from rfvol.segments import polyline_length, sample_polyline, segment_is_free
+from rfvol.tolerance import TOL
+from rfvol.zones import medial_zone
+
+__all__ = ["Planner", "PlanResult", "Leg", "Mode", "MODES", "DEFAULT_OUTSIDE_PENALTY", "DEFAULT_CLEARANCE_WEIGHT"]
+
+Mode = Literal["zone", "skeleton", "shortest"]
+MODES: tuple[str, ...] = ("zone", "skeleton", "shortest")
+
+DEFAULT_OUTSIDE_PENALTY = 30.0
+"""Cost factor of a voxel outside the medial zone (DESIGN §3 prototype)."""
+
+DEFAULT_CLEARANCE_WEIGHT = 1.0
+"""Weight ``w`` of the clearance term ``(m*/m)²`` (DESIGN §3: ``1 + (r*/d)²``)."""
+
+_ATTACH_WINDOW = (1, 2, 4, 8)
+"""Half-widths (voxels) of the windows searched, in turn, to attach a site to the region."""
+
+_CACHE_SIZE = 4
+
+
+@dataclass(frozen=True, eq=False)
+class Leg:
+    """One leg of a plan, between consecutive sites.
+
+    Attributes
+    ----------
+    start, end : (3,) float64 ndarray
+        The leg's sites.
+    first, last : int
+        Indices of the leg's ends in :attr:`PlanResult.path`.
+    length : float
+    bottleneck : float
+        Estimated widest clearance any path along this leg can keep.
+    """
+
+    start: NDArray[np.float64]
+    end: NDArray[np.float64]
+    first: int
+    last: int
+    length: float
+    bottleneck: float
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """The answer to a path query (immutable).
+
+    Attributes
+    ----------
+    path : (k, 3) float64 ndarray
+        Smoothed path from start to goal through the via sites.
+    voxel_path : (m, 3) float64 ndarray
+        The raw search path: the sites and the voxel centres between them.
+    length : float
+        Length of ``path``.
+    min_clearance : float
+        Minimum exact clearance along ``path``, sampled at ≤ h/4 on every segment.
+    zone_fraction : float
+        Fraction of those samples inside the medial zone.
+    legs : tuple of Leg
+    timings : mapping of str to float
+        Seconds per stage.
+    mode, alpha, tau, radius : the settings used.
+    pitch : float
+    shape : tuple of int
+    """
+
+    path: NDArray[np.float64]
+    voxel_path: NDArray[np.float64]
+    length: float
+    min_clearance: float
+    zone_fraction: float
+    legs: tuple[Leg, ...]
+    timings: Mapping[str, float]
+    mode: str
+    alpha: float
+    tau: float
+    radius: float
+    pitch: float
+    shape: tuple[int, int, int]
+    settings: Mapping[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (lists and floats only)."""
+        return {
+            "path": self.path.tolist(),
+            "voxel_path": self.voxel_path.tolist(),
+            "length": self.length,
+            "min_clearance": self.min_clearance,
+            "zone_fraction": self.zone_fraction,
+            "legs": [
+                {
+                    "start": leg.start.tolist(),
+                    "end": leg.end.tolist(),
+                    "first": leg.first,
+                    "last": leg.last,
+                    "length": leg.length,
+                    "bottleneck": leg.bottleneck,
+                }
+                for leg in self.legs
+            ],
+            "timings": dict(self.timings),
+            "mode": self.mode,
+            "alpha": self.alpha,
+            "tau": self.tau,
+            "radius": self.radius,
+            "pitch": self.pitch,
+            "shape": list(self.shape),
+            "settings": dict(self.settings),
+        }
+
+
+class _Lru:
+    """A small thread-safe least-recently-used cache."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.items: OrderedDict[Hashable, Any] = OrderedDict()
+        self.lock = threading.Lock()
+
+    def get(self, key: Hashable, make: Any) -> Any:
+        with self.lock:
+            if key in self.items:
+                self.items.move_to_end(key)
+                return self.items[key]
+        value = make()
+        with self.lock:
+            self.items[key] = value
+            while len(self.items) > self.size:
+                self.items.popitem(last=False)
+        return value
+
+
+@dataclass(frozen=True, eq=False)
+class _SearchGraph:
+    """Voxel graph with its two edge-cost parts: ``base + w·m*² · clearance_part``."""
+
+    graph: VoxelGraph
+    base: NDArray[np.float64]
+    clearance_part: NDArray[np.float64] | None
+
+    def with_reference(self, weight: float, margin: float) -> VoxelGraph:
+        if self.clearance_part is None or weight == 0:
+            return self.graph
+        data = self.base + (weight * margin * margin) * self.clearance_part
+        m = self.graph.matrix
+        matrix = sparse.csr_array((data, m.indices, m.indptr), shape=m.shape)
+        return VoxelGraph(matrix=matrix, node_of=self.graph.node_of, ijk=self.graph.ijk)
+
+
+class Planner:
+    """A scene prepared for planning: grid and cached per-obstacle fields.
+
+    Parameters
+    ----------
+    scene : Scene
+    backend : {'auto', 'open3d', 'reference'}
+        Distance implementation.
+    max_voxels : int
+        Voxel limit, checked before any field is allocated.
+    progress : callable, optional
+        ``progress(fraction, label)`` while the distance fields are computed.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        backend: Backend = "auto",
+        max_voxels: int = DEFAULT_MAX_VOXELS,
+        progress: Progress | None = None,
+    ) -> None:
+        started = time.perf_counter()
+        self.scene = scene
+        self.grid: Grid = scene.grid(max_voxels=max_voxels)
+        self.fields = SceneFields(self.grid, scene.obstacles, backend=backend, progress=progress)
+        self.build_seconds = time.perf_counter() - started
+        self._fields = _Lru(_CACHE_SIZE)
+        self._zones = _Lru(_CACHE_SIZE)
+        self._graphs = _Lru(2)
+
+    # ----------------------------------------------------------------- caches
+    def _weights_key(self, weights: Mapping[str, float] | None) -> tuple[tuple[str, float], ...]:
+        return tuple(sorted((str(k), float(v)) for k, v in (weights or {}).items()))
+
+    def field(self, *, alpha: float, weights: Mapping[str, float] | None = None) -> NDArray[np.float32]:
+        """``F_alpha`` for these settings (cached)."""
+        key = (alpha, self._weights_key(weights))
+        return self._fields.get(
+            key,
+            lambda: self.fields.combined(alpha=alpha, weights=weights, boundary_weight=self.scene.boundary_weight),
+        )
+
+    def zone(self, *, alpha: float, tau: float, weights: Mapping[str, float] | None = None) -> NDArray[np.bool_]:
+        """Medial-zone mask for these settings (cached)."""
+        key = (alpha, tau, self._weights_key(weights))
+        return self._zones.get(
+            key, lambda: medial_zone(self.field(alpha=alpha, weights=weights), pitch=self.grid.pitch, tau=tau)
+        )
+
+    def region(self, radius: float) -> NDArray[np.bool_]:
+        """Voxels a ball of ``radius`` may use: ``d ≥ r + h·√3/2``."""
+        return self.fields.clearance >= radius + self.grid.pitch * math.sqrt(3) / 2
+
+    def roadmap(self, *, tau: float | None = None, weights: Mapping[str, float] | None = None) -> Roadmap:
+        """The skeleton graph (paper §2.3): the α = 1 zone thinned and segmented into branches."""
+        tau = check_tau(self.scene.tau if tau is None else tau)
+        weights = dict(weights or {})
+        skeleton = self.zone(alpha=1.0, tau=tau, weights=weights) & self.region(0.0)
+        terms = [self.scene.boundary_weight * self.fields.boundary]
+        terms += [weights.get(oid, o.weight) * self.fields.distances[oid] for oid, o in self.fields.obstacles.items()]
+        return build_roadmap(
+            skeleton,
+            grid=self.grid,
+            weighted=terms,
+            labels=["bounds", *self.fields.ids],
+            clearance=self.fields.clearance,
+        )
+
+    # ------------------------------------------------------------------ plan
+    def plan(
+        self,
+        start: ArrayLike,
+        goal: ArrayLike,
+        *,
+        via: Sequence[ArrayLike] = (),
+        radius: float = 0.0,
+        mode: str = "zone",
+        alpha: float | None = None,
+        tau: float | None = None,
+        weights: Mapping[str, float] | None = None,
+        outside_penalty: float = DEFAULT_OUTSIDE_PENALTY,
+        clearance_weight: float = DEFAULT_CLEARANCE_WEIGHT,
+        smooth: bool = True,
+    ) -> PlanResult:
+        """Plan a collision-free path for a ball of ``radius`` from ``start`` to ``goal``.
+
+        Parameters
+        ----------
+        start, goal : (3,) array_like
+        via : sequence of (3,) array_like
+            Sites to visit, in order.
+        radius : float
+            Ball radius ``r >= 0`` (0: a point robot).
+        mode : {'zone', 'skeleton', 'shortest'}
+        alpha : float, optional
+            R-function parameter (zone mode; default the scene's). Skeleton mode uses 1.
+        tau : float, optional
+            Zone threshold (default the scene's).
+        weights : mapping of obstacle id to λ, optional
+            Per-obstacle weight overrides.
+        outside_penalty : float
+            Cost factor outside the zone (``>= 1``).
+        clearance_weight : float
+            Weight of the clearance term (``>= 0``; 0 turns it off).
+        smooth : bool
+            Shortcut the voxel path.
+
+        Returns
+        -------
+        PlanResult
+
+        Raises
+        ------
+        PointOutsideBoundsError, PointBlockedError, NoPathError, InvalidParameterError
+        """
+        timings: dict[str, float] = {}
+        clock = time.perf_counter()
+
+        def lap(stage: str) -> None:
+            nonlocal clock
+            now = time.perf_counter()
+            timings[stage] = timings.get(stage, 0.0) + now - clock
+            clock = now
+
+        begun = clock
+        if mode not in MODES:
+            raise InvalidParameterError(f"mode must be one of {list(MODES)}, got {mode!r}", parameter="mode", value=mode)
+        radius = _check_nonnegative(radius, "radius")
+        outside_penalty = _check_nonnegative(outside_penalty, "outside_penalty")
+        if outside_penalty < 1:
+            raise InvalidParameterError(
+                f"outside_penalty must be >= 1, got {outside_penalty!r}", parameter="outside_penalty", value=outside_penalty
+            )
+        clearance_weight = _check_nonnegative(clearance_weight, "clearance_weight")
+        alpha = 1.0 if mode == "skeleton" else check_alpha(self.scene.alpha if alpha is None else alpha)
+        tau = check_tau(self.scene.tau if tau is None else tau)
+        if weights is not None and not isinstance(weights, Mapping):
+            raise InvalidParameterError(f"weights must map obstacle ids to λ, got {weights!r}", parameter="weights", value=weights)
+        if not isinstance(via, Sequence) or isinstance(via, str):
+            raise InvalidParameterError(f"via must be a list of points, got {via!r}", parameter="via", value=via)
+        names = ["start", *[f"via[{k}]" for k in range(len(via))], "goal"]
+        sites = [self.grid.require_inside(p, parameter=n) for p, n in zip([start, *via, goal], names, strict=True)]
+        site_clearance = self._check_sites(sites, names, radius)
+        lap("validate")
+
+        zone = None if mode == "shortest" else self.zone(alpha=alpha, tau=tau, weights=weights)
+        lap("zone")
+        region = self.region(radius)
+        use_clearance = mode != "shortest" and clearance_weight > 0
+        search = self._graphs.get(
+            (radius, mode, alpha, tau, self._weights_key(weights), outside_penalty, use_clearance),
+            lambda: self._search_graph(region, zone, radius, outside_penalty, use_clearance),
+        )
+        lap("graph")
+
+        attach = [self._attach(site, name, clr, radius, region, search.graph.node_of) for site, name, clr in zip(sites, names, site_clearance, strict=True)]
+        lap("attach")
+
+        clearance_fn = self._clearance_fn()
+        raw_legs: list[NDArray[np.float64]] = []
+        raw_clearance: list[NDArray[np.float64]] = []
+        bottlenecks: list[float] = []
+        for leg in range(len(sites) - 1):
+            a, b = attach[leg], attach[leg + 1]
+            a_ijk, b_ijk = tuple(search.graph.ijk[a]), tuple(search.graph.ijk[b])
+            margin = 0.0
+            if use_clearance:
+                bottleneck = bottleneck_clearance(self.fields.clearance, region, a_ijk, b_ijk, pitch=self.grid.pitch)
+                margin = max(bottleneck - radius, 0.0)
+            lap("bottleneck")
+            nodes = search.with_reference(clearance_weight, margin).shortest_path(a, b)
+            lap("search")
+            if nodes is None:
+                raise self._no_path(leg, names, region, a_ijk, b_ijk, radius)
+            centres = self.grid.centres(search.graph.ijk[nodes])
+            voxel_clear = self.fields.clearance[tuple(search.graph.ijk[nodes].T)].astype(np.float64)
+            raw_legs.append(np.vstack([sites[leg], centres, sites[leg + 1]]))
+            raw_clearance.append(np.concatenate([[site_clearance[leg]], voxel_clear, [site_clearance[leg + 1]]]))
+            if not use_clearance:
+                bottleneck = float(voxel_clear.min()) if len(voxel_clear) else radius
+            bottlenecks.append(float(bottleneck))
+
+        keep = mode != "shortest"
+        smoothed = [
+            self._shortcut(p, c, radius, keep, clearance_fn) if smooth else p
+            for p, c in zip(raw_legs, raw_clearance, strict=True)
+        ]
+        lap("smooth")
+
+        path, legs = _join_legs(smoothed, bottlenecks)
+        voxel_path = _join_legs(raw_legs, bottlenecks)[0]
+        samples = sample_polyline(path, self.grid.pitch / 4)
+        min_clearance = float(clearance_fn(samples).min())
+        report_zone = zone if zone is not None else self.zone(alpha=self.scene.alpha, tau=tau, weights=weights)
+        in_zone = report_zone[tuple(self.grid.index_of(samples).T)]
+        lap("report")
+        timings["total"] = time.perf_counter() - begun
+        return PlanResult(
+            path=path,
+            voxel_path=voxel_path,
+            length=polyline_length(path),
+            min_clearance=min_clearance,
+            zone_fraction=float(in_zone.mean()),
+            legs=legs,
+            timings=timings,
+            mode=mode,
+            alpha=alpha,
+            tau=tau,
+            radius=radius,
+            pitch=self.grid.pitch,
+            shape=self.grid.shape,
+            settings={
+                "outside_penalty": outside_penalty,
+                "clearance_weight": clearance_weight,
+                "smooth": smooth,
+                "weights": dict(self._weights_key(weights)),
+            },
+        )
+
+    # --------------------------------------------------------------- helpers
+    def _clearance_fn(self) -> Any:
+        return lambda pts: self.fields.exact_clearance(pts)[0]
+
+    def _check_sites(self, sites: list[NDArray[np.float64]], names: list[str], radius: float) -> list[float]:
+        clearance, nearest = self.fields.exact_clearance(np.array(sites))
+        for site, name, value, owner in zip(sites, names, clearance, nearest, strict=True):
+            if value < radius:
+                obstacle = self.fields.obstacle_name(int(owner))
+                where = f"obstacle {obstacle!r}" if obstacle is not None else "the bounds"
+                inside = " (it lies inside the obstacle)" if value < 0 else ""
+                raise PointBlockedError(
+                    f"{name} {site.tolist()} is blocked: its clearance {value:.6g} to {where} is less than "
+                    f"the robot radius {radius:.6g}{inside}",
+                    parameter=name,
+                    value=site.tolist(),
+                    clearance=float(value),
+                    radius=radius,
+                    obstacle=obstacle,
+                )
+        return [float(v) for v in clearance]
+
+    def _attach(
+        self,
+        site: NDArray[np.float64],
+        name: str,
+        clearance: float,
+        radius: float,
+        region: NDArray[np.bool_],
+        node_of: NDArray[np.int64],
+    ) -> int:
+        """Node id of the nearest region voxel that ``site`` reaches along a certified segment."""
+        centre = self.grid.index_of(site)[0]
+        shape = np.asarray(self.grid.shape)
+        tried = 0
+        for half in _ATTACH_WINDOW:
+            lo = np.maximum(centre - half, 0)
+            hi = np.minimum(centre + half + 1, shape)
+            window = region[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]]
+            ijk = np.argwhere(window) + lo
+            if len(ijk) == 0:
+                continue
+            points = self.grid.centres(ijk)
+            order = np.argsort(np.linalg.norm(points - site, axis=1))
+            for k in order[:64]:
+                tried += 1
+                if segment_is_free(
+                    site, points[k], radius, self._clearance_fn(), spacing=self.grid.pitch / 2, give_up=self._give_up()
+                ):
+                    return int(node_of[tuple(ijk[k])])
+        raise PointBlockedError(
+            f"{name} {site.tolist()} has clearance {clearance:.6g} (radius {radius:.6g}) but reaches no grid voxel "
+            f"with clearance ≥ r + h·√3/2 = {radius + self.grid.pitch * math.sqrt(3) / 2:.6g} within "
+            f"{_ATTACH_WINDOW[-1]} voxels ({tried} tried); use a finer resolution",
+            parameter=name,
+            value=site.tolist(),
+            clearance=clearance,
+            radius=radius,
+            obstacle=None,
+        )
+
+    def _give_up(self) -> float:
+        return TOL.segment * self.grid.scale
+
+    def _search_graph(
+        self,
+        region: NDArray[np.bool_],
+        zone: NDArray[np.bool_] | None,
+        radius: float,
+        outside_penalty: float,
+        use_clearance: bool,
+    ) -> _SearchGraph:
+        factor = np.ones(self.grid.shape, dtype=np.float64) if zone is None else np.where(zone, 1.0, outside_penalty)
+        graph = build_voxel_graph(region, factor, pitch=self.grid.pitch)
+        base = graph.matrix.data.copy()
+        clearance_part = None
+        if use_clearance:
+            margin = np.maximum(self.fields.clearance.astype(np.float64) - radius, 1e-12)
+            clearance_part = build_voxel_graph(region, factor / margin**2, pitch=self.grid.pitch).matrix.data
+        return _SearchGraph(graph=graph, base=base, clearance_part=clearance_part)
+
+    def _no_path(
+        self,
+        leg: int,
+        names: list[str],
+        region: NDArray[np.bool_],
+        a: tuple[int, ...],
+        b: tuple[int, ...],
+        radius: float,
+    ) -> NoPathError:
+        separated = not same_component(region, a, b)  # type: ignore[arg-type]
+        point_region = self.region(0.0)
+        hint = ""
+        if radius > 0 and same_component(point_region, a, b):  # type: ignore[arg-type]
+            hint = "; a point robot (radius 0) could pass, so the passage is narrower than the ball"
+        reason = "lie in different free components of the clearance region" if separated else "are not connected"
+        return NoPathError(
+            f"no path on leg {leg} ({names[leg]} → {names[leg + 1]}) for radius {radius:.6g}: "
+            f"they {reason} at pitch {self.grid.pitch:.6g}{hint}",
+            leg=leg,
+            separated=separated,
+        )
+
+    def _shortcut(
+        self,
+        points: NDArray[np.float64],
+        clearance: NDArray[np.float64],
+        radius: float,
+        keep: bool,
+        clearance_fn: Any,
+    ) -> NDArray[np.float64]:
+        """Greedy string pulling through certified segments.
+
+        From vertex ``i`` the farthest ``j`` is sought by doubling then bisection;
+        the segment ``i → j`` must be free for a ball of radius
+        ``max(r, min(clearance[i..j]) − slack)`` when ``keep`` (never lower the
+        clearance the search achieved there), else of radius ``r``.
+        """
+        slack = TOL.clearance * self.grid.scale
+        give_up = self._give_up()
+        spacing = self.grid.pitch / 2
+
+        def free(i: int, j: int) -> bool:
+            if j == i + 1:
+                return True  # an edge of the search path: free by construction
+            ball = max(radius, float(clearance[i : j + 1].min()) - slack) if keep else radius
+            return segment_is_free(points[i], points[j], ball, clearance_fn, spacing=spacing, give_up=give_up)
+
+        last = len(points) - 1
+        out = [0]
+        i = 0
+        while i < last:
+            good, step = i + 1, 1
+            bad = None
+            while good < last:
+                probe = min(last, i + 2 * step)
+                if free(i, probe):
+                    good, step = probe, 2 * step
+                else:
+                    bad = probe
+                    break
+            if bad is not None:
+                while bad - good > 1:
+                    mid = (good + bad) // 2
+                    if free(i, mid):
+                        good = mid
+                    else:
+                        bad = mid
+            out.append(good)
+            i = good
+        return points[out]
+
+
+def _check_nonnegative(value: Any, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if isinstance(value, bool) or not math.isfinite(number) or number < 0:
+        raise InvalidParameterError(f"{name} must be a finite number >= 0, got {value!r}", parameter=name, value=value)
+    return number
+
+
+def _join_legs(pieces: list[NDArray[np.float64]], bottlenecks: list[float]) -> tuple[NDArray[np.float64], tuple[Leg, ...]]:
+    """Concatenate per-leg polylines (each leg's first point is the previous leg's last)."""
+    pieces = [_drop_repeats(p) for p in pieces]
+    parts = [pieces[0]]
+    legs = []
+    first = 0
+    for k, piece in enumerate(pieces):
+        if k > 0:
+            parts.append(piece[1:])
+        last = first + len(piece) - 1
+        legs.append(
+            Leg(start=piece[0], end=piece[-1], first=first, last=last, length=polyline_length(piece), bottleneck=bottlenecks[k])
+        )
+        first = last
+    return np.vstack(parts), tuple(legs)
+
+
+def _drop_repeats(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Remove consecutive duplicate vertices (a site on a voxel centre), keeping both ends."""
+    if len(points) < 2:
+        return points
+    keep = np.concatenate([[True], np.any(np.diff(points, axis=0) != 0, axis=1)])
+    keep[-1] = True
+    out = points[keep]
+    if len(out) >= 2 and np.array_equal(out[-1], out[-2]):
+        out = out[:-1]
+    return out
