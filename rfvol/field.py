@@ -183,6 +183,29 @@ class SceneFields:
         stack = np.stack(values)
         return stack.min(axis=0), np.argmin(stack, axis=0) - 1
 
+    def weights_of(self, weights: Mapping[str, float] | None, boundary_weight: float) -> NDArray[np.float64]:
+        """λ of the boundary then of each obstacle (in :attr:`ids` order), overrides applied."""
+        weights = dict(weights or {})
+        return np.array(
+            [boundary_weight, *[float(weights.get(oid, o.weight)) for oid, o in self.obstacles.items()]]
+        )
+
+    def weighted_clearance(
+        self, weights: Mapping[str, float] | None = None, *, boundary_weight: float = 1.0
+    ) -> NDArray[np.float32]:
+        """``min(λ_B d_B, λ_1 d_1, …)`` on the grid: F at α = 1, the clearance the weights shape."""
+        return self.combined(alpha=1.0, weights=weights, boundary_weight=boundary_weight)
+
+    def exact_weighted_clearance(
+        self, points: ArrayLike, lam: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """``min_k λ_k d_k`` at arbitrary points, ``lam`` from :meth:`weights_of`."""
+        pts = check_points(points)
+        values = [lam[0] * boundary_distance(pts, self.grid.bounds)]
+        for k, (oid, obstacle) in enumerate(self.obstacles.items(), start=1):
+            values.append(lam[k] * self.meshes[oid].distance(obstacle.to_local(pts)))
+        return np.min(np.stack(values), axis=0)
+
     def obstacle_name(self, index: int) -> str | None:
         """Id for an index from :meth:`exact_clearance` (``None`` for the boundary)."""
         return None if index < 0 else self.ids[index]

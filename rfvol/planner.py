@@ -10,11 +10,15 @@ query-independent part). ``Planner.plan(start, goal, ...)`` then:
    along a certified segment;
 4. runs Dijkstra leg by leg on the voxel graph, with per-voxel cost
    ``c = (1 in the zone, else outside_penalty) · (1 + w · (m*/m)²)`` where
-   ``m = d − r`` is the voxel's clearance margin and ``m*`` the leg's
-   bottleneck margin (the widest margin any path can keep) — the clearance
-   term keeps the path off the rims of medial sheets (DESIGN §3);
-5. shortcuts the voxel path only along segments certified free for a ball
-   that keeps the clearance the search achieved there;
+   ``m = F₁ − r`` is the voxel's margin in the weighted clearance
+   ``F₁ = min(λ_B d_B, λ_i d_i)`` (the exact clearance when every λ = 1) and
+   ``m*`` the leg's bottleneck margin (the widest margin any path can keep) —
+   the clearance term keeps the path off the rims of medial sheets (DESIGN §3)
+   and, through λ, towards attracting and away from repelling obstacles;
+5. shortcuts the voxel path only along segments certified free for the ball
+   (exact distances, covering balls) that also keep the weighted clearance
+   the search achieved there (certified on ``F₁ / max λ``, which is
+   1-Lipschitz);
 6. reports length, minimum exact clearance (sampled at ≤ h/4), the fraction
    inside the zone, the legs and timings.
 
@@ -345,16 +349,19 @@ class Planner:
         lap("zone")
         region = self.region(radius)
         use_clearance = mode != "shortest" and clearance_weight > 0
+        weighted = self._weighted(weights)
         search = self._graphs.get(
             (radius, mode, alpha, tau, self._weights_key(weights), outside_penalty, use_clearance),
-            lambda: self._search_graph(region, zone, radius, outside_penalty, use_clearance),
+            lambda: self._search_graph(region, zone, weighted if use_clearance else None, radius, outside_penalty),
         )
         lap("graph")
 
         attach = [self._attach(site, name, clr, radius, region, search.graph.node_of) for site, name, clr in zip(sites, names, site_clearance, strict=True)]
         lap("attach")
 
+        lam = self.fields.weights_of(weights, self.scene.boundary_weight)
         clearance_fn = self._clearance_fn()
+        keep_fn = self._keep_fn(lam)
         raw_legs: list[NDArray[np.float64]] = []
         raw_clearance: list[NDArray[np.float64]] = []
         bottlenecks: list[float] = []
@@ -363,7 +370,7 @@ class Planner:
             a_ijk, b_ijk = tuple(search.graph.ijk[a]), tuple(search.graph.ijk[b])
             margin = 0.0
             if use_clearance:
-                bottleneck = bottleneck_clearance(self.fields.clearance, region, a_ijk, b_ijk, pitch=self.grid.pitch)
+                bottleneck = bottleneck_clearance(weighted, region, a_ijk, b_ijk, pitch=self.grid.pitch)
                 margin = max(bottleneck - radius, 0.0)
             lap("bottleneck")
             nodes = search.with_reference(clearance_weight, margin).shortest_path(a, b)
@@ -371,16 +378,17 @@ class Planner:
             if nodes is None:
                 raise self._no_path(leg, names, region, a_ijk, b_ijk, radius)
             centres = self.grid.centres(search.graph.ijk[nodes])
-            voxel_clear = self.fields.clearance[tuple(search.graph.ijk[nodes].T)].astype(np.float64)
+            voxel_clear = weighted[tuple(search.graph.ijk[nodes].T)].astype(np.float64)
             raw_legs.append(np.vstack([sites[leg], centres, sites[leg + 1]]))
-            raw_clearance.append(np.concatenate([[site_clearance[leg]], voxel_clear, [site_clearance[leg + 1]]]))
+            site_keep = keep_fn(np.array([sites[leg], sites[leg + 1]])) * lam.max()
+            raw_clearance.append(np.concatenate([[site_keep[0]], voxel_clear, [site_keep[1]]]))
             if not use_clearance:
                 bottleneck = float(voxel_clear.min()) if len(voxel_clear) else radius
             bottlenecks.append(float(bottleneck))
 
         keep = mode != "shortest"
         smoothed = [
-            self._shortcut(p, c, radius, keep, clearance_fn) if smooth else p
+            self._shortcut(p, c, radius, keep, clearance_fn, keep_fn, float(lam.max()), bool(np.all(lam == 1))) if smooth else p
             for p, c in zip(raw_legs, raw_clearance, strict=True)
         ]
         lap("smooth")
@@ -418,6 +426,15 @@ class Planner:
     # --------------------------------------------------------------- helpers
     def _clearance_fn(self) -> Any:
         return lambda pts: self.fields.exact_clearance(pts)[0]
+
+    def _keep_fn(self, lam: NDArray[np.float64]) -> Any:
+        """``F₁ / max λ`` at points: 1-Lipschitz, so covering balls certify it."""
+        top = float(lam.max())
+        return lambda pts: self.fields.exact_weighted_clearance(pts, lam) / top
+
+    def _weighted(self, weights: Mapping[str, float] | None) -> NDArray[np.float32]:
+        """``F₁ = min(λ_B d_B, λ_i d_i)`` on the grid (cached with the fields)."""
+        return self.field(alpha=1.0, weights=weights)
 
     def _check_sites(self, sites: list[NDArray[np.float64]], names: list[str], radius: float) -> list[float]:
         clearance, nearest = self.fields.exact_clearance(np.array(sites))
@@ -483,16 +500,17 @@ class Planner:
         self,
         region: NDArray[np.bool_],
         zone: NDArray[np.bool_] | None,
+        weighted: NDArray[np.float32] | None,
         radius: float,
         outside_penalty: float,
-        use_clearance: bool,
     ) -> _SearchGraph:
         factor = np.ones(self.grid.shape, dtype=np.float64) if zone is None else np.where(zone, 1.0, outside_penalty)
         graph = build_voxel_graph(region, factor, pitch=self.grid.pitch)
         base = graph.matrix.data.copy()
         clearance_part = None
-        if use_clearance:
-            margin = np.maximum(self.fields.clearance.astype(np.float64) - radius, 1e-12)
+        if weighted is not None:
+            # the margin is floored at a quarter voxel: a repelling λ < 1 can put F₁ below r
+            margin = np.maximum(weighted.astype(np.float64) - radius, self.grid.pitch / 4)
             clearance_part = build_voxel_graph(region, factor / margin**2, pitch=self.grid.pitch).matrix.data
         return _SearchGraph(graph=graph, base=base, clearance_part=clearance_part)
 
@@ -525,13 +543,18 @@ class Planner:
         radius: float,
         keep: bool,
         clearance_fn: Any,
+        keep_fn: Any,
+        top: float,
+        unweighted: bool,
     ) -> NDArray[np.float64]:
         """Greedy string pulling through certified segments.
 
-        From vertex ``i`` the farthest ``j`` is sought by doubling then bisection;
-        the segment ``i → j`` must be free for a ball of radius
-        ``max(r, min(clearance[i..j]) − slack)`` when ``keep`` (never lower the
-        clearance the search achieved there), else of radius ``r``.
+        From vertex ``i`` the farthest ``j`` is sought by doubling then bisection.
+        The segment ``i → j`` must be free for a ball of radius ``r`` and, when
+        ``keep``, must keep ``F₁ ≥ min(clearance[i..j]) − slack`` (never lower
+        the weighted clearance the search achieved there), certified on the
+        1-Lipschitz ``F₁ / top``. With every λ = 1, ``F₁`` is the clearance and
+        one check does both.
         """
         slack = TOL.clearance * self.grid.scale
         give_up = self._give_up()
@@ -540,8 +563,15 @@ class Planner:
         def free(i: int, j: int) -> bool:
             if j == i + 1:
                 return True  # an edge of the search path: free by construction
-            ball = max(radius, float(clearance[i : j + 1].min()) - slack) if keep else radius
-            return segment_is_free(points[i], points[j], ball, clearance_fn, spacing=spacing, give_up=give_up)
+            if not keep:
+                return segment_is_free(points[i], points[j], radius, clearance_fn, spacing=spacing, give_up=give_up)
+            level = float(clearance[i : j + 1].min()) - slack
+            if unweighted:
+                ball = max(radius, level)
+                return segment_is_free(points[i], points[j], ball, clearance_fn, spacing=spacing, give_up=give_up)
+            return segment_is_free(
+                points[i], points[j], radius, clearance_fn, spacing=spacing, give_up=give_up
+            ) and segment_is_free(points[i], points[j], level / top, keep_fn, spacing=spacing, give_up=give_up)
 
         last = len(points) - 1
         out = [0]

@@ -1,0 +1,45 @@
+"""Shared fixtures: small scenes and planners built once per session."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rfvol.planner import Planner
+from rfvol.scene import Scene, scene_from_dict
+
+MESHES = Path(__file__).resolve().parent.parent / "meshes"
+
+
+def translate(x: float, y: float, z: float) -> list[list[float]]:
+    """4×4 translation matrix as nested lists."""
+    return np.array([[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, z], [0, 0, 0, 1]], dtype=float).tolist()
+
+
+def slot_scene(resolution: int = 48, **extra: object) -> Scene:
+    """A 10 × 4 × 2 box cut across at x = 5 by a wall with a slot at 1.5 < y < 2.5 (full height)."""
+    return scene_from_dict(
+        {
+            "bounds": [[0, 0, 0], [10, 4, 2]],
+            "resolution": resolution,
+            "obstacles": [
+                {"id": "left", "primitive": {"type": "box", "extents": [0.4, 1.5, 2.2]}, "transform": translate(5, 0.75, 1)},
+                {"id": "right", "primitive": {"type": "box", "extents": [0.4, 1.5, 2.2]}, "transform": translate(5, 3.25, 1)},
+            ],
+            **extra,
+        }
+    )
+
+
+@pytest.fixture(scope="session")
+def slot_planner() -> Planner:
+    return Planner(slot_scene())
+
+
+@pytest.fixture(scope="session")
+def demo_planner() -> Planner:
+    from rfvol.scene import load_scene
+
+    return Planner(load_scene(MESHES / "demo.json"))

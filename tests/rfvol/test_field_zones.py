@@ -1,0 +1,71 @@
+"""Fields, their canonical fold, and the medial zone's measured behaviour."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import MESHES
+
+from rfvol.errors import InvalidParameterError
+from rfvol.field import SceneFields, boundary_distance
+from rfvol.planner import Planner
+from rfvol.rfunctions import r_and
+from rfvol.scene import load_scene
+from rfvol.zones import laplacian, medial_zone
+
+
+def test_combined_is_the_canonical_fold(slot_planner: Planner) -> None:
+    fields: SceneFields = slot_planner.fields
+    expected = r_and(r_and(0.5 * fields.boundary, 2.0 * fields.distances["left"], alpha=0.8), fields.distances["right"], alpha=0.8)
+    got = slot_planner.fields.combined(alpha=0.8, weights={"left": 2.0}, boundary_weight=0.5)
+    np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(fields.clearance, np.minimum(np.minimum(fields.boundary, fields.distances["left"]), fields.distances["right"]))
+
+
+def test_boundary_field_is_the_box_distance(slot_planner: Planner) -> None:
+    grid = slot_planner.grid
+    points = grid.slab_points(0, grid.shape[0])
+    np.testing.assert_allclose(slot_planner.fields.boundary.ravel(), boundary_distance(points, grid.bounds), atol=1e-6)
+
+
+def test_exact_clearance_matches_the_grid_at_voxel_centres(slot_planner: Planner) -> None:
+    grid = slot_planner.grid
+    ijk = np.array([[3, 4, 5], [30, 12, 6], [24, 9, 3]])
+    clearance, nearest = slot_planner.fields.exact_clearance(grid.centres(ijk))
+    np.testing.assert_allclose(clearance, slot_planner.fields.clearance[tuple(ijk.T)], atol=1e-6)
+    assert nearest.min() >= -1 and nearest.max() < len(slot_planner.fields.ids)
+
+
+def test_laplacian_of_a_quadratic() -> None:
+    h = 0.1
+    x = np.arange(20) * h
+    field = (x[:, None, None] ** 2 + 0 * x[None, :, None] + 0 * x[None, None, :]).astype(np.float32)
+    lap = laplacian(field, pitch=h)
+    np.testing.assert_allclose(lap[1:-1, 1:-1, 1:-1], 2.0, rtol=1e-3)
+
+
+def test_zone_thickens_as_alpha_falls_and_is_resolution_independent() -> None:
+    """DESIGN §1.6: the share of free voxels in the zone grows as α falls and, for
+    α < 1, stays within a few points across resolutions (demo scene, 40 and 56)."""
+    scene = load_scene(MESHES / "demo.json")
+    shares = {}
+    for res in (40, 56):
+        planner = Planner(dataclasses.replace(scene, resolution=res))
+        free = planner.fields.clearance > 0
+        for a in (1.0, 0.9, 0.8):
+            shares[(res, a)] = float(planner.zone(alpha=a, tau=0.5)[free].mean())
+    for res in (40, 56):
+        assert shares[(res, 1.0)] < shares[(res, 0.9)] < shares[(res, 0.8)]
+    for a in (0.9, 0.8):
+        assert abs(shares[(40, a)] - shares[(56, a)]) < 0.03
+
+
+def test_zone_errors() -> None:
+    with pytest.raises(InvalidParameterError, match=r"tau must be >= 0, got -1"):
+        medial_zone(np.ones((3, 3, 3)), pitch=1.0, tau=-1)
+    with pytest.raises(InvalidParameterError, match=r"field must be 3-D, got shape \(3, 3\)"):
+        laplacian(np.ones((3, 3)), pitch=1.0)
+    with pytest.raises(InvalidParameterError, match=r"pitch must be > 0, got 0"):
+        laplacian(np.ones((3, 3, 3)), pitch=0)

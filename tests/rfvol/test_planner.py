@@ -1,0 +1,207 @@
+"""Planning end to end: every returned path is certified by the independent checker."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from checker import check_path, sampled_min_clearance, world_meshes
+from conftest import slot_scene, translate
+
+from rfvol.errors import (
+    GridTooLargeError,
+    InvalidParameterError,
+    NoPathError,
+    PointBlockedError,
+    PointOutsideBoundsError,
+)
+from rfvol.planner import Planner
+from rfvol.scene import scene_from_dict
+
+START, GOAL = [1.0, 0.8, 0.5], [9.0, 3.2, 1.5]
+
+
+def certify(planner: Planner, result, radius: float) -> float:  # noqa: ANN001
+    """Check the path with the independent checker and return its sampled minimum clearance."""
+    meshes = world_meshes(planner)
+    check_path(result.path, meshes, planner.grid.bounds, radius)
+    check_path(result.voxel_path, meshes, planner.grid.bounds, radius)
+    return sampled_min_clearance(result.path, meshes, planner.grid.bounds, planner.grid.pitch / 8)
+
+
+@pytest.mark.parametrize("mode", ["zone", "skeleton", "shortest"])
+@pytest.mark.parametrize("radius", [0.0, 0.2])
+def test_every_mode_returns_a_certified_path(slot_planner: Planner, mode: str, radius: float) -> None:
+    result = slot_planner.plan(START, GOAL, mode=mode, radius=radius)
+    np.testing.assert_array_equal(result.path[0], START)
+    np.testing.assert_array_equal(result.path[-1], GOAL)
+    lowest = certify(slot_planner, result, radius)
+    assert result.min_clearance >= radius
+    # rfvol samples at h/4, the checker at h/8: the checker can only find less
+    assert lowest <= result.min_clearance + 1e-6
+    assert lowest >= result.min_clearance - slot_planner.grid.pitch / 4
+    assert result.length == pytest.approx(np.linalg.norm(np.diff(result.path, axis=0), axis=1).sum())
+    assert result.length >= np.linalg.norm(np.subtract(GOAL, START))
+    assert 0.0 <= result.zone_fraction <= 1.0
+    assert set(result.timings) >= {"zone", "graph", "search", "smooth", "total"}
+
+
+def test_zone_path_crosses_the_slot_on_its_mid_plane(slot_planner: Planner) -> None:
+    result = slot_planner.plan([1.0, 2.0, 1.0], [9.0, 2.0, 1.0], mode="zone")
+    samples = np.concatenate([np.linspace(a, b, 200) for a, b in zip(result.path[:-1], result.path[1:], strict=True)])
+    at_wall = samples[np.abs(samples[:, 0] - 5.0) < 0.2]
+    assert len(at_wall) > 0
+    h = slot_planner.grid.pitch
+    assert np.abs(at_wall[:, 1] - 2.0).max() <= h
+    assert np.abs(at_wall[:, 2] - 1.0).max() <= h
+
+
+def test_zone_keeps_more_clearance_than_shortest(slot_planner: Planner) -> None:
+    zone = slot_planner.plan(START, GOAL, mode="zone")
+    shortest = slot_planner.plan(START, GOAL, mode="shortest")
+    meshes = world_meshes(slot_planner)
+    bounds = slot_planner.grid.bounds
+    spacing = slot_planner.grid.pitch / 8
+    # compare clearance away from the ends (both start and goal are close to walls)
+    def middle(path):  # noqa: ANN001, ANN202
+        return path[1:-1] if len(path) > 3 else path
+
+    assert sampled_min_clearance(middle(zone.path), meshes, bounds, spacing) > sampled_min_clearance(
+        middle(shortest.path), meshes, bounds, spacing
+    )
+    assert shortest.length <= zone.length + 1e-9
+
+
+def test_via_sites_are_visited_in_order(slot_planner: Planner) -> None:
+    via = [[2.0, 3.5, 1.0], [7.0, 0.5, 1.0]]
+    result = slot_planner.plan(START, GOAL, via=via, radius=0.1)
+    certify(slot_planner, result, 0.1)
+    assert len(result.legs) == 3
+    ends = [START, *via, GOAL]
+    for k, leg in enumerate(result.legs):
+        np.testing.assert_array_equal(result.path[leg.first], ends[k])
+        np.testing.assert_array_equal(result.path[leg.last], ends[k + 1])
+        assert leg.length == pytest.approx(np.linalg.norm(np.diff(result.path[leg.first : leg.last + 1], axis=0), axis=1).sum())
+    assert sum(leg.length for leg in result.legs) == pytest.approx(result.length)
+
+
+@pytest.mark.parametrize(("weight", "expected_y"), [(1.0, 2.0), (3.0, 1.75), (0.3, 2.95 / 1.3)])
+@pytest.mark.parametrize("smooth", [False, True])
+def test_weight_moves_the_slot_crossing_to_the_weighted_bisector(weight: float, expected_y: float, smooth: bool) -> None:
+    """In the slot (1.5 < y < 2.5) the weighted skeleton sits where λ·(y − 1.5) = 2.5 − y.
+
+    λ > 1 attracts the path to the left block, λ < 1 repels it; shortcuts keep it.
+    """
+    planner = Planner(slot_scene(resolution=64))
+    result = planner.plan([1.0, 2.0, 1.0], [9.0, 2.0, 1.0], mode="skeleton", smooth=smooth, weights={"left": weight})
+    certify(planner, result, 0.0)
+    if not smooth:
+        np.testing.assert_array_equal(result.path, result.voxel_path)
+    samples = np.concatenate([np.linspace(a, b, 400) for a, b in zip(result.path[:-1], result.path[1:], strict=True)])
+    in_slot = samples[np.abs(samples[:, 0] - 5.0) <= 0.2]
+    assert len(in_slot) > 0
+    assert np.abs(in_slot[:, 1] - expected_y).max() <= planner.grid.pitch
+
+
+def test_new_alpha_or_weight_recomputes_no_distance(slot_planner: Planner, monkeypatch: pytest.MonkeyPatch) -> None:
+    before = {k: v for k, v in slot_planner.fields.distances.items()}
+    calls = []
+    monkeypatch.setattr(type(slot_planner.fields), "_distance_grid", lambda *a, **k: calls.append(a))
+    slot_planner.plan(START, GOAL, alpha=0.8, weights={"left": 0.5})
+    slot_planner.plan(START, GOAL, alpha=0.95)
+    assert calls == []
+    assert all(slot_planner.fields.distances[k] is v for k, v in before.items())
+
+
+def test_start_outside_bounds(slot_planner: Planner) -> None:
+    with pytest.raises(PointOutsideBoundsError, match=r"start \[-1\.0, 1\.0, 1\.0\] lies outside the bounds"):
+        slot_planner.plan([-1.0, 1.0, 1.0], GOAL)
+
+
+def test_goal_inside_an_obstacle(slot_planner: Planner) -> None:
+    with pytest.raises(PointBlockedError, match=r"goal .* obstacle 'left' .* inside the obstacle") as info:
+        slot_planner.plan(START, [5.0, 0.5, 1.0])
+    assert info.value.clearance < 0
+    assert info.value.obstacle == "left"
+    assert info.value.parameter == "goal"
+
+
+def test_start_too_close_for_the_radius(slot_planner: Planner) -> None:
+    with pytest.raises(PointBlockedError, match=r"start .* clearance 0\.1 to the bounds is less than the robot radius 0\.3") as info:
+        slot_planner.plan([1.0, 0.1, 1.0], GOAL, radius=0.3)
+    assert info.value.radius == 0.3
+
+
+def test_via_site_blocked_names_the_site(slot_planner: Planner) -> None:
+    with pytest.raises(PointBlockedError, match=r"via\[1\]"):
+        slot_planner.plan(START, GOAL, via=[[2.0, 2.0, 1.0], [5.0, 3.0, 1.0]])
+
+
+def test_ball_too_large_for_the_slot(slot_planner: Planner) -> None:
+    with pytest.raises(NoPathError, match=r"no path on leg 0 \(start → goal\) for radius 0\.6.*different free components.*point robot") as info:
+        slot_planner.plan([1.0, 2.0, 1.0], [9.0, 2.0, 1.0], radius=0.6)
+    assert info.value.leg == 0
+    assert info.value.separated
+
+
+def test_wall_across_the_domain_separates_start_and_goal() -> None:
+    scene = scene_from_dict(
+        {
+            "bounds": [[0, 0, 0], [4, 2, 2]],
+            "resolution": 24,
+            "obstacles": [{"id": "wall", "primitive": {"type": "box", "extents": [0.4, 2.5, 2.5]}, "transform": translate(2, 1, 1)}],
+        }
+    )
+    planner = Planner(scene)
+    with pytest.raises(NoPathError, match=r"leg 1 \(via\[0\] → goal\).*different free components") as info:
+        planner.plan([0.5, 1, 1], [3.5, 1, 1], via=[[0.5, 0.5, 0.5]])
+    assert info.value.leg == 1 and info.value.separated
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"mode": "fastest"}, r"mode must be one of \['zone', 'skeleton', 'shortest'\], got 'fastest'"),
+        ({"radius": -1.0}, r"radius must be a finite number >= 0, got -1\.0"),
+        ({"radius": float("nan")}, r"radius must be a finite number >= 0, got nan"),
+        ({"alpha": 1.5}, r"alpha must lie in \[0, 1\], got 1\.5"),
+        ({"tau": -0.1}, r"tau must be a number >= 0, got -0\.1"),
+        ({"outside_penalty": 0.5}, r"outside_penalty must be >= 1, got 0\.5"),
+        ({"weights": {"nope": 2.0}}, r"weights name unknown obstacles \['nope'\]"),
+        ({"weights": {"left": 0.0}}, r"weights\['left'\] must be a finite number > 0, got 0\.0"),
+        ({"via": "abc"}, r"via must be a list of points"),
+    ],
+)
+def test_bad_parameters(slot_planner: Planner, kwargs: dict, message: str) -> None:
+    with pytest.raises(InvalidParameterError, match=message):
+        slot_planner.plan(START, GOAL, **kwargs)
+
+
+@pytest.mark.parametrize("point", [[1.0, 2.0], [1.0, float("nan"), 1.0], "here"])
+def test_malformed_points(slot_planner: Planner, point: object) -> None:
+    with pytest.raises(InvalidParameterError, match=r"start must"):
+        slot_planner.plan(point, GOAL)
+
+
+def test_grid_limit_is_checked_before_any_field() -> None:
+    scene = slot_scene(resolution=2000)
+    with pytest.raises(GridTooLargeError, match=r"resolution=2000 gives a grid of 2000×800×400 = 640000000 voxels, over the limit of 16000000"):
+        Planner(scene)
+
+
+def test_result_is_frozen_and_serialisable(slot_planner: Planner) -> None:
+    import dataclasses
+    import json
+
+    result = slot_planner.plan(START, GOAL)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.length = 0.0  # type: ignore[misc]
+    data = json.loads(json.dumps(result.as_dict()))
+    assert set(data) >= {"path", "length", "min_clearance", "zone_fraction", "timings", "voxel_path", "legs"}
+    assert data["path"][0] == START and data["path"][-1] == GOAL
+
+
+def test_demo_scene_with_open_surface_and_split_wall(demo_planner: Planner) -> None:
+    result = demo_planner.plan([1, 1, 1], [9, 5, 3], via=[[2.5, 5, 2]], radius=0.1)
+    lowest = certify(demo_planner, result, 0.1)
+    assert lowest >= 0.1
+    assert result.zone_fraction > 0.5
