@@ -156,6 +156,8 @@ class Grid:
             param, given = "resolution", resolution
         else:
             try:
+                if isinstance(pitch, (bool, str, bytes)):
+                    raise TypeError
                 step = float(pitch)  # type: ignore[arg-type]
             except (TypeError, ValueError):
                 step = math.nan
@@ -164,9 +166,17 @@ class Grid:
                     f"pitch must be a positive number, got {pitch!r}", parameter="pitch", value=pitch
                 )
             param, given = "pitch", pitch  # type: ignore[assignment]
-        counts = np.maximum(1, np.ceil(extent / step - 1e-9)).astype(np.float64)
-        total = float(np.prod(counts))
-        if total > max_voxels:
+        with np.errstate(over="ignore"):
+            counts = np.maximum(1, np.ceil(extent / step - 1e-9)).astype(np.float64)
+            total = float(np.prod(counts))
+        if not math.isfinite(total) or total > max_voxels:
+            if not np.all(counts <= max_voxels):
+                raise GridTooLargeError(
+                    f"{param}={given!r} gives more than {max_voxels} voxels along one axis alone, "
+                    f"over the limit of {max_voxels}",
+                    parameter=param,
+                    value=given,
+                )
             raise GridTooLargeError(
                 f"{param}={given!r} gives a grid of {int(counts[0])}×{int(counts[1])}×"
                 f"{int(counts[2])} = {total:.0f} voxels, over the limit of {max_voxels}",

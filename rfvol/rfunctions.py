@@ -35,6 +35,8 @@ __all__ = ["r_and", "r_or", "r_not", "r_sub", "fold_and", "check_alpha"]
 def check_alpha(alpha: float) -> float:
     """Return ``alpha`` as a float after checking ``0 <= alpha <= 1``."""
     try:
+        if isinstance(alpha, (bool, str, bytes)):
+            raise TypeError
         value = float(alpha)
     except (TypeError, ValueError):
         raise InvalidParameterError(
@@ -57,19 +59,27 @@ def _combine(a: ArrayLike, b: ArrayLike, alpha: float, sign: float) -> NDArray[n
     b_arr = b_arr.astype(dtype, copy=False)
     if alpha == 1.0:
         return np.minimum(a_arr, b_arr) if sign < 0 else np.maximum(a_arr, b_arr)
-    # Strategy: s = sqrt((a − b)² + 2(1 − α)ab) is the root of Eq. 1. Where a + b
-    # and sign·s have the same sign the textbook form adds two like numbers and
-    # is exact; elsewhere it cancels, and the conjugate form 2ab / (a + b − sign·s)
-    # is used instead. Infinite arguments are fixed up last (inf − inf is NaN).
+    # Strategy: both arguments are divided by m = max(|a|, |b|) so squares and
+    # products neither overflow nor underflow (R-functions are homogeneous of
+    # degree 1: the result is m times that of the scaled pair). s = sqrt((a − b)²
+    # + 2(1 − α)ab) is the root of Eq. 1. Where a + b and sign·s have the same sign
+    # the textbook form adds two like numbers and is exact; elsewhere it cancels,
+    # and the conjugate form 2ab / (a + b − sign·s) is used instead. Products are
+    # written a·b first so the result is exactly symmetric in a and b. Infinite
+    # arguments are fixed up last (inf − inf is NaN).
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        total = a_arr + b_arr
-        radicand = np.maximum((a_arr - b_arr) ** 2 + 2.0 * (1.0 - alpha) * a_arr * b_arr, 0)
+        magnitude = np.maximum(np.abs(a_arr), np.abs(b_arr))
+        magnitude = np.where(np.isfinite(magnitude) & (magnitude > 0), magnitude, dtype.type(1.0))
+        a_s, b_s = a_arr / magnitude, b_arr / magnitude
+        product = a_s * b_s
+        total = a_s + b_s
+        radicand = np.maximum((a_s - b_s) ** 2 + dtype.type(2.0 * (1.0 - alpha)) * product, 0)
         root = np.sqrt(radicand)
         direct = (total + sign * root) / dtype.type(1.0 + alpha)
-        conjugate = 2.0 * a_arr * b_arr / (total - sign * root)
+        conjugate = 2 * product / (total - sign * root)
         # the direct form cancels when total and sign·root have opposite signs
         cancels = (total * sign) < 0
-        out = np.where(cancels & (total - sign * root != 0), conjugate, direct)
+        out = magnitude * np.where(cancels & (total - sign * root != 0), conjugate, direct)
         # an infinite argument: r_and(a, +inf) = a, r_and(a, -inf) = -inf (and mirrored for r_or)
         neutral = np.inf if sign < 0 else -np.inf
         out = np.where(b_arr == neutral, a_arr, out)
@@ -127,9 +137,11 @@ def fold_and(fields: Iterable[ArrayLike], *, alpha: float = 1.0) -> NDArray[np.f
     ndarray
         ``r_and(...r_and(r_and(f0, f1), f2)..., fn)``.
     """
+    alpha = check_alpha(alpha)
     iterator = iter(fields)
     try:
-        result = np.asarray(next(iterator))
+        first = np.asarray(next(iterator))
+        result = first.astype(np.result_type(first, np.float32), copy=False)
     except StopIteration:
         raise InvalidParameterError(
             "fold_and needs at least one field", parameter="fields", value=[]

@@ -321,3 +321,15 @@ def test_check_points_shapes() -> None:
     assert check_points(np.zeros((0, 3))).shape == (0, 3)
     with pytest.raises(InvalidParameterError, match=r"^points must have shape \(n, 3\), got shape \(2, 2, 3\)$"):
         check_points(np.zeros((2, 2, 3)))
+
+
+@pytest.mark.parametrize("pitch", [5e-324, 1e-300])
+def test_vanishing_pitch_is_too_large_not_an_overflow(pitch: float) -> None:
+    with pytest.raises(GridTooLargeError, match=r"more than 16000000 voxels along one axis alone"):
+        Grid.from_bounds([[0, 0, 0], [1, 1, 1]], pitch=pitch)
+
+
+@pytest.mark.parametrize("pitch", [True, "0.5"])
+def test_pitch_must_be_a_number(pitch: object) -> None:
+    with pytest.raises(InvalidParameterError, match=r"pitch must be a positive number"):
+        Grid.from_bounds([[0, 0, 0], [1, 1, 1]], pitch=pitch)  # type: ignore[arg-type]

@@ -278,3 +278,39 @@ def test_fold_and_of_no_fields_is_rejected() -> None:
     assert info.value.parameter == "fields"
     with pytest.raises(InvalidParameterError, match=r"fold_and needs at least one field"):
         fold_and(iter(()), alpha=0.5)
+
+
+@pytest.mark.parametrize("scale", [1e-200, 1e-30, 1.0, 1e30, 1e200])
+@pytest.mark.parametrize("alpha", [0.0, 0.5, 0.9])
+def test_homogeneous_without_overflow_or_underflow(scale: float, alpha: float) -> None:
+    """R-functions are homogeneous of degree 1: extreme magnitudes neither overflow to NaN nor flush to 0."""
+    a, b = 1.0, 0.25
+    base_and, base_or = r_and(a, b, alpha=alpha), r_or(-a, -b, alpha=alpha)
+    np.testing.assert_allclose(r_and(a * scale, b * scale, alpha=alpha), scale * base_and, rtol=1e-12)
+    np.testing.assert_allclose(r_or(-a * scale, -b * scale, alpha=alpha), scale * base_or, rtol=1e-12)
+    assert r_and(a * scale, b * scale, alpha=alpha) > 0
+
+
+def test_float32_extremes_keep_sign() -> None:
+    tiny, huge = np.float32(1e-23), np.float32(1e20)
+    assert r_and(tiny, tiny, alpha=0.9) > 0
+    assert np.isfinite(r_and(huge, huge, alpha=0.5))
+
+
+def test_exactly_commutative() -> None:
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(2, 100_000))
+    np.testing.assert_array_equal(r_and(a, b, alpha=0.37), r_and(b, a, alpha=0.37))
+    np.testing.assert_array_equal(r_or(a, b, alpha=0.37), r_or(b, a, alpha=0.37))
+
+
+def test_fold_and_checks_alpha_even_for_one_field() -> None:
+    with pytest.raises(InvalidParameterError, match=r"alpha must lie in \[0, 1\], got 5"):
+        fold_and([np.array([1, 2])], alpha=5)
+    assert fold_and([np.array([1, 2])]).dtype == np.float64
+
+
+@pytest.mark.parametrize("alpha", [True, "0.5"])
+def test_alpha_must_be_a_number(alpha: object) -> None:
+    with pytest.raises(InvalidParameterError, match=r"alpha must be a number in \[0, 1\]"):
+        r_and(1.0, 2.0, alpha=alpha)  # type: ignore[arg-type]
