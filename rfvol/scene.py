@@ -425,7 +425,7 @@ def _obstacles_from_spec(
     if "weight" in spec and "angle" in spec:
         raise SceneFileError(f"obstacle {oid!r}: give weight or angle, not both", parameter="weight", value=oid)
     weight = weight_from_angle(spec["angle"]) if "angle" in spec else check_weight(spec.get("weight", 1.0))
-    transform = check_transform(spec.get("transform", np.eye(4)))
+    transform = check_transform(spec.get("transform", np.eye(4)), parameter=f"obstacle {oid!r} transform")
     split = spec.get("split", False)
     if not isinstance(split, bool):
         raise SceneFileError(f"obstacle {oid!r}: split must be true or false, got {split!r}", parameter="split", value=split)

@@ -506,7 +506,7 @@ def test_a_huge_resolution_is_accepted_without_allocating() -> None:
 
 def test_non_rigid_transform_is_rejected_in_a_scene() -> None:
     scale = [[2, 0, 0, 0], [0, 2, 0, 0], [0, 0, 2, 0], [0, 0, 0, 1]]
-    with pytest.raises(InvalidParameterError, match=r"^transform must be rigid .*scale the mesh itself instead"):
+    with pytest.raises(InvalidParameterError, match=r"^obstacle 'thing' transform must be rigid .*scale the mesh itself instead"):
         scene_from_dict(one_obstacle(transform=scale))
 
 
@@ -515,7 +515,7 @@ def test_nan_transform_is_rejected_in_a_scene() -> None:
     transform[1][3] = math.nan
     with pytest.raises(
         InvalidParameterError,
-        match=r"^transform must be finite, got \[\[1\.0, 0\.0, 0\.0, 0\.0\], \[0\.0, 1\.0, 0\.0, nan\]",
+        match=r"^obstacle 'thing' transform must be finite, got \[\[1\.0, 0\.0, 0\.0, 0\.0\], \[0\.0, 1\.0, 0\.0, nan\]",
     ):
         scene_from_dict(one_obstacle(transform=transform))
 
