@@ -3,13 +3,13 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: setup check lint test demo
+.PHONY: setup check lint test demo serve
 
 setup:
 	bash .ci/setup
 
 lint: setup
-	$(BIN)/ruff check rfvol tests bench meshes
+	$(BIN)/ruff check rfvol service tests bench meshes
 	$(BIN)/mypy
 
 test: setup
@@ -19,3 +19,6 @@ check: lint test
 
 demo: setup
 	$(BIN)/rfvol demo
+
+serve: setup
+	$(BIN)/rfvol-service

@@ -49,6 +49,7 @@ from rfvol.rfunctions import check_alpha
 from rfvol.roadmap import Roadmap, build_roadmap
 from rfvol.scene import Scene, check_tau
 from rfvol.segments import polyline_length, sample_polyline, segment_is_free
+from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.tolerance import TOL
 from rfvol.zones import medial_zone
 
@@ -267,6 +268,39 @@ class Planner:
             labels=["bounds", *self.fields.ids],
             clearance=self.fields.clearance,
         )
+
+    def slice(
+        self,
+        quantity: str = "field",
+        *,
+        axis: str = "z",
+        index: int | None = None,
+        alpha: float | None = None,
+        tau: float | None = None,
+    ) -> Slice:
+        """One layer of ``F_alpha`` (``'field'``), the exact clearance or the zone mask.
+
+        Parameters
+        ----------
+        quantity : {'field', 'clearance', 'zone'}
+        axis : {'x', 'y', 'z'}
+        index : int, optional
+            Layer along ``axis`` (default the middle one).
+        alpha, tau : float, optional
+            Zone settings (default the scene's); ignored for the clearance.
+        """
+        alpha = check_alpha(self.scene.alpha if alpha is None else alpha)
+        tau = check_tau(self.scene.tau if tau is None else tau)
+        check_quantity(quantity)
+        layer = self.grid.shape[check_axis(axis)] // 2 if index is None else index
+        volume: NDArray[Any]
+        if quantity == "field":
+            volume = self.field(alpha=alpha)
+        elif quantity == "clearance":
+            volume = self.fields.clearance
+        else:
+            volume = self.zone(alpha=alpha, tau=tau) & self.region(0.0)
+        return take_slice(volume, self.grid, quantity=quantity, axis=axis, index=layer)
 
     # ------------------------------------------------------------------ plan
     def plan(

@@ -196,15 +196,20 @@ def check_tau(tau: float) -> float:
     return value
 
 
+WEIGHT_RANGE = (1e-6, 1e6)
+"""Weights λ allowed: wide enough for any tilt of the field, narrow enough that λ·d stays a float32."""
+
+
 def check_weight(weight: Any, *, parameter: str = "weight") -> float:
-    """Check a weight λ is a finite number > 0."""
+    """Check a weight λ is a number in :data:`WEIGHT_RANGE`."""
     try:
         value = float(weight)
     except (TypeError, ValueError):
         value = math.nan
-    if isinstance(weight, bool) or not math.isfinite(value) or value <= 0:
+    low, high = WEIGHT_RANGE
+    if isinstance(weight, bool) or not low <= value <= high:
         raise InvalidParameterError(
-            f"{parameter} must be a finite number > 0, got {weight!r}", parameter=parameter, value=weight
+            f"{parameter} must be a number > 0 (from {low:g} to {high:g}), got {weight!r}", parameter=parameter, value=weight
         )
     return value
 
@@ -219,7 +224,7 @@ def weight_from_angle(angle: Any) -> float:
         raise InvalidParameterError(
             f"angle must be in degrees, 0 < angle < 90, got {angle!r}", parameter="angle", value=angle
         )
-    return math.tan(math.radians(theta))
+    return check_weight(math.tan(math.radians(theta)), parameter=f"tan(angle) for angle {angle!r}")
 
 
 def check_transform(transform: ArrayLike, *, parameter: str = "transform") -> NDArray[np.float64]:

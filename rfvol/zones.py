@@ -67,4 +67,5 @@ def medial_zone(field: NDArray[np.floating], *, pitch: float, tau: float) -> NDA
     """
     if not tau >= 0:
         raise InvalidParameterError(f"tau must be >= 0, got {tau!r}", parameter="tau", value=tau)
-    return (field > 0) & (crest_measure(field, pitch=pitch) >= tau)
+    # compared in float64: a tau beyond float32's range must not overflow, it just selects nothing
+    return (field > 0) & (crest_measure(field, pitch=pitch) >= np.float64(tau))

@@ -69,3 +69,10 @@ def test_zone_errors() -> None:
         laplacian(np.ones((3, 3)), pitch=1.0)
     with pytest.raises(InvalidParameterError, match=r"pitch must be > 0, got 0"):
         laplacian(np.ones((3, 3, 3)), pitch=0)
+
+
+def test_zone_threshold_beyond_float32_selects_nothing(slot_planner: Planner) -> None:
+    field = slot_planner.field(alpha=0.9)
+    assert not medial_zone(field, pitch=slot_planner.grid.pitch, tau=1e300).any()
+    crest = -laplacian(field, pitch=slot_planner.grid.pitch) * field
+    assert np.array_equal(medial_zone(field, pitch=slot_planner.grid.pitch, tau=0.0), (field > 0) & (crest >= 0))

@@ -167,7 +167,7 @@ def test_wall_across_the_domain_separates_start_and_goal() -> None:
         ({"tau": -0.1}, r"tau must be a number >= 0, got -0\.1"),
         ({"outside_penalty": 0.5}, r"outside_penalty must be >= 1, got 0\.5"),
         ({"weights": {"nope": 2.0}}, r"weights name unknown obstacles \['nope'\]"),
-        ({"weights": {"left": 0.0}}, r"weights\['left'\] must be a finite number > 0, got 0\.0"),
+        ({"weights": {"left": 0.0}}, r"weights\['left'\] must be a number > 0 \(from 1e-06 to 1e\+06\), got 0\.0"),
         ({"via": "abc"}, r"via must be a list of points"),
     ],
 )

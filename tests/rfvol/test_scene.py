@@ -375,10 +375,15 @@ def test_angle_out_of_range_is_rejected(angle: object) -> None:
         scene_from_dict(one_obstacle(angle=angle))
 
 
-@pytest.mark.parametrize("weight", [0, -1.0, math.inf, math.nan, "heavy", False])
+@pytest.mark.parametrize("weight", [0, -1.0, math.inf, math.nan, "heavy", False, 1e7, 1e-7, 1e300])
 def test_weight_must_be_positive_and_finite(weight: object) -> None:
-    with pytest.raises(InvalidParameterError, match=r"^weight must be a finite number > 0, got "):
+    with pytest.raises(InvalidParameterError, match=r"^weight must be a number > 0 \(from 1e-06 to 1e\+06\), got "):
         scene_from_dict(one_obstacle(weight=weight))
+
+
+def test_angle_whose_weight_is_out_of_range_is_rejected() -> None:
+    with pytest.raises(InvalidParameterError, match=r"^tan\(angle\) for angle 1e-09 must be a number > 0"):
+        scene_from_dict(one_obstacle(angle=1e-9))
 
 
 def test_obstacles_are_sorted_by_id() -> None:
@@ -487,7 +492,7 @@ def test_malformed_scenes_are_rejected(data: object, message: str) -> None:
     [
         ({"bounds": BOUNDS, "alpha": 1.5}, r"^alpha must lie in \[0, 1\], got 1\.5$"),
         ({"bounds": BOUNDS, "tau": -1}, r"^tau must be a number >= 0, got -1$"),
-        ({"bounds": BOUNDS, "boundary_weight": 0}, r"^boundary_weight must be a finite number > 0, got 0$"),
+        ({"bounds": BOUNDS, "boundary_weight": 0}, r"^boundary_weight must be a number > 0 \(from 1e-06 to 1e\+06\), got 0$"),
         ({"bounds": BOUNDS, "resolution": 1}, r"^resolution must be between 2 and 100000 voxels, got 1$"),
         ({"bounds": BOUNDS, "resolution": 8, "pitch": 0.5}, r"^give exactly one of resolution and pitch"),
         ({"bounds": [[0, 0, 0], [0, 1, 1]]}, r"^bounds must have max > min on every axis"),
@@ -561,7 +566,7 @@ def test_moved_and_reweighted_check_their_arguments() -> None:
     assert obstacle.reweighted(3.0).weight == 3.0
     with pytest.raises(InvalidParameterError, match=r"^transform must be rigid"):
         obstacle.moved(np.diag([1.0, 2.0, 1.0, 1.0]))
-    with pytest.raises(InvalidParameterError, match=r"^weight must be a finite number > 0, got -2$"):
+    with pytest.raises(InvalidParameterError, match=r"^weight must be a number > 0 \(from 1e-06 to 1e\+06\), got -2$"):
         obstacle.reweighted(-2)
 
 

@@ -1,0 +1,89 @@
+"""The HTTP service's overhead: create + plan on OMPL.app's Home through the API vs the library.
+
+Run from the repository root: ``.venv/bin/python bench/service_http.py [RESOLUTION]``.
+In one process it times, on the same scene and query: the library (``Planner`` build, warm
+``plan``, build + first plan), and the service through FastAPI's TestClient on a throw-away database (``POST /scenes``
+until ready, warm ``POST /scenes/{id}/plans``, a plan right after ``PATCH`` of the obstacle).
+Prints medians of --repeat runs and the ratio HTTP ÷ library.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from fastapi.testclient import TestClient
+
+from rfvol.planner import Planner
+from rfvol.scene import load_scene
+from service.app import create_app
+from service.config import Settings
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def median_seconds(work, repeat: int) -> float:  # noqa: ANN001 - any callable
+    times = []
+    for _ in range(repeat):
+        started = time.perf_counter()
+        work()
+        times.append(time.perf_counter() - started)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("resolution", nargs="?", type=int, default=128)
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args()
+    spec = json.loads((ROOT / "meshes" / "ompl_home.json").read_text())
+    spec["resolution"] = args.resolution
+    query = {k: spec["query"][k] for k in ("start", "goal")}
+    scene = dataclasses.replace(load_scene(ROOT / "meshes" / "ompl_home.json"), resolution=args.resolution)
+
+    planner = Planner(scene)
+    library_build = median_seconds(lambda: Planner(scene), args.repeat)
+    planner.plan(query["start"], query["goal"])
+    library_plan = median_seconds(lambda: planner.plan(query["start"], query["goal"]), args.repeat)
+    library_cold = median_seconds(lambda: Planner(scene).plan(query["start"], query["goal"]), args.repeat)
+
+    with tempfile.TemporaryDirectory() as folder:
+        settings = Settings(database=Path(folder) / "bench.sqlite3", sync_build_voxels=10**9)
+        with TestClient(create_app(settings)) as client:
+            sid = ""
+
+            def create() -> None:
+                nonlocal sid
+                response = client.post("/scenes", json=spec)
+                assert response.status_code == 201, response.text
+                sid = response.json()["id"]
+
+            http_build = median_seconds(create, args.repeat)
+            client.post(f"/scenes/{sid}/plans", json=query)
+            http_plan = median_seconds(lambda: client.post(f"/scenes/{sid}/plans", json=query).raise_for_status(), args.repeat)
+            moves = iter(range(1, 10**6))
+
+            def move_and_plan() -> None:
+                dz = next(moves) * 1e-3
+                transform = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, dz], [0, 0, 0, 1]]
+                client.patch(f"/scenes/{sid}/obstacles/home", json={"transform": transform}).raise_for_status()
+                client.post(f"/scenes/{sid}/plans", json=query).raise_for_status()
+
+            http_change = median_seconds(move_and_plan, args.repeat)
+
+    shape = "×".join(map(str, planner.grid.shape))
+    print(f"OMPL Home at {shape} voxels, medians of {args.repeat}:")
+    print("| step | library s | HTTP s | HTTP ÷ library |")
+    print("|---|---|---|---|")
+    print(f"| build (POST /scenes, 201) | {library_build:.2f} | {http_build:.2f} | {http_build / library_build:.2f} |")
+    print(f"| warm plan (POST /plans) | {library_plan:.3f} | {http_plan:.3f} | {http_plan / library_plan:.2f} |")
+    print(f"| move obstacle + plan (PATCH, POST /plans) vs new Planner + first plan | {library_cold:.2f} | {http_change:.2f} | {http_change / library_cold:.2f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,70 @@
+"""The application factory: ``create_app(settings)``.
+
+Nothing is created at import time. The app opens the store and the registry
+when it starts (queueing again builds a previous run left unfinished) and
+cancels builds and closes the store when it stops.
+"""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import Depends, FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+
+import rfvol
+from service.config import Settings
+from service.deps import require_api_key
+from service.limits import BodyLimit
+from service.problems import install_problem_handlers
+from service.registry import Registry
+from service.routes import health, inspect, meshes, obstacles, plans, scenes
+from service.store import Store
+
+__all__ = ["create_app"]
+
+_DESCRIPTION = """Collision-free paths that keep their distance from triangle-mesh obstacles:
+R-function fields over a voxel grid, medial zones, Dijkstra through ordered via sites,
+live obstacle changes. Errors are RFC 9457 problem details (`GET /problems`)."""
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the rfvol service.
+
+    Parameters
+    ----------
+    settings : Settings, optional
+        Defaults to ``Settings()``, read from the ``RFVOL_*`` environment.
+    """
+    settings = settings if settings is not None else Settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        store = Store(settings.database)
+        registry = Registry(settings, store)
+        app.state.store, app.state.registry = store, registry
+        registry.resume()
+        try:
+            yield
+        finally:
+            registry.close()
+            store.close()
+
+    app = FastAPI(title="rfvol", version=rfvol.__version__, description=_DESCRIPTION, lifespan=lifespan)
+    app.state.settings = settings
+    install_problem_handlers(app)
+    app.include_router(health.router)
+    secured = [Depends(require_api_key)]
+    for module in (meshes, scenes, obstacles, plans, inspect):
+        app.include_router(module.router, dependencies=secured)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST", "PATCH", "DELETE"],
+            allow_headers=["Content-Type", "X-API-Key"],
+            expose_headers=["Location", "Retry-After"],
+        )
+    app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes)
+    return app

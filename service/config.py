@@ -1,0 +1,51 @@
+"""Service settings, read from ``RFVOL_*`` environment variables.
+
+Nothing is read at import time: :func:`service.app.create_app` takes a
+:class:`Settings` (tests pass one explicitly; the console entry point builds
+one from the environment).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+__all__ = ["Settings", "BUNDLED_MESHES"]
+
+BUNDLED_MESHES = Path(__file__).resolve().parent.parent / "meshes"
+"""The sample meshes shipped with the project (``meshes/`` beside ``service/``)."""
+
+
+class Settings(BaseSettings):
+    """Every knob of the service; the environment variable is ``RFVOL_`` + the upper-case name."""
+
+    model_config = SettingsConfigDict(env_prefix="RFVOL_", extra="ignore", frozen=True)
+
+    host: str = Field(default="127.0.0.1", description="Address uvicorn listens on.")
+    port: int = Field(default=8000, ge=1, le=65535, description="Port uvicorn listens on.")
+    database: Path = Field(default=Path("rfvol.sqlite3"), description="SQLite file holding meshes, scenes, versions and plans.")
+    meshes_dir: Path = Field(default=BUNDLED_MESHES, description="Directory of bundled meshes served by GET /meshes.")
+    backend: Literal["auto", "open3d", "reference"] = Field(default="auto", description="Distance backend for scene builds.")
+    max_voxels: int = Field(default=4_000_000, ge=1, description="Largest grid a scene may ask for (checked before allocation).")
+    sync_build_voxels: int = Field(
+        default=300_000,
+        ge=0, description="Scenes up to this many voxels are built before POST /scenes answers 201; larger ones answer 202."
+    )
+    max_upload_bytes: int = Field(default=64 * 2**20, ge=1, description="Largest request body (mesh upload or JSON) in bytes.")
+    max_triangles: int = Field(default=2_000_000, ge=1, description="Most triangles in one uploaded mesh.")
+    max_obstacles: int = Field(default=64, ge=1, description="Most obstacles in one scene.")
+    max_builds: int = Field(default=1, ge=1, description="Scene builds running at once.")
+    max_queued_builds: int = Field(default=8, ge=0, description="Builds waiting for a worker before new ones are refused with 503.")
+    plan_workers: int = Field(default=2, ge=1, description="Threads answering plan, roadmap and slice requests.")
+    loaded_scenes: int = Field(default=8, ge=1, description="Built scenes kept in memory; others are rebuilt on demand.")
+    api_key: str | None = Field(default=None, description="When set, every request except /health needs header X-API-Key with this value.")
+    cors_origins: list[str] = Field(default_factory=list, description="Origins allowed by CORS (JSON list); empty turns CORS off.")
+
+    @field_validator("api_key", mode="before")
+    @classmethod
+    def _empty_key_is_none(cls, value: object) -> object:
+        """``RFVOL_API_KEY=`` (empty, as compose passes an unset variable) turns the key off."""
+        return None if value == "" else value

@@ -1,0 +1,59 @@
+"""Request dependencies: the app's settings, store and registry; the API key; scene lookup."""
+
+from __future__ import annotations
+
+import secrets
+from typing import Annotated
+
+from fastapi import Depends, Header, Path, Request
+
+from service.config import Settings
+from service.problems import NotFound, Unauthorized
+from service.registry import Registry
+from service.store import SceneRecord, Store
+
+__all__ = ["SettingsDep", "StoreDep", "RegistryDep", "SceneDep", "require_api_key"]
+
+
+def _settings(request: Request) -> Settings:
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+def _store(request: Request) -> Store:
+    store: Store = request.app.state.store
+    return store
+
+
+def _registry(request: Request) -> Registry:
+    registry: Registry = request.app.state.registry
+    return registry
+
+
+SettingsDep = Annotated[Settings, Depends(_settings)]
+StoreDep = Annotated[Store, Depends(_store)]
+RegistryDep = Annotated[Registry, Depends(_registry)]
+
+
+def require_api_key(
+    settings: SettingsDep,
+    x_api_key: Annotated[str | None, Header(description="Needed when the service sets RFVOL_API_KEY")] = None,
+) -> None:
+    """Refuse the request unless ``X-API-Key`` matches the configured key (when one is set)."""
+    if settings.api_key is None:
+        return
+    if x_api_key is None or not secrets.compare_digest(x_api_key.encode(), settings.api_key.encode()):
+        raise Unauthorized(
+            "this service needs header X-API-Key" + (" (the key given is wrong)" if x_api_key is not None else ""),
+            headers={"WWW-Authenticate": "ApiKey"},
+        )
+
+
+def _scene(store: StoreDep, scene_id: Annotated[str, Path(max_length=100)]) -> SceneRecord:
+    record = store.scene(scene_id)
+    if record is None:
+        raise NotFound(f"no scene {scene_id!r}; GET /scenes lists them", extra={"scene_id": scene_id})
+    return record
+
+
+SceneDep = Annotated[SceneRecord, Depends(_scene)]

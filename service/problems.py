@@ -1,0 +1,248 @@
+"""Errors as RFC 9457 problem details (``application/problem+json``), in one table.
+
+The library raises :class:`rfvol.errors.RfvolError` subclasses that know nothing
+of HTTP; the service adds its own :class:`ServiceError` subclasses (unknown
+scene, upload too large, ...). :data:`LIBRARY_PROBLEMS` maps each library class
+to a status and title, and :func:`install_problem_handlers` registers every
+handler in one loop. A body always carries ``type``, ``title``, ``status``,
+``detail`` and ``instance``, plus ``kind`` and the error's own fields
+(``parameter``, ``value``, the blocked point's ``clearance``, the failing
+``leg``...).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from rfvol.errors import (
+    GridTooLargeError,
+    InvalidParameterError,
+    MeshError,
+    NoPathError,
+    PointBlockedError,
+    PointOutsideBoundsError,
+    RfvolError,
+    SceneFileError,
+)
+from service.schemas import json_safe
+
+__all__ = [
+    "PROBLEM_JSON",
+    "LIBRARY_PROBLEMS",
+    "ServiceError",
+    "NotFound",
+    "PayloadTooLarge",
+    "Unauthorized",
+    "SceneNotReady",
+    "Busy",
+    "Conflict",
+    "LimitExceeded",
+    "problem_response",
+    "install_problem_handlers",
+    "problem_types",
+]
+
+PROBLEM_JSON = "application/problem+json"
+_log = logging.getLogger("rfvol.service")
+
+LIBRARY_PROBLEMS: dict[type[RfvolError], tuple[int, str]] = {
+    PointBlockedError: (422, "A site is too close to an obstacle"),
+    NoPathError: (422, "No collision-free path"),
+    PointOutsideBoundsError: (422, "A site lies outside the bounds"),
+    GridTooLargeError: (422, "The grid is too large"),
+    SceneFileError: (422, "The scene description is invalid"),
+    MeshError: (422, "The mesh cannot be used"),
+    InvalidParameterError: (422, "A parameter is invalid"),
+    RfvolError: (422, "The request cannot be planned"),
+}
+"""Library error class → (HTTP status, title); the most specific class wins."""
+
+
+class ServiceError(Exception):
+    """An error of the service itself (not of the library).
+
+    Parameters
+    ----------
+    message : str
+        The problem's ``detail``.
+    extra : mapping, optional
+        Further members of the problem body.
+    headers : mapping, optional
+        Response headers (``Retry-After``...).
+    """
+
+    status = 400
+    kind = "bad_request"
+    title = "Bad request"
+
+    def __init__(self, message: str, *, extra: Mapping[str, Any] | None = None, headers: Mapping[str, str] | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.extra = dict(extra or {})
+        self.headers = dict(headers or {})
+
+
+class NotFound(ServiceError):
+    """An unknown scene, obstacle, mesh or plan."""
+
+    status, kind, title = 404, "not_found", "Not found"
+
+
+class PayloadTooLarge(ServiceError):
+    """A request body over the upload limit."""
+
+    status, kind, title = 413, "payload_too_large", "Request body too large"
+
+
+class Unauthorized(ServiceError):
+    """A missing or wrong API key."""
+
+    status, kind, title = 401, "unauthorized", "API key missing or wrong"
+
+
+class SceneNotReady(ServiceError):
+    """The scene is still building, or its build failed."""
+
+    status, kind, title = 409, "scene_not_ready", "The scene is not ready"
+
+
+class Busy(ServiceError):
+    """The build queue is full."""
+
+    status, kind, title = 503, "busy", "Too many builds queued"
+
+
+class Conflict(ServiceError):
+    """The scene changed while a change to it was being made."""
+
+    status, kind, title = 409, "conflict", "The scene changed meanwhile"
+
+
+class LimitExceeded(ServiceError):
+    """A request over a configured limit (obstacles, triangles)."""
+
+    status, kind, title = 422, "limit_exceeded", "Over a configured limit"
+
+
+_SERVICE_ERRORS: tuple[type[ServiceError], ...] = (NotFound, PayloadTooLarge, Unauthorized, SceneNotReady, Busy, Conflict, LimitExceeded)
+
+
+def problem_types() -> dict[str, dict[str, Any]]:
+    """Every problem ``kind`` this service answers with: its status and title."""
+    kinds: dict[str, dict[str, Any]] = {}
+    for cls, (status, title) in LIBRARY_PROBLEMS.items():
+        kinds[cls.kind] = {"status": status, "title": title}
+    for err in _SERVICE_ERRORS:
+        kinds[err.kind] = {"status": err.status, "title": err.title}
+    kinds["validation_error"] = {"status": 422, "title": "The request does not match the schema"}
+    kinds["http_error"] = {"status": 400, "title": "HTTP error (unknown route, wrong method...)"}
+    kinds["internal_error"] = {"status": 500, "title": "Internal error"}
+    return kinds
+
+
+def problem_response(
+    request: Request,
+    *,
+    status: int,
+    kind: str,
+    title: str,
+    detail: str,
+    extra: Mapping[str, Any] | None = None,
+    headers: Mapping[str, str] | None = None,
+) -> JSONResponse:
+    """A problem-details response; every extra member is made JSON-safe (no NaN)."""
+    body: dict[str, Any] = {
+        "type": f"/problems/{kind}",
+        "title": title,
+        "status": status,
+        "detail": detail,
+        "instance": request.url.path,
+        "kind": kind,
+    }
+    for key, value in json_safe(dict(extra or {})).items():
+        body.setdefault(key, value)  # an error's fields never replace the standard members
+    return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON, headers=dict(headers or {}))
+
+
+def _library_fields(exc: RfvolError) -> dict[str, Any]:
+    fields: dict[str, Any] = {"parameter": exc.parameter, "value": exc.value}
+    if isinstance(exc, PointBlockedError):
+        fields.update(clearance=exc.clearance, radius=exc.radius, obstacle=exc.obstacle)
+    if isinstance(exc, NoPathError):
+        fields.update(leg=exc.leg, separated=exc.separated)
+    return fields
+
+
+def _status_of(exc: RfvolError) -> tuple[int, str]:
+    for cls in type(exc).__mro__:
+        if cls in LIBRARY_PROBLEMS:
+            return LIBRARY_PROBLEMS[cls]  # type: ignore[index]
+    return LIBRARY_PROBLEMS[RfvolError]
+
+
+def install_problem_handlers(app: FastAPI) -> None:
+    """Register the problem handlers: library errors, service errors, validation, HTTP, the rest."""
+
+    async def library(request: Request, exc: Exception) -> JSONResponse:
+        assert isinstance(exc, RfvolError)
+        status, title = _status_of(exc)
+        return problem_response(request, status=status, kind=exc.kind, title=title, detail=exc.message, extra=_library_fields(exc))
+
+    async def service(request: Request, exc: Exception) -> JSONResponse:
+        assert isinstance(exc, ServiceError)
+        return problem_response(
+            request, status=exc.status, kind=exc.kind, title=exc.title, detail=exc.message, extra=exc.extra, headers=exc.headers
+        )
+
+    async def validation(request: Request, exc: Exception) -> JSONResponse:
+        assert isinstance(exc, RequestValidationError)
+        errors = [
+            {"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))} for e in exc.errors()
+        ]
+        where = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in errors[:5])
+        return problem_response(
+            request,
+            status=422,
+            kind="validation_error",
+            title="The request does not match the schema",
+            detail=where or "invalid request",
+            extra={"errors": errors},
+        )
+
+    async def http(request: Request, exc: Exception) -> JSONResponse:
+        assert isinstance(exc, StarletteHTTPException)
+        if exc.status_code == 413:
+            return problem_response(
+                request, status=413, kind=PayloadTooLarge.kind, title=PayloadTooLarge.title, detail=str(exc.detail)
+            )
+        return problem_response(
+            request,
+            status=exc.status_code,
+            kind="http_error",
+            title=str(exc.detail) if exc.status_code != 404 else "Not found",
+            detail=str(exc.detail),
+            headers=exc.headers,
+        )
+
+    async def internal(request: Request, exc: Exception) -> JSONResponse:
+        _log.exception("unexpected error answering %s %s", request.method, request.url.path, exc_info=exc)
+        return problem_response(
+            request, status=500, kind="internal_error", title="Internal error", detail=f"{type(exc).__name__}; see the server log"
+        )
+
+    handlers: list[tuple[type[Exception], Any]] = [
+        (RfvolError, library),
+        (ServiceError, service),
+        (RequestValidationError, validation),
+        (StarletteHTTPException, http),
+        (Exception, internal),
+    ]
+    for exc_class, handler in handlers:
+        app.add_exception_handler(exc_class, handler)

@@ -1,0 +1,61 @@
+"""``/scenes/{id}/plans``: plan a path on the scene's current version; read plans back."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Query
+from fastapi import Path as PathParam
+from fastapi.responses import JSONResponse
+
+from service.deps import RegistryDep, SceneDep, StoreDep
+from service.problems import NotFound
+from service.schemas import PlanOut, PlanRequest, json_safe
+from service.store import PlanRecord
+
+router = APIRouter(prefix="/scenes/{scene_id}/plans", tags=["plans"])
+
+
+def _view(plan: PlanRecord) -> dict[str, Any]:
+    return {"id": plan.id, "scene_id": plan.scene_id, "version": plan.version, "created": plan.created, **plan.result}
+
+
+@router.post("", status_code=201, response_model=PlanOut, summary="Plan a path (start, goal, ordered via sites, radius, mode, α, weights)")
+def create_plan(body: PlanRequest, record: SceneDep, store: StoreDep, registry: RegistryDep) -> JSONResponse:
+    planner, _ = registry.planner(record)
+    result = registry.run(
+        lambda: planner.plan(
+            body.start,
+            body.goal,
+            via=body.via,
+            radius=body.radius,
+            mode=body.mode,
+            alpha=body.alpha,
+            tau=body.tau,
+            weights=body.weights,
+            outside_penalty=body.outside_penalty,
+            clearance_weight=body.clearance_weight,
+            smooth=body.smooth,
+        )
+    )
+    plan = store.add_plan(record.id, record.version, json_safe(body.model_dump()), json_safe(result.as_dict()))
+    return JSONResponse(_view(plan), status_code=201, headers={"Location": f"/scenes/{record.id}/plans/{plan.id}"})
+
+
+@router.get("", summary="The latest plans of a scene, newest first (without their paths)")
+def list_plans(
+    record: SceneDep, store: StoreDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100
+) -> list[dict[str, Any]]:
+    keys = ("length", "min_clearance", "zone_fraction", "mode", "radius")
+    return [
+        {"id": p.id, "version": p.version, "created": p.created, "request": p.request, **{k: p.result.get(k) for k in keys}}
+        for p in store.plans(record.id, limit=limit)
+    ]
+
+
+@router.get("/{plan_id}", response_model=PlanOut, summary="One stored plan")
+def get_plan(record: SceneDep, store: StoreDep, plan_id: Annotated[str, PathParam(max_length=100)]) -> dict[str, Any]:
+    plan = store.plan(record.id, plan_id)
+    if plan is None:
+        raise NotFound(f"scene {record.id!r} has no plan {plan_id!r}", extra={"scene_id": record.id, "plan_id": plan_id})
+    return _view(plan)

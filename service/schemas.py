@@ -1,0 +1,204 @@
+"""Request and response bodies, and the one place numpy values become JSON.
+
+The scene body is the library's scene file (see :mod:`rfvol.scene`); these
+models give it a documented schema and reject unknown keys, and the library
+then checks every value (ranges, shapes, meshes) and names what is wrong.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+__all__ = [
+    "json_safe",
+    "Point",
+    "ObstacleSpec",
+    "SceneSpec",
+    "ObstaclePatch",
+    "PlanRequest",
+    "MeshOut",
+    "SceneOut",
+    "PlanOut",
+    "Health",
+]
+
+
+def json_safe(value: Any, *, depth: int = 0) -> Any:
+    """``value`` as plain JSON: numpy to lists and numbers, non-finite floats to strings.
+
+    JSON has no NaN or infinity; a problem body that echoes a client's ``NaN``
+    says ``"nan"``. Anything else unknown becomes its (truncated) ``repr``.
+    """
+    if depth > 20:
+        return "..."
+    if value is None or isinstance(value, bool | str | int):
+        return value
+    if isinstance(value, float | np.floating):
+        number = float(value)
+        return number if math.isfinite(number) else str(number)
+    if isinstance(value, np.integer | np.bool_):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist(), depth=depth + 1)
+    if isinstance(value, Mapping):
+        return {str(k): json_safe(v, depth=depth + 1) for k, v in value.items()}
+    if isinstance(value, list | tuple | set | frozenset):
+        return [json_safe(v, depth=depth + 1) for v in value]
+    text = repr(value)
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+Point = Annotated[list[float], Field(min_length=3, max_length=3, description="[x, y, z]")]
+Matrix = Annotated[
+    list[Annotated[list[float], Field(min_length=4, max_length=4)]],
+    Field(min_length=4, max_length=4, description="4×4 rigid transform, row-major"),
+]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class ObstacleSpec(_Strict):
+    """One obstacle of a scene: a mesh (uploaded id or bundled file name) or a primitive."""
+
+    id: Annotated[str, Field(min_length=1, max_length=200)] | None = None
+    mesh: Annotated[str, Field(min_length=1, max_length=200, description="Uploaded mesh id or bundled mesh name")] | None = None
+    primitive: dict[str, Any] | None = Field(None, description='{"type": "box", "extents": [...]} | sphere radius | cylinder radius, height')
+    transform: Matrix | None = None
+    weight: float | None = Field(None, description="λ > 0: above 1 attracts the skeleton, below 1 repels it")
+    angle: float | None = Field(None, description="θ in degrees, λ = tan θ (instead of weight)")
+    split: bool | None = Field(None, description="Make each connected part its own obstacle (ids id.0, id.1, ...)")
+
+
+class SceneSpec(_Strict):
+    """The scene file of the library: bounds, grid, defaults and obstacles."""
+
+    bounds: Annotated[list[Point], Field(min_length=2, max_length=2, description="[[xmin, ymin, zmin], [xmax, ymax, zmax]]")]
+    resolution: int | None = Field(None, description="Voxels along the longest side (default 64)")
+    pitch: float | None = Field(None, description="Voxel size (instead of resolution)")
+    alpha: float | None = Field(None, description="R-function parameter of the medial zone, 0 < α ≤ 1 (default 0.9)")
+    tau: float | None = Field(None, description="Zone threshold on −ΔF·F (default 0.5)")
+    boundary_weight: float | None = None
+    name: Annotated[str, Field(max_length=200)] | None = None
+    obstacles: Annotated[list[ObstacleSpec], Field(max_length=10_000)] = []
+    query: dict[str, Any] | None = Field(None, description="A sample query kept with the scene (start, goal, via, radius)")
+
+    def to_library(self) -> dict[str, Any]:
+        """The scene-file dict, without the keys the client left out."""
+        return self.model_dump(exclude_none=True)
+
+
+class ObstaclePatch(_Strict):
+    """A change to one obstacle: move it, re-weight it, or both."""
+
+    transform: Matrix | None = None
+    weight: float | None = None
+    angle: float | None = None
+
+    @model_validator(mode="after")
+    def _one_change(self) -> ObstaclePatch:
+        if self.transform is None and self.weight is None and self.angle is None:
+            raise ValueError("give transform, weight or angle")
+        if self.weight is not None and self.angle is not None:
+            raise ValueError("give weight or angle, not both")
+        return self
+
+
+class PlanRequest(_Strict):
+    """A path query on a scene."""
+
+    start: Point
+    goal: Point
+    via: Annotated[list[Point], Field(max_length=256)] = []
+    radius: float = Field(0.0, description="Ball radius r ≥ 0 (0: a point robot)")
+    mode: Literal["zone", "skeleton", "shortest"] = "zone"
+    alpha: float | None = Field(None, description="Default: the scene's α (skeleton mode uses 1)")
+    tau: float | None = None
+    weights: dict[str, float] = Field(default_factory=dict, description="Per-obstacle λ overrides by obstacle id")
+    outside_penalty: float = 30.0
+    clearance_weight: float = 1.0
+    smooth: bool = True
+
+
+class MeshOut(BaseModel):
+    """A mesh the scenes may name: bundled (id = file name) or uploaded."""
+
+    id: str
+    kind: Literal["bundled", "uploaded"]
+    name: str
+    file_type: str
+    triangles: int
+    bounds: list[list[float]]
+    watertight: bool
+
+
+class ObstacleOut(BaseModel):
+    """One obstacle as the planner sees it (a split obstacle shows one entry per part)."""
+
+    id: str
+    spec_id: str
+    source: str
+    weight: float
+    watertight: bool
+    triangles: int
+    transform: list[list[float]]
+    bounds: list[list[float]]
+
+
+class SceneOut(BaseModel):
+    """A scene at its current version, with its build state."""
+
+    id: str
+    name: str
+    version: int
+    status: Literal["building", "ready", "failed"]
+    progress: float = Field(description="0 to 1 while building; 1 when ready")
+    stage: str = ""
+    error: str | None = None
+    loaded: bool = Field(description="Fields in memory (false: rebuilt on the next request that needs them)")
+    shape: list[int]
+    pitch: float
+    voxels: int
+    created: float
+    updated: float
+    spec: dict[str, Any]
+    obstacles: list[ObstacleOut] = []
+
+
+class PlanOut(BaseModel):
+    """A planned path and how it was found."""
+
+    id: str
+    scene_id: str
+    version: int
+    created: float
+    path: list[list[float]]
+    voxel_path: list[list[float]]
+    length: float
+    min_clearance: float
+    zone_fraction: float
+    legs: list[dict[str, Any]]
+    timings: dict[str, float]
+    mode: str
+    alpha: float
+    tau: float
+    radius: float
+    pitch: float
+    shape: list[int]
+    settings: dict[str, Any]
+
+
+class Health(BaseModel):
+    """Liveness and load."""
+
+    status: Literal["ok"]
+    version: str
+    scenes_loaded: int
+    builds_running: int
+    builds_queued: int

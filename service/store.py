@@ -1,0 +1,272 @@
+"""The scene store: meshes, scenes, their versions and plans in an embedded SQLite file.
+
+Every write is one transaction on a connection opened with ``synchronous=FULL``
+in WAL mode, so a write that returned has reached the disk and a crash in the
+middle of one leaves the previous state. Fields are not stored: they are caches
+that :mod:`service.registry` rebuilds from a version's scene spec on demand.
+
+The store is one class behind a small interface (no SQL leaves this module), so
+another database can replace SQLite when several replicas share scenes.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import threading
+import time
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+__all__ = ["Store", "MeshRecord", "SceneRecord", "PlanRecord", "VersionConflict"]
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meshes (
+    id TEXT PRIMARY KEY, name TEXT NOT NULL, file_type TEXT NOT NULL, data BLOB NOT NULL,
+    triangles INTEGER NOT NULL, bounds TEXT NOT NULL, watertight INTEGER NOT NULL, created REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS scenes (
+    id TEXT PRIMARY KEY, name TEXT NOT NULL, version INTEGER NOT NULL, created REAL NOT NULL, updated REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS versions (
+    scene_id TEXT NOT NULL REFERENCES scenes(id) ON DELETE CASCADE, version INTEGER NOT NULL,
+    spec TEXT NOT NULL, change TEXT NOT NULL, created REAL NOT NULL,
+    status TEXT NOT NULL DEFAULT 'building', error TEXT,
+    PRIMARY KEY (scene_id, version));
+CREATE TABLE IF NOT EXISTS plans (
+    id TEXT PRIMARY KEY, scene_id TEXT NOT NULL REFERENCES scenes(id) ON DELETE CASCADE,
+    version INTEGER NOT NULL, request TEXT NOT NULL, result TEXT NOT NULL, created REAL NOT NULL);
+CREATE INDEX IF NOT EXISTS plans_by_scene ON plans (scene_id, created);
+"""
+
+
+class VersionConflict(Exception):
+    """The scene changed between reading its version and writing the next one."""
+
+
+@dataclass(frozen=True)
+class MeshRecord:
+    """An uploaded mesh (its bytes are read separately with :meth:`Store.mesh_data`)."""
+
+    id: str
+    name: str
+    file_type: str
+    triangles: int
+    bounds: list[list[float]]
+    watertight: bool
+    created: float
+
+
+@dataclass(frozen=True)
+class SceneRecord:
+    """A scene at its current version."""
+
+    id: str
+    name: str
+    version: int
+    spec: dict[str, Any]
+    status: str
+    error: str | None
+    created: float
+    updated: float
+
+
+@dataclass(frozen=True)
+class PlanRecord:
+    """A plan answered on one version of a scene."""
+
+    id: str
+    scene_id: str
+    version: int
+    request: dict[str, Any]
+    result: dict[str, Any]
+    created: float
+
+
+def new_id(prefix: str) -> str:
+    """A random id such as ``scene_3f2a…`` (16 hex digits)."""
+    return f"{prefix}_{uuid.uuid4().hex[:16]}"
+
+
+class Store:
+    """SQLite-backed store; safe to share between threads.
+
+    Parameters
+    ----------
+    path : path
+        The database file (created with its parent directory if missing);
+        ``":memory:"`` for a throw-away store.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = str(path)
+        if self.path != ":memory:":
+            Path(self.path).parent.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.RLock()
+        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+        self._db.row_factory = sqlite3.Row
+        self._db.execute("PRAGMA foreign_keys = ON")
+        self._db.execute("PRAGMA journal_mode = WAL")
+        self._db.execute("PRAGMA synchronous = FULL")
+        self._db.executescript(_SCHEMA)
+
+    def close(self) -> None:
+        """Close the connection (the store is unusable afterwards)."""
+        with self._lock:
+            self._db.close()
+
+    @contextmanager
+    def _write(self) -> Iterator[sqlite3.Connection]:
+        """One transaction: committed when the block ends, rolled back if it raises."""
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                yield self._db
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+            self._db.execute("COMMIT")
+
+    def _read(self, sql: str, args: tuple[Any, ...] = ()) -> list[sqlite3.Row]:
+        with self._lock:
+            return list(self._db.execute(sql, args))
+
+    def ping(self) -> bool:
+        """True when the database answers a trivial query."""
+        return self._read("SELECT 1")[0][0] == 1
+
+    # ------------------------------------------------------------------ meshes
+    def add_mesh(self, *, name: str, file_type: str, data: bytes, triangles: int, bounds: list[list[float]], watertight: bool) -> MeshRecord:
+        """Store an uploaded mesh; returns its record with a new id."""
+        record = MeshRecord(new_id("mesh"), name, file_type, triangles, bounds, watertight, time.time())
+        with self._write() as db:
+            db.execute(
+                "INSERT INTO meshes VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (record.id, name, file_type, data, triangles, json.dumps(bounds), int(watertight), record.created),
+            )
+        return record
+
+    def mesh(self, mesh_id: str) -> MeshRecord | None:
+        """The uploaded mesh with this id, or None."""
+        rows = self._read("SELECT * FROM meshes WHERE id = ?", (mesh_id,))
+        return _mesh(rows[0]) if rows else None
+
+    def mesh_data(self, mesh_id: str) -> tuple[bytes, str] | None:
+        """(file bytes, file type) of an uploaded mesh, or None."""
+        rows = self._read("SELECT data, file_type FROM meshes WHERE id = ?", (mesh_id,))
+        return (bytes(rows[0]["data"]), rows[0]["file_type"]) if rows else None
+
+    def meshes(self) -> list[MeshRecord]:
+        """Every uploaded mesh, oldest first."""
+        return [_mesh(r) for r in self._read("SELECT * FROM meshes ORDER BY created, id")]
+
+    # ------------------------------------------------------------------ scenes
+    def add_scene(self, spec: dict[str, Any]) -> SceneRecord:
+        """Store a new scene at version 1 (status ``building``)."""
+        now = time.time()
+        scene_id = new_id("scene")
+        name = str(spec.get("name", ""))
+        with self._write() as db:
+            db.execute("INSERT INTO scenes VALUES (?, ?, 1, ?, ?)", (scene_id, name, now, now))
+            db.execute(
+                "INSERT INTO versions (scene_id, version, spec, change, created) VALUES (?, 1, ?, ?, ?)",
+                (scene_id, json.dumps(spec), json.dumps({"op": "create"}), now),
+            )
+        return SceneRecord(scene_id, name, 1, spec, "building", None, now, now)
+
+    def scene(self, scene_id: str) -> SceneRecord | None:
+        """The scene at its current version, or None."""
+        rows = self._read(
+            "SELECT s.*, v.spec, v.status, v.error FROM scenes s JOIN versions v"
+            " ON v.scene_id = s.id AND v.version = s.version WHERE s.id = ?",
+            (scene_id,),
+        )
+        return _scene(rows[0]) if rows else None
+
+    def scenes(self) -> list[SceneRecord]:
+        """Every scene at its current version, oldest first."""
+        rows = self._read(
+            "SELECT s.*, v.spec, v.status, v.error FROM scenes s JOIN versions v"
+            " ON v.scene_id = s.id AND v.version = s.version ORDER BY s.created, s.id"
+        )
+        return [_scene(r) for r in rows]
+
+    def versions(self, scene_id: str) -> list[dict[str, Any]]:
+        """The history of a scene: version, change and time, oldest first."""
+        rows = self._read("SELECT version, change, created FROM versions WHERE scene_id = ? ORDER BY version", (scene_id,))
+        return [{"version": r["version"], "change": json.loads(r["change"]), "created": r["created"]} for r in rows]
+
+    def add_version(self, scene_id: str, *, after: int, spec: dict[str, Any], change: dict[str, Any]) -> SceneRecord:
+        """Make version ``after + 1`` current, if ``after`` is still the current version.
+
+        Raises
+        ------
+        VersionConflict
+            When another change got there first (or the scene is gone).
+        """
+        now = time.time()
+        with self._write() as db:
+            row = db.execute("SELECT version FROM scenes WHERE id = ?", (scene_id,)).fetchone()
+            if row is None or row["version"] != after:
+                raise VersionConflict(scene_id)
+            db.execute("UPDATE scenes SET version = ?, updated = ? WHERE id = ?", (after + 1, now, scene_id))
+            db.execute(
+                "INSERT INTO versions (scene_id, version, spec, change, created) VALUES (?, ?, ?, ?, ?)",
+                (scene_id, after + 1, json.dumps(spec), json.dumps(change), now),
+            )
+        record = self.scene(scene_id)
+        if record is None:  # deleted between the commit and the read
+            raise VersionConflict(scene_id)
+        return record
+
+    def set_status(self, scene_id: str, version: int, status: str, error: str | None = None) -> None:
+        """Record the build outcome of one version (a no-op if the scene is gone)."""
+        with self._write() as db:
+            db.execute(
+                "UPDATE versions SET status = ?, error = ? WHERE scene_id = ? AND version = ?",
+                (status, error, scene_id, version),
+            )
+
+    def delete_scene(self, scene_id: str) -> bool:
+        """Delete a scene with its versions and plans; False if there was none."""
+        with self._write() as db:
+            return db.execute("DELETE FROM scenes WHERE id = ?", (scene_id,)).rowcount > 0
+
+    # ------------------------------------------------------------------- plans
+    def add_plan(self, scene_id: str, version: int, request: dict[str, Any], result: dict[str, Any]) -> PlanRecord:
+        """Store a plan's request and result."""
+        record = PlanRecord(new_id("plan"), scene_id, version, request, result, time.time())
+        with self._write() as db:
+            db.execute(
+                "INSERT INTO plans VALUES (?, ?, ?, ?, ?, ?)",
+                (record.id, scene_id, version, json.dumps(request), json.dumps(result), record.created),
+            )
+        return record
+
+    def plan(self, scene_id: str, plan_id: str) -> PlanRecord | None:
+        """One stored plan of a scene, or None."""
+        rows = self._read("SELECT * FROM plans WHERE id = ? AND scene_id = ?", (plan_id, scene_id))
+        return _plan(rows[0]) if rows else None
+
+    def plans(self, scene_id: str, *, limit: int = 100) -> list[PlanRecord]:
+        """The latest ``limit`` plans of a scene, newest first."""
+        rows = self._read("SELECT * FROM plans WHERE scene_id = ? ORDER BY created DESC, id LIMIT ?", (scene_id, limit))
+        return [_plan(r) for r in rows]
+
+
+def _mesh(row: sqlite3.Row) -> MeshRecord:
+    return MeshRecord(
+        row["id"], row["name"], row["file_type"], row["triangles"], json.loads(row["bounds"]), bool(row["watertight"]), row["created"]
+    )
+
+
+def _scene(row: sqlite3.Row) -> SceneRecord:
+    return SceneRecord(
+        row["id"], row["name"], row["version"], json.loads(row["spec"]), row["status"], row["error"], row["created"], row["updated"]
+    )
+
+
+def _plan(row: sqlite3.Row) -> PlanRecord:
+    return PlanRecord(row["id"], row["scene_id"], row["version"], json.loads(row["request"]), json.loads(row["result"]), row["created"])

@@ -1,0 +1,124 @@
+"""Service test helpers: settings on a fresh database, scene specs, problem and path checks."""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import trimesh
+from checker import check_path
+from conftest import MESHES, translate
+from fastapi.testclient import TestClient
+
+from service.app import create_app
+from service.config import Settings
+
+PROBLEM = "application/problem+json"
+
+SLOT_SPEC: dict[str, Any] = {
+    "name": "slot",
+    "bounds": [[0, 0, 0], [10, 4, 2]],
+    "resolution": 40,
+    "obstacles": [
+        {"id": "left", "primitive": {"type": "box", "extents": [0.4, 1.5, 2.2]}, "transform": translate(5, 0.75, 1)},
+        {"id": "right", "primitive": {"type": "box", "extents": [0.4, 1.5, 2.2]}, "transform": translate(5, 3.25, 1)},
+    ],
+}
+"""A 10 × 4 × 2 box cut at x = 5 by a wall with a slot 1.5 < y < 2.5 (40 × 16 × 8 voxels)."""
+
+SLOT_QUERY: dict[str, Any] = {"start": [1.0, 1.0, 1.0], "goal": [9.0, 3.0, 1.0]}
+
+
+def slot_spec(**changes: Any) -> dict[str, Any]:
+    """A deep copy of :data:`SLOT_SPEC` with top-level keys replaced."""
+    spec = copy.deepcopy(SLOT_SPEC)
+    spec.update(changes)
+    return spec
+
+
+def make_settings(tmp_path: Path, **changes: Any) -> Settings:
+    """Settings on a database in ``tmp_path`` (a fresh service per test)."""
+    return Settings(database=tmp_path / "rfvol.sqlite3", **changes)
+
+
+@pytest.fixture
+def settings(tmp_path: Path) -> Settings:
+    return make_settings(tmp_path)
+
+
+@pytest.fixture
+def client(settings: Settings) -> Iterator[TestClient]:
+    with TestClient(create_app(settings)) as test_client:
+        yield test_client
+
+
+@pytest.fixture
+def slot_scene(client: TestClient) -> dict[str, Any]:
+    """The slot scene, created and ready."""
+    response = client.post("/scenes", json=SLOT_SPEC)
+    assert response.status_code == 201, response.text
+    return dict(response.json())
+
+
+def assert_problem(response: Any, status: int, kind: str, *, detail: str | None = None) -> dict[str, Any]:
+    """Assert an RFC 9457 problem response; returns its body."""
+    assert response.status_code == status, response.text
+    assert response.headers["content-type"] == PROBLEM
+    body = dict(response.json())
+    assert body["status"] == status
+    assert body["kind"] == kind
+    assert body["type"] == f"/problems/{kind}"
+    assert isinstance(body["title"], str) and body["title"]
+    assert body["instance"] == response.request.url.path
+    if detail is not None:
+        assert detail in body["detail"], body["detail"]
+    return body
+
+
+def spec_meshes(spec: Mapping[str, Any], uploads: Mapping[str, bytes] | None = None) -> list[trimesh.Trimesh]:
+    """The obstacles of a scene spec placed in the world, built here with trimesh alone."""
+    meshes = []
+    for obstacle in spec.get("obstacles", []):
+        if "primitive" in obstacle:
+            p = obstacle["primitive"]
+            if p["type"] == "box":
+                mesh = trimesh.creation.box(extents=p["extents"])
+            elif p["type"] == "sphere":
+                mesh = trimesh.creation.icosphere(subdivisions=3, radius=p["radius"])
+            else:
+                mesh = trimesh.creation.cylinder(radius=p["radius"], height=p["height"])
+        elif uploads is not None and obstacle["mesh"] in uploads:
+            name = obstacle["mesh"]
+            mesh = trimesh.load(trimesh.util.wrap_as_stream(uploads[name]), file_type="stl", force="mesh")
+        else:
+            mesh = trimesh.load(MESHES / obstacle["mesh"], force="mesh")
+        mesh.apply_transform(np.asarray(obstacle.get("transform", np.eye(4)), dtype=float))
+        meshes.append(mesh)
+    return meshes
+
+
+def check_plan(plan: Mapping[str, Any], spec: Mapping[str, Any], query: Mapping[str, Any], uploads: Mapping[str, bytes] | None = None) -> float:
+    """Assert a plan body is a free path for the query's ball from start to goal; return its clearance."""
+    path = np.asarray(plan["path"], dtype=float)
+    assert np.allclose(path[0], query["start"]) and np.allclose(path[-1], query["goal"])
+    radius = float(query.get("radius", 0.0))
+    clearance = check_path(path, spec_meshes(spec, uploads), spec["bounds"], radius)
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    assert plan["length"] == pytest.approx(length, rel=1e-9)
+    assert plan["min_clearance"] >= radius
+    return clearance
+
+
+def wait_ready(client: TestClient, scene_id: str, *, timeout: float = 60.0) -> dict[str, Any]:
+    """Poll ``GET /scenes/{id}`` until it is no longer building; returns the last body."""
+    deadline = time.monotonic() + timeout
+    while True:
+        body = dict(client.get(f"/scenes/{scene_id}").json())
+        if body["status"] != "building" or time.monotonic() > deadline:
+            return body
+        time.sleep(0.05)

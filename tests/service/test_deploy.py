@@ -1,0 +1,86 @@
+"""Deployment files, checked without a Docker engine: compose keys, Dockerfile steps, documented settings."""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+import yaml
+
+from service.config import Settings
+
+ROOT = Path(__file__).resolve().parents[2]
+COMPOSE = yaml.safe_load((ROOT / "docker" / "compose.yml").read_text())
+DOCKERFILE = (ROOT / "docker" / "Dockerfile").read_text()
+SETUP = (ROOT / ".ci" / "setup").read_text()
+SETTING_VARS = {f"RFVOL_{name.upper()}" for name in Settings.model_fields}
+
+
+def _joined(text: str) -> str:
+    return text.replace("\\\n", " ")
+
+
+def _apt_packages(text: str) -> set[str]:
+    found = set()
+    for match in re.finditer(r"apt-get install (-y [^\n&;\"]*)", _joined(text)):
+        found |= {w for w in shlex.split(match.group(1)) if not w.startswith("-") and "$" not in w}
+    return found
+
+
+def _pip_targets(text: str) -> list[str]:
+    return [m.group(1) for m in re.finditer(r"pip install [^\n]*?-e '?(\.\[[a-z,]+\])'?", _joined(text))]
+
+
+def test_compose_service_keys() -> None:
+    assert set(COMPOSE) == {"name", "services", "volumes"}
+    service = COMPOSE["services"]["rfvol"]
+    assert service["build"] == {"context": "..", "dockerfile": "docker/Dockerfile"}
+    assert (ROOT / "docker" / ".." / service["build"]["dockerfile"]).is_file()
+    assert service["ports"] == ["8000:8000"]
+    volume, mount = service["volumes"][0].split(":")
+    assert volume in COMPOSE["volumes"] and mount == "/data"
+    assert service["environment"]["RFVOL_DATABASE"].startswith(mount + "/")
+    assert "/health" in " ".join(service["healthcheck"]["test"])
+    assert service["restart"] == "unless-stopped"
+
+
+def test_compose_documents_every_setting_and_they_parse(monkeypatch: pytest.MonkeyPatch) -> None:
+    environment = COMPOSE["services"]["rfvol"]["environment"]
+    assert set(environment) == SETTING_VARS
+    for key, value in environment.items():
+        # compose substitutes ${VAR:-default} with the default when VAR is unset
+        monkeypatch.setenv(key, re.sub(r"\$\{[A-Z_]+:-([^}]*)\}", r"\1", str(value)))
+    settings = Settings()
+    assert settings.api_key is None and settings.cors_origins == []
+    assert settings.host == "0.0.0.0" and settings.port == 8000 and settings.meshes_dir == Path("/app/meshes")
+    defaults = Settings.model_fields
+    for name in ("max_voxels", "sync_build_voxels", "max_upload_bytes", "max_triangles", "max_obstacles", "max_builds", "max_queued_builds", "plan_workers", "loaded_scenes", "backend"):
+        assert getattr(settings, name) == defaults[name].default, name
+
+
+def test_dockerfile_is_slim_non_root_with_healthcheck() -> None:
+    assert DOCKERFILE.splitlines()[3] == "FROM python:3.11-slim"
+    users = re.findall(r"^USER (\S+)", DOCKERFILE, flags=re.M)
+    assert users and users[-1] not in ("root", "0")
+    assert re.search(r"^HEALTHCHECK .*\n?.*127\.0\.0\.1:8000/health", _joined(DOCKERFILE), flags=re.M)
+    assert re.search(r'^CMD \["rfvol-service"\]', DOCKERFILE, flags=re.M)
+    assert "RFVOL_DATABASE=/data/rfvol.sqlite3" in _joined(DOCKERFILE)
+    for copied in re.findall(r"^COPY (\S+)", DOCKERFILE, flags=re.M):
+        assert (ROOT / copied).exists(), copied
+
+
+def test_ci_setup_mirrors_the_dockerfile() -> None:
+    assert _apt_packages(DOCKERFILE) == _apt_packages(SETUP) == {"libusb-1.0-0", "libgomp1"}
+    (image,) = _pip_targets(DOCKERFILE)
+    (ci,) = _pip_targets(SETUP)
+    assert image == ".[service]" and ci == ".[test]"
+    extras = re.search(r'^test = \[\n  "rfvol\[service\]",', (ROOT / "pyproject.toml").read_text(), flags=re.M)
+    assert extras, "the test extra must include the service extra the image installs"
+
+
+def test_readme_documents_every_setting() -> None:
+    readme = (ROOT / "README.md").read_text()
+    for var in sorted(SETTING_VARS):
+        assert f"`{var}`" in readme, var
