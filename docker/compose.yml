@@ -21,8 +21,9 @@ services:
       RFVOL_MAX_VOXELS: ${RFVOL_MAX_VOXELS:-4000000}            # largest grid a scene may ask for
       RFVOL_SYNC_BUILD_VOXELS: ${RFVOL_SYNC_BUILD_VOXELS:-300000}  # up to this, POST /scenes waits and answers 201
       RFVOL_MAX_UPLOAD_BYTES: ${RFVOL_MAX_UPLOAD_BYTES:-67108864}  # largest request body
-      RFVOL_MAX_TRIANGLES: ${RFVOL_MAX_TRIANGLES:-2000000}        # most triangles in one uploaded mesh
+      RFVOL_MAX_TRIANGLES: ${RFVOL_MAX_TRIANGLES:-2000000}        # most triangles in one upload and in one scene
       RFVOL_MAX_OBSTACLES: ${RFVOL_MAX_OBSTACLES:-64}             # most obstacles in one scene
+      RFVOL_MAX_VIA: ${RFVOL_MAX_VIA:-32}                         # most via sites in one plan
       RFVOL_MAX_BUILDS: ${RFVOL_MAX_BUILDS:-1}                    # scene builds running at once
       RFVOL_MAX_QUEUED_BUILDS: ${RFVOL_MAX_QUEUED_BUILDS:-8}      # builds waiting before 503
       RFVOL_PLAN_WORKERS: ${RFVOL_PLAN_WORKERS:-2}                # threads for plans, roadmaps, slices

@@ -23,6 +23,11 @@ DEFAULT_MAX_VOXELS = 16_000_000
 """Default voxel limit: 16M voxels is ~64 MB per float32 field."""
 
 
+BOUNDS_RANGE = (1e-6, 1e9)
+"""Shortest side and largest coordinate magnitude of planning bounds: pitches, their squares
+and float32 distances stay finite and non-zero in between."""
+
+
 def check_bounds(bounds: ArrayLike) -> NDArray[np.float64]:
     """Validate planning bounds.
 
@@ -54,6 +59,14 @@ def check_bounds(bounds: ArrayLike) -> NDArray[np.float64]:
     if not np.all(arr[1] > arr[0]):
         raise InvalidParameterError(
             f"bounds must have max > min on every axis, got {arr.tolist()}",
+            parameter="bounds",
+            value=bounds,
+        )
+    low, high = BOUNDS_RANGE
+    extent = arr[1] - arr[0]
+    if np.abs(arr).max() > high or extent.min() < low:
+        raise InvalidParameterError(
+            f"bounds must lie within ±{high:g} with every side at least {low:g} long, got {arr.tolist()}",
             parameter="bounds",
             value=bounds,
         )

@@ -7,6 +7,7 @@ cancels builds and closes the store when it stops.
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -44,7 +45,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         store = Store(settings.database)
         registry = Registry(settings, store)
         app.state.store, app.state.registry = store, registry
-        registry.resume()
+        await asyncio.to_thread(registry.resume)  # parses stored specs: not on the event loop
         try:
             yield
         finally:

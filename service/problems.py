@@ -142,9 +142,28 @@ def problem_types() -> dict[str, dict[str, Any]]:
     for err in _SERVICE_ERRORS:
         kinds[err.kind] = {"status": err.status, "title": err.title}
     kinds["validation_error"] = {"status": 422, "title": "The request does not match the schema"}
-    kinds["http_error"] = {"status": 400, "title": "HTTP error (unknown route, wrong method...)"}
+    kinds["http_error"] = {"status": 404, "title": "Unknown route (404) or method not allowed (405)"}
     kinds["internal_error"] = {"status": 500, "title": "Internal error"}
     return kinds
+
+
+_DETAIL_CHARS = 2000
+_ITEMS = 16
+
+
+def brief(value: Any, *, depth: int = 0) -> Any:
+    """A JSON value cut short for echoing: at most 16 items per list or object, 200 characters per string."""
+    if isinstance(value, str):
+        return value if len(value) <= 200 else value[:199] + "…"
+    if depth >= 4 and isinstance(value, list | dict):
+        return "…"
+    if isinstance(value, list):
+        items = [brief(v, depth=depth + 1) for v in value[:_ITEMS]]
+        return items + [f"… {len(value) - _ITEMS} more"] if len(value) > _ITEMS else items
+    if isinstance(value, dict):
+        keys = list(value)[:_ITEMS]
+        return {k: brief(value[k], depth=depth + 1) for k in keys}
+    return value
 
 
 def problem_response(
@@ -162,12 +181,12 @@ def problem_response(
         "type": f"/problems/{kind}",
         "title": title,
         "status": status,
-        "detail": detail,
+        "detail": detail if len(detail) <= _DETAIL_CHARS else detail[: _DETAIL_CHARS - 1] + "…",
         "instance": request.url.path,
         "kind": kind,
     }
     for key, value in json_safe(dict(extra or {})).items():
-        body.setdefault(key, value)  # an error's fields never replace the standard members
+        body.setdefault(key, brief(value))  # an error's fields never replace the standard members
     return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON, headers=dict(headers or {}))
 
 

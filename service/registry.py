@@ -1,13 +1,18 @@
-"""Built scenes in memory, the bounded build queue and the plan workers.
+"""Built scenes in memory, the bounded build queue and the worker pools.
 
 The store (:mod:`service.store`) holds what a scene *is*; this module holds what
 it costs to plan on one — the :class:`rfvol.Planner` with its fields — and runs
 every numeric step off the event loop:
 
 * builds run on ``max_builds`` worker threads behind a queue of at most
-  ``max_queued_builds`` waiting builds (over that, :class:`~service.problems.Busy`);
-  each reports progress and can be cancelled (deleting or changing the scene);
-* plans, roadmaps, slices and scene validation run on ``plan_workers`` threads;
+  ``max_queued_builds`` waiting builds. A request reserves its place in the
+  queue *before* it writes a new scene or version, so a refusal
+  (:class:`~service.problems.Busy`) leaves nothing half-done. Each build reports
+  progress and stops at its next progress report once cancelled (the scene was
+  deleted or changed again);
+* plans, roadmaps and slices run on ``plan_workers`` threads; mesh parsing and
+  scene validation on two threads of their own, so uploads never wait behind
+  long plans;
 * at most ``loaded_scenes`` planners stay in memory; an evicted or restarted
   scene is rebuilt from its stored spec when a request needs it.
 """
@@ -17,8 +22,9 @@ from __future__ import annotations
 import logging
 import threading
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -29,13 +35,15 @@ from rfvol import Planner, Scene, scene_from_dict
 from rfvol.errors import RfvolError, SceneFileError
 from rfvol.scene import MESH_FORMATS, load_mesh
 from service.config import Settings
-from service.problems import Busy, LimitExceeded, SceneNotReady
+from service.problems import Busy, LimitExceeded, NotFound, SceneNotReady, ServiceError
 from service.store import SceneRecord, Store
 
-__all__ = ["Registry", "BuildState", "BuildCancelled"]
+__all__ = ["Registry", "BuildState", "BuildCancelled", "Slot"]
 
 T = TypeVar("T")
 _log = logging.getLogger("rfvol.service")
+_MESH_CACHE = 4
+_SCENE_CACHE = 64
 
 
 class BuildCancelled(Exception):
@@ -66,8 +74,15 @@ class BuildState:
         self.stage = label
 
 
+@dataclass
+class Slot:
+    """A place in the build queue, held from before a write until its build is queued."""
+
+    used: bool = False
+
+
 class Registry:
-    """Planners by scene, with the build queue and the plan pool.
+    """Planners by scene, with the build queue and the worker pools.
 
     Parameters
     ----------
@@ -82,12 +97,13 @@ class Registry:
         self._states: OrderedDict[str, BuildState] = OrderedDict()
         self._pending = 0
         self._running = 0
-        self._meshes: OrderedDict[str, trimesh.Trimesh] = OrderedDict()
+        self._meshes: OrderedDict[tuple[str, float], trimesh.Trimesh] = OrderedDict()
         self._scenes: OrderedDict[tuple[str, int], Scene] = OrderedDict()
         self.info_cache: dict[Any, Any] = {}
         """Small facts derived from immutable inputs (bundled mesh statistics)."""
         self._builds = ThreadPoolExecutor(max_workers=settings.max_builds, thread_name_prefix="rfvol-build")
         self._plans = ThreadPoolExecutor(max_workers=settings.plan_workers, thread_name_prefix="rfvol-plan")
+        self._checks = ThreadPoolExecutor(max_workers=2, thread_name_prefix="rfvol-check")
 
     # ------------------------------------------------------------- lifecycle
     def resume(self) -> None:
@@ -96,16 +112,16 @@ class Registry:
             if record.status == "building":
                 try:
                     self.rebuild(record)
-                except (Busy, RfvolError) as exc:
-                    _log.warning("scene %s not resumed now: %s", record.id, exc)
+                except (RfvolError, ServiceError) as exc:
+                    _log.warning("scene %s not resumed now (built when a request needs it): %s", record.id, exc)
 
     def close(self) -> None:
         """Cancel every build and wait for the workers to stop."""
         with self._lock:
             for state in self._states.values():
-                state.cancel.set()
-        self._builds.shutdown(wait=True, cancel_futures=True)
-        self._plans.shutdown(wait=True, cancel_futures=True)
+                self._cancel(state)
+        for pool in (self._builds, self._plans, self._checks):
+            pool.shutdown(wait=True, cancel_futures=True)
 
     def load(self) -> dict[str, int]:
         """Loaded scenes and builds running / waiting."""
@@ -115,8 +131,12 @@ class Registry:
 
     # ------------------------------------------------------------------ work
     def run(self, work: Callable[[], T]) -> T:
-        """Run numeric ``work`` on the plan pool and wait for its result (call from a worker thread)."""
+        """Run numeric ``work`` on the plan pool and wait for it (call from a worker thread)."""
         return self._plans.submit(work).result()
+
+    def check(self, work: Callable[[], T]) -> T:
+        """Run parsing or validation ``work`` on its own pool and wait for it (call from a worker thread)."""
+        return self._checks.submit(work).result()
 
     # ---------------------------------------------------------------- meshes
     def bundled_meshes(self) -> list[Path]:
@@ -126,59 +146,80 @@ class Registry:
             return []
         return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower().lstrip(".") in MESH_FORMATS)
 
-    def resolve_mesh(self, ref: str) -> trimesh.Trimesh | Path:
-        """A scene's ``mesh`` reference: an uploaded mesh id, else a bundled file name."""
+    def resolve_mesh(self, ref: str) -> trimesh.Trimesh:
+        """A scene's ``mesh`` reference: an uploaded mesh id, else a bundled file name (a copy, cached)."""
+        bundled = {p.name: p for p in self.bundled_meshes()}
+        key = (ref, bundled[ref].stat().st_mtime if ref in bundled else 0.0)
         with self._lock:
-            cached = self._meshes.get(ref)
+            cached = self._meshes.get(key)
             if cached is not None:
-                self._meshes.move_to_end(ref)
+                self._meshes.move_to_end(key)
                 return cached.copy()
         stored = self.store.mesh_data(ref)
         if stored is not None:
-            data, file_type = stored
-            mesh = load_mesh(data, file_type=file_type, name=ref)
-            with self._lock:
-                self._meshes[ref] = mesh
-                while len(self._meshes) > 16:
-                    self._meshes.popitem(last=False)
-            return mesh.copy()
-        for path in self.bundled_meshes():
-            if path.name == ref:
-                return path
-        raise SceneFileError(
-            f"mesh {ref!r} is neither an uploaded mesh id nor a bundled mesh; GET /meshes lists them",
-            parameter="mesh",
-            value=ref,
-        )
+            mesh = load_mesh(stored[0], file_type=stored[1], name=ref)
+        elif ref in bundled:
+            mesh = load_mesh(bundled[ref], name=ref)
+        else:
+            raise SceneFileError(
+                f"mesh {ref!r} is neither an uploaded mesh id nor a bundled mesh; GET /meshes lists them",
+                parameter="mesh",
+                value=ref,
+            )
+        with self._lock:
+            self._meshes[key] = mesh
+            while len(self._meshes) > _MESH_CACHE:
+                self._meshes.popitem(last=False)
+        return mesh.copy()
 
     # ---------------------------------------------------------------- scenes
     def scene_from_spec(self, spec: dict[str, Any]) -> Scene:
-        """Validate a scene spec into a Scene, with the service's limits.
+        """Validate a new scene spec into a Scene, within the service's limits.
 
         Raises
         ------
         RfvolError
             What the library finds wrong (names the key and the value).
         LimitExceeded
-            More obstacles than ``max_obstacles``.
+            More obstacles than ``max_obstacles`` or more triangles than ``max_triangles``.
         """
+        limits = self.settings
         obstacles = spec.get("obstacles", [])
-        if isinstance(obstacles, list) and len(obstacles) > self.settings.max_obstacles:
+        if isinstance(obstacles, list) and len(obstacles) > limits.max_obstacles:
             raise LimitExceeded(
-                f"a scene may have at most {self.settings.max_obstacles} obstacles, got {len(obstacles)}",
-                extra={"parameter": "obstacles", "limit": self.settings.max_obstacles},
+                f"a scene may have at most {limits.max_obstacles} obstacles, got {len(obstacles)}",
+                extra={"parameter": "obstacles", "limit": limits.max_obstacles},
             )
-        scene = scene_from_dict(spec, resolve_mesh=self.resolve_mesh)
-        if len(scene.obstacles) > self.settings.max_obstacles:
+        triangles = 0
+
+        def counted(ref: str) -> trimesh.Trimesh:
+            nonlocal triangles
+            mesh = self.resolve_mesh(ref)
+            triangles += len(mesh.faces)
+            if triangles > limits.max_triangles:
+                raise LimitExceeded(
+                    f"the scene's meshes have more than {limits.max_triangles} triangles in all",
+                    extra={"parameter": "obstacles", "limit": limits.max_triangles},
+                )
+            return mesh
+
+        scene = scene_from_dict(spec, resolve_mesh=counted)
+        if len(scene.obstacles) > limits.max_obstacles:
             raise LimitExceeded(
-                f"a scene may have at most {self.settings.max_obstacles} obstacles; split gives {len(scene.obstacles)}",
-                extra={"parameter": "obstacles", "limit": self.settings.max_obstacles},
+                f"a scene may have at most {limits.max_obstacles} obstacles; split gives {len(scene.obstacles)}",
+                extra={"parameter": "obstacles", "limit": limits.max_obstacles},
             )
-        scene.grid(max_voxels=self.settings.max_voxels)  # GridTooLargeError before any allocation
+        scene.grid(max_voxels=limits.max_voxels)  # GridTooLargeError before any allocation
         return scene
 
     def scene_of(self, record: SceneRecord) -> Scene:
-        """The validated Scene of ``record``'s current version (kept while it is current)."""
+        """The Scene of a stored version (cached). Limits are not applied again: they guard new input.
+
+        Raises
+        ------
+        RfvolError
+            When the stored spec no longer loads (a bundled mesh was removed).
+        """
         state = self.state(record.id)
         if state is not None and state.version == record.version:
             return state.scene
@@ -186,58 +227,91 @@ class Registry:
         with self._lock:
             if key in self._scenes:
                 return self._scenes[key]
-        scene = self.scene_from_spec(record.spec)
+        scene = scene_from_dict(record.spec, resolve_mesh=self.resolve_mesh)
         with self._lock:
             self._scenes[key] = scene
-            while len(self._scenes) > 64:
+            while len(self._scenes) > _SCENE_CACHE:
                 self._scenes.popitem(last=False)
         return scene
 
     def is_small(self, scene: Scene) -> bool:
-        """Whether a build of ``scene`` is awaited before the response (201) or not (202)."""
-        return scene.grid(max_voxels=self.settings.max_voxels).size <= self.settings.sync_build_voxels
+        """Whether a build of ``scene`` is awaited before answering (201/200) rather than 202."""
+        return scene.grid(max_voxels=2**62).size <= self.settings.sync_build_voxels
 
     def state(self, scene_id: str) -> BuildState | None:
         """The in-memory state of a scene, if any."""
         with self._lock:
             return self._states.get(scene_id)
 
-    def check_capacity(self) -> None:
-        """Raise :class:`Busy` when no further build can be queued now."""
-        limit = self.settings.max_builds + self.settings.max_queued_builds
-        with self._lock:
-            if self._pending >= limit:
-                raise Busy(f"{self._pending} builds are pending (limit {limit}); retry later", headers={"Retry-After": "5"})
-
-    def submit(self, record: SceneRecord, scene: Scene) -> BuildState:
-        """Queue the build of ``record``'s version, cancelling any older build of the scene.
+    # ----------------------------------------------------------------- queue
+    @contextmanager
+    def reserved(self) -> Iterator[Slot]:
+        """Hold a place in the build queue for a write that will queue a build.
 
         Raises
         ------
         Busy
             When ``max_builds + max_queued_builds`` builds are already pending.
         """
+        limit = self.settings.max_builds + self.settings.max_queued_builds
         with self._lock:
-            self.check_capacity()
-            old = self._states.pop(record.id, None)
+            if self._pending >= limit:
+                raise Busy(f"{self._pending} builds are pending (limit {limit}); retry later", headers={"Retry-After": "5"})
+            self._pending += 1
+        slot = Slot()
+        try:
+            yield slot
+        finally:
+            if not slot.used:
+                with self._lock:
+                    self._pending -= 1
+
+    def submit(self, record: SceneRecord, scene: Scene, slot: Slot) -> BuildState:
+        """Queue the build of ``record``'s version in a reserved ``slot``; cancels older builds of the scene.
+
+        A version older than the one in memory is not built (its state is returned).
+
+        Raises
+        ------
+        NotFound
+            When the scene was deleted meanwhile.
+        """
+        with self._lock:
+            slot.used = True
+            old = self._states.get(record.id)
+            if old is not None and old.version > record.version:
+                self._pending -= 1
+                return old
+            if self.store.scene(record.id) is None:
+                self._pending -= 1
+                raise NotFound(f"scene {record.id!r} was deleted meanwhile", extra={"scene_id": record.id})
             if old is not None:
-                old.cancel.set()
+                self._cancel(old)
             state = BuildState(scene_id=record.id, version=record.version, scene=scene)
             self._states[record.id] = state
-            self._pending += 1
+            self._states.move_to_end(record.id)
             state.future = self._builds.submit(self._build, state)
         return state
 
     def rebuild(self, record: SceneRecord) -> BuildState:
-        """Queue a build of a stored scene that is not in memory."""
-        return self.submit(record, self.scene_of(record))
+        """Queue a build of a stored version that is not in memory."""
+        scene = self.scene_of(record)
+        with self.reserved() as slot:
+            return self.submit(record, scene, slot)
 
     def forget(self, scene_id: str) -> None:
         """Drop a deleted scene: cancel its build and free its fields."""
         with self._lock:
             state = self._states.pop(scene_id, None)
-        if state is not None:
-            state.cancel.set()
+            if state is not None:
+                self._cancel(state)
+
+    def _cancel(self, state: BuildState) -> None:
+        """Stop a build (call with the lock held); a build that never started frees its place at once."""
+        state.cancel.set()
+        if state.future is not None and state.future.cancel():
+            self._pending -= 1
+            state.stage = "cancelled"
 
     def _build(self, state: BuildState) -> None:
         with self._lock:
@@ -246,14 +320,12 @@ class Registry:
             if state.cancel.is_set():
                 raise BuildCancelled(state.scene_id)
             state.stage = "distance fields"
-            planner = Planner(
-                state.scene, backend=self.settings.backend, max_voxels=self.settings.max_voxels, progress=state.report
-            )
+            planner = Planner(state.scene, backend=self.settings.backend, max_voxels=self.settings.max_voxels, progress=state.report)
             if state.cancel.is_set():
                 raise BuildCancelled(state.scene_id)
             self.store.set_status(state.scene_id, state.version, "ready")
             state.planner, state.progress, state.stage, state.status = planner, 1.0, "ready", "ready"
-            self._evict(keep=state.scene_id)
+            self._evict()
         except BuildCancelled:
             state.stage = "cancelled"
         except Exception as exc:  # the worker's boundary: any failure is the build's outcome
@@ -267,50 +339,69 @@ class Registry:
                 self._running -= 1
                 self._pending -= 1
 
-    def _evict(self, *, keep: str) -> None:
-        """Free the least recently used planners beyond ``loaded_scenes``."""
+    def _evict(self) -> None:
+        """Free the least recently used planners beyond ``loaded_scenes``; forget idle states beyond 4×."""
         with self._lock:
-            if keep in self._states:
-                self._states.move_to_end(keep)
             loaded = [s for s in self._states.values() if s.planner is not None]
             for state in loaded[: max(0, len(loaded) - self.settings.loaded_scenes)]:
                 state.planner = None
                 state.cache.clear()
+            idle = [k for k, s in self._states.items() if s.planner is None and s.status != "building"]
+            for key in idle[: max(0, len(self._states) - 4 * self.settings.loaded_scenes)]:
+                del self._states[key]
 
     def wait(self, state: BuildState) -> None:
-        """Block until ``state``'s build has finished (call from a worker thread)."""
-        if state.future is not None:
-            state.future.result()
+        """Block until ``state``'s build has finished or was cancelled (call from a worker thread)."""
+        if state.future is not None and not state.future.cancelled():
+            try:
+                state.future.result()
+            except Exception:  # cancelled while waiting: the state says what happened
+                _log.debug("build of %s ended while waited on", state.scene_id)
 
+    # --------------------------------------------------------------- planner
     def planner(self, record: SceneRecord) -> tuple[Planner, BuildState]:
         """The planner of ``record``'s current version, building it if needed.
 
-        A small scene that is not in memory is built now; a large one is queued
-        and :class:`SceneNotReady` says so.
+        A small scene that is not in memory is built now (every concurrent caller
+        waits for the same build); a large one is queued and
+        :class:`SceneNotReady` says so.
 
         Raises
         ------
         SceneNotReady
             Building (with its progress) or failed (with the reason).
         """
-        with self._lock:
-            state = self._states.get(record.id)
-            if state is not None and state.version == record.version:
-                self._states.move_to_end(record.id)
-            else:
-                state = None
-        if state is None or (state.status == "ready" and state.planner is None):
+        state = self._current(record)
+        if state is None:
             if record.status == "failed":
                 raise _not_ready(record.id, "failed", 0.0, record.error)
-            state = self.rebuild(record)
-            if self.is_small(state.scene):
-                self.wait(state)
+            scene = self.scene_of(record)
+            with self._lock:
+                state = self._current(record)
+                if state is None:
+                    with self.reserved() as slot:
+                        state = self.submit(record, scene, slot)
+        if state.status == "building" and self.is_small(state.scene):
+            self.wait(state)
         if state.status == "failed":
             raise _not_ready(record.id, "failed", 0.0, state.error)
         planner = state.planner
         if planner is None:
             raise _not_ready(record.id, "building", state.progress, None)
+        with self._lock:
+            if record.id in self._states:
+                self._states.move_to_end(record.id)
         return planner, state
+
+    def _current(self, record: SceneRecord) -> BuildState | None:
+        """The state of exactly this version that is built, building or failed (not evicted)."""
+        with self._lock:
+            state = self._states.get(record.id)
+            if state is None or state.version != record.version or state.stage == "cancelled":
+                return None
+            if state.status == "ready" and state.planner is None:
+                return None
+            return state
 
 
 def _not_ready(scene_id: str, status: str, progress: float, error: str | None) -> SceneNotReady:

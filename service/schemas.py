@@ -17,7 +17,9 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 __all__ = [
     "json_safe",
     "Point",
+    "ObstacleId",
     "ObstacleSpec",
+    "ObstacleOut",
     "SceneSpec",
     "ObstaclePatch",
     "PlanRequest",
@@ -64,10 +66,15 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+ObstacleId = Annotated[
+    str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.:-]{0,99}$", description="Letters, digits and _ . : - (it appears in URLs)")
+]
+
+
 class ObstacleSpec(_Strict):
     """One obstacle of a scene: a mesh (uploaded id or bundled file name) or a primitive."""
 
-    id: Annotated[str, Field(min_length=1, max_length=200)] | None = None
+    id: ObstacleId | None = None
     mesh: Annotated[str, Field(min_length=1, max_length=200, description="Uploaded mesh id or bundled mesh name")] | None = None
     primitive: dict[str, Any] | None = Field(None, description='{"type": "box", "extents": [...]} | sphere radius | cylinder radius, height')
     transform: Matrix | None = None
@@ -162,9 +169,9 @@ class SceneOut(BaseModel):
     stage: str = ""
     error: str | None = None
     loaded: bool = Field(description="Fields in memory (false: rebuilt on the next request that needs them)")
-    shape: list[int]
-    pitch: float
-    voxels: int
+    shape: list[int] | None = Field(description="Grid shape (null when the stored scene no longer loads)")
+    pitch: float | None
+    voxels: int | None
     created: float
     updated: float
     spec: dict[str, Any]

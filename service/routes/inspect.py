@@ -11,9 +11,15 @@ from PIL import Image
 
 from rfvol.slices import colourise
 from service.deps import RegistryDep, SceneDep
+from service.problems import LimitExceeded
 from service.schemas import json_safe
 
 router = APIRouter(prefix="/scenes/{scene_id}", tags=["inspection"])
+
+MAX_PICTURE_SIDE = 4096
+"""Largest side of a slice picture, in pixels."""
+MAX_JSON_VALUES = 1_000_000
+"""Most values in a JSON slice."""
 
 
 @router.get("/roadmap", summary="The skeleton graph as node-link JSON (networkx)")
@@ -21,11 +27,13 @@ def roadmap(
     record: SceneDep, registry: RegistryDep, tau: Annotated[float | None, Query(description="Zone threshold (default the scene's)")] = None
 ) -> dict[str, Any]:
     planner, state = registry.planner(record)
-    key = ("roadmap", tau)
-    if key not in state.cache:
-        graph = registry.run(lambda: planner.roadmap(tau=tau))
-        state.cache[key] = json_safe({"scene_id": record.id, "version": record.version, **graph.to_node_link()})
-    return state.cache[key]  # type: ignore[no-any-return]
+    if tau is None and "roadmap" in state.cache:  # only the scene's own threshold is kept
+        return state.cache["roadmap"]  # type: ignore[no-any-return]
+    graph = registry.run(lambda: planner.roadmap(tau=tau))
+    body = json_safe({"scene_id": record.id, "version": record.version, **graph.to_node_link()})
+    if tau is None:
+        state.cache["roadmap"] = body
+    return body  # type: ignore[no-any-return]
 
 
 @router.get(
@@ -46,6 +54,18 @@ def slices(
 ) -> Response:
     planner, _ = registry.planner(record)
     layer = registry.run(lambda: planner.slice(quantity, axis=axis, index=index, alpha=alpha, tau=tau))
+    width, height = layer.values.shape
+    if format == "json" and width * height > MAX_JSON_VALUES:
+        raise LimitExceeded(
+            f"a {width}×{height} layer is over {MAX_JSON_VALUES} values as JSON; ask for format=png",
+            extra={"parameter": "format", "limit": MAX_JSON_VALUES},
+        )
+    if format == "png" and max(width, height) * scale > MAX_PICTURE_SIDE:
+        raise LimitExceeded(
+            f"scale {scale} makes a {width * scale}×{height * scale} picture, over {MAX_PICTURE_SIDE} pixels a side; "
+            f"use scale ≤ {max(1, MAX_PICTURE_SIDE // max(width, height))}",
+            extra={"parameter": "scale", "limit": MAX_PICTURE_SIDE},
+        )
     if format == "json":
         body = {
             "scene_id": record.id,

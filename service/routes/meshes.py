@@ -23,7 +23,7 @@ def _bundled(path: Path, registry: Registry) -> MeshOut:
     key = ("bundled mesh", path, path.stat().st_mtime)
     cache = registry.info_cache
     if key not in cache:
-        mesh = registry.run(lambda: load_mesh(path, name=path.name))
+        mesh = registry.check(lambda: load_mesh(path, name=path.name))
         cache[key] = MeshOut(
             id=path.name,
             kind="bundled",
@@ -85,7 +85,7 @@ def upload_mesh(
     data = file.file.read()
     if not data:
         raise MeshError("the uploaded file is empty", parameter="file", value=filename)
-    mesh = registry.run(lambda: load_mesh(data, file_type=kind, name=filename or "upload"))
+    mesh = registry.check(lambda: load_mesh(data, file_type=kind, name=filename or "upload"))
     if len(mesh.faces) > settings.max_triangles:
         raise LimitExceeded(
             f"the mesh has {len(mesh.faces)} triangles, over the limit of {settings.max_triangles}",

@@ -37,21 +37,19 @@ def _index(record: SceneRecord, obstacle_id: str) -> int:
 
 
 def _change(
-    record: SceneRecord, store: Store, registry: Registry, spec: dict[str, Any], change: dict[str, Any], *, created: bool, location: str
+    record: SceneRecord, store: Store, registry: Registry, spec: dict[str, Any], change: dict[str, Any], *, ok: int, location: str
 ) -> Response:
-    scene = registry.run(lambda: registry.scene_from_spec(spec))
-    registry.check_capacity()
-    try:
-        new = store.add_version(record.id, after=record.version, spec=spec, change=change)
-    except VersionConflict:
-        raise Conflict(
-            f"scene {record.id!r} changed (or was deleted) while this change was made; read it again and retry",
-            extra={"scene_id": record.id, "version": record.version},
-        ) from None
-    response = built_response(new, registry, scene, created=False, location=location)
-    if created and response.status_code == 200:
-        response.status_code = 201
-    return response
+    scene = registry.check(lambda: registry.scene_from_spec(spec))
+    with registry.reserved() as slot:
+        try:
+            new = store.add_version(record.id, after=record.version, spec=spec, change=change)
+        except VersionConflict:
+            raise Conflict(
+                f"scene {record.id!r} changed (or was deleted) while this change was made; read it again and retry",
+                extra={"scene_id": record.id, "version": record.version},
+            ) from None
+        state = registry.submit(new, scene, slot)
+    return built_response(store, registry, new, state, scene, ok=ok, location=location)
 
 
 @router.get("", summary="The obstacles of a scene's current version")
@@ -72,7 +70,7 @@ def add_obstacle(body: ObstacleSpec, record: SceneDep, store: StoreDep, registry
         entry["id"] = f"obstacle{n}"
     obstacles.append(entry)
     change = {"op": "add", "obstacle": entry["id"]}
-    return _change(record, store, registry, spec, change, created=True, location=f"/scenes/{record.id}/obstacles/{entry['id']}")
+    return _change(record, store, registry, spec, change, ok=201, location=f"/scenes/{record.id}/obstacles/{entry['id']}")
 
 
 @router.patch("/{obstacle_id}", response_model=SceneOut, responses=_CHANGED, summary="Move and/or re-weight an obstacle (new version)")
@@ -90,7 +88,7 @@ def patch_obstacle(
     if body.angle is not None:
         entry.pop("weight", None)
         entry["angle"] = change["angle"] = body.angle
-    return _change(record, store, registry, spec, change, created=False, location=f"/scenes/{record.id}")
+    return _change(record, store, registry, spec, change, ok=200, location=f"/scenes/{record.id}")
 
 
 @router.delete("/{obstacle_id}", response_model=SceneOut, responses=_CHANGED, summary="Remove an obstacle (new version)")
@@ -98,4 +96,4 @@ def delete_obstacle(obstacle_id: ObstacleId, record: SceneDep, store: StoreDep, 
     spec = copy.deepcopy(record.spec)
     del spec["obstacles"][_index(record, obstacle_id)]
     change = {"op": "remove", "obstacle": obstacle_id}
-    return _change(record, store, registry, spec, change, created=False, location=f"/scenes/{record.id}")
+    return _change(record, store, registry, spec, change, ok=200, location=f"/scenes/{record.id}")

@@ -8,8 +8,8 @@ from fastapi import APIRouter, Query
 from fastapi import Path as PathParam
 from fastapi.responses import JSONResponse
 
-from service.deps import RegistryDep, SceneDep, StoreDep
-from service.problems import NotFound
+from service.deps import RegistryDep, SceneDep, SettingsDep, StoreDep
+from service.problems import LimitExceeded, NotFound
 from service.schemas import PlanOut, PlanRequest, json_safe
 from service.store import PlanRecord
 
@@ -21,7 +21,12 @@ def _view(plan: PlanRecord) -> dict[str, Any]:
 
 
 @router.post("", status_code=201, response_model=PlanOut, summary="Plan a path (start, goal, ordered via sites, radius, mode, α, weights)")
-def create_plan(body: PlanRequest, record: SceneDep, store: StoreDep, registry: RegistryDep) -> JSONResponse:
+def create_plan(body: PlanRequest, record: SceneDep, store: StoreDep, registry: RegistryDep, settings: SettingsDep) -> JSONResponse:
+    if len(body.via) > settings.max_via:
+        raise LimitExceeded(
+            f"a plan may have at most {settings.max_via} via sites, got {len(body.via)}",
+            extra={"parameter": "via", "limit": settings.max_via},
+        )
     planner, _ = registry.planner(record)
     result = registry.run(
         lambda: planner.plan(

@@ -8,28 +8,39 @@ from fastapi import APIRouter
 from fastapi.responses import JSONResponse, Response
 
 from rfvol import Scene
+from rfvol.errors import RfvolError
 from service.deps import RegistryDep, SceneDep, StoreDep
-from service.problems import Busy
-from service.registry import Registry
+from service.problems import NotFound
+from service.registry import BuildState, Registry
 from service.schemas import SceneOut, SceneSpec, json_safe
-from service.store import SceneRecord
+from service.store import SceneRecord, Store
 
 router = APIRouter(prefix="/scenes", tags=["scenes"])
 
 
 def scene_view(record: SceneRecord, registry: Registry, scene: Scene | None = None) -> SceneOut:
     """The public view of a scene at its current version."""
-    scene = scene if scene is not None else registry.scene_of(record)
-    grid = scene.grid(max_voxels=registry.settings.max_voxels)
+    broken = None
+    if scene is None:
+        try:
+            scene = registry.scene_of(record)
+        except RfvolError as exc:  # e.g. a bundled mesh it names was removed
+            broken = f"the stored scene no longer loads: {exc}"
     state = registry.state(record.id)
-    if state is not None and state.version == record.version:
+    if state is not None and state.version == record.version and state.stage != "cancelled":
         status, progress, stage, error, loaded = state.status, state.progress, state.stage, state.error, state.planner is not None
         if status == "ready" and not loaded:
-            stage = "fields freed; rebuilt on the next plan"
+            stage = "fields freed; rebuilt on the next request that needs them"
     else:
         status, error, loaded = record.status, record.error, False
         progress = 1.0 if status == "ready" else 0.0
-        stage = {"ready": "stored; fields rebuilt on the next plan", "building": "waiting for a worker"}.get(status, "failed")
+        stage = {
+            "ready": "stored; fields rebuilt on the next request that needs them",
+            "building": "not queued; built on the next request that needs it",
+        }.get(status, "failed")
+    if broken is not None:
+        status, error, stage = "failed", broken, "failed"
+    grid = scene.grid(max_voxels=2**62) if scene is not None else None  # no allocation: shape only
     spec_ids = {o.get("id") for o in record.spec.get("obstacles", [])}
     obstacles = [
         {
@@ -42,7 +53,7 @@ def scene_view(record: SceneRecord, registry: Registry, scene: Scene | None = No
             "transform": o.transform.tolist(),
             "bounds": o.world_bounds().tolist(),
         }
-        for o in scene.obstacles
+        for o in (scene.obstacles if scene is not None else ())
     ]
     return SceneOut(
         id=record.id,
@@ -53,9 +64,9 @@ def scene_view(record: SceneRecord, registry: Registry, scene: Scene | None = No
         stage=stage,
         error=error,
         loaded=loaded,
-        shape=list(grid.shape),
-        pitch=grid.pitch,
-        voxels=grid.size,
+        shape=list(grid.shape) if grid is not None else None,
+        pitch=grid.pitch if grid is not None else None,
+        voxels=grid.size if grid is not None else None,
         created=record.created,
         updated=record.updated,
         spec=json_safe(record.spec),
@@ -78,20 +89,16 @@ def with_ids(spec: dict[str, Any]) -> dict[str, Any]:
     return spec
 
 
-def built_response(record: SceneRecord, registry: Registry, scene: Scene, *, created: bool, location: str) -> JSONResponse:
-    """Queue the build of a new version; 201/200 once built when small, 202 while a large one builds."""
-    try:
-        state = registry.submit(record, scene)
-    except Busy:
-        if created:
-            raise
-        state = None  # the version is stored; it is built when a request needs it
-    if state is not None and registry.is_small(scene):
+def built_response(store: Store, registry: Registry, record: SceneRecord, state: BuildState, scene: Scene, *, ok: int, location: str) -> JSONResponse:
+    """Answer a write that queued a build: ``ok`` once built when the scene is small, else 202."""
+    code = 202
+    if registry.is_small(scene):
         registry.wait(state)
-        code = 201 if created else 200
-    else:
-        code = 202
-    view = scene_view(record, registry, scene)
+        code = ok
+    current = store.scene(record.id)
+    if current is None:
+        raise NotFound(f"scene {record.id!r} was deleted meanwhile", extra={"scene_id": record.id})
+    view = scene_view(current, registry, scene if current.version == record.version else None)
     return JSONResponse(view.model_dump(mode="json"), status_code=code, headers={"Location": location})
 
 
@@ -104,14 +111,11 @@ def built_response(record: SceneRecord, registry: Registry, scene: Scene, *, cre
 )
 def create_scene(body: SceneSpec, store: StoreDep, registry: RegistryDep) -> Response:
     spec = with_ids(body.to_library())
-    scene = registry.run(lambda: registry.scene_from_spec(spec))
-    registry.check_capacity()
-    record = store.add_scene(spec)
-    try:
-        return built_response(record, registry, scene, created=True, location=f"/scenes/{record.id}")
-    except Busy:
-        store.delete_scene(record.id)
-        raise
+    scene = registry.check(lambda: registry.scene_from_spec(spec))
+    with registry.reserved() as slot:
+        record = store.add_scene(spec)
+        state = registry.submit(record, scene, slot)
+    return built_response(store, registry, record, state, scene, ok=201, location=f"/scenes/{record.id}")
 
 
 @router.get("", response_model=list[SceneOut], summary="List scenes")

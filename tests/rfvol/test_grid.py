@@ -230,6 +230,9 @@ def test_voxel_limit_is_inclusive() -> None:
         ([[0, 0, 0], [-1, 1, 1]], r"bounds must have max > min on every axis"),
         ([[0, 0, np.nan], [1, 1, 1]], r"bounds must be finite, got \[\[0\.0, 0\.0, nan\], \[1\.0, 1\.0, 1\.0\]\]"),
         ([[0, 0, 0], [1, np.inf, 1]], r"bounds must be finite, got "),
+        ([[0, 0, 0], [1e200, 1e200, 1e200]], r"bounds must lie within ±1e\+09 with every side at least 1e-06 long, got "),
+        ([[0, 0, 0], [1, 1e-7, 1]], r"bounds must lie within ±1e\+09 with every side at least 1e-06 long"),
+        ([[-2e9, 0, 0], [0, 1, 1]], r"bounds must lie within ±1e\+09"),
     ],
 )
 def test_bad_bounds_are_rejected(bounds: object, message: str) -> None:

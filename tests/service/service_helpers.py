@@ -119,6 +119,18 @@ def wait_ready(client: TestClient, scene_id: str, *, timeout: float = 60.0) -> d
     deadline = time.monotonic() + timeout
     while True:
         body = dict(client.get(f"/scenes/{scene_id}").json())
-        if body["status"] != "building" or time.monotonic() > deadline:
+        if body["status"] != "building":
             return body
+        assert time.monotonic() < deadline, f"scene {scene_id} still building after {timeout} s: {body['stage']}"
+        time.sleep(0.05)
+
+
+def wait_idle(client: TestClient, *, timeout: float = 60.0) -> None:
+    """Poll ``/health`` until no build runs or waits."""
+    deadline = time.monotonic() + timeout
+    while True:
+        health = client.get("/health").json()
+        if health["builds_running"] == 0 and health["builds_queued"] == 0:
+            return
+        assert time.monotonic() < deadline, f"builds still pending after {timeout} s: {health}"
         time.sleep(0.05)

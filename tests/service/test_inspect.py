@@ -10,7 +10,7 @@ import trimesh
 from conftest import slot_scene as library_slot_scene
 from fastapi.testclient import TestClient
 from PIL import Image
-from service_helpers import SLOT_SPEC, assert_problem, spec_meshes
+from service_helpers import SLOT_SPEC, assert_problem, spec_meshes, wait_ready
 
 from rfvol import Planner
 
@@ -84,6 +84,14 @@ def test_png_slice(client: TestClient, slot_scene: dict) -> None:
 )
 def test_slice_problems(client: TestClient, slot_scene: dict, params: dict, kind: str, detail: str) -> None:
     assert_problem(client.get(f"/scenes/{slot_scene['id']}/slices", params=params), 422, kind, detail=detail)
+
+
+def test_picture_size_limit(client: TestClient) -> None:
+    sid = client.post("/scenes", json={**SLOT_SPEC, "resolution": 300}).json()["id"]  # 300 × 120 × 60
+    assert wait_ready(client, sid)["status"] == "ready"
+    body = assert_problem(client.get(f"/scenes/{sid}/slices", params={"scale": 16}), 422, "limit_exceeded", detail="scale 16 makes a 4800×1920 picture")
+    assert body["limit"] == 4096 and "use scale ≤ 13" in body["detail"]
+    assert client.get(f"/scenes/{sid}/slices", params={"scale": 13}).status_code == 200
 
 
 def test_inspection_of_unknown_scene(client: TestClient) -> None:

@@ -123,3 +123,46 @@ def test_list_obstacles(client: TestClient, slot_scene: dict) -> None:
     listed = client.get(f"/scenes/{slot_scene['id']}/obstacles")
     assert listed.status_code == 200
     assert [(o["id"], o["spec_id"], o["triangles"]) for o in listed.json()] == [("left", "left", 12), ("right", "right", 12)]
+
+
+def test_a_change_that_loses_the_race_is_409(client: TestClient, slot_scene: dict, monkeypatch) -> None:
+    """Another writer makes version 2 between this request's read and its write: 409, nothing lost."""
+    store = client.app.state.store
+    real = store.add_version
+
+    def racing(scene_id: str, *, after: int, spec: dict, change: dict):  # noqa: ANN202
+        real(scene_id, after=after, spec=spec, change={"op": "patch", "obstacle": "other writer"})
+        return real(scene_id, after=after, spec=spec, change=change)
+
+    monkeypatch.setattr(store, "add_version", racing)
+    sid = slot_scene["id"]
+    body = assert_problem(client.patch(f"/scenes/{sid}/obstacles/left", json={"weight": 2.0}), 409, "conflict", detail="read it again and retry")
+    assert body["version"] == 1
+    monkeypatch.undo()
+    versions = client.get(f"/scenes/{sid}/versions").json()
+    assert [v["change"]["obstacle"] for v in versions[1:]] == ["other writer"]
+
+
+def test_a_change_during_a_build_supersedes_it(tmp_path) -> None:
+    from service_helpers import wait_idle
+
+    settings = make_settings(tmp_path, sync_build_voxels=0, backend="reference")
+    with TestClient(create_app(settings)) as client:
+        sid = client.post("/scenes", json=slot_spec(resolution=160)).json()["id"]  # seconds of work
+        changed = client.patch(f"/scenes/{sid}/obstacles/left", json={"weight": 2.0})
+        assert changed.status_code == 202 and changed.json()["version"] == 2
+        done = wait_ready(client, sid, timeout=120)
+        assert done["status"] == "ready" and done["version"] == 2
+        assert next(o for o in done["obstacles"] if o["id"] == "left")["weight"] == 2.0
+        wait_idle(client)
+        assert client.post(f"/scenes/{sid}/plans", json=SLOT_QUERY).json()["version"] == 2
+
+
+def test_a_full_queue_refuses_a_change_and_stores_nothing(tmp_path) -> None:
+    settings = make_settings(tmp_path, sync_build_voxels=0, max_builds=1, max_queued_builds=0, backend="reference")
+    with TestClient(create_app(settings)) as client:
+        sid = client.post("/scenes", json=slot_spec(resolution=160)).json()["id"]
+        assert_problem(client.patch(f"/scenes/{sid}/obstacles/left", json={"weight": 2.0}), 503, "busy")
+        assert client.get(f"/scenes/{sid}").json()["version"] == 1
+        assert len(client.get(f"/scenes/{sid}/versions").json()) == 1
+        client.delete(f"/scenes/{sid}")

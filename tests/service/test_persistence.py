@@ -85,6 +85,29 @@ def test_failed_write_rolls_back(tmp_path: Path) -> None:
     store.close()
 
 
+def test_a_write_that_fails_midway_leaves_nothing(tmp_path: Path) -> None:
+    store = Store(tmp_path / "s.sqlite3")
+    record = store.add_scene({"bounds": [[0, 0, 0], [1, 1, 1]]})
+    with pytest.raises(TypeError):  # the version row cannot be written after the scene row was updated
+        store.add_version(record.id, after=1, spec={"bounds": object()}, change={"op": "x"})
+    current = store.scene(record.id)
+    assert current is not None and current.version == 1 and len(store.versions(record.id)) == 1
+    store.close()
+
+
+def test_the_database_is_durable_by_configuration(tmp_path: Path) -> None:
+    """WAL with synchronous=FULL: a committed transaction survives power loss, not only a killed process."""
+    import sqlite3
+
+    store = Store(tmp_path / "s.sqlite3")
+    store.add_scene({"bounds": [[0, 0, 0], [1, 1, 1]]})
+    assert store._db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    assert store._db.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
+    assert store._db.execute("PRAGMA foreign_keys").fetchone()[0] == 1
+    store.close()
+    assert sqlite3.connect(tmp_path / "s.sqlite3").execute("SELECT count(*) FROM scenes").fetchone()[0] == 1
+
+
 def test_deleting_a_scene_deletes_its_versions_and_plans(tmp_path: Path) -> None:
     store = Store(tmp_path / "s.sqlite3")
     record = store.add_scene({"bounds": [[0, 0, 0], [1, 1, 1]]})

@@ -88,7 +88,7 @@ def test_stored_plans_are_read_back(client: TestClient, slot_scene: dict) -> Non
         ({**SLOT_QUERY, "goal": [9.0, 3.7, 1.0], "radius": 0.5}, "point_blocked", "goal [9.0, 3.7, 1.0] is blocked", {"radius": 0.5, "obstacle": None}),
         ({**SLOT_QUERY, "goal": [11.0, 3.0, 1.0]}, "point_outside_bounds", "goal [11.0, 3.0, 1.0] lies outside the bounds", {"parameter": "goal"}),
         ({**SLOT_QUERY, "via": [[5.0, 2.0, 5.0]]}, "point_outside_bounds", "via[0]", {"parameter": "via[0]"}),
-        ({**SLOT_QUERY, "radius": 0.6}, "no_path", "", {"leg": 0, "separated": True}),
+        ({**SLOT_QUERY, "radius": 0.6}, "no_path", "no path on leg 0 (start → goal) for radius 0.6: they lie in different free components", {"leg": 0, "separated": True}),
         ({**SLOT_QUERY, "radius": -1}, "invalid_parameter", "radius", {"parameter": "radius"}),
         ({**SLOT_QUERY, "weights": {"nope": 2.0}}, "invalid_parameter", "weights name unknown obstacles ['nope']", {"parameter": "weights"}),
         ({**SLOT_QUERY, "weights": {"left": -2.0}}, "invalid_parameter", "weights['left']", {}),
@@ -123,3 +123,29 @@ def test_plan_while_building_is_409_with_retry(tmp_path) -> None:
         body = assert_problem(response, 409, "scene_not_ready", detail="is building")
         assert body["scene_status"] == "building" and response.headers["retry-after"] == "2"
         client.delete(f"/scenes/{sid}")
+
+
+def test_via_limit(tmp_path) -> None:
+    with TestClient(create_app(make_settings(tmp_path, max_via=2))) as client:
+        sid = client.post("/scenes", json=SLOT_SPEC).json()["id"]
+        via = [[2.0, 1.0, 1.0], [2.0, 2.0, 1.0], [2.0, 3.0, 1.0]]
+        body = assert_problem(client.post(f"/scenes/{sid}/plans", json={**SLOT_QUERY, "via": via}), 422, "limit_exceeded", detail="at most 2 via sites, got 3")
+        assert body["limit"] == 2 and body["parameter"] == "via"
+        assert client.post(f"/scenes/{sid}/plans", json={**SLOT_QUERY, "via": via[:2]}).status_code == 201
+
+
+def test_plans_on_an_evicted_scene_share_one_rebuild(tmp_path) -> None:
+    """Only one scene fits in memory; concurrent plans on the evicted one all wait for the same rebuild."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with TestClient(create_app(make_settings(tmp_path, loaded_scenes=1))) as client:
+        first = client.post("/scenes", json=SLOT_SPEC).json()["id"]
+        second = client.post("/scenes", json=slot_spec(name="other")).json()["id"]
+        assert client.get(f"/scenes/{first}").json()["loaded"] is False
+        with ThreadPoolExecutor(max_workers=4) as pool:
+            responses = list(pool.map(lambda _: client.post(f"/scenes/{first}/plans", json=SLOT_QUERY), range(4)))
+        assert [r.status_code for r in responses] == [201] * 4, [r.text[:200] for r in responses]
+        for response in responses:
+            check_plan(response.json(), SLOT_SPEC, SLOT_QUERY)
+        assert client.get(f"/scenes/{first}").json()["loaded"] is True
+        assert client.get(f"/scenes/{second}").json()["loaded"] is False

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import MESHES, translate
 from fastapi.testclient import TestClient
-from service_helpers import SLOT_SPEC, assert_problem, make_settings, slot_spec, wait_ready
+from service_helpers import SLOT_SPEC, assert_problem, make_settings, slot_spec, wait_idle, wait_ready
 
 from service.app import create_app
 
@@ -69,12 +69,12 @@ def test_delete_scene(client: TestClient, slot_scene: dict) -> None:
 
 
 def test_large_scene_answers_202_and_reports_progress(tmp_path) -> None:
-    settings = make_settings(tmp_path, sync_build_voxels=1000)
+    settings = make_settings(tmp_path, sync_build_voxels=1000, backend="reference")
     with TestClient(create_app(settings)) as client:
-        response = client.post("/scenes", json=SLOT_SPEC)
-        assert response.status_code == 202
+        response = client.post("/scenes", json=slot_spec(resolution=80))  # about a second on the reference backend
+        assert response.status_code == 202 and response.headers["location"] == f"/scenes/{response.json()['id']}"
         body = response.json()
-        assert body["status"] in ("building", "ready") and 0.0 <= body["progress"] <= 1.0
+        assert body["status"] == "building" and 0.0 <= body["progress"] < 1.0 and body["loaded"] is False
         done = wait_ready(client, body["id"])
         assert done["status"] == "ready" and done["progress"] == 1.0 and done["loaded"] is True
 
@@ -134,6 +134,9 @@ def test_full_build_queue_answers_503(tmp_path) -> None:
         assert refused["detail"].endswith("retry later")
         assert [s["id"] for s in client.get("/scenes").json()] == [first.json()["id"]]
         assert client.delete(f"/scenes/{first.json()['id']}").status_code == 204  # cancels the build
+        wait_idle(client)
+        assert client.get("/scenes").json() == []
+        assert client.post("/scenes", json=SLOT_SPEC).status_code == 202  # the place is free again
 
 
 def test_unknown_route_and_method_are_problems(client: TestClient) -> None:
@@ -156,3 +159,82 @@ def test_health_answers_while_a_large_build_runs(tmp_path) -> None:
                 break
         assert seen_building.is_set(), "the build finished before /health was asked; make it larger"
         client.delete(f"/scenes/{sid}")
+
+
+def test_failed_build_is_reported_and_kept_across_restarts(tmp_path, monkeypatch) -> None:
+    import service.registry
+
+    def out_of_memory(*args: object, **kwargs: object) -> None:
+        raise MemoryError("cannot allocate the distance fields")
+
+    settings = make_settings(tmp_path)
+    with TestClient(create_app(settings)) as client:
+        monkeypatch.setattr(service.registry, "Planner", out_of_memory)
+        response = client.post("/scenes", json=SLOT_SPEC)
+        assert response.status_code == 201
+        body = response.json()
+        assert body["status"] == "failed" and body["loaded"] is False
+        assert body["error"] == "build failed: MemoryError: cannot allocate the distance fields"
+        refused = assert_problem(client.post(f"/scenes/{body['id']}/plans", json={"start": [1, 1, 1], "goal": [9, 3, 1]}), 409, "scene_not_ready", detail="failed to build")
+        assert refused["scene_status"] == "failed" and refused["error"] == body["error"]
+        monkeypatch.undo()
+    with TestClient(create_app(settings)) as client:
+        again = client.get(f"/scenes/{body['id']}").json()
+        assert again["status"] == "failed" and again["error"] == body["error"]
+        # a change makes a new version, which builds
+        fixed = client.patch(f"/scenes/{body['id']}/obstacles/left", json={"weight": 1.0})
+        assert fixed.status_code == 200 and fixed.json()["status"] == "ready" and fixed.json()["version"] == 2
+
+
+@pytest.mark.parametrize("oid", ["障害", "a\r\nX-Evil: 1", "a/b", "", ".hidden", "x" * 101])
+def test_obstacle_ids_must_be_url_safe(client: TestClient, oid: str) -> None:
+    spec = slot_spec()
+    spec["obstacles"][0]["id"] = oid
+    assert_problem(client.post("/scenes", json=spec), 422, "validation_error", detail="body.obstacles.0.id")
+
+
+def test_huge_or_tiny_bounds_are_refused(client: TestClient) -> None:
+    for bounds in ([[0, 0, 0], [1e200, 1e200, 1e200]], [[0, 0, 0], [1e-9, 1, 1]]):
+        assert_problem(client.post("/scenes", json={"bounds": bounds, "resolution": 4}), 422, "invalid_parameter", detail="bounds must lie within ±1e+09")
+
+
+def test_echoed_values_are_cut_short(client: TestClient) -> None:
+    big = {"type": "box", "extents": list(range(100_000))}
+    response = client.post("/scenes", json={**SLOT_SPEC, "obstacles": [{"id": "x", "primitive": big}]})
+    body = assert_problem(response, 422, "bad_scene")
+    assert len(response.content) < 5000 and len(body["detail"]) <= 2000
+
+
+def test_restart_with_lower_limits_keeps_listing_and_resumes(tmp_path) -> None:
+    """A scene left building under generous limits is still listed and built after a restart with lower ones."""
+    from service.store import Store
+
+    store = Store(tmp_path / "rfvol.sqlite3")
+    record = store.add_scene(SLOT_SPEC)  # two obstacles, stored mid-build
+    store.close()
+    with TestClient(create_app(make_settings(tmp_path, max_obstacles=1, sync_build_voxels=0))) as client:
+        assert wait_ready(client, record.id)["status"] == "ready"
+        assert [s["id"] for s in client.get("/scenes").json()] == [record.id]
+    with TestClient(create_app(make_settings(tmp_path, max_voxels=100))) as client:
+        listed = client.get("/scenes")
+        assert listed.status_code == 200 and listed.json()[0]["voxels"] == 40 * 16 * 8
+        refused = assert_problem(client.post(f"/scenes/{record.id}/plans", json={"start": [1, 1, 1], "goal": [9, 3, 1]}), 409, "scene_not_ready")
+        assert "over the limit of 100" in refused["error"]
+
+
+def test_a_removed_bundled_mesh_lists_the_scene_as_failed(tmp_path) -> None:
+    import shutil
+
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    shutil.copy(MESHES / "wall.stl", meshes / "wall.stl")
+    spec = slot_spec(obstacles=[{"id": "wall", "mesh": "wall.stl", "transform": translate(5, 0, 0)}])
+    with TestClient(create_app(make_settings(tmp_path, meshes_dir=meshes))) as client:
+        sid = client.post("/scenes", json=spec).json()["id"]
+    (meshes / "wall.stl").unlink()
+    with TestClient(create_app(make_settings(tmp_path, meshes_dir=meshes))) as client:
+        listed = client.get("/scenes")
+        assert listed.status_code == 200
+        scene = listed.json()[0]
+        assert scene["id"] == sid and scene["status"] == "failed" and scene["shape"] is None
+        assert "the stored scene no longer loads: mesh 'wall.stl' is neither an uploaded mesh id nor a bundled mesh" in scene["error"]
