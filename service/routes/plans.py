@@ -28,21 +28,8 @@ def create_plan(body: PlanRequest, record: SceneDep, store: StoreDep, registry: 
             extra={"parameter": "via", "limit": settings.max_via},
         )
     planner, _ = registry.planner(record)
-    result = registry.run(
-        lambda: planner.plan(
-            body.start,
-            body.goal,
-            via=body.via,
-            radius=body.radius,
-            mode=body.mode,
-            alpha=body.alpha,
-            tau=body.tau,
-            weights=body.weights,
-            outside_penalty=body.outside_penalty,
-            clearance_weight=body.clearance_weight,
-            smooth=body.smooth,
-        )
-    )
+    options = body.model_dump(exclude={"start", "goal"})  # the fields are Planner.plan's keywords
+    result = registry.run(lambda: planner.plan(body.start, body.goal, **options))
     plan = store.add_plan(record.id, record.version, json_safe(body.model_dump()), json_safe(result.as_dict()))
     return JSONResponse(_view(plan), status_code=201, headers={"Location": f"/scenes/{record.id}/plans/{plan.id}"})
 

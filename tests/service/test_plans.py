@@ -149,3 +149,17 @@ def test_plans_on_an_evicted_scene_share_one_rebuild(tmp_path) -> None:
             check_plan(response.json(), SLOT_SPEC, SLOT_QUERY)
         assert client.get(f"/scenes/{first}").json()["loaded"] is True
         assert client.get(f"/scenes/{second}").json()["loaded"] is False
+
+
+def test_plan_request_fields_are_the_planner_keywords() -> None:
+    import inspect
+
+    from rfvol import Planner
+    from service.schemas import PlanRequest
+
+    parameters = inspect.signature(Planner.plan).parameters
+    assert set(PlanRequest.model_fields) == set(parameters) - {"self"}
+    for name, field in PlanRequest.model_fields.items():
+        default = parameters[name].default
+        if name not in ("start", "goal", "via", "weights"):
+            assert field.default == default, name
