@@ -63,7 +63,7 @@ class BuildState:
     error: str | None = None
     planner: Planner | None = None
     cancel: threading.Event = field(default_factory=threading.Event)
-    future: Future[None] | None = None
+    future: Future[Planner | None] | None = None
     cache: dict[Any, Any] = field(default_factory=dict)
 
     def report(self, fraction: float, label: str) -> None:
@@ -99,6 +99,7 @@ class Registry:
         self._running = 0
         self._meshes: OrderedDict[tuple[str, float], trimesh.Trimesh] = OrderedDict()
         self._scenes: OrderedDict[tuple[str, int], Scene] = OrderedDict()
+        self._deleted: OrderedDict[str, None] = OrderedDict()
         self.info_cache: dict[Any, Any] = {}
         """Small facts derived from immutable inputs (bundled mesh statistics)."""
         self._builds = ThreadPoolExecutor(max_workers=settings.max_builds, thread_name_prefix="rfvol-build")
@@ -269,28 +270,32 @@ class Registry:
     def submit(self, record: SceneRecord, scene: Scene, slot: Slot) -> BuildState:
         """Queue the build of ``record``'s version in a reserved ``slot``; cancels older builds of the scene.
 
-        A version older than the one in memory is not built (its state is returned).
+        A version older than the one in memory is not built (its state is returned,
+        and the slot goes back to the queue).
 
         Raises
         ------
         NotFound
             When the scene was deleted meanwhile.
+        Busy
+            When the service is shutting down.
         """
         with self._lock:
-            slot.used = True
             old = self._states.get(record.id)
             if old is not None and old.version > record.version:
-                self._pending -= 1
                 return old
-            if self.store.scene(record.id) is None:
-                self._pending -= 1
+            if record.id in self._deleted:
                 raise NotFound(f"scene {record.id!r} was deleted meanwhile", extra={"scene_id": record.id})
+            state = BuildState(scene_id=record.id, version=record.version, scene=scene)
+            try:
+                state.future = self._builds.submit(self._build, state)
+            except RuntimeError:  # the pool is shut down
+                raise Busy("the service is shutting down; retry on the next start", headers={"Retry-After": "10"}) from None
+            slot.used = True
             if old is not None:
                 self._cancel(old)
-            state = BuildState(scene_id=record.id, version=record.version, scene=scene)
             self._states[record.id] = state
             self._states.move_to_end(record.id)
-            state.future = self._builds.submit(self._build, state)
         return state
 
     def rebuild(self, record: SceneRecord) -> BuildState:
@@ -300,8 +305,11 @@ class Registry:
             return self.submit(record, scene, slot)
 
     def forget(self, scene_id: str) -> None:
-        """Drop a deleted scene: cancel its build and free its fields."""
+        """Drop a deleted scene: cancel its build, free its fields, queue nothing for it again."""
         with self._lock:
+            self._deleted[scene_id] = None
+            while len(self._deleted) > 10_000:
+                self._deleted.popitem(last=False)
             state = self._states.pop(scene_id, None)
             if state is not None:
                 self._cancel(state)
@@ -309,11 +317,14 @@ class Registry:
     def _cancel(self, state: BuildState) -> None:
         """Stop a build (call with the lock held); a build that never started frees its place at once."""
         state.cancel.set()
-        if state.future is not None and state.future.cancel():
+        future = state.future
+        if future is not None and not future.cancelled() and future.cancel():
             self._pending -= 1
             state.stage = "cancelled"
 
-    def _build(self, state: BuildState) -> None:
+    def _build(self, state: BuildState) -> Planner | None:
+        """Build ``state``'s planner; returns it (None when cancelled or failed)."""
+        planner = None
         with self._lock:
             self._running += 1
         try:
@@ -328,16 +339,19 @@ class Registry:
             self._evict()
         except BuildCancelled:
             state.stage = "cancelled"
+            planner = None
         except Exception as exc:  # the worker's boundary: any failure is the build's outcome
             message = f"build failed: {type(exc).__name__}: {exc}"
             _log.warning("scene %s version %d: %s", state.scene_id, state.version, message)
             state.status, state.error, state.stage = "failed", message, "failed"
             if not state.cancel.is_set():
                 self.store.set_status(state.scene_id, state.version, "failed", message)
+            planner = None
         finally:
             with self._lock:
                 self._running -= 1
                 self._pending -= 1
+        return planner
 
     def _evict(self) -> None:
         """Free the least recently used planners beyond ``loaded_scenes``; forget idle states beyond 4×."""
@@ -350,13 +364,14 @@ class Registry:
             for key in idle[: max(0, len(self._states) - 4 * self.settings.loaded_scenes)]:
                 del self._states[key]
 
-    def wait(self, state: BuildState) -> None:
-        """Block until ``state``'s build has finished or was cancelled (call from a worker thread)."""
-        if state.future is not None and not state.future.cancelled():
-            try:
-                state.future.result()
-            except Exception:  # cancelled while waiting: the state says what happened
-                _log.debug("build of %s ended while waited on", state.scene_id)
+    def wait(self, state: BuildState) -> Planner | None:
+        """Block until ``state``'s build has finished; its planner, even if evicted since (None if cancelled or failed)."""
+        if state.future is None or state.future.cancelled():
+            return None
+        try:
+            return state.future.result()
+        except Exception:  # cancelled while waiting: the state says what happened
+            return None
 
     # --------------------------------------------------------------- planner
     def planner(self, record: SceneRecord) -> tuple[Planner, BuildState]:
@@ -371,27 +386,32 @@ class Registry:
         SceneNotReady
             Building (with its progress) or failed (with the reason).
         """
-        state = self._current(record)
-        if state is None:
-            if record.status == "failed":
-                raise _not_ready(record.id, "failed", 0.0, record.error)
-            scene = self.scene_of(record)
-            with self._lock:
-                state = self._current(record)
-                if state is None:
-                    with self.reserved() as slot:
-                        state = self.submit(record, scene, slot)
-        if state.status == "building" and self.is_small(state.scene):
-            self.wait(state)
-        if state.status == "failed":
-            raise _not_ready(record.id, "failed", 0.0, state.error)
-        planner = state.planner
-        if planner is None:
-            raise _not_ready(record.id, "building", state.progress, None)
-        with self._lock:
-            if record.id in self._states:
-                self._states.move_to_end(record.id)
-        return planner, state
+        progress = 0.0
+        for _ in range(3):  # a planner evicted between lookup and use is rebuilt
+            state = self._current(record)
+            if state is None:
+                if record.status == "failed":
+                    raise _not_ready(record.id, "failed", 0.0, record.error)
+                scene = self.scene_of(record)
+                with self._lock:
+                    state = self._current(record)
+                    if state is None:
+                        with self.reserved() as slot:
+                            state = self.submit(record, scene, slot)
+            planner = state.planner
+            if planner is None and state.status == "building" and self.is_small(state.scene):
+                planner = self.wait(state)
+            if state.status == "failed":
+                raise _not_ready(record.id, "failed", 0.0, state.error)
+            if planner is not None:
+                with self._lock:
+                    if record.id in self._states:
+                        self._states.move_to_end(record.id)
+                return planner, state
+            progress = state.progress
+            if state.status != "ready":
+                break
+        raise _not_ready(record.id, "building", progress, None)
 
     def _current(self, record: SceneRecord) -> BuildState | None:
         """The state of exactly this version that is built, building or failed (not evicted)."""

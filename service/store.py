@@ -208,7 +208,7 @@ class Store:
         """
         now = time.time()
         with self._write() as db:
-            row = db.execute("SELECT version FROM scenes WHERE id = ?", (scene_id,)).fetchone()
+            row = db.execute("SELECT version, name, created FROM scenes WHERE id = ?", (scene_id,)).fetchone()
             if row is None or row["version"] != after:
                 raise VersionConflict(scene_id)
             db.execute("UPDATE scenes SET version = ?, updated = ? WHERE id = ?", (after + 1, now, scene_id))
@@ -216,10 +216,8 @@ class Store:
                 "INSERT INTO versions (scene_id, version, spec, change, created) VALUES (?, ?, ?, ?, ?)",
                 (scene_id, after + 1, json.dumps(spec), json.dumps(change), now),
             )
-        record = self.scene(scene_id)
-        if record is None:  # deleted between the commit and the read
-            raise VersionConflict(scene_id)
-        return record
+        # the record of exactly the version written (a later change may already be current)
+        return SceneRecord(scene_id, row["name"], after + 1, spec, "building", None, row["created"], now)
 
     def set_status(self, scene_id: str, version: int, status: str, error: str | None = None) -> None:
         """Record the build outcome of one version (a no-op if the scene is gone)."""
@@ -235,14 +233,17 @@ class Store:
             return db.execute("DELETE FROM scenes WHERE id = ?", (scene_id,)).rowcount > 0
 
     # ------------------------------------------------------------------- plans
-    def add_plan(self, scene_id: str, version: int, request: dict[str, Any], result: dict[str, Any]) -> PlanRecord:
-        """Store a plan's request and result."""
+    def add_plan(self, scene_id: str, version: int, request: dict[str, Any], result: dict[str, Any]) -> PlanRecord | None:
+        """Store a plan's request and result; None when the scene was deleted meanwhile."""
         record = PlanRecord(new_id("plan"), scene_id, version, request, result, time.time())
-        with self._write() as db:
-            db.execute(
-                "INSERT INTO plans VALUES (?, ?, ?, ?, ?, ?)",
-                (record.id, scene_id, version, json.dumps(request), json.dumps(result), record.created),
-            )
+        try:
+            with self._write() as db:
+                db.execute(
+                    "INSERT INTO plans VALUES (?, ?, ?, ?, ?, ?)",
+                    (record.id, scene_id, version, json.dumps(request), json.dumps(result), record.created),
+                )
+        except sqlite3.IntegrityError:  # the scene row is gone (foreign key)
+            return None
         return record
 
     def plan(self, scene_id: str, plan_id: str) -> PlanRecord | None:

@@ -27,8 +27,9 @@ def roadmap(
     record: SceneDep, registry: RegistryDep, tau: Annotated[float | None, Query(description="Zone threshold (default the scene's)")] = None
 ) -> dict[str, Any]:
     planner, state = registry.planner(record)
-    if tau is None and "roadmap" in state.cache:  # only the scene's own threshold is kept
-        return state.cache["roadmap"]  # type: ignore[no-any-return]
+    cached = state.cache.get("roadmap") if tau is None else None  # only the scene's own threshold is kept
+    if cached is not None:
+        return cached  # type: ignore[no-any-return]
     graph = registry.run(lambda: planner.roadmap(tau=tau))
     body = json_safe({"scene_id": record.id, "version": record.version, **graph.to_node_link()})
     if tau is None:

@@ -27,10 +27,12 @@ def create_plan(body: PlanRequest, record: SceneDep, store: StoreDep, registry: 
             f"a plan may have at most {settings.max_via} via sites, got {len(body.via)}",
             extra={"parameter": "via", "limit": settings.max_via},
         )
-    planner, _ = registry.planner(record)
+    planner, state = registry.planner(record)
     options = body.model_dump(exclude={"start", "goal"})  # the fields are Planner.plan's keywords
     result = registry.run(lambda: planner.plan(body.start, body.goal, **options))
-    plan = store.add_plan(record.id, record.version, json_safe(body.model_dump()), json_safe(result.as_dict()))
+    plan = store.add_plan(record.id, state.version, json_safe(body.model_dump()), json_safe(result.as_dict()))
+    if plan is None:
+        raise NotFound(f"scene {record.id!r} was deleted while the plan was computed", extra={"scene_id": record.id})
     return JSONResponse(_view(plan), status_code=201, headers={"Location": f"/scenes/{record.id}/plans/{plan.id}"})
 
 

@@ -117,3 +117,19 @@ def test_deleting_a_scene_deletes_its_versions_and_plans(tmp_path: Path) -> None
     assert store.scene(record.id) is None and store.versions(record.id) == [] and store.plan(record.id, plan.id) is None
     assert store.delete_scene(record.id) is False
     store.close()
+
+
+def test_a_new_version_is_returned_as_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """add_version answers with the version it wrote, without reading the scene again (a later change may be current)."""
+    store = Store(tmp_path / "s.sqlite3")
+    record = store.add_scene({"bounds": [[0, 0, 0], [1, 1, 1]], "name": "n"})
+
+    def no_reads(self: Store, scene_id: str) -> None:
+        raise AssertionError("add_version read the scene back")
+
+    monkeypatch.setattr(Store, "scene", no_reads)
+    new = store.add_version(record.id, after=1, spec={"bounds": [[0, 0, 0], [2, 2, 2]]}, change={"op": "x"})
+    assert (new.id, new.version, new.name, new.status, new.created) == (record.id, 2, "n", "building", record.created)
+    assert new.spec == {"bounds": [[0, 0, 0], [2, 2, 2]]}
+    monkeypatch.undo()
+    store.close()

@@ -163,3 +163,17 @@ def test_plan_request_fields_are_the_planner_keywords() -> None:
         default = parameters[name].default
         if name not in ("start", "goal", "via", "weights"):
             assert field.default == default, name
+
+
+def test_scene_deleted_while_planning_is_404(client: TestClient, slot_scene: dict, monkeypatch) -> None:
+    registry, store = client.app.state.registry, client.app.state.store
+    real_run = registry.run
+
+    def run_then_delete(work):  # noqa: ANN001, ANN202
+        result = real_run(work)
+        store.delete_scene(slot_scene["id"])
+        return result
+
+    monkeypatch.setattr(registry, "run", run_then_delete)
+    response = client.post(f"/scenes/{slot_scene['id']}/plans", json=SLOT_QUERY)
+    assert_problem(response, 404, "not_found", detail="was deleted while the plan was computed")
