@@ -57,6 +57,17 @@ def _boundary_grid(grid: Grid) -> NDArray[np.float32]:
     return np.minimum(field, profiles[2][None, None, :]).astype(np.float32)
 
 
+def _same_geometry(a: Obstacle, b: Obstacle) -> bool:
+    """Same mesh in its own frame (the transform may differ)."""
+    return (
+        a.watertight == b.watertight
+        and a.vertices.shape == b.vertices.shape
+        and a.faces.shape == b.faces.shape
+        and np.array_equal(a.vertices, b.vertices)
+        and np.array_equal(a.faces, b.faces)
+    )
+
+
 class SceneFields:
     """Cached fields of a set of obstacles over one grid.
 
@@ -68,6 +79,17 @@ class SceneFields:
         Distance implementation (see :mod:`rfvol.distance`).
     progress : callable, optional
         Called with (fraction, label) while the distance fields are computed.
+    previous : SceneFields, optional
+        Fields of an earlier version of the scene on the same grid: an obstacle
+        with the same id and geometry keeps its acceleration structure (its
+        distances are re-queried in its own frame when it moved) and, when it
+        did not move, its distance array; weights never touch distances.
+
+    Attributes
+    ----------
+    provenance : dict of str to str
+        Per obstacle id: ``'computed'`` (new geometry), ``'moved'`` (same
+        acceleration structure, re-queried) or ``'reused'`` (array shared).
     """
 
     def __init__(
@@ -77,13 +99,16 @@ class SceneFields:
         *,
         backend: Backend = "auto",
         progress: Progress | None = None,
+        previous: SceneFields | None = None,
     ) -> None:
         self.grid = grid
         self.backend = backend
         self.obstacles: dict[str, Obstacle] = {o.id: o for o in sorted(obstacles, key=lambda o: o.id)}
         self.meshes: dict[str, MeshDistance] = {}
         self.distances: dict[str, NDArray[np.float32]] = {}
-        self.boundary = _boundary_grid(grid)
+        self.provenance: dict[str, str] = {}
+        same_grid = previous is not None and previous.grid.same_as(grid) and previous.backend == backend
+        self.boundary: NDArray[np.float32] = previous.boundary if same_grid and previous is not None else _boundary_grid(grid)
         self._clearance: NDArray[np.float32] | None = None
         self._owner: NDArray[np.int16] | None = None
         total = max(1, len(self.obstacles))
@@ -92,9 +117,20 @@ class SceneFields:
                 if progress is not None:
                     progress((n + fraction) / total, f"distance to {oid}")
 
-            self.meshes[obstacle.id] = MeshDistance(
-                obstacle.vertices, obstacle.faces, watertight=obstacle.watertight, backend=backend
-            )
+            before = previous.obstacles.get(obstacle.id) if same_grid and previous is not None else None
+            if before is not None and previous is not None and _same_geometry(before, obstacle):
+                self.meshes[obstacle.id] = previous.meshes[obstacle.id]
+                if np.array_equal(before.transform, obstacle.transform):
+                    self.distances[obstacle.id] = previous.distances[obstacle.id]
+                    self.provenance[obstacle.id] = "reused"
+                    report(1.0)
+                    continue
+                self.provenance[obstacle.id] = "moved"
+            else:
+                self.meshes[obstacle.id] = MeshDistance(
+                    obstacle.vertices, obstacle.faces, watertight=obstacle.watertight, backend=backend
+                )
+                self.provenance[obstacle.id] = "computed"
             self.distances[obstacle.id] = self._distance_grid(obstacle, report)
         if progress is not None:
             progress(1.0, "distances done")
@@ -111,6 +147,7 @@ class SceneFields:
             points = obstacle.to_local(self.grid.slab_points(start, stop))
             field[start:stop] = mesh.distance(points).reshape(stop - start, *self.grid.shape[1:])
             report(stop / self.grid.shape[0])
+        field.flags.writeable = False  # shared with later versions of the scene
         return field
 
     def combined(

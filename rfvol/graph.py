@@ -9,6 +9,7 @@ factors ``c`` (1 in the medial zone, a penalty outside, times a clearance term).
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,7 +70,13 @@ class VoxelGraph:
         return np.array(nodes[::-1], dtype=np.int64)
 
 
-def build_voxel_graph(region: NDArray[np.bool_], cost: NDArray[np.floating], *, pitch: float) -> VoxelGraph:
+def build_voxel_graph(
+    region: NDArray[np.bool_],
+    cost: NDArray[np.floating],
+    *,
+    pitch: float,
+    extra_costs: Sequence[NDArray[np.floating]] = (),
+) -> tuple[VoxelGraph, list[NDArray[np.float64]]]:
     """26-connected graph of the ``region`` voxels with per-voxel cost factors.
 
     Parameters
@@ -80,35 +87,55 @@ def build_voxel_graph(region: NDArray[np.bool_], cost: NDArray[np.floating], *, 
         Cost factor per voxel (> 0 inside the region).
     pitch : float
         Voxel edge length.
+    extra_costs : sequence of (nx, ny, nz) float ndarray
+        Further per-voxel factors priced on the same edges (one neighbour pass for all).
 
     Returns
     -------
-    VoxelGraph
+    graph : VoxelGraph
+        Edge costs from ``cost``.
+    extra : list of (e,) float64 ndarray
+        For each of ``extra_costs``, the CSR data of the same edges priced with it.
     """
     shape = region.shape
     node_of = np.full(shape, -1, dtype=np.int64)
     ijk = np.argwhere(region)
     n = len(ijk)
     node_of[tuple(ijk.T)] = np.arange(n)
-    # Strategy: pad the node-id grid with −1 so every shifted read stays inside;
-    # for each of the 26 offsets, the node id found at (ijk + offset) is the
-    # neighbour in that direction (−1: none). Masking the n × 26 table in C order
-    # keeps each node's neighbours together, so the masked arrays are already CSR.
-    padded = np.pad(node_of, 1, constant_values=-1)
-    node_cost = cost[tuple(ijk.T)].astype(np.float64)
-    neighbours = np.empty((n, 26), dtype=np.int64)
-    weights = np.empty((n, 26), dtype=np.float64)
-    lengths = pitch * np.linalg.norm(OFFSETS, axis=1)
-    for k, offset in enumerate(OFFSETS):
-        shifted = ijk + 1 + offset
-        neighbour = padded[shifted[:, 0], shifted[:, 1], shifted[:, 2]]
-        neighbours[:, k] = neighbour
-        # cost of the edge: its length times the mean of the two voxels' factors
-        weights[:, k] = lengths[k] * 0.5 * (node_cost + node_cost[np.maximum(neighbour, 0)])
+    # Strategy: pad the node-id grid with −1 so every shifted read stays inside,
+    # and address it flat: the neighbour of a voxel in direction k is at its flat
+    # index plus a constant stride offset. For each of the 26 offsets, the node id
+    # read there is the neighbour in that direction (−1: none). Masking the n × 26
+    # table in C order keeps each node's neighbours together: already CSR.
+    padded = np.pad(node_of.astype(np.int32), 1, constant_values=-1)  # int32: CSR's own index type
+    strides = np.array([padded.shape[1] * padded.shape[2], padded.shape[2], 1], dtype=np.int64)
+    flat = (ijk + 1) @ strides
+    flat_ids = padded.ravel()
+    factors = [c[tuple(ijk.T)].astype(np.float64) for c in (cost, *extra_costs)]
+    # one contiguous row per direction while reading, then node-major (C order) for CSR
+    by_direction = np.empty((26, n), dtype=np.int32)
+    for k, delta in enumerate(OFFSETS @ strides):
+        np.take(flat_ids, flat + delta, out=by_direction[k])
+    neighbours = np.ascontiguousarray(by_direction.T)
     valid = neighbours >= 0
-    indptr = np.concatenate([[0], np.cumsum(valid.sum(axis=1))])
-    matrix = sparse.csr_array((weights[valid], neighbours[valid], indptr), shape=(n, n))
-    return VoxelGraph(matrix=matrix, node_of=node_of, ijk=ijk)
+    indices = neighbours[valid]
+    counts = valid.sum(axis=1)
+    del neighbours
+    lengths = pitch * np.linalg.norm(OFFSETS, axis=1)
+    data = []
+    for factor in factors:
+        weights = np.empty((26, n), dtype=np.float64)
+        for k in range(26):
+            # cost of an edge: its length times the mean of its two voxels' factors
+            np.take(factor, np.maximum(by_direction[k], 0), out=weights[k])
+            weights[k] += factor
+            weights[k] *= 0.5 * lengths[k]
+        data.append(np.ascontiguousarray(weights.T)[valid])
+        del weights
+    del by_direction
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    matrix = sparse.csr_array((data[0], indices, indptr), shape=(n, n))
+    return VoxelGraph(matrix=matrix, node_of=node_of, ijk=ijk), data[1:]
 
 
 def same_component(region: NDArray[np.bool_], a: tuple[int, int, int], b: tuple[int, int, int]) -> bool:

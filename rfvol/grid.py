@@ -199,6 +199,10 @@ class Grid:
         shape = (int(counts[0]), int(counts[1]), int(counts[2]))
         return cls(bounds=box, pitch=step, shape=shape)
 
+    def same_as(self, other: Grid) -> bool:
+        """Whether ``other`` has the same bounds, pitch and shape (voxel for voxel the same grid)."""
+        return self.shape == other.shape and self.pitch == other.pitch and bool(np.array_equal(self.bounds, other.bounds))
+
     @property
     def origin(self) -> NDArray[np.float64]:
         """(3,) centre of voxel (0, 0, 0)."""

@@ -212,6 +212,12 @@ class Planner:
         Voxel limit, checked before any field is allocated.
     progress : callable, optional
         ``progress(fraction, label)`` while the distance fields are computed.
+    previous : Planner, optional
+        A planner of an earlier version of the scene (same bounds and grid):
+        unchanged obstacles keep their distance fields, moved ones keep their
+        acceleration structure and are re-queried in their own frame, and a
+        change of weight recomputes no distance (see :attr:`SceneFields.provenance`).
+        The result equals a planner built from scratch.
     """
 
     def __init__(
@@ -221,11 +227,18 @@ class Planner:
         backend: Backend = "auto",
         max_voxels: int = DEFAULT_MAX_VOXELS,
         progress: Progress | None = None,
+        previous: Planner | None = None,
     ) -> None:
         started = time.perf_counter()
         self.scene = scene
         self.grid: Grid = scene.grid(max_voxels=max_voxels)
-        self.fields = SceneFields(self.grid, scene.obstacles, backend=backend, progress=progress)
+        self.fields: SceneFields = SceneFields(
+            self.grid,
+            scene.obstacles,
+            backend=backend,
+            progress=progress,
+            previous=previous.fields if previous is not None else None,
+        )
         self.build_seconds = time.perf_counter() - started
         self._fields = _Lru(_CACHE_SIZE)
         self._zones = _Lru(_CACHE_SIZE)
@@ -539,14 +552,14 @@ class Planner:
         outside_penalty: float,
     ) -> _SearchGraph:
         factor = np.ones(self.grid.shape, dtype=np.float64) if zone is None else np.where(zone, 1.0, outside_penalty)
-        graph = build_voxel_graph(region, factor, pitch=self.grid.pitch)
-        base = graph.matrix.data.copy()
-        clearance_part = None
+        extra = []
         if weighted is not None:
             # the margin is floored at a quarter voxel: a repelling λ < 1 can put F₁ below r
             margin = np.maximum(weighted.astype(np.float64) - radius, self.grid.pitch / 4)
-            clearance_part = build_voxel_graph(region, factor / margin**2, pitch=self.grid.pitch).matrix.data
-        return _SearchGraph(graph=graph, base=base, clearance_part=clearance_part)
+            extra.append(factor / margin**2)
+        graph, parts = build_voxel_graph(region, factor, pitch=self.grid.pitch, extra_costs=extra)
+        base = graph.matrix.data.copy()
+        return _SearchGraph(graph=graph, base=base, clearance_part=parts[0] if parts else None)
 
     def _no_path(
         self,

@@ -14,7 +14,10 @@ every numeric step off the event loop:
   scene validation on two threads of their own, so uploads never wait behind
   long plans;
 * at most ``loaded_scenes`` planners stay in memory; an evicted or restarted
-  scene is rebuilt from its stored spec when a request needs it.
+  scene is rebuilt from its stored spec when a request needs it;
+* a new version of a loaded scene is built from the previous planner: only the
+  obstacles that changed geometry or place are queried again (see
+  :class:`rfvol.Planner`'s ``previous``).
 """
 
 from __future__ import annotations
@@ -65,6 +68,8 @@ class BuildState:
     cancel: threading.Event = field(default_factory=threading.Event)
     future: Future[Planner | None] | None = None
     cache: dict[Any, Any] = field(default_factory=dict)
+    previous: Planner | None = None
+    """The planner of an earlier version: its unchanged fields are reused (dropped once built)."""
 
     def report(self, fraction: float, label: str) -> None:
         """Progress callback of the build; stops it when cancelled."""
@@ -287,6 +292,8 @@ class Registry:
             if record.id in self._deleted:
                 raise NotFound(f"scene {record.id!r} was deleted meanwhile", extra={"scene_id": record.id})
             state = BuildState(scene_id=record.id, version=record.version, scene=scene)
+            if old is not None:
+                state.previous = old.planner if old.planner is not None else old.previous
             try:
                 state.future = self._builds.submit(self._build, state)
             except RuntimeError:  # the pool is shut down
@@ -331,7 +338,13 @@ class Registry:
             if state.cancel.is_set():
                 raise BuildCancelled(state.scene_id)
             state.stage = "distance fields"
-            planner = Planner(state.scene, backend=self.settings.backend, max_voxels=self.settings.max_voxels, progress=state.report)
+            planner = Planner(
+                state.scene,
+                backend=self.settings.backend,
+                max_voxels=self.settings.max_voxels,
+                progress=state.report,
+                previous=state.previous,
+            )
             if state.cancel.is_set():
                 raise BuildCancelled(state.scene_id)
             self.store.set_status(state.scene_id, state.version, "ready")
@@ -348,6 +361,7 @@ class Registry:
                 self.store.set_status(state.scene_id, state.version, "failed", message)
             planner = None
         finally:
+            state.previous = None
             with self._lock:
                 self._running -= 1
                 self._pending -= 1

@@ -176,6 +176,11 @@ class SceneOut(BaseModel):
     updated: float
     spec: dict[str, Any]
     obstacles: list[ObstacleOut] = []
+    build: dict[str, Any] | None = Field(
+        None,
+        description="When loaded: seconds the build took and, per obstacle, how its distances were had "
+        "(computed, moved: re-queried through the cached acceleration structure, reused)",
+    )
 
 
 class PlanOut(BaseModel):

@@ -27,8 +27,12 @@ def scene_view(record: SceneRecord, registry: Registry, scene: Scene | None = No
         except RfvolError as exc:  # e.g. a bundled mesh it names was removed
             broken = f"the stored scene no longer loads: {exc}"
     state = registry.state(record.id)
+    build = None
     if state is not None and state.version == record.version and state.stage != "cancelled":
         status, progress, stage, error, loaded = state.status, state.progress, state.stage, state.error, state.planner is not None
+        planner = state.planner
+        if planner is not None:
+            build = {"seconds": planner.build_seconds, "distances": dict(planner.fields.provenance)}
         if status == "ready" and not loaded:
             stage = "fields freed; rebuilt on the next request that needs them"
     else:
@@ -71,6 +75,7 @@ def scene_view(record: SceneRecord, registry: Registry, scene: Scene | None = No
         updated=record.updated,
         spec=json_safe(record.spec),
         obstacles=obstacles,  # type: ignore[arg-type]
+        build=build,
     )
 
 

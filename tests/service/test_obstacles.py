@@ -28,6 +28,7 @@ def test_move_makes_a_version_and_the_next_plan_sees_it(client: TestClient, slot
     body = response.json()
     assert body["version"] == 2 and body["status"] == "ready"
     assert next(o for o in body["obstacles"] if o["id"] == "right")["transform"] == moved
+    assert body["build"]["distances"] == {"left": "reused", "right": "moved"}  # only the moved one was queried
     after = client.post(f"/scenes/{sid}/plans", json=SLOT_QUERY).json()
     assert after["version"] == 2 and before["version"] == 1
     spec = copy.deepcopy(SLOT_SPEC)
@@ -42,6 +43,7 @@ def test_add_closes_the_slot_and_remove_opens_it(client: TestClient, slot_scene:
     sid = slot_scene["id"]
     added = client.post(f"/scenes/{sid}/obstacles", json=BLOCK)
     assert added.status_code == 201 and added.headers["location"] == f"/scenes/{sid}/obstacles/block"
+    assert added.json()["build"]["distances"] == {"block": "computed", "left": "reused", "right": "reused"}
     assert added.json()["version"] == 2 and [o["id"] for o in added.json()["obstacles"]] == ["block", "left", "right"]
     blocked = client.post(f"/scenes/{sid}/plans", json=SLOT_QUERY)
     assert_problem(blocked, 422, "no_path", detail="different free components")
@@ -64,6 +66,7 @@ def test_reweight_changes_the_weight_and_the_path(client: TestClient) -> None:
     before = client.post(f"/scenes/{sid}/plans", json=query).json()
     response = client.patch(f"/scenes/{sid}/obstacles/left", json={"weight": 0.5})
     assert response.status_code == 200
+    assert response.json()["build"]["distances"] == {"left": "reused", "right": "reused"}  # weights touch no distance
     assert next(o for o in response.json()["obstacles"] if o["id"] == "left")["weight"] == 0.5
     after = client.post(f"/scenes/{sid}/plans", json=query).json()
     check_plan(after, spec, query)

@@ -1,0 +1,97 @@
+"""Move one obstacle and replan, against a full rebuild and plan, on a 10-obstacle scene.
+
+Run from the repository root: ``.venv/bin/python bench/scene_changes.py [RESOLUTION] [--moves N]``.
+The scene is a 20 × 20 × 10 box with ten obstacles (icospheres, tori, boxes, cylinders of
+about 1k triangles each); RESOLUTION voxels along x (160 gives 160 × 160 × 80 ≈ 2M voxels).
+Each move translates one obstacle; the update builds ``Planner(scene, previous=...)``, which
+re-queries only the moved obstacle, then plans. Prints medians and the ratio to a full build.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rfvol.planner import Planner
+from rfvol.scene import Obstacle, Scene, load_mesh, primitive_mesh
+
+ROOT = Path(__file__).resolve().parent.parent
+START, GOAL = [1.0, 1.0, 5.0], [19.0, 19.0, 5.0]
+
+
+def translate(x: float, y: float, z: float) -> np.ndarray:
+    matrix = np.eye(4)
+    matrix[:3, 3] = (x, y, z)
+    return matrix
+
+
+def obstacles() -> list[Obstacle]:
+    torus = load_mesh(ROOT / "meshes" / "torus.obj")
+    shapes = [
+        primitive_mesh({"type": "sphere", "radius": 1.5}),
+        torus,
+        primitive_mesh({"type": "box", "extents": [2.0, 4.0, 6.0]}),
+        primitive_mesh({"type": "cylinder", "radius": 1.0, "height": 8.0}),
+    ]
+    places = [(4, 4, 5), (10, 4, 3), (16, 4, 5), (4, 10, 5), (10, 10, 7), (16, 10, 5), (4, 16, 5), (10, 16, 3), (16, 16, 5), (13, 7, 5)]
+    result = []
+    for k, place in enumerate(places):
+        mesh = shapes[k % len(shapes)]
+        result.append(
+            Obstacle(
+                id=f"o{k}",
+                vertices=np.asarray(mesh.vertices),
+                faces=np.asarray(mesh.faces),
+                transform=translate(*place),
+                watertight=bool(mesh.is_watertight),
+                source="bench",
+            )
+        )
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("resolution", nargs="?", type=int, default=160)
+    parser.add_argument("--moves", type=int, default=5)
+    args = parser.parse_args()
+    scene = Scene(bounds=np.array([[0, 0, 0], [20, 20, 10]], dtype=float), resolution=args.resolution, obstacles=tuple(obstacles()))
+
+    started = time.perf_counter()
+    planner = Planner(scene)
+    build = time.perf_counter() - started
+    started = time.perf_counter()
+    planner.plan(START, GOAL)
+    plan = time.perf_counter() - started
+    full = build + plan
+
+    updates, replans = [], []
+    rng = np.random.default_rng(3)
+    for move in range(args.moves):
+        moving = scene.obstacles[move % len(scene.obstacles)]
+        shift = translate(*rng.uniform(-0.5, 0.5, size=3)) @ moving.transform
+        scene = scene.with_obstacles([o if o.id != moving.id else o.moved(shift) for o in scene.obstacles])
+        started = time.perf_counter()
+        planner = Planner(scene, previous=planner)
+        updates.append(time.perf_counter() - started)
+        started = time.perf_counter()
+        planner.plan(START, GOAL)
+        replans.append(time.perf_counter() - started)
+    update, replan = statistics.median(updates), statistics.median(replans)
+    faces = sum(len(o.faces) for o in scene.obstacles)
+    print(f"{len(scene.obstacles)} obstacles, {faces} triangles, {'×'.join(map(str, planner.grid.shape))} = {planner.grid.size} voxels")
+    print("| step | seconds (median) |")
+    print("|---|---|")
+    print(f"| full build | {build:.2f} |")
+    print(f"| plan on it | {plan:.2f} |")
+    print(f"| move one obstacle (Planner(previous=…)) | {update:.2f} |")
+    print(f"| replan after the move | {replan:.2f} |")
+    print(f"| (move + replan) ÷ (full build + plan) | {(update + replan) / full:.2f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,102 @@
+"""A planner built from an earlier version of its scene equals one built from scratch.
+
+``Planner(scene, previous=old)`` keeps unchanged obstacles' fields, re-queries moved
+obstacles through their cached acceleration structure and recomputes nothing for a new
+weight; each change below is checked bit for bit against a fresh build, field by field,
+and by the path it plans.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import slot_scene, translate
+
+from rfvol.planner import Planner
+from rfvol.scene import Obstacle, Scene, primitive_mesh
+
+START, GOAL = [1.0, 1.0, 1.0], [9.0, 3.0, 1.0]
+
+
+def _ball(transform: list[list[float]]) -> Obstacle:
+    mesh = primitive_mesh({"type": "sphere", "radius": 0.4}, name="ball")
+    return Obstacle(
+        id="ball", vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces), transform=np.asarray(transform), watertight=True, source="sphere"
+    )
+
+
+def _base() -> Scene:
+    scene = slot_scene(40)
+    return scene.with_obstacles([*scene.obstacles, _ball(translate(2.5, 2.0, 1.0))])
+
+
+def _changes(base: Scene) -> dict[str, tuple[Scene, dict[str, str]]]:
+    ball = base.obstacle("ball")
+    left = base.obstacle("left")
+    others = [o for o in base.obstacles if o.id not in ("ball",)]
+    block = primitive_mesh({"type": "box", "extents": [0.5, 0.5, 0.5]}, name="block")
+    added = Obstacle(id="block", vertices=np.asarray(block.vertices), faces=np.asarray(block.faces), transform=np.asarray(translate(7.5, 1.0, 1.0)), watertight=True, source="box")
+    merged = base.with_obstacles([*others, ball.moved(translate(5.0, 1.3, 1.0))])  # the ball sinks into the left wall half
+    return {
+        "add": (base.with_obstacles([*base.obstacles, added]), {"block": "computed", "ball": "reused", "left": "reused", "right": "reused"}),
+        "move": (base.with_obstacles([*others, ball.moved(translate(7.5, 2.5, 1.0))]), {"ball": "moved", "left": "reused", "right": "reused"}),
+        "reweight": (base.with_obstacles([o for o in base.obstacles if o.id != "left"] + [left.reweighted(2.0)]), {"ball": "reused", "left": "reused", "right": "reused"}),
+        "remove": (base.with_obstacles(others), {"left": "reused", "right": "reused"}),
+        "merge": (merged, {"ball": "moved", "left": "reused", "right": "reused"}),
+        "split": (base, {"ball": "reused", "left": "reused", "right": "reused"}),
+    }
+
+
+@pytest.fixture(scope="module")
+def base_planner() -> Planner:
+    return Planner(_base())
+
+
+@pytest.mark.parametrize("change", ["add", "move", "reweight", "remove", "merge", "split"])
+def test_derived_planner_equals_a_fresh_build(base_planner: Planner, change: str) -> None:
+    base = base_planner.scene
+    scene, provenance = _changes(base)[change]
+    previous = base_planner
+    if change == "split":  # merge first, then move the ball back out of the wall
+        previous = Planner(_changes(base)["merge"][0], previous=base_planner)
+        provenance = {**provenance, "ball": "moved"}
+    derived = Planner(scene, previous=previous)
+    fresh = Planner(scene)
+    assert derived.fields.provenance == provenance
+    assert derived.fields.ids == fresh.fields.ids
+    for oid in fresh.fields.ids:
+        assert np.array_equal(derived.fields.distances[oid], fresh.fields.distances[oid]), oid
+    assert np.array_equal(derived.fields.clearance, fresh.fields.clearance)
+    for alpha in (0.9, 1.0):
+        assert np.array_equal(derived.field(alpha=alpha), fresh.field(alpha=alpha))
+        assert np.array_equal(derived.zone(alpha=alpha, tau=0.5), fresh.zone(alpha=alpha, tau=0.5))
+    a, b = derived.plan(START, GOAL, radius=0.1), fresh.plan(START, GOAL, radius=0.1)
+    assert np.array_equal(a.path, b.path) and a.length == b.length and a.min_clearance == b.min_clearance
+
+
+def test_merge_changes_the_field_where_the_ball_went(base_planner: Planner) -> None:
+    merged = Planner(_changes(base_planner.scene)["merge"][0], previous=base_planner)
+    in_slot = tuple(merged.grid.index_of([[5.125, 1.625, 1.125]])[0])  # in the slot before, inside the ball now
+    assert base_planner.fields.clearance[in_slot] > 0 > merged.fields.clearance[in_slot]
+    # where the ball used to be, the clearance grew
+    old = base_planner.grid.index_of([[2.5, 2.0, 1.0]])[0]
+    assert merged.fields.clearance[tuple(old)] > base_planner.fields.clearance[tuple(old)]
+
+
+def test_the_previous_planner_is_left_as_it_was(base_planner: Planner) -> None:
+    before = base_planner.plan(START, GOAL)
+    snapshot = {oid: d.copy() for oid, d in base_planner.fields.distances.items()}
+    Planner(_changes(base_planner.scene)["move"][0], previous=base_planner)
+    after = base_planner.plan(START, GOAL)
+    assert np.array_equal(before.path, after.path)
+    for oid, d in snapshot.items():
+        assert np.array_equal(base_planner.fields.distances[oid], d)
+        assert not base_planner.fields.distances[oid].flags.writeable
+
+
+def test_another_grid_reuses_nothing(base_planner: Planner) -> None:
+    import dataclasses
+
+    finer = Planner(dataclasses.replace(base_planner.scene, resolution=48), previous=base_planner)
+    assert set(finer.fields.provenance.values()) == {"computed"}
+    assert finer.fields.boundary.shape != base_planner.fields.boundary.shape
