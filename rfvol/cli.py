@@ -1,4 +1,4 @@
-"""Command line: ``rfvol plan``, ``rfvol roadmap`` and ``rfvol demo``.
+"""Command line: ``rfvol plan``, ``rfvol roadmap``, ``rfvol simulate`` and ``rfvol demo``.
 
 ``rfvol plan SCENE.json --start X Y Z --goal X Y Z`` prints the plan as JSON
 on stdout; a failure prints ``{"error": kind, "detail": message}`` and exits
@@ -21,6 +21,7 @@ from tqdm import tqdm
 from rfvol.errors import RfvolError
 from rfvol.planner import DEFAULT_CLEARANCE_WEIGHT, DEFAULT_OUTSIDE_PENALTY, MODES, Planner
 from rfvol.scene import load_scene
+from rfvol.simulation import simulate, trajectories_from_spec
 
 __all__ = ["main", "demo_scene_path"]
 
@@ -112,9 +113,53 @@ def _parser() -> argparse.ArgumentParser:
     roadmap.add_argument("scene", help="scene JSON file")
     roadmap.add_argument("--tau", type=float, default=None)
     _add_build_options(roadmap)
+    sim = sub.add_parser(
+        "simulate", help="move the scene's obstacles along its trajectories, replanning each step (JSON lines)"
+    )
+    sim.add_argument("scene", help="scene JSON file with 'trajectories' and a 'query' (start, goal, radius)")
+    sim.add_argument("--steps", type=int, default=20, help="steps of the run (default 20)")
+    sim.add_argument("--speed", type=float, default=None, help="robot travel per step (default: 1/steps of the first path)")
+    sim.add_argument("--mode", choices=MODES, default="zone")
+    _add_build_options(sim)
     demo = sub.add_parser("demo", help="plan on the bundled demo scene and print a summary")
     _add_build_options(demo)
     return parser
+
+
+def _simulate(args: argparse.Namespace) -> None:
+    """Print one JSON line per step, then medians of the update and plan times on stderr."""
+    spec = json.loads(Path(args.scene).read_text(encoding="utf-8"))
+    planner = _planner(args.scene, args)
+    query = spec.get("query") or {}
+    if "start" not in query or "goal" not in query:
+        raise RfvolError("the scene needs a 'query' with 'start' and 'goal' to simulate", parameter="query")
+    trajectories = trajectories_from_spec(spec.get("trajectories", []), planner.scene)
+    radius = float(query.get("radius", 0.0))
+    speed = args.speed
+    if speed is None:
+        first = planner.plan(query["start"], query["goal"], radius=radius, mode=args.mode)
+        speed = max(first.length / max(args.steps, 1), planner.grid.pitch)
+    updates, plans = [], []
+    for step in simulate(planner, trajectories, start=query["start"], goal=query["goal"], steps=args.steps, speed=speed, radius=radius, mode=args.mode):
+        line: dict[str, Any] = {
+            "step": step.index,
+            "position": step.position.tolist(),
+            "update_s": step.update_seconds,
+            "plan_s": step.plan_seconds,
+            "recomputed": sorted(k for k, v in step.planner.fields.provenance.items() if v != "reused"),
+        }
+        if step.result is not None:
+            line.update(length=step.result.length, min_clearance=step.result.min_clearance, path=step.result.path.tolist())
+        else:
+            assert step.error is not None
+            line.update(error=step.error.kind, detail=step.error.message)
+        print(json.dumps(line), flush=True)
+        if step.index > 0:
+            updates.append(step.update_seconds)
+        plans.append(step.plan_seconds)
+    if not args.quiet:
+        median = lambda xs: sorted(xs)[len(xs) // 2] if xs else 0.0  # noqa: E731
+        print(f"{len(plans)} steps: update {median(updates) * 1000:.0f} ms, plan {median(plans) * 1000:.0f} ms (medians)", file=sys.stderr)
 
 
 def _summary(data: dict[str, Any], scene: str) -> str:
@@ -137,6 +182,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "plan":
             print(json.dumps(_plan(_planner(args.scene, args), args)))
+        elif args.command == "simulate":
+            _simulate(args)
         elif args.command == "roadmap":
             planner = _planner(args.scene, args)
             print(json.dumps(planner.roadmap(tau=args.tau).to_node_link()))

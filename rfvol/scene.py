@@ -14,7 +14,8 @@ scene description — a JSON file or the same structure as a dict — into a
 
 ``resolution`` (voxels along the longest side) or ``pitch``; ``weight`` is λ or
 ``angle`` is θ in degrees with λ = tan θ; a ``mesh`` path is relative to the
-scene file.
+scene file. ``query`` (a sample query) and ``trajectories`` (obstacle motions,
+see :mod:`rfvol.simulation`) are kept for the tools that use them.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ DEFAULT_ALPHA = 0.9
 DEFAULT_TAU = 0.5
 """Default zone threshold on ``−ΔF·F`` (DESIGN §1.6)."""
 
-_SCENE_KEYS = {"bounds", "resolution", "pitch", "alpha", "tau", "boundary_weight", "obstacles", "name", "query"}
+_SCENE_KEYS = {"bounds", "resolution", "pitch", "alpha", "tau", "boundary_weight", "obstacles", "name", "query", "trajectories"}
 _OBSTACLE_KEYS = {"id", "mesh", "primitive", "transform", "weight", "angle", "split"}
 
 MeshResolver = Callable[[str], "trimesh.Trimesh | str | Path"]

@@ -95,6 +95,9 @@ class SceneSpec(_Strict):
     name: Annotated[str, Field(max_length=200)] | None = None
     obstacles: Annotated[list[ObstacleSpec], Field(max_length=10_000)] = []
     query: dict[str, Any] | None = Field(None, description="A sample query kept with the scene (start, goal, via, radius)")
+    trajectories: Annotated[list[dict[str, Any]], Field(max_length=1000)] | None = Field(
+        None, description="Obstacle motions for `rfvol simulate`, kept with the scene"
+    )
 
     def to_library(self) -> dict[str, Any]:
         """The scene-file dict, without the keys the client left out."""
