@@ -3,8 +3,9 @@
 Run from the repository root: ``.venv/bin/python bench/scene_changes.py [RESOLUTION] [--moves N]``.
 The scene is a 20 × 20 × 10 box with ten obstacles (icospheres, tori, boxes, cylinders of
 about 1k triangles each); RESOLUTION voxels along x (160 gives 160 × 160 × 80 ≈ 2M voxels).
-Each move translates one obstacle; the update builds ``Planner(scene, previous=...)``, which
-re-queries only the moved obstacle, then plans. Prints medians and the ratio to a full build.
+Each move translates one obstacle; the update builds ``Planner(scene, previous=..., band=...)``,
+which re-queries only the moved obstacle (with ``--band``, only near where it matters), then
+plans. Prints medians and the ratio to a full build.
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("resolution", nargs="?", type=int, default=160)
     parser.add_argument("--moves", type=int, default=5)
+    parser.add_argument("--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: everywhere)")
     args = parser.parse_args()
     scene = Scene(bounds=np.array([[0, 0, 0], [20, 20, 10]], dtype=float), resolution=args.resolution, obstacles=tuple(obstacles()))
 
@@ -76,7 +78,7 @@ def main() -> None:
         shift = translate(*rng.uniform(-0.5, 0.5, size=3)) @ moving.transform
         scene = scene.with_obstacles([o if o.id != moving.id else o.moved(shift) for o in scene.obstacles])
         started = time.perf_counter()
-        planner = Planner(scene, previous=planner)
+        planner = Planner(scene, previous=planner, band=args.band or None)
         updates.append(time.perf_counter() - started)
         started = time.perf_counter()
         planner.plan(START, GOAL)
@@ -84,6 +86,7 @@ def main() -> None:
     update, replan = statistics.median(updates), statistics.median(replans)
     faces = sum(len(o.faces) for o in scene.obstacles)
     print(f"{len(scene.obstacles)} obstacles, {faces} triangles, {'×'.join(map(str, planner.grid.shape))} = {planner.grid.size} voxels")
+    print(f"band {args.band:g}" if args.band else "no band: moved obstacles queried at every voxel")
     print("| step | seconds (median) |")
     print("|---|---|")
     print(f"| full build | {build:.2f} |")

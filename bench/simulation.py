@@ -25,6 +25,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("resolution", nargs="?", type=int, default=96)
     parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: everywhere)")
     args = parser.parse_args()
     path = ROOT / "meshes" / "moving.json"
     spec = json.loads(path.read_text())
@@ -33,11 +34,11 @@ def main() -> None:
     query = spec["query"]
     first = planner.plan(query["start"], query["goal"], radius=query["radius"])
     speed = first.length / args.steps
-    print(f"{'×'.join(map(str, planner.grid.shape))} voxels, {args.steps} steps, speed {speed:.3g}")
+    print(f"{'×'.join(map(str, planner.grid.shape))} voxels, {args.steps} steps, speed {speed:.3g}, band {args.band:g}")
     print("| step | update s | full build s | plan s | length | clearance |")
     print("|---|---|---|---|---|---|")
     updates, builds, plans = [], [], []
-    for step in simulate(planner, trajectories, start=query["start"], goal=query["goal"], steps=args.steps, speed=speed, radius=query["radius"]):
+    for step in simulate(planner, trajectories, start=query["start"], goal=query["goal"], steps=args.steps, speed=speed, radius=query["radius"], band=args.band or None):
         began = time.perf_counter()
         Planner(step.planner.scene)
         build = time.perf_counter() - began

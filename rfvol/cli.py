@@ -120,6 +120,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--steps", type=int, default=20, help="steps of the run (default 20)")
     sim.add_argument("--speed", type=float, default=None, help="robot travel per step (default: 1/steps of the first path)")
     sim.add_argument("--mode", choices=MODES, default="zone")
+    sim.add_argument("--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: at every voxel)")
     _add_build_options(sim)
     demo = sub.add_parser("demo", help="plan on the bundled demo scene and print a summary")
     _add_build_options(demo)
@@ -140,7 +141,7 @@ def _simulate(args: argparse.Namespace) -> None:
         first = planner.plan(query["start"], query["goal"], radius=radius, mode=args.mode)
         speed = max(first.length / max(args.steps, 1), planner.grid.pitch)
     updates, plans = [], []
-    for step in simulate(planner, trajectories, start=query["start"], goal=query["goal"], steps=args.steps, speed=speed, radius=radius, mode=args.mode):
+    for step in simulate(planner, trajectories, start=query["start"], goal=query["goal"], steps=args.steps, speed=speed, radius=radius, mode=args.mode, band=args.band or None):
         line: dict[str, Any] = {
             "step": step.index,
             "position": step.position.tolist(),

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
@@ -57,6 +58,32 @@ def _boundary_grid(grid: Grid) -> NDArray[np.float32]:
     return np.minimum(field, profiles[2][None, None, :]).astype(np.float32)
 
 
+def _box_distance(obstacle: Obstacle, grid: Grid) -> NDArray[np.float32]:
+    """Distance from every voxel centre to the obstacle's world bounding box (a lower bound of its distance)."""
+    box = obstacle.world_bounds()
+    gaps = [np.maximum(np.maximum(box[0, a] - axis, axis - box[1, a]), 0.0) ** 2 for a, axis in enumerate(grid.axes())]
+    squared = gaps[0][:, None, None] + gaps[1][None, :, None] + gaps[2][None, None, :]
+    return np.sqrt(squared).astype(np.float32)
+
+
+def _carried(old: NDArray[np.float32], before: Obstacle, after: Obstacle, grid: Grid) -> NDArray[np.float32]:
+    """The old field moved with the obstacle: at each voxel, the old value where that point sat before the motion.
+
+    Trilinear interpolation of the old grid (points that came from outside it take the
+    nearest edge value), never below the distance to the new bounding box.
+    """
+    field = np.empty(grid.shape, dtype=np.float32)
+    for start, stop in grid.slabs():
+        points = grid.slab_points(start, stop)
+        then = after.to_local(points) @ before.transform[:3, :3].T + before.transform[:3, 3]
+        coords = ((then - grid.origin) / grid.pitch).T
+        values = ndimage.map_coordinates(old, coords, order=1, mode="nearest")
+        field[start:stop] = values.reshape(stop - start, *grid.shape[1:])
+    field = np.maximum(field, _box_distance(after, grid))
+    field.flags.writeable = False
+    return field
+
+
 def _same_geometry(a: Obstacle, b: Obstacle) -> bool:
     """Same mesh in its own frame (the transform may differ)."""
     return (
@@ -84,6 +111,15 @@ class SceneFields:
         with the same id and geometry keeps its acceleration structure (its
         distances are re-queried in its own frame when it moved) and, when it
         did not move, its distance array; weights never touch distances.
+    band : float, optional
+        With ``previous``: query a moved obstacle exactly only where it can
+        matter, the voxels whose distance to its bounding box is below
+        ``band × (c + h)`` with ``c`` the clearance of everything else; elsewhere
+        its old field, carried along by the motion (trilinear), stands in. Where a
+        move or removal raises the clearance, other carried fields are made exact
+        again. The clearance stays exact; ``F_alpha`` differs from a full build by
+        at most about ``(1 − α) / (2·band)`` of the clearance per carried obstacle
+        (DESIGN §1.1), and at α = 1 not at all outside the carried error of ~h².
 
     Attributes
     ----------
@@ -100,6 +136,7 @@ class SceneFields:
         backend: Backend = "auto",
         progress: Progress | None = None,
         previous: SceneFields | None = None,
+        band: float | None = None,
     ) -> None:
         self.grid = grid
         self.backend = backend
@@ -107,6 +144,8 @@ class SceneFields:
         self.meshes: dict[str, MeshDistance] = {}
         self.distances: dict[str, NDArray[np.float32]] = {}
         self.provenance: dict[str, str] = {}
+        self.exact: dict[str, NDArray[np.bool_] | None] = {}
+        """Per obstacle: mask of the voxels holding its exact distance (None: all of them)."""
         same_grid = previous is not None and previous.grid.same_as(grid) and previous.backend == backend
         self.boundary: NDArray[np.float32] = previous.boundary if same_grid and previous is not None else _boundary_grid(grid)
         self._clearance: NDArray[np.float32] | None = None
@@ -118,22 +157,78 @@ class SceneFields:
                     progress((n + fraction) / total, f"distance to {oid}")
 
             before = previous.obstacles.get(obstacle.id) if same_grid and previous is not None else None
+            self.exact[obstacle.id] = None
             if before is not None and previous is not None and _same_geometry(before, obstacle):
                 self.meshes[obstacle.id] = previous.meshes[obstacle.id]
                 if np.array_equal(before.transform, obstacle.transform):
                     self.distances[obstacle.id] = previous.distances[obstacle.id]
+                    self.exact[obstacle.id] = previous.exact.get(obstacle.id)
                     self.provenance[obstacle.id] = "reused"
                     report(1.0)
                     continue
                 self.provenance[obstacle.id] = "moved"
+                if band is not None:
+                    # carried along for now; made exact near the obstacle below, once every field is placed
+                    self.distances[obstacle.id] = _carried(previous.distances[obstacle.id], before, obstacle, grid)
+                    self.exact[obstacle.id] = np.zeros(grid.shape, dtype=bool)
+                    report(1.0)
+                    continue
             else:
                 self.meshes[obstacle.id] = MeshDistance(
                     obstacle.vertices, obstacle.faces, watertight=obstacle.watertight, backend=backend
                 )
                 self.provenance[obstacle.id] = "computed"
             self.distances[obstacle.id] = self._distance_grid(obstacle, report)
+        if band is not None and previous is not None and same_grid:
+            self._restore_band(previous, band)
         if progress is not None:
             progress(1.0, "distances done")
+
+    def _restore_band(self, previous: SceneFields, band: float) -> None:
+        """Make carried fields exact wherever they could be within ``band`` of mattering.
+
+        Strategy: an obstacle's field may be carried (approximate) at a voxel only
+        if its distance there is at least ``band`` times the clearance ``c`` of
+        everything else; its bounding-box distance is a lower bound of that
+        distance, so every voxel with ``box < band·(c + h)`` gets an exact query
+        (``h`` absorbs the carried fields' own error in ``c``). Moved obstacles
+        are checked everywhere; an obstacle carried from an earlier version only
+        where a move or removal raised some field (its ``c`` may have grown).
+        """
+        grid = self.grid
+        # lowest and second-lowest field at each voxel (and who is lowest) give "everything but k"
+        lowest = self.boundary.copy()
+        second = np.full(grid.shape, np.inf, dtype=np.float32)
+        nearest = np.zeros(grid.shape, dtype=np.int16)
+        for k, field in enumerate(self.distances.values(), start=1):
+            below = field < lowest
+            second = np.where(below, lowest, np.minimum(second, field))
+            lowest = np.where(below, field, lowest)
+            nearest[below] = k
+        raised = np.zeros(grid.shape, dtype=bool)
+        for oid, old in previous.distances.items():
+            new = self.distances.get(oid)
+            if new is None:
+                raised |= np.isfinite(old)
+            elif self.provenance.get(oid) == "moved":
+                raised |= new > old
+        for k, oid in enumerate(self.distances, start=1):
+            mask = self.exact[oid]
+            if mask is None:
+                continue
+            others = np.where(nearest == k, second, lowest)
+            near = _box_distance(self.obstacles[oid], grid) < band * (others + grid.pitch)
+            todo = near & ~mask if self.provenance[oid] == "moved" else near & ~mask & raised
+            if not todo.any():
+                continue
+            field = np.array(self.distances[oid])  # copy: the carried array may be shared
+            ijk = np.argwhere(todo)
+            points = self.obstacles[oid].to_local(grid.centres(ijk))
+            field[tuple(ijk.T)] = self.meshes[oid].distance(points)
+            field.flags.writeable = False
+            exact = mask | todo
+            self.distances[oid] = field
+            self.exact[oid] = None if exact.all() else exact
 
     @property
     def ids(self) -> list[str]:

@@ -218,6 +218,10 @@ class Planner:
         acceleration structure and are re-queried in their own frame, and a
         change of weight recomputes no distance (see :attr:`SceneFields.provenance`).
         The result equals a planner built from scratch.
+    band : float, optional
+        With ``previous``: query moved obstacles exactly only near where they
+        matter (see :class:`SceneFields`); the clearance stays exact and
+        ``F_alpha`` is within about ``(1 − α) / (2·band)`` of a full build.
     """
 
     def __init__(
@@ -228,6 +232,7 @@ class Planner:
         max_voxels: int = DEFAULT_MAX_VOXELS,
         progress: Progress | None = None,
         previous: Planner | None = None,
+        band: float | None = None,
     ) -> None:
         started = time.perf_counter()
         self.scene = scene
@@ -238,6 +243,7 @@ class Planner:
             backend=backend,
             progress=progress,
             previous=previous.fields if previous is not None else None,
+            band=band,
         )
         self.build_seconds = time.perf_counter() - started
         self._fields = _Lru(_CACHE_SIZE)

@@ -141,6 +141,7 @@ def simulate(
     speed: float,
     radius: float = 0.0,
     mode: str = "zone",
+    band: float | None = 4.0,
 ) -> Iterator[Step]:
     """Move the obstacles along their trajectories and replan at every step.
 
@@ -157,6 +158,9 @@ def simulate(
     radius : float
         Ball radius of the robot.
     mode : {'zone', 'skeleton', 'shortest'}
+    band : float or None
+        Query moved obstacles exactly only within this band (see
+        :class:`rfvol.field.SceneFields`); None queries them at every voxel.
 
     Yields
     ------
@@ -185,6 +189,7 @@ def simulate(
                 backend=planner.fields.backend,
                 max_voxels=planner.grid.size,
                 previous=planner,
+                band=band,
             )
             update = time.perf_counter() - began
         began = time.perf_counter()

@@ -29,6 +29,11 @@ class Settings(BaseSettings):
     database: Path = Field(default=Path("rfvol.sqlite3"), description="SQLite file holding meshes, scenes, versions and plans.")
     meshes_dir: Path = Field(default=BUNDLED_MESHES, description="Directory of bundled meshes served by GET /meshes.")
     backend: Literal["auto", "open3d", "reference"] = Field(default="auto", description="Distance backend for scene builds.")
+    update_band: float = Field(
+        default=4.0,
+        ge=0,
+        description="A moved obstacle is queried exactly only within this band of where it matters (0: at every voxel).",
+    )
     max_voxels: int = Field(default=4_000_000, ge=1, description="Largest grid a scene may ask for (checked before allocation).")
     sync_build_voxels: int = Field(
         default=300_000,

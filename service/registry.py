@@ -344,6 +344,7 @@ class Registry:
                 max_voxels=self.settings.max_voxels,
                 progress=state.report,
                 previous=state.previous,
+                band=self.settings.update_band or None,
             )
             if state.cancel.is_set():
                 raise BuildCancelled(state.scene_id)

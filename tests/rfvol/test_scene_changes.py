@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from checker import check_path, world_meshes
 from conftest import slot_scene, translate
 
 from rfvol.planner import Planner
@@ -100,3 +101,42 @@ def test_another_grid_reuses_nothing(base_planner: Planner) -> None:
     finer = Planner(dataclasses.replace(base_planner.scene, resolution=48), previous=base_planner)
     assert set(finer.fields.provenance.values()) == {"computed"}
     assert finer.fields.boundary.shape != base_planner.fields.boundary.shape
+
+
+def _compare_within_band(derived: Planner, fresh: Planner, band: float) -> None:
+    """The band's promise: exact clearance, F_alpha within (1 − α)/(2·band) of the clearance per carried obstacle."""
+    assert np.array_equal(derived.fields.clearance, fresh.fields.clearance)
+    carried = sum(1 for mask in derived.fields.exact.values() if mask is not None)
+    for alpha in (0.8, 0.9):
+        error = np.abs(derived.field(alpha=alpha).astype(np.float64) - fresh.field(alpha=alpha))
+        bound = carried * (1 - alpha) / (2 * band) * np.abs(fresh.fields.clearance) + 1e-5
+        assert np.all(error <= bound), float((error - bound).max())
+    assert np.array_equal(derived.field(alpha=1.0), fresh.field(alpha=1.0))  # the min needs no exact far field
+
+
+@pytest.mark.parametrize("change", ["move", "merge", "remove", "add", "reweight"])
+def test_band_keeps_the_clearance_exact_and_the_field_within_its_bound(base_planner: Planner, change: str) -> None:
+    scene, _ = _changes(base_planner.scene)[change]
+    derived = Planner(scene, previous=base_planner, band=4.0)
+    fresh = Planner(scene)
+    _compare_within_band(derived, fresh, 4.0)
+    zone_changed = derived.zone(alpha=0.9, tau=0.5) != fresh.zone(alpha=0.9, tau=0.5)
+    assert zone_changed.sum() <= 0.01 * fresh.zone(alpha=0.9, tau=0.5).sum()
+    query = derived.plan(START, GOAL, radius=0.1)
+    check_path(query.path, world_meshes(derived), scene.bounds, 0.1)
+    if change in ("move", "merge"):
+        mask = derived.fields.exact["ball"]
+        assert mask is not None and 0 < mask.mean() < 1  # queried near where it matters, not everywhere
+
+
+def test_a_chain_of_band_updates_stays_within_its_bound(base_planner: Planner) -> None:
+    """Move the ball three times, then remove the wall half it sat by: carried fields are made exact where they now matter."""
+    planner = base_planner
+    scene = base_planner.scene
+    for place in ([7.5, 2.5, 1.0], [5.0, 1.3, 1.0], [2.0, 3.0, 1.0]):
+        scene = scene.with_obstacles([o if o.id != "ball" else o.moved(translate(*place)) for o in scene.obstacles])
+        planner = Planner(scene, previous=planner, band=3.0)
+        _compare_within_band(planner, Planner(scene), 3.0)
+    scene = scene.with_obstacles([o for o in scene.obstacles if o.id != "right"])
+    planner = Planner(scene, previous=planner, band=3.0)
+    _compare_within_band(planner, Planner(scene), 3.0)

@@ -56,7 +56,7 @@ def test_compose_documents_every_setting_and_they_parse(monkeypatch: pytest.Monk
     assert settings.api_key is None and settings.cors_origins == []
     assert settings.host == "0.0.0.0" and settings.port == 8000 and settings.meshes_dir == Path("/app/meshes")
     defaults = Settings.model_fields
-    for name in ("max_voxels", "sync_build_voxels", "max_upload_bytes", "max_triangles", "max_obstacles", "max_builds", "max_queued_builds", "plan_workers", "loaded_scenes", "backend"):
+    for name in ("max_voxels", "sync_build_voxels", "max_upload_bytes", "max_triangles", "max_obstacles", "max_builds", "max_queued_builds", "plan_workers", "loaded_scenes", "backend", "update_band", "max_via"):
         assert getattr(settings, name) == defaults[name].default, name
 
 
