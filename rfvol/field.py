@@ -185,17 +185,21 @@ class SceneFields:
             progress(1.0, "distances done")
 
     def _restore_band(self, previous: SceneFields, band: float) -> None:
-        """Make carried fields exact wherever they could be within ``band`` of mattering.
+        """Make moved and carried fields exact wherever they could be within ``band`` of mattering.
 
-        Strategy: an obstacle's field may be carried (approximate) at a voxel only
-        if its distance there is at least ``band`` times the clearance ``c`` of
-        everything else; its bounding-box distance is a lower bound of that
-        distance, so every voxel with ``box < band·(c + h)`` gets an exact query
-        (``h`` absorbs the carried fields' own error in ``c``). Moved obstacles
-        are checked everywhere; an obstacle carried from an earlier version only
-        where a move or removal raised some field (its ``c`` may have grown).
+        Strategy: an obstacle's field may be approximate at a voxel only if its
+        distance there is at least ``band`` times the clearance ``c`` of everything
+        else; its bounding-box distance is a lower bound of that distance, so every
+        voxel with ``box < band·(c + h)`` gets an exact query (``h`` absorbs the
+        carried fields' own error in ``c``). A moved obstacle keeps its old values
+        where neither its old nor its new place reaches (both are beyond
+        ``band·(c + h)`` there), so the fields change only in a box around the move;
+        inside that box its carried field stands in away from the new place. An
+        obstacle carried from an earlier version is made exact where a move or a
+        removal raised some field (its ``c`` may have grown).
         """
         grid = self.grid
+        h = grid.pitch
         # lowest and second-lowest field at each voxel (and who is lowest) give "everything but k"
         lowest = self.boundary.copy()
         second = np.full(grid.shape, np.inf, dtype=np.float32)
@@ -205,6 +209,22 @@ class SceneFields:
             second = np.where(below, lowest, np.minimum(second, field))
             lowest = np.where(below, field, lowest)
             nearest[below] = k
+        boxes = {oid: _box_distance(o, grid) for oid, o in self.obstacles.items() if self.exact[oid] is not None}
+        for k, oid in enumerate(self.distances, start=1):
+            if self.provenance[oid] != "moved" or oid not in boxes:
+                continue
+            reach = band * (np.where(nearest == k, second, lowest) + h)
+            near = boxes[oid] < reach
+            old = previous.distances[oid]
+            field = np.array(old)  # beyond both places' reach the old values stand
+            touched = np.argwhere(near | (old < reach))
+            if len(touched):
+                lo = np.maximum(touched.min(axis=0) - 1, 0)
+                hi = np.minimum(touched.max(axis=0) + 2, grid.shape)
+                box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))
+                field[box] = self.distances[oid][box]
+            self._query(oid, field, near)
+            self.exact[oid] = None if near.all() else near
         raised = np.zeros(grid.shape, dtype=bool)
         for oid, old in previous.distances.items():
             new = self.distances.get(oid)
@@ -214,21 +234,22 @@ class SceneFields:
                 raised |= new > old
         for k, oid in enumerate(self.distances, start=1):
             mask = self.exact[oid]
-            if mask is None:
+            if mask is None or self.provenance[oid] == "moved":
                 continue
-            others = np.where(nearest == k, second, lowest)
-            near = _box_distance(self.obstacles[oid], grid) < band * (others + grid.pitch)
-            todo = near & ~mask if self.provenance[oid] == "moved" else near & ~mask & raised
-            if not todo.any():
-                continue
-            field = np.array(self.distances[oid])  # copy: the carried array may be shared
-            ijk = np.argwhere(todo)
-            points = self.obstacles[oid].to_local(grid.centres(ijk))
-            field[tuple(ijk.T)] = self.meshes[oid].distance(points)
-            field.flags.writeable = False
-            exact = mask | todo
-            self.distances[oid] = field
-            self.exact[oid] = None if exact.all() else exact
+            reach = band * (np.where(nearest == k, second, lowest) + h)
+            todo = (boxes[oid] < reach) & ~mask & raised
+            if todo.any():
+                self._query(oid, np.array(self.distances[oid]), todo)  # a copy: the array may be shared
+                exact = mask | todo
+                self.exact[oid] = None if exact.all() else exact
+
+    def _query(self, oid: str, field: NDArray[np.float32], where: NDArray[np.bool_]) -> None:
+        """Exact distances of obstacle ``oid`` at the voxels ``where`` into ``field``, which becomes its field."""
+        ijk = np.argwhere(where)
+        if len(ijk):
+            field[tuple(ijk.T)] = self.meshes[oid].distance(self.obstacles[oid].to_local(self.grid.centres(ijk)))
+        field.flags.writeable = False
+        self.distances[oid] = field
 
     @property
     def ids(self) -> list[str]:

@@ -1,9 +1,10 @@
 """The 26-connected voxel graph, Dijkstra, and bottleneck (widest-path) clearance.
 
-The graph is built straight into CSR from the stencil (a nodes × 26
-neighbour table, masked row by row: no COO, no sort; DESIGN §2). Edge
-``(u, v)`` costs ``|x_u − x_v| · (c_u + c_v) / 2`` for per-voxel cost
-factors ``c`` (1 in the medial zone, a penalty outside, times a clearance term).
+The graph is a fixed CSR layout of the grid: every voxel is a node with 26
+slots, priced by box slicing (no COO, no sort, no gathers; DESIGN §2). Edge
+``(u, v)`` costs ``|x_u − x_v| · (c_u + c_v) / 2`` for per-voxel cost factors
+``c`` (1 in the medial zone, a penalty outside, times a clearance term), and
+``inf`` where either end is outside the region.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from numpy.typing import NDArray
 from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
-__all__ = ["OFFSETS", "VoxelGraph", "build_voxel_graph", "bottleneck_clearance", "same_component"]
+__all__ = ["OFFSETS", "VoxelGraph", "build_voxel_graph", "update_voxel_graph", "bottleneck_clearance", "same_component"]
 
 OFFSETS = np.array([o for o in itertools.product((-1, 0, 1), repeat=3) if o != (0, 0, 0)], dtype=np.intp)
 """(26, 3) neighbour offsets in voxels."""
@@ -70,6 +71,57 @@ class VoxelGraph:
         return np.array(nodes[::-1], dtype=np.int64)
 
 
+def _slot_boxes(shape: tuple[int, ...], offset: NDArray[np.intp]) -> tuple[tuple[slice, ...], tuple[slice, ...]]:
+    """Index boxes of the voxels whose neighbour at ``offset`` is inside the grid, and of those neighbours."""
+    here = tuple(slice(max(0, -int(o)), n - max(0, int(o))) for o, n in zip(offset, shape, strict=True))
+    there = tuple(slice(s.start + int(o), s.stop + int(o)) for s, o in zip(here, offset, strict=True))
+    return here, there
+
+
+def _slots(shape: tuple[int, int, int]) -> NDArray[np.int32]:
+    """(size · 26,) neighbour voxel of each slot, C order (a slot off the grid points back to its voxel)."""
+    flat = np.arange(int(np.prod(shape)), dtype=np.int32).reshape(shape)
+    layers = np.empty((26, *shape), dtype=np.int32)
+    for k, offset in enumerate(OFFSETS):
+        here, there = _slot_boxes(shape, offset)
+        layer = layers[k]
+        layer[...] = flat
+        layer[here] = flat[there]
+    return np.ascontiguousarray(np.moveaxis(layers, 0, -1)).reshape(-1)
+
+
+def _price(
+    out: NDArray[np.float64],
+    region: NDArray[np.bool_],
+    cost: NDArray[np.floating],
+    *,
+    pitch: float,
+    box: tuple[slice, ...],
+) -> None:
+    """Write the edge costs of the voxels in ``box`` into ``out`` (grid shape × 26): inf where an end is blocked."""
+    lengths = pitch * np.linalg.norm(OFFSETS, axis=1)
+    lo = np.array([b.start for b in box])
+    hi = np.array([b.stop for b in box])
+    # one contiguous layer per direction while pricing, then one strided copy into the rows
+    layers = np.full((26, *(hi - lo)), np.inf, dtype=np.float64)
+    factor = cost.astype(np.float64, copy=False)
+    for k, offset in enumerate(OFFSETS):
+        here, _ = _slot_boxes(region.shape, offset)
+        # the part of the box whose neighbour in direction k is on the grid
+        a = np.maximum(lo, [h.start for h in here])
+        b = np.minimum(hi, [h.stop for h in here])
+        if np.any(a >= b):
+            continue
+        u = tuple(slice(int(x), int(y)) for x, y in zip(a, b, strict=True))
+        v = tuple(slice(int(x) + int(o), int(y) + int(o)) for x, y, o in zip(a, b, offset, strict=True))
+        w = tuple(slice(int(x - l0), int(y - l0)) for x, y, l0 in zip(a, b, lo, strict=True))
+        # cost of the edge: its length times the mean of its two voxels' factors
+        priced = (0.5 * lengths[k]) * (factor[u] + factor[v])
+        layer = layers[k]
+        layer[w] = np.where(region[u] & region[v], priced, np.inf)
+    out[box] = np.moveaxis(layers, 0, -1)
+
+
 def build_voxel_graph(
     region: NDArray[np.bool_],
     cost: NDArray[np.floating],
@@ -78,6 +130,12 @@ def build_voxel_graph(
     extra_costs: Sequence[NDArray[np.floating]] = (),
 ) -> tuple[VoxelGraph, list[NDArray[np.float64]]]:
     """26-connected graph of the ``region`` voxels with per-voxel cost factors.
+
+    Every voxel of the grid is a node (its flat index) with 26 slots, one per
+    direction; an edge that leaves the grid or touches a voxel outside ``region``
+    costs ``inf`` (Dijkstra never takes it). The CSR layout then depends on the
+    grid alone, so a new version of the scene re-prices a box of rows in place
+    (:func:`update_voxel_graph`) instead of building anew.
 
     Parameters
     ----------
@@ -88,54 +146,69 @@ def build_voxel_graph(
     pitch : float
         Voxel edge length.
     extra_costs : sequence of (nx, ny, nz) float ndarray
-        Further per-voxel factors priced on the same edges (one neighbour pass for all).
+        Further per-voxel factors priced on the same edges.
 
     Returns
     -------
     graph : VoxelGraph
         Edge costs from ``cost``.
-    extra : list of (e,) float64 ndarray
+    extra : list of (size · 26,) float64 ndarray
         For each of ``extra_costs``, the CSR data of the same edges priced with it.
     """
     shape = region.shape
-    node_of = np.full(shape, -1, dtype=np.int64)
-    ijk = np.argwhere(region)
-    n = len(ijk)
-    node_of[tuple(ijk.T)] = np.arange(n)
-    # Strategy: pad the node-id grid with −1 so every shifted read stays inside,
-    # and address it flat: the neighbour of a voxel in direction k is at its flat
-    # index plus a constant stride offset. For each of the 26 offsets, the node id
-    # read there is the neighbour in that direction (−1: none). Masking the n × 26
-    # table in C order keeps each node's neighbours together: already CSR.
-    padded = np.pad(node_of.astype(np.int32), 1, constant_values=-1)  # int32: CSR's own index type
-    strides = np.array([padded.shape[1] * padded.shape[2], padded.shape[2], 1], dtype=np.int64)
-    flat = (ijk + 1) @ strides
-    flat_ids = padded.ravel()
-    factors = [c[tuple(ijk.T)].astype(np.float64) for c in (cost, *extra_costs)]
-    # one contiguous row per direction while reading, then node-major (C order) for CSR
-    by_direction = np.empty((26, n), dtype=np.int32)
-    for k, delta in enumerate(OFFSETS @ strides):
-        np.take(flat_ids, flat + delta, out=by_direction[k])
-    neighbours = np.ascontiguousarray(by_direction.T)
-    valid = neighbours >= 0
-    indices = neighbours[valid]
-    counts = valid.sum(axis=1)
-    del neighbours
-    lengths = pitch * np.linalg.norm(OFFSETS, axis=1)
+    size = int(np.prod(shape))
+    everything = tuple(slice(0, n) for n in shape)
     data = []
-    for factor in factors:
-        weights = np.empty((26, n), dtype=np.float64)
-        for k in range(26):
-            # cost of an edge: its length times the mean of its two voxels' factors
-            np.take(factor, np.maximum(by_direction[k], 0), out=weights[k])
-            weights[k] += factor
-            weights[k] *= 0.5 * lengths[k]
-        data.append(np.ascontiguousarray(weights.T)[valid])
-        del weights
-    del by_direction
-    indptr = np.concatenate([[0], np.cumsum(counts)])
-    matrix = sparse.csr_array((data[0], indices, indptr), shape=(n, n))
+    for factor in (cost, *extra_costs):
+        out = np.empty((*shape, 26), dtype=np.float64)
+        _price(out, region, factor, pitch=pitch, box=everything)  # type: ignore[arg-type]
+        data.append(out.reshape(-1))
+    indptr = np.arange(0, 26 * size + 1, 26, dtype=np.int32 if 26 * size < 2**31 else np.int64)
+    indices = _slots(shape)  # type: ignore[arg-type]
+    matrix = sparse.csr_array((data[0], indices, indptr), shape=(size, size))
+    node_of = np.where(region, np.arange(size, dtype=np.int64).reshape(shape), -1)
+    ijk = np.stack(np.unravel_index(np.arange(size), shape), axis=1).astype(np.intp)
     return VoxelGraph(matrix=matrix, node_of=node_of, ijk=ijk), data[1:]
+
+
+def update_voxel_graph(
+    previous: VoxelGraph,
+    previous_costs: Sequence[NDArray[np.floating]],
+    previous_data: Sequence[NDArray[np.float64]],
+    region: NDArray[np.bool_],
+    costs: Sequence[NDArray[np.floating]],
+    *,
+    pitch: float,
+) -> tuple[VoxelGraph, list[NDArray[np.float64]]]:
+    """What :func:`build_voxel_graph` gives for ``region`` and ``costs``, from the graph of a previous version.
+
+    The rows of the voxels within one voxel of a change (region membership or any
+    cost factor) are priced again, over the bounding box of the change; the other
+    rows are copied. The previous graph is left as it was. Identical to a fresh build.
+
+    Parameters
+    ----------
+    previous : VoxelGraph
+    previous_costs, previous_data : the factors ``previous`` was priced with and its
+        CSR data for each (primary first).
+    region, costs, pitch : as for :func:`build_voxel_graph` (``costs[0]`` the primary).
+    """
+    changed = (previous.node_of >= 0) != region
+    for old, new in zip(previous_costs, costs, strict=True):
+        changed |= old != new
+    shape = region.shape
+    hits = np.argwhere(changed)
+    data = [np.array(d) for d in previous_data]  # copies: the previous graph stays valid
+    if len(hits):
+        lo = np.maximum(hits.min(axis=0) - 1, 0)
+        hi = np.minimum(hits.max(axis=0) + 2, shape)
+        box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))
+        for out, factor in zip(data, costs, strict=True):
+            _price(out.reshape(*shape, 26), region, factor, pitch=pitch, box=box)  # type: ignore[arg-type]
+    m = previous.matrix
+    matrix = sparse.csr_array((data[0], m.indices, m.indptr), shape=m.shape)
+    node_of = np.where(region, np.arange(region.size, dtype=np.int64).reshape(shape), -1)
+    return VoxelGraph(matrix=matrix, node_of=node_of, ijk=previous.ijk), data[1:]
 
 
 def same_component(region: NDArray[np.bool_], a: tuple[int, int, int], b: tuple[int, int, int]) -> bool:

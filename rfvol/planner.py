@@ -43,7 +43,7 @@ from scipy import sparse
 from rfvol.distance import Backend
 from rfvol.errors import InvalidParameterError, NoPathError, PointBlockedError
 from rfvol.field import Progress, SceneFields
-from rfvol.graph import VoxelGraph, bottleneck_clearance, build_voxel_graph, same_component
+from rfvol.graph import VoxelGraph, bottleneck_clearance, build_voxel_graph, same_component, update_voxel_graph
 from rfvol.grid import DEFAULT_MAX_VOXELS, Grid
 from rfvol.rfunctions import check_alpha
 from rfvol.roadmap import Roadmap, build_roadmap
@@ -185,14 +185,19 @@ class _Lru:
 
 @dataclass(frozen=True, eq=False)
 class _SearchGraph:
-    """Voxel graph with its two edge-cost parts: ``base + w·m*² · clearance_part``."""
+    """Voxel graph with its two edge-cost parts: ``base + w·m*² · clearance_part``.
+
+    ``costs`` are the per-voxel factors the parts were priced with, kept so that the
+    next version of the scene can update the graph where they changed.
+    """
 
     graph: VoxelGraph
     base: NDArray[np.float64]
     clearance_part: NDArray[np.float64] | None
+    costs: tuple[NDArray[np.float64], ...] = ()
 
     def with_reference(self, weight: float, margin: float) -> VoxelGraph:
-        if self.clearance_part is None or weight == 0:
+        if self.clearance_part is None or weight * margin * margin == 0:  # no term (and no 0 · inf)
             return self.graph
         data = self.base + (weight * margin * margin) * self.clearance_part
         m = self.graph.matrix
@@ -249,6 +254,11 @@ class Planner:
         self._fields = _Lru(_CACHE_SIZE)
         self._zones = _Lru(_CACHE_SIZE)
         self._graphs = _Lru(2)
+        # search graphs of the previous version, updated in place of a rebuild on first use with the same settings
+        self._seed_graphs: dict[Hashable, _SearchGraph] = {}
+        if previous is not None and previous.grid.same_as(self.grid):
+            with previous._graphs.lock:
+                self._seed_graphs = dict(previous._graphs.items)
 
     # ----------------------------------------------------------------- caches
     def _weights_key(self, weights: Mapping[str, float] | None) -> tuple[tuple[str, float], ...]:
@@ -403,9 +413,12 @@ class Planner:
         region = self.region(radius)
         use_clearance = mode != "shortest" and clearance_weight > 0
         weighted = self._weighted(weights)
+        key = (radius, mode, alpha, tau, self._weights_key(weights), outside_penalty, use_clearance)
         search = self._graphs.get(
-            (radius, mode, alpha, tau, self._weights_key(weights), outside_penalty, use_clearance),
-            lambda: self._search_graph(region, zone, weighted if use_clearance else None, radius, outside_penalty),
+            key,
+            lambda: self._search_graph(
+                region, zone, weighted if use_clearance else None, radius, outside_penalty, seed=self._seed_graphs.pop(key, None)
+            ),
         )
         lap("graph")
 
@@ -556,6 +569,8 @@ class Planner:
         weighted: NDArray[np.float32] | None,
         radius: float,
         outside_penalty: float,
+        *,
+        seed: _SearchGraph | None = None,
     ) -> _SearchGraph:
         factor = np.ones(self.grid.shape, dtype=np.float64) if zone is None else np.where(zone, 1.0, outside_penalty)
         extra = []
@@ -563,9 +578,14 @@ class Planner:
             # the margin is floored at a quarter voxel: a repelling λ < 1 can put F₁ below r
             margin = np.maximum(weighted.astype(np.float64) - radius, self.grid.pitch / 4)
             extra.append(factor / margin**2)
-        graph, parts = build_voxel_graph(region, factor, pitch=self.grid.pitch, extra_costs=extra)
-        base = graph.matrix.data.copy()
-        return _SearchGraph(graph=graph, base=base, clearance_part=parts[0] if parts else None)
+        costs = (factor, *extra)
+        if seed is not None and len(seed.costs) == len(costs):
+            # the previous version's graph, re-priced only around the voxels that changed
+            old_data = [seed.base] + ([seed.clearance_part] if seed.clearance_part is not None else [])
+            graph, parts = update_voxel_graph(seed.graph, seed.costs, old_data, region, list(costs), pitch=self.grid.pitch)
+        else:
+            graph, parts = build_voxel_graph(region, factor, pitch=self.grid.pitch, extra_costs=extra)
+        return _SearchGraph(graph=graph, base=graph.matrix.data, clearance_part=parts[0] if parts else None, costs=costs)
 
     def _no_path(
         self,

@@ -31,14 +31,21 @@ def test_graph_is_the_brute_force_edge_list(seed: int) -> None:
     other = rng.uniform(0.5, 2, size=region.shape)
     graph, (extra,) = build_voxel_graph(region, cost, pitch=0.5, extra_costs=[other])
     coo = graph.matrix.tocoo()
-    found = {(tuple(graph.ijk[i]), tuple(graph.ijk[j])): w for i, j, w in zip(coo.row, coo.col, coo.data, strict=True)}
+    finite = np.isfinite(coo.data)  # blocked slots cost inf
+    found = {
+        (tuple(graph.ijk[i]), tuple(graph.ijk[j])): w
+        for i, j, w in zip(coo.row[finite], coo.col[finite], coo.data[finite], strict=True)
+    }
     expected = _brute_edges(region, cost, 0.5)
     assert found.keys() == expected.keys()
     assert all(found[e] == pytest.approx(expected[e], rel=1e-12) for e in expected)
     # the extra data prices the same edges, in the same order
     alone, _ = build_voxel_graph(region, other, pitch=0.5)
-    assert np.array_equal(alone.matrix.indices, graph.matrix.indices) and np.allclose(alone.matrix.data, extra, rtol=1e-15)
-    assert np.array_equal(graph.node_of[region], np.arange(region.sum())) and (graph.node_of[~region] == -1).all()
+    assert np.array_equal(alone.matrix.indices, graph.matrix.indices) and np.array_equal(alone.matrix.data, extra)
+    # every voxel is a node (its flat index) with 26 slots; node_of marks the region
+    assert graph.matrix.shape == (region.size, region.size) and np.array_equal(np.diff(graph.matrix.indptr), np.full(region.size, 26))
+    assert np.array_equal(graph.node_of[region], np.flatnonzero(region)) and (graph.node_of[~region] == -1).all()
+    assert np.array_equal(graph.ijk[graph.node_of[region]], np.argwhere(region))
 
 
 def test_shortest_path_matches_networkx() -> None:
@@ -48,10 +55,11 @@ def test_shortest_path_matches_networkx() -> None:
     graph, _ = build_voxel_graph(region, cost, pitch=1.0)
     reference = nx.DiGraph()
     coo = graph.matrix.tocoo()
-    reference.add_weighted_edges_from(zip(coo.row.tolist(), coo.col.tolist(), coo.data.tolist(), strict=True))
-    source = 0
+    finite = np.isfinite(coo.data)
+    reference.add_weighted_edges_from(zip(coo.row[finite].tolist(), coo.col[finite].tolist(), coo.data[finite].tolist(), strict=True))
+    source = int(np.flatnonzero(region)[0])
     lengths = nx.single_source_dijkstra_path_length(reference, source)
-    for target in range(1, graph.size, 7):
+    for target in np.flatnonzero(region)[1::7].tolist():
         nodes = graph.shortest_path(source, target)
         if target not in lengths:
             assert nodes is None
@@ -59,3 +67,41 @@ def test_shortest_path_matches_networkx() -> None:
         assert nodes is not None and nodes[0] == source and nodes[-1] == target
         total = sum(graph.matrix[int(a), int(b)] for a, b in itertools.pairwise(nodes))
         assert total == pytest.approx(lengths[target], rel=1e-12)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_local_update_equals_a_fresh_build(seed: int) -> None:
+    from rfvol.graph import update_voxel_graph
+
+    rng = np.random.default_rng(seed)
+    shape = (9, 8, 7)
+    region = rng.random(shape) < 0.7
+    cost = rng.uniform(1, 3, size=shape)
+    extra = rng.uniform(0.5, 2, size=shape)
+    graph, (extra_data,) = build_voxel_graph(region, cost, pitch=0.25, extra_costs=[extra])
+    before = graph.matrix.data.copy()
+    # change a box: some voxels leave or join the region, some costs change, one voxel on the grid's face
+    new_region, new_cost, new_extra = region.copy(), cost.copy(), extra.copy()
+    box = (slice(2, 5), slice(3, 6), slice(1, 4))
+    new_region[box] = rng.random(new_region[box].shape) < 0.5
+    new_cost[box] = rng.uniform(1, 3, size=new_cost[box].shape)
+    new_extra[8, 0, 6] = 9.0
+    updated, (updated_extra,) = update_voxel_graph(graph, [cost, extra], [graph.matrix.data, extra_data], new_region, [new_cost, new_extra], pitch=0.25)
+    fresh, (fresh_extra,) = build_voxel_graph(new_region, new_cost, pitch=0.25, extra_costs=[new_extra])
+    assert np.array_equal(updated.node_of, fresh.node_of) and np.array_equal(updated.ijk, fresh.ijk)
+    assert np.array_equal(updated.matrix.indptr, fresh.matrix.indptr)
+    assert np.array_equal(updated.matrix.indices, fresh.matrix.indices)
+    assert np.array_equal(updated.matrix.data, fresh.matrix.data)
+    assert np.array_equal(updated_extra, fresh_extra)
+    assert np.array_equal(graph.matrix.data, before)  # the previous graph is untouched
+
+
+def test_local_update_without_changes_keeps_the_costs() -> None:
+    from rfvol.graph import update_voxel_graph
+
+    rng = np.random.default_rng(9)
+    region = rng.random((6, 6, 6)) < 0.8
+    cost = rng.uniform(1, 2, size=region.shape)
+    graph, _ = build_voxel_graph(region, cost, pitch=1.0)
+    updated, extra = update_voxel_graph(graph, [cost], [graph.matrix.data], region, [cost.copy()], pitch=1.0)
+    assert extra == [] and np.array_equal(updated.matrix.data, graph.matrix.data)

@@ -61,6 +61,7 @@ def test_derived_planner_equals_a_fresh_build(base_planner: Planner, change: str
     if change == "split":  # merge first, then move the ball back out of the wall
         previous = Planner(_changes(base)["merge"][0], previous=base_planner)
         provenance = {**provenance, "ball": "moved"}
+    previous.plan(START, GOAL, radius=0.1)  # its search graph seeds the derived planner's
     derived = Planner(scene, previous=previous)
     fresh = Planner(scene)
     assert derived.fields.provenance == provenance
@@ -73,6 +74,12 @@ def test_derived_planner_equals_a_fresh_build(base_planner: Planner, change: str
         assert np.array_equal(derived.zone(alpha=alpha, tau=0.5), fresh.zone(alpha=alpha, tau=0.5))
     a, b = derived.plan(START, GOAL, radius=0.1), fresh.plan(START, GOAL, radius=0.1)
     assert np.array_equal(a.path, b.path) and a.length == b.length and a.min_clearance == b.min_clearance
+    assert not derived._seed_graphs  # the previous search graph was updated, not rebuilt, …
+    (updated,) = derived._graphs.items.values()
+    (built,) = fresh._graphs.items.values()
+    x, y = updated.graph.matrix, built.graph.matrix  # … and equals a fresh build entry for entry
+    assert np.array_equal(x.indptr, y.indptr) and np.array_equal(x.indices, y.indices) and np.array_equal(x.data, y.data)
+    assert np.array_equal(updated.clearance_part, built.clearance_part)
 
 
 def test_merge_changes_the_field_where_the_ball_went(base_planner: Planner) -> None:
