@@ -28,14 +28,15 @@ _STRUCTURE_26 = np.ones((3, 3, 3), dtype=bool)
 
 @dataclass(frozen=True, eq=False)
 class VoxelGraph:
-    """Voxel graph of a region.
+    """Voxel graph of a region: one node per voxel of the grid (its flat index).
 
     Attributes
     ----------
     matrix : (n, n) scipy.sparse.csr_array
-        Edge costs between region voxels.
+        26 slots per node, in :data:`OFFSETS` order; a slot that leaves the grid
+        or touches a voxel outside the region costs ``inf``.
     node_of : grid-shaped int64 ndarray
-        Node id of each voxel, −1 outside the region.
+        Node id of each region voxel, −1 outside the region.
     ijk : (n, 3) intp ndarray
         Voxel index of each node.
     """
@@ -80,6 +81,8 @@ def _slot_boxes(shape: tuple[int, ...], offset: NDArray[np.intp]) -> tuple[tuple
 
 def _slots(shape: tuple[int, int, int]) -> NDArray[np.int32]:
     """(size · 26,) neighbour voxel of each slot, C order (a slot off the grid points back to its voxel)."""
+    # Strategy: one layer per direction, each the grid of flat ids shifted by that
+    # offset (box slicing, no gathers), then one transpose to node-major CSR order.
     flat = np.arange(int(np.prod(shape)), dtype=np.int32).reshape(shape)
     layers = np.empty((26, *shape), dtype=np.int32)
     for k, offset in enumerate(OFFSETS):
@@ -99,10 +102,13 @@ def _price(
     box: tuple[slice, ...],
 ) -> None:
     """Write the edge costs of the voxels in ``box`` into ``out`` (grid shape × 26): inf where an end is blocked."""
+    # Strategy: for each direction, the voxels of the box whose neighbour is on the grid
+    # form a sub-box; the neighbours are the same sub-box shifted. Price both ends by
+    # slicing into one contiguous layer per direction, then copy the layers into the
+    # rows of ``out`` (node-major) in one strided assignment.
     lengths = pitch * np.linalg.norm(OFFSETS, axis=1)
     lo = np.array([b.start for b in box])
     hi = np.array([b.stop for b in box])
-    # one contiguous layer per direction while pricing, then one strided copy into the rows
     layers = np.full((26, *(hi - lo)), np.inf, dtype=np.float64)
     factor = cost.astype(np.float64, copy=False)
     for k, offset in enumerate(OFFSETS):
