@@ -66,22 +66,28 @@ def _box_distance(obstacle: Obstacle, grid: Grid) -> NDArray[np.float32]:
     return np.sqrt(squared).astype(np.float32)
 
 
-def _carried(old: NDArray[np.float32], before: Obstacle, after: Obstacle, grid: Grid) -> NDArray[np.float32]:
+def _carried(
+    old: NDArray[np.float32], before: Obstacle, after: Obstacle, grid: Grid
+) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
     """The old field moved with the obstacle: at each voxel, the old value where that point sat before the motion.
 
-    Trilinear interpolation of the old grid (points that came from outside it take the
-    nearest edge value), never below the distance to the new bounding box.
+    Returns the trilinear interpolation of the old grid (never below the distance to
+    the new bounding box) and the mask of voxels it can be trusted at: those whose
+    point sat inside the old grid (the others must be queried).
     """
     field = np.empty(grid.shape, dtype=np.float32)
+    trusted = np.empty(grid.shape, dtype=bool)
+    top = np.array(grid.shape) - 1
     for start, stop in grid.slabs():
         points = grid.slab_points(start, stop)
         then = after.to_local(points) @ before.transform[:3, :3].T + before.transform[:3, 3]
-        coords = ((then - grid.origin) / grid.pitch).T
-        values = ndimage.map_coordinates(old, coords, order=1, mode="nearest")
+        coords = (then - grid.origin) / grid.pitch
+        values = ndimage.map_coordinates(old, coords.T, order=1, mode="nearest")
         field[start:stop] = values.reshape(stop - start, *grid.shape[1:])
+        inside = np.all((coords >= 0) & (coords <= top), axis=1)
+        trusted[start:stop] = inside.reshape(stop - start, *grid.shape[1:])
     field = np.maximum(field, _box_distance(after, grid))
-    field.flags.writeable = False
-    return field
+    return field, trusted
 
 
 def _same_geometry(a: Obstacle, b: Obstacle) -> bool:
@@ -118,8 +124,9 @@ class SceneFields:
         its old field, carried along by the motion (trilinear), stands in. Where a
         move or removal raises the clearance, other carried fields are made exact
         again. The clearance stays exact; ``F_alpha`` differs from a full build by
-        at most about ``(1 − α) / (2·band)`` of the clearance per carried obstacle
-        (DESIGN §1.1), and at α = 1 not at all outside the carried error of ~h².
+        at most about ``(1 − α) / (2·band) · λ_max / λ_i`` of the clearance per
+        carried obstacle i (DESIGN §1.1), and the α = 1 field not at all while
+        ``λ_max / λ_i ≤ band``.
 
     Attributes
     ----------
@@ -160,17 +167,20 @@ class SceneFields:
             self.exact[obstacle.id] = None
             if before is not None and previous is not None and _same_geometry(before, obstacle):
                 self.meshes[obstacle.id] = previous.meshes[obstacle.id]
-                if np.array_equal(before.transform, obstacle.transform):
+                carried_before = previous.exact.get(obstacle.id) is not None
+                if np.array_equal(before.transform, obstacle.transform) and (band is not None or not carried_before):
                     self.distances[obstacle.id] = previous.distances[obstacle.id]
                     self.exact[obstacle.id] = previous.exact.get(obstacle.id)
                     self.provenance[obstacle.id] = "reused"
                     report(1.0)
                     continue
-                self.provenance[obstacle.id] = "moved"
+                self.provenance[obstacle.id] = "moved"  # or, without a band, made exact again everywhere
                 if band is not None:
                     # carried along for now; made exact near the obstacle below, once every field is placed
-                    self.distances[obstacle.id] = _carried(previous.distances[obstacle.id], before, obstacle, grid)
-                    self.exact[obstacle.id] = np.zeros(grid.shape, dtype=bool)
+                    field, trusted = _carried(previous.distances[obstacle.id], before, obstacle, grid)
+                    # where the motion brings in points from off the grid there is nothing to carry: query them
+                    self._query(obstacle.id, field, ~trusted)
+                    self.exact[obstacle.id] = ~trusted
                     report(1.0)
                     continue
             else:
@@ -213,7 +223,8 @@ class SceneFields:
         for k, oid in enumerate(self.distances, start=1):
             if self.provenance[oid] != "moved" or oid not in boxes:
                 continue
-            reach = band * (np.where(nearest == k, second, lowest) + h)
+            reach = band * (np.maximum(np.where(nearest == k, second, lowest), 0) + h)
+            queried = self.exact[oid]
             near = boxes[oid] < reach
             old = previous.distances[oid]
             field = np.array(old)  # beyond both places' reach the old values stand
@@ -223,20 +234,23 @@ class SceneFields:
                 hi = np.minimum(touched.max(axis=0) + 2, grid.shape)
                 box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))
                 field[box] = self.distances[oid][box]
-            self._query(oid, field, near)
-            self.exact[oid] = None if near.all() else near
+            assert queried is not None
+            exact = near | queried
+            field[queried] = self.distances[oid][queried]  # exact already (brought in from off the grid)
+            self._query(oid, field, near & ~queried)
+            self.exact[oid] = None if exact.all() else exact
         raised = np.zeros(grid.shape, dtype=bool)
         for oid, old in previous.distances.items():
             new = self.distances.get(oid)
             if new is None:
                 raised |= np.isfinite(old)
-            elif self.provenance.get(oid) == "moved":
+            elif self.provenance.get(oid) in ("moved", "computed"):
                 raised |= new > old
         for k, oid in enumerate(self.distances, start=1):
             mask = self.exact[oid]
             if mask is None or self.provenance[oid] == "moved":
                 continue
-            reach = band * (np.where(nearest == k, second, lowest) + h)
+            reach = band * (np.maximum(np.where(nearest == k, second, lowest), 0) + h)
             todo = (boxes[oid] < reach) & ~mask & raised
             if todo.any():
                 self._query(oid, np.array(self.distances[oid]), todo)  # a copy: the array may be shared

@@ -136,6 +136,29 @@ def test_band_keeps_the_clearance_exact_and_the_field_within_its_bound(base_plan
         assert mask is not None and 0 < mask.mean() < 1  # queried near where it matters, not everywhere
 
 
+def test_band_bound_with_weights(base_planner: Planner) -> None:
+    """A repelled carried obstacle (λ = 1/band): the bound grows by λ_max/λ, the α = 1 field stays exact."""
+    scene, _ = _changes(base_planner.scene)["move"]
+    scene = scene.with_obstacles([o.reweighted(0.25) if o.id == "ball" else o for o in scene.obstacles])
+    derived, fresh = Planner(scene, previous=base_planner, band=4.0), Planner(scene)
+    assert np.array_equal(derived.fields.clearance, fresh.fields.clearance)
+    error = np.abs(derived.field(alpha=0.9).astype(np.float64) - fresh.field(alpha=0.9))
+    assert np.all(error <= (1 - 0.9) / (2 * 4.0) * (1 / 0.25) * np.abs(fresh.fields.clearance) + 1e-5)
+    assert np.array_equal(derived.field(alpha=1.0), fresh.field(alpha=1.0))
+
+
+def test_stale_carried_values_never_survive_a_later_change(base_planner: Planner) -> None:
+    """Carried values inside a wall half must not become the clearance when the wall half goes, banded or not."""
+    scene = base_planner.scene
+    moved = scene.with_obstacles([o if o.id != "ball" else o.moved(translate(5.0, 0.9, 1.0)) for o in scene.obstacles])
+    carried = Planner(moved, previous=base_planner, band=4.0)
+    opened = moved.with_obstacles([o for o in moved.obstacles if o.id != "left"])
+    for band in (4.0, None):
+        derived = Planner(opened, previous=carried, band=band)
+        assert np.array_equal(derived.fields.clearance, Planner(opened).fields.clearance), band
+    assert Planner(opened, previous=carried).fields.exact["ball"] is None  # without a band: exact again everywhere
+
+
 def test_a_chain_of_band_updates_stays_within_its_bound(base_planner: Planner) -> None:
     """Move the ball three times, then remove the wall half it sat by: carried fields are made exact where they now matter."""
     planner = base_planner
