@@ -22,7 +22,7 @@ from scipy import ndimage
 
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
-from rfvol.grid import Grid, check_points
+from rfvol.grid import Grid, check_points, index_box
 from rfvol.rfunctions import check_alpha, fold_and
 from rfvol.scene import Obstacle, check_weight
 
@@ -220,19 +220,21 @@ class SceneFields:
             lowest = np.where(below, field, lowest)
             nearest[below] = k
         boxes = {oid: _box_distance(o, grid) for oid, o in self.obstacles.items() if self.exact[oid] is not None}
+
+        def reach(k: int) -> NDArray[np.floating[Any]]:
+            """``band·(c + h)`` for field k, ``c`` the clearance of everything else (0 inside another obstacle)."""
+            return band * (np.maximum(np.where(nearest == k, second, lowest), 0) + h)
+
         for k, oid in enumerate(self.distances, start=1):
             if self.provenance[oid] != "moved" or oid not in boxes:
                 continue
-            reach = band * (np.maximum(np.where(nearest == k, second, lowest), 0) + h)
+            limit = reach(k)
             queried = self.exact[oid]
-            near = boxes[oid] < reach
+            near = boxes[oid] < limit
             old = previous.distances[oid]
             field = np.array(old)  # beyond both places' reach the old values stand
-            touched = np.argwhere(near | (old < reach))
-            if len(touched):
-                lo = np.maximum(touched.min(axis=0) - 1, 0)
-                hi = np.minimum(touched.max(axis=0) + 2, grid.shape)
-                box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))
+            box = index_box(near | (old < limit), margin=1)
+            if box is not None:
                 field[box] = self.distances[oid][box]
             assert queried is not None
             exact = near | queried
@@ -243,15 +245,14 @@ class SceneFields:
         for oid, old in previous.distances.items():
             new = self.distances.get(oid)
             if new is None:
-                raised |= np.isfinite(old)
+                raised[...] = True  # a removed field rose to infinity everywhere
             elif self.provenance.get(oid) in ("moved", "computed"):
                 raised |= new > old
         for k, oid in enumerate(self.distances, start=1):
             mask = self.exact[oid]
             if mask is None or self.provenance[oid] == "moved":
                 continue
-            reach = band * (np.maximum(np.where(nearest == k, second, lowest), 0) + h)
-            todo = (boxes[oid] < reach) & ~mask & raised
+            todo = (boxes[oid] < reach(k)) & ~mask & raised
             if todo.any():
                 self._query(oid, np.array(self.distances[oid]), todo)  # a copy: the array may be shared
                 exact = mask | todo
@@ -343,12 +344,16 @@ class SceneFields:
         nearest : (n,) int64 ndarray
             Index into :attr:`ids` of the nearest obstacle, −1 for the boundary.
         """
+        stack = self._exact_distances(points)
+        return stack.min(axis=0), np.argmin(stack, axis=0) - 1
+
+    def _exact_distances(self, points: ArrayLike) -> NDArray[np.float64]:
+        """(1 + obstacles, n) exact distances at world points: the boundary, then each obstacle in id order."""
         pts = check_points(points)
         values = [boundary_distance(pts, self.grid.bounds)]
         for oid, obstacle in self.obstacles.items():
             values.append(self.meshes[oid].distance(obstacle.to_local(pts)))
-        stack = np.stack(values)
-        return stack.min(axis=0), np.argmin(stack, axis=0) - 1
+        return np.stack(values)
 
     def weights_of(self, weights: Mapping[str, float] | None, boundary_weight: float) -> NDArray[np.float64]:
         """λ of the boundary then of each obstacle (in :attr:`ids` order), overrides applied."""
@@ -367,11 +372,7 @@ class SceneFields:
         self, points: ArrayLike, lam: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         """``min_k λ_k d_k`` at arbitrary points, ``lam`` from :meth:`weights_of`."""
-        pts = check_points(points)
-        values = [lam[0] * boundary_distance(pts, self.grid.bounds)]
-        for k, (oid, obstacle) in enumerate(self.obstacles.items(), start=1):
-            values.append(lam[k] * self.meshes[oid].distance(obstacle.to_local(pts)))
-        return np.min(np.stack(values), axis=0)
+        return np.min(np.asarray(lam)[:, None] * self._exact_distances(points), axis=0)
 
     def obstacle_name(self, index: int) -> str | None:
         """Id for an index from :meth:`exact_clearance` (``None`` for the boundary)."""

@@ -18,6 +18,8 @@ from numpy.typing import NDArray
 from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
+from rfvol.grid import index_box
+
 __all__ = ["OFFSETS", "VoxelGraph", "build_voxel_graph", "update_voxel_graph", "bottleneck_clearance", "same_component"]
 
 OFFSETS = np.array([o for o in itertools.product((-1, 0, 1), repeat=3) if o != (0, 0, 0)], dtype=np.intp)
@@ -79,7 +81,12 @@ def _slot_boxes(shape: tuple[int, ...], offset: NDArray[np.intp]) -> tuple[tuple
     return here, there
 
 
-def _slots(shape: tuple[int, int, int]) -> NDArray[np.int32]:
+def _node_of(region: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """Node id (the flat index) of each region voxel, −1 outside the region."""
+    return np.where(region, np.arange(region.size, dtype=np.int64).reshape(region.shape), -1)
+
+
+def _slots(shape: tuple[int, ...]) -> NDArray[np.int32]:
     """(size · 26,) neighbour voxel of each slot, C order (a slot off the grid points back to its voxel)."""
     # Strategy: one layer per direction, each the grid of flat ids shifted by that
     # offset (box slicing, no gathers), then one transpose to node-major CSR order.
@@ -167,12 +174,11 @@ def build_voxel_graph(
     data = []
     for factor in (cost, *extra_costs):
         out = np.empty((*shape, 26), dtype=np.float64)
-        _price(out, region, factor, pitch=pitch, box=everything)  # type: ignore[arg-type]
+        _price(out, region, factor, pitch=pitch, box=everything)
         data.append(out.reshape(-1))
     indptr = np.arange(0, 26 * size + 1, 26, dtype=np.int32 if 26 * size < 2**31 else np.int64)
-    indices = _slots(shape)  # type: ignore[arg-type]
-    matrix = sparse.csr_array((data[0], indices, indptr), shape=(size, size))
-    node_of = np.where(region, np.arange(size, dtype=np.int64).reshape(shape), -1)
+    matrix = sparse.csr_array((data[0], _slots(shape), indptr), shape=(size, size))
+    node_of = _node_of(region)
     ijk = np.stack(np.unravel_index(np.arange(size), shape), axis=1).astype(np.intp)
     return VoxelGraph(matrix=matrix, node_of=node_of, ijk=ijk), data[1:]
 
@@ -202,19 +208,14 @@ def update_voxel_graph(
     changed = (previous.node_of >= 0) != region
     for old, new in zip(previous_costs, costs, strict=True):
         changed |= old != new
-    shape = region.shape
-    hits = np.argwhere(changed)
     data = [np.array(d) for d in previous_data]  # copies: the previous graph stays valid
-    if len(hits):
-        lo = np.maximum(hits.min(axis=0) - 1, 0)
-        hi = np.minimum(hits.max(axis=0) + 2, shape)
-        box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))
+    box = index_box(changed, margin=1)
+    if box is not None:
         for out, factor in zip(data, costs, strict=True):
-            _price(out.reshape(*shape, 26), region, factor, pitch=pitch, box=box)  # type: ignore[arg-type]
+            _price(out.reshape(*region.shape, 26), region, factor, pitch=pitch, box=box)
     m = previous.matrix
     matrix = sparse.csr_array((data[0], m.indices, m.indptr), shape=m.shape)
-    node_of = np.where(region, np.arange(region.size, dtype=np.int64).reshape(shape), -1)
-    return VoxelGraph(matrix=matrix, node_of=node_of, ijk=previous.ijk), data[1:]
+    return VoxelGraph(matrix=matrix, node_of=_node_of(region), ijk=previous.ijk), data[1:]
 
 
 def same_component(region: NDArray[np.bool_], a: tuple[int, int, int], b: tuple[int, int, int]) -> bool:

@@ -17,10 +17,20 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.errors import GridTooLargeError, InvalidParameterError, PointOutsideBoundsError
 
-__all__ = ["Grid", "DEFAULT_MAX_VOXELS", "check_bounds", "check_points"]
+__all__ = ["Grid", "DEFAULT_MAX_VOXELS", "check_bounds", "check_points", "index_box"]
 
 DEFAULT_MAX_VOXELS = 16_000_000
 """Default voxel limit: 16M voxels is ~64 MB per float32 field."""
+
+
+def index_box(mask: NDArray[np.bool_], *, margin: int = 1) -> tuple[slice, ...] | None:
+    """Index box around the True voxels of ``mask``, grown by ``margin`` and clipped to it; None if none is True."""
+    hits = np.argwhere(mask)
+    if not len(hits):
+        return None
+    lo = np.maximum(hits.min(axis=0) - margin, 0)
+    hi = np.minimum(hits.max(axis=0) + 1 + margin, mask.shape)
+    return tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))
 
 
 BOUNDS_RANGE = (1e-6, 1e9)

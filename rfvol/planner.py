@@ -226,7 +226,8 @@ class Planner:
     band : float, optional
         With ``previous``: query moved obstacles exactly only near where they
         matter (see :class:`SceneFields`); the clearance stays exact and
-        ``F_alpha`` is within about ``(1 − α) / (2·band)`` of a full build.
+        ``F_alpha`` is within about ``(1 − α) / (2·band) · λ_max / λ_i`` of the
+        clearance per carried obstacle i.
     """
 
     def __init__(

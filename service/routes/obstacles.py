@@ -12,7 +12,7 @@ from fastapi.responses import Response
 from service.deps import RegistryDep, SceneDep, StoreDep
 from service.problems import Conflict, NotFound
 from service.registry import Registry
-from service.routes.scenes import built_response, scene_view
+from service.routes.scenes import built_response, scene_view, with_ids
 from service.schemas import ObstaclePatch, ObstacleSpec, SceneOut
 from service.store import SceneRecord, Store, VersionConflict
 
@@ -62,13 +62,8 @@ def add_obstacle(body: ObstacleSpec, record: SceneDep, store: StoreDep, registry
     spec = copy.deepcopy(record.spec)
     obstacles = spec.setdefault("obstacles", [])
     entry = body.model_dump(exclude_none=True)
-    if "id" not in entry:
-        taken = {o.get("id") for o in obstacles}
-        n = len(obstacles)
-        while f"obstacle{n}" in taken:
-            n += 1
-        entry["id"] = f"obstacle{n}"
     obstacles.append(entry)
+    with_ids(spec)  # names the new entry as POST /scenes would
     change = {"op": "add", "obstacle": entry["id"]}
     return _change(record, store, registry, spec, change, ok=201, location=f"/scenes/{record.id}/obstacles/{entry['id']}")
 
