@@ -7,12 +7,11 @@ limit. Both answers are ``413`` problem details.
 
 from __future__ import annotations
 
-import json
-
 from starlette.exceptions import HTTPException
+from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from service.problems import PROBLEM_JSON
+from service.problems import PROBLEM_JSON, PayloadTooLarge, problem_body
 
 __all__ = ["BodyLimit", "BodyTooLarge"]
 
@@ -44,7 +43,7 @@ class BodyLimit:
             except ValueError:
                 length = -1
             if length > self.max_bytes:
-                await self._refuse(scope, send, f"the request body has {length} bytes, over the limit of {self.max_bytes}")
+                await self._refuse(scope, receive, send, f"the request body has {length} bytes, over the limit of {self.max_bytes}")
                 return
         received = 0
         started = False
@@ -68,25 +67,16 @@ class BodyLimit:
             await self.app(scope, counted, tracked)
         except BodyTooLarge as exc:
             if not started:
-                await self._refuse(scope, send, str(exc.detail))
+                await self._refuse(scope, receive, send, str(exc.detail))
 
-    async def _refuse(self, scope: Scope, send: Send, detail: str) -> None:
-        body = json.dumps(
-            {
-                "type": "/problems/payload_too_large",
-                "title": "Request body too large",
-                "status": 413,
-                "detail": detail,
-                "instance": scope.get("path", ""),
-                "kind": "payload_too_large",
-                "limit": self.max_bytes,
-            }
-        ).encode()
-        await send(
-            {
-                "type": "http.response.start",
-                "status": 413,
-                "headers": [(b"content-type", PROBLEM_JSON.encode()), (b"content-length", str(len(body)).encode()), (b"connection", b"close")],
-            }
+    async def _refuse(self, scope: Scope, receive: Receive, send: Send, detail: str) -> None:
+        body = problem_body(
+            status=PayloadTooLarge.status,
+            kind=PayloadTooLarge.kind,
+            title=PayloadTooLarge.title,
+            detail=detail,
+            instance=scope.get("path", ""),
+            extra={"limit": self.max_bytes},
         )
-        await send({"type": "http.response.body", "body": body})
+        response = JSONResponse(body, status_code=413, media_type=PROBLEM_JSON, headers={"Connection": "close"})
+        await response(scope, receive, send)

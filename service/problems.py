@@ -44,6 +44,7 @@ __all__ = [
     "Busy",
     "Conflict",
     "LimitExceeded",
+    "problem_body",
     "problem_response",
     "install_problem_handlers",
     "problem_types",
@@ -166,6 +167,23 @@ def brief(value: Any, *, depth: int = 0) -> Any:
     return value
 
 
+def problem_body(
+    *, status: int, kind: str, title: str, detail: str, instance: str, extra: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """The members of a problem: the standard ones, then the error's own (JSON-safe, cut short)."""
+    body: dict[str, Any] = {
+        "type": f"/problems/{kind}",
+        "title": title,
+        "status": status,
+        "detail": detail if len(detail) <= _DETAIL_CHARS else detail[: _DETAIL_CHARS - 1] + "…",
+        "instance": instance,
+        "kind": kind,
+    }
+    for key, value in json_safe(dict(extra or {})).items():
+        body.setdefault(key, brief(value))  # an error's fields never replace the standard members
+    return body
+
+
 def problem_response(
     request: Request,
     *,
@@ -176,17 +194,8 @@ def problem_response(
     extra: Mapping[str, Any] | None = None,
     headers: Mapping[str, str] | None = None,
 ) -> JSONResponse:
-    """A problem-details response; every extra member is made JSON-safe (no NaN)."""
-    body: dict[str, Any] = {
-        "type": f"/problems/{kind}",
-        "title": title,
-        "status": status,
-        "detail": detail if len(detail) <= _DETAIL_CHARS else detail[: _DETAIL_CHARS - 1] + "…",
-        "instance": request.url.path,
-        "kind": kind,
-    }
-    for key, value in json_safe(dict(extra or {})).items():
-        body.setdefault(key, brief(value))  # an error's fields never replace the standard members
+    """A problem-details response for ``request``."""
+    body = problem_body(status=status, kind=kind, title=title, detail=detail, instance=request.url.path, extra=extra)
     return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON, headers=dict(headers or {}))
 
 

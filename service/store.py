@@ -41,6 +41,11 @@ CREATE TABLE IF NOT EXISTS plans (
 CREATE INDEX IF NOT EXISTS plans_by_scene ON plans (scene_id, created);
 """
 
+_CURRENT = (
+    "SELECT s.*, v.spec, v.status, v.error FROM scenes s JOIN versions v ON v.scene_id = s.id AND v.version = s.version"
+)
+"""Scenes joined with their current version."""
+
 
 class VersionConflict(Exception):
     """The scene changed between reading its version and writing the next one."""
@@ -178,20 +183,12 @@ class Store:
 
     def scene(self, scene_id: str) -> SceneRecord | None:
         """The scene at its current version, or None."""
-        rows = self._read(
-            "SELECT s.*, v.spec, v.status, v.error FROM scenes s JOIN versions v"
-            " ON v.scene_id = s.id AND v.version = s.version WHERE s.id = ?",
-            (scene_id,),
-        )
+        rows = self._read(_CURRENT + " WHERE s.id = ?", (scene_id,))
         return _scene(rows[0]) if rows else None
 
     def scenes(self) -> list[SceneRecord]:
         """Every scene at its current version, oldest first."""
-        rows = self._read(
-            "SELECT s.*, v.spec, v.status, v.error FROM scenes s JOIN versions v"
-            " ON v.scene_id = s.id AND v.version = s.version ORDER BY s.created, s.id"
-        )
-        return [_scene(r) for r in rows]
+        return [_scene(r) for r in self._read(_CURRENT + " ORDER BY s.created, s.id")]
 
     def versions(self, scene_id: str) -> list[dict[str, Any]]:
         """The history of a scene: version, change and time, oldest first."""
