@@ -22,6 +22,8 @@ from rfvol.scene import Obstacle, Scene, load_mesh, primitive_mesh
 
 ROOT = Path(__file__).resolve().parent.parent
 START, GOAL = [1.0, 1.0, 5.0], [19.0, 19.0, 5.0]
+PLACES = [(4, 4, 5), (10, 4, 3), (16, 4, 5), (4, 10, 5), (10, 10, 7), (16, 10, 5), (4, 16, 5), (10, 16, 3), (16, 16, 5), (13, 7, 5)]
+"""Centres of the ten obstacles."""
 
 
 def translate(x: float, y: float, z: float) -> np.ndarray:
@@ -38,9 +40,8 @@ def obstacles() -> list[Obstacle]:
         primitive_mesh({"type": "box", "extents": [2.0, 4.0, 6.0]}),
         primitive_mesh({"type": "cylinder", "radius": 1.0, "height": 8.0}),
     ]
-    places = [(4, 4, 5), (10, 4, 3), (16, 4, 5), (4, 10, 5), (10, 10, 7), (16, 10, 5), (4, 16, 5), (10, 16, 3), (16, 16, 5), (13, 7, 5)]
     result = []
-    for k, place in enumerate(places):
+    for k, place in enumerate(PLACES):
         mesh = shapes[k % len(shapes)]
         result.append(
             Obstacle(
@@ -71,7 +72,7 @@ def main() -> None:
     plan = time.perf_counter() - started
     full = build + plan
 
-    updates, replans = [], []
+    updates, replans, stages = [], [], []
     rng = np.random.default_rng(3)
     for move in range(args.moves):
         moving = scene.obstacles[move % len(scene.obstacles)]
@@ -81,8 +82,9 @@ def main() -> None:
         planner = Planner(scene, previous=planner, band=args.band or None)
         updates.append(time.perf_counter() - started)
         started = time.perf_counter()
-        planner.plan(START, GOAL)
+        result = planner.plan(START, GOAL)
         replans.append(time.perf_counter() - started)
+        stages.append(result.timings)
     update, replan = statistics.median(updates), statistics.median(replans)
     faces = sum(len(o.faces) for o in scene.obstacles)
     print(f"{len(scene.obstacles)} obstacles, {faces} triangles, {'×'.join(map(str, planner.grid.shape))} = {planner.grid.size} voxels")
@@ -93,7 +95,9 @@ def main() -> None:
     print(f"| plan on it | {plan:.2f} |")
     print(f"| move one obstacle (Planner(previous=…)) | {update:.2f} |")
     print(f"| replan after the move | {replan:.2f} |")
-    print(f"| (move + replan) ÷ (full build + plan) | {(update + replan) / full:.2f} |")
+    print(f"| (move + replan) ÷ (full build + plan) | {(update + replan) / full:.3f} |")
+    names = [k for k in stages[0] if k != "total"]
+    print("replan stages (median s): " + ", ".join(f"{k} {statistics.median(t.get(k, 0.0) for t in stages):.3f}" for k in names))
 
 
 if __name__ == "__main__":

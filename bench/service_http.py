@@ -1,10 +1,14 @@
 """The HTTP service's overhead: create + plan on OMPL.app's Home through the API vs the library.
 
-Run from the repository root: ``.venv/bin/python bench/service_http.py [RESOLUTION]``.
+Run from the repository root: ``.venv/bin/python bench/service_http.py [RESOLUTION] [--changes RESOLUTION]``.
 In one process it times, on the same scene and query: the library (``Planner`` build, warm
 ``plan``, build + first plan), and the service through FastAPI's TestClient on a throw-away database (``POST /scenes``
 until ready, warm ``POST /scenes/{id}/plans``, a plan right after ``PATCH`` of the obstacle).
 Prints medians of --repeat runs and the ratio HTTP ÷ library.
+
+Then, on the ten-obstacle scene of ``bench/scene_changes.py`` (at ``--changes`` voxels along x),
+it times through HTTP what a client does when one obstacle moves: ``PATCH`` it and plan, against
+``POST`` the moved scene anew and plan, and prints the ratio.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import time
 from pathlib import Path
 
 from fastapi.testclient import TestClient
+from scene_changes import GOAL, PLACES, START  # the ten-obstacle scene (bench/ is the script's folder)
 
 from rfvol.planner import Planner
 from rfvol.scene import load_scene
@@ -40,6 +45,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("resolution", nargs="?", type=int, default=128)
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--changes", type=int, default=96, help="voxels along x of the ten-obstacle scene")
     args = parser.parse_args()
     spec = json.loads((ROOT / "meshes" / "ompl_home.json").read_text())
     spec["resolution"] = args.resolution
@@ -76,6 +82,26 @@ def main() -> None:
 
             http_change = median_seconds(move_and_plan, args.repeat)
 
+        settings = Settings(database=Path(folder) / "changes.sqlite3", sync_build_voxels=10**9)
+        with TestClient(create_app(settings)) as client:
+            changes = _ten_obstacles(args.changes)
+            plan = {"start": START, "goal": GOAL}
+            created, patched = [], []
+            for move in range(args.repeat):
+                started = time.perf_counter()
+                response = client.post("/scenes", json=changes)
+                assert response.status_code == 201, response.text
+                sid = response.json()["id"]
+                client.post(f"/scenes/{sid}/plans", json=plan).raise_for_status()
+                created.append(time.perf_counter() - started)
+                moved = [row[:] for row in changes["obstacles"][move]["transform"]]
+                moved[0][3] += 0.3
+                started = time.perf_counter()
+                client.patch(f"/scenes/{sid}/obstacles/o{move}", json={"transform": moved}).raise_for_status()
+                client.post(f"/scenes/{sid}/plans", json=plan).raise_for_status()
+                patched.append(time.perf_counter() - started)
+                client.delete(f"/scenes/{sid}").raise_for_status()
+
     shape = "×".join(map(str, planner.grid.shape))
     print(f"OMPL Home at {shape} voxels, medians of {args.repeat}:")
     print("| step | library s | HTTP s | HTTP ÷ library |")
@@ -83,6 +109,29 @@ def main() -> None:
     print(f"| build (POST /scenes, 201) | {library_build:.2f} | {http_build:.2f} | {http_build / library_build:.2f} |")
     print(f"| warm plan (POST /plans) | {library_plan:.3f} | {http_plan:.3f} | {http_plan / library_plan:.2f} |")
     print(f"| move obstacle + plan (PATCH, POST /plans) vs new Planner + first plan | {library_cold:.2f} | {http_change:.2f} | {http_change / library_cold:.2f} |")
+    create, patch = statistics.median(created), statistics.median(patched)
+    print()
+    print(f"Ten obstacles at {args.changes} voxels along x, medians of {args.repeat} moves, through HTTP:")
+    print("| step | s |")
+    print("|---|---|")
+    print(f"| POST /scenes (moved scene anew) + POST /plans | {create:.2f} |")
+    print(f"| PATCH one obstacle + POST /plans | {patch:.2f} |")
+    print(f"| PATCH ÷ POST | {patch / create:.2f} |")
+
+
+def _ten_obstacles(resolution: int) -> dict:
+    """The scene of bench/scene_changes.py as a scene file: primitives and the bundled torus."""
+    shapes = [
+        {"primitive": {"type": "sphere", "radius": 1.5}},
+        {"mesh": "torus.obj"},
+        {"primitive": {"type": "box", "extents": [2.0, 4.0, 6.0]}},
+        {"primitive": {"type": "cylinder", "radius": 1.0, "height": 8.0}},
+    ]
+    obstacles = [
+        {"id": f"o{k}", **shapes[k % len(shapes)], "transform": [[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, z], [0, 0, 0, 1]]}
+        for k, (x, y, z) in enumerate(PLACES)
+    ]
+    return {"name": "ten obstacles", "bounds": [[0, 0, 0], [20, 20, 10]], "resolution": resolution, "obstacles": obstacles}
 
 
 if __name__ == "__main__":

@@ -17,6 +17,8 @@ COPY meshes ./meshes
 # editable, as in .ci/setup: the service finds the bundled meshes/ beside its package
 RUN python -m pip install --no-cache-dir --upgrade pip \
  && python -m pip install --no-cache-dir -e '.[service]'
+# compile the search kernel into numba's cache beside the package, so no container compiles it again
+RUN python -c "from rfvol.search import compile_kernels; compile_kernels()"
 
 RUN mkdir /data && chown rfvol:rfvol /data
 USER rfvol

@@ -287,6 +287,7 @@ class SceneFields:
         alpha: float,
         weights: Mapping[str, float] | None = None,
         boundary_weight: float = 1.0,
+        box: tuple[slice, ...] | None = None,
     ) -> NDArray[np.float32]:
         """``F_alpha``: weighted fields folded with ``r_and``, boundary first, then by id.
 
@@ -296,10 +297,14 @@ class SceneFields:
         weights : mapping of obstacle id to λ, optional
             Overrides of the obstacles' own weights.
         boundary_weight : float
+        box : tuple of 3 slice, optional
+            Compute only this index box (the fold is elementwise, so the values
+            equal those of the whole grid there, bit for bit).
 
         Returns
         -------
-        grid-shaped float32 ndarray
+        float32 ndarray
+            Grid-shaped, or the box's shape.
         """
         alpha = check_alpha(alpha)
         weights = dict(weights or {})
@@ -309,10 +314,11 @@ class SceneFields:
                 f"weights name unknown obstacles {unknown}; ids are {self.ids}", parameter="weights", value=unknown
             )
         lam_b = np.float32(check_weight(boundary_weight, parameter="boundary_weight"))
-        terms = [lam_b * self.boundary]
+        where = box if box is not None else (slice(None),) * 3
+        terms = [lam_b * self.boundary[where]]
         for oid, obstacle in self.obstacles.items():
             lam = np.float32(check_weight(weights.get(oid, obstacle.weight), parameter=f"weights[{oid!r}]"))
-            terms.append(lam * self.distances[oid])
+            terms.append(lam * self.distances[oid][where])
         return fold_and(terms, alpha=alpha).astype(np.float32, copy=False)
 
     @property

@@ -1,10 +1,13 @@
-"""The 26-connected voxel graph, Dijkstra, and bottleneck (widest-path) clearance.
+"""The 26-connected voxel graph as a matrix, Dijkstra, and bottleneck (widest-path) clearance.
 
-The graph is a fixed CSR layout of the grid: every voxel is a node with 26
-slots, priced by box slicing (no COO, no sort, no gathers; DESIGN §2). Edge
-``(u, v)`` costs ``|x_u − x_v| · (c_u + c_v) / 2`` for per-voxel cost factors
-``c`` (1 in the medial zone, a penalty outside, times a clearance term), and
-``inf`` where either end is outside the region.
+:func:`build_voxel_graph` writes the graph the planner searches into a fixed CSR
+layout of the grid: every voxel is a node with 26 slots, priced by box slicing
+(no COO, no sort, no gathers; DESIGN §2). Edge ``(u, v)`` costs
+``|x_u − x_v| · (c_u + c_v) / 2`` for per-voxel cost factors ``c`` (1 in the
+medial zone, a penalty outside, times a clearance term), and ``inf`` where
+either end is outside the region. The planner itself searches the same graph
+without storing it (:mod:`rfvol.search`); this matrix and scipy's Dijkstra are
+the slow reference that the compiled search is tested against.
 """
 
 from __future__ import annotations
@@ -18,9 +21,7 @@ from numpy.typing import NDArray
 from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
-from rfvol.grid import index_box
-
-__all__ = ["OFFSETS", "VoxelGraph", "build_voxel_graph", "update_voxel_graph", "bottleneck_clearance", "same_component"]
+__all__ = ["OFFSETS", "VoxelGraph", "build_voxel_graph", "bottleneck_clearance", "same_component"]
 
 OFFSETS = np.array([o for o in itertools.product((-1, 0, 1), repeat=3) if o != (0, 0, 0)], dtype=np.intp)
 """(26, 3) neighbour offsets in voxels."""
@@ -146,9 +147,8 @@ def build_voxel_graph(
 
     Every voxel of the grid is a node (its flat index) with 26 slots, one per
     direction; an edge that leaves the grid or touches a voxel outside ``region``
-    costs ``inf`` (Dijkstra never takes it). The CSR layout then depends on the
-    grid alone, so a new version of the scene re-prices a box of rows in place
-    (:func:`update_voxel_graph`) instead of building anew.
+    costs ``inf`` (Dijkstra never takes it), so the CSR layout depends on the
+    grid alone.
 
     Parameters
     ----------
@@ -181,41 +181,6 @@ def build_voxel_graph(
     node_of = _node_of(region)
     ijk = np.stack(np.unravel_index(np.arange(size), shape), axis=1).astype(np.intp)
     return VoxelGraph(matrix=matrix, node_of=node_of, ijk=ijk), data[1:]
-
-
-def update_voxel_graph(
-    previous: VoxelGraph,
-    previous_costs: Sequence[NDArray[np.floating]],
-    previous_data: Sequence[NDArray[np.float64]],
-    region: NDArray[np.bool_],
-    costs: Sequence[NDArray[np.floating]],
-    *,
-    pitch: float,
-) -> tuple[VoxelGraph, list[NDArray[np.float64]]]:
-    """What :func:`build_voxel_graph` gives for ``region`` and ``costs``, from the graph of a previous version.
-
-    The rows of the voxels within one voxel of a change (region membership or any
-    cost factor) are priced again, over the bounding box of the change; the other
-    rows are copied. The previous graph is left as it was. Identical to a fresh build.
-
-    Parameters
-    ----------
-    previous : VoxelGraph
-    previous_costs, previous_data : the factors ``previous`` was priced with and its
-        CSR data for each (primary first).
-    region, costs, pitch : as for :func:`build_voxel_graph` (``costs[0]`` the primary).
-    """
-    changed = (previous.node_of >= 0) != region
-    for old, new in zip(previous_costs, costs, strict=True):
-        changed |= old != new
-    data = [np.array(d) for d in previous_data]  # copies: the previous graph stays valid
-    box = index_box(changed, margin=1)
-    if box is not None:
-        for out, factor in zip(data, costs, strict=True):
-            _price(out.reshape(*region.shape, 26), region, factor, pitch=pitch, box=box)
-    m = previous.matrix
-    matrix = sparse.csr_array((data[0], m.indices, m.indptr), shape=m.shape)
-    return VoxelGraph(matrix=matrix, node_of=_node_of(region), ijk=previous.ijk), data[1:]
 
 
 def same_component(region: NDArray[np.bool_], a: tuple[int, int, int], b: tuple[int, int, int]) -> bool:

@@ -8,7 +8,7 @@ query-independent part). ``Planner.plan(start, goal, ...)`` then:
    26-neighbour edge between two such voxels is collision-free);
 3. attaches each site (start, via sites, goal) to a region voxel it can reach
    along a certified segment;
-4. runs Dijkstra leg by leg on the voxel graph, with per-voxel cost
+4. runs A* (:mod:`rfvol.search`) leg by leg on the voxel graph, with per-voxel cost
    ``c = (1 in the zone, else outside_penalty) · (1 + w · (m*/m)²)`` where
    ``m = F₁ − r`` is the voxel's margin in the weighted clearance
    ``F₁ = min(λ_B d_B, λ_i d_i)`` (the exact clearance when every λ = 1) and
@@ -34,24 +34,24 @@ import time
 from collections import OrderedDict
 from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import sparse
 
 from rfvol.distance import Backend
 from rfvol.errors import InvalidParameterError, NoPathError, PointBlockedError
 from rfvol.field import Progress, SceneFields
-from rfvol.graph import VoxelGraph, bottleneck_clearance, build_voxel_graph, same_component, update_voxel_graph
-from rfvol.grid import DEFAULT_MAX_VOXELS, Grid
+from rfvol.graph import bottleneck_clearance, same_component
+from rfvol.grid import DEFAULT_MAX_VOXELS, Grid, index_box
 from rfvol.rfunctions import check_alpha
 from rfvol.roadmap import Roadmap, build_roadmap
 from rfvol.scene import Scene, check_tau
+from rfvol.search import least_cost_path
 from rfvol.segments import polyline_length, sample_polyline, segment_is_free
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.tolerance import TOL
-from rfvol.zones import medial_zone
+from rfvol.zones import medial_zone, medial_zone_in
 
 __all__ = ["Planner", "PlanResult", "Leg", "Mode", "MODES", "DEFAULT_OUTSIDE_PENALTY", "DEFAULT_CLEARANCE_WEIGHT"]
 
@@ -68,6 +68,8 @@ _ATTACH_WINDOW = (1, 2, 4, 8)
 """Half-widths (voxels) of the windows searched, in turn, to attach a site to the region."""
 
 _CACHE_SIZE = 4
+
+_WeightsKey = tuple[tuple[str, float], ...]
 
 
 @dataclass(frozen=True, eq=False)
@@ -184,25 +186,23 @@ class _Lru:
 
 
 @dataclass(frozen=True, eq=False)
-class _SearchGraph:
-    """Voxel graph with its two edge-cost parts: ``base + w·m*² · clearance_part``.
+class _SearchCosts:
+    """Per-voxel cost factors of the search, in two parts: ``c = base + w·m*² · clearance_part``.
 
-    ``costs`` are the per-voxel factors the parts were priced with, kept so that the
-    next version of the scene can update the graph where they changed.
+    ``floors`` are the parts' minima over the region, so ``floors[0] + w·m*²·floors[1]``
+    bounds ``c`` from below (the A* heuristic's scale).
     """
 
-    graph: VoxelGraph
     base: NDArray[np.float64]
     clearance_part: NDArray[np.float64] | None
-    costs: tuple[NDArray[np.float64], ...] = ()
+    floors: tuple[float, float]
 
-    def with_reference(self, weight: float, margin: float) -> VoxelGraph:
-        if self.clearance_part is None or weight * margin * margin == 0:  # no term (and no 0 · inf)
-            return self.graph
-        data = self.base + (weight * margin * margin) * self.clearance_part
-        m = self.graph.matrix
-        matrix = sparse.csr_array((data, m.indices, m.indptr), shape=m.shape)
-        return VoxelGraph(matrix=matrix, node_of=self.graph.node_of, ijk=self.graph.ijk)
+    def with_reference(self, weight: float, margin: float) -> tuple[NDArray[np.float64], float]:
+        """The cost factor for clearance weight ``w`` and bottleneck margin ``m*``, and its floor."""
+        scale = weight * margin * margin
+        if self.clearance_part is None or scale == 0:  # no term (and no 0 · inf)
+            return self.base, self.floors[0]
+        return self.base + scale * self.clearance_part, self.floors[0] + scale * self.floors[1]
 
 
 class Planner:
@@ -254,15 +254,60 @@ class Planner:
         self.build_seconds = time.perf_counter() - started
         self._fields = _Lru(_CACHE_SIZE)
         self._zones = _Lru(_CACHE_SIZE)
-        self._graphs = _Lru(2)
-        # search graphs of the previous version, updated in place of a rebuild on first use with the same settings
-        self._seed_graphs: dict[Hashable, _SearchGraph] = {}
+        self._costs = _Lru(2)
+        # the index box recomputed when the previous version's caches were carried over (None: nothing was)
+        self.changed_box: tuple[slice, ...] | None = None
         if previous is not None and previous.grid.same_as(self.grid):
-            with previous._graphs.lock:
-                self._seed_graphs = dict(previous._graphs.items)
+            self._inherit(previous)
 
     # ----------------------------------------------------------------- caches
-    def _weights_key(self, weights: Mapping[str, float] | None) -> tuple[tuple[str, float], ...]:
+    def _inherit(self, previous: Planner) -> None:
+        """Carry the previous version's cached fields and zones over, recomputed only where they can differ.
+
+        ``F_alpha`` folds the same terms in the same order at every voxel, so where
+        no obstacle's distance changed it is the previous value bit for bit; the
+        zone's stencil reaches one voxel further. With the same obstacles and
+        weights, both are recomputed over the index box of the voxels whose
+        distances changed (for a move with a band, the box the obstacle's old and
+        new places reach) and copied elsewhere: identical to computing them anew.
+        Adding or removing an obstacle, or a new weight, changes ``F_alpha``
+        everywhere (a little), so nothing is carried then.
+        """
+        old, new = previous.fields, self.fields
+        if old.ids != new.ids or previous.scene.boundary_weight != self.scene.boundary_weight:
+            return
+        if any(old.obstacles[oid].weight != new.obstacles[oid].weight for oid in new.ids):
+            return
+        changed = np.zeros(self.grid.shape, dtype=bool)
+        for oid in new.ids:
+            before, after = old.distances[oid], new.distances[oid]
+            if before is not after:  # unchanged obstacles share their array
+                changed |= before != after
+        box = index_box(changed, margin=0)
+        self.changed_box = box
+        with previous._fields.lock:
+            fields = dict(previous._fields.items)
+        with previous._zones.lock:
+            zones = dict(previous._zones.items)
+        carried: dict[Any, NDArray[np.float32]] = {}
+        for key, value in fields.items():
+            alpha, weights = cast(tuple[float, _WeightsKey], key)  # the keys of field()
+            if box is not None:
+                value = value.copy()
+                value[box] = new.combined(alpha=alpha, weights=dict(weights), boundary_weight=self.scene.boundary_weight, box=box)
+            carried[key] = value
+        for key, value in carried.items():
+            self._fields.items[key] = value
+        for key, mask in zones.items():
+            alpha, tau, weights = cast(tuple[float, float, _WeightsKey], key)  # the keys of zone()
+            if (alpha, weights) not in carried:
+                continue
+            if box is not None:
+                mask = mask.copy()
+                mask[box] = medial_zone_in(carried[(alpha, weights)], box, pitch=self.grid.pitch, tau=tau)
+            self._zones.items[key] = mask
+
+    def _weights_key(self, weights: Mapping[str, float] | None) -> _WeightsKey:
         return tuple(sorted((str(k), float(v)) for k, v in (weights or {}).items()))
 
     def field(self, *, alpha: float, weights: Mapping[str, float] | None = None) -> NDArray[np.float32]:
@@ -415,15 +460,12 @@ class Planner:
         use_clearance = mode != "shortest" and clearance_weight > 0
         weighted = self._weighted(weights)
         key = (radius, mode, alpha, tau, self._weights_key(weights), outside_penalty, use_clearance)
-        search = self._graphs.get(
-            key,
-            lambda: self._search_graph(
-                region, zone, weighted if use_clearance else None, radius, outside_penalty, seed=self._seed_graphs.pop(key, None)
-            ),
+        costs = self._costs.get(
+            key, lambda: self._search_costs(region, zone, weighted if use_clearance else None, radius, outside_penalty)
         )
-        lap("graph")
+        lap("costs")
 
-        attach = [self._attach(site, name, clr, radius, region, search.graph.node_of) for site, name, clr in zip(sites, names, site_clearance, strict=True)]
+        attach = [self._attach(site, name, clr, radius, region) for site, name, clr in zip(sites, names, site_clearance, strict=True)]
         lap("attach")
 
         lam = self.fields.weights_of(weights, self.scene.boundary_weight)
@@ -433,19 +475,19 @@ class Planner:
         raw_clearance: list[NDArray[np.float64]] = []
         bottlenecks: list[float] = []
         for leg in range(len(sites) - 1):
-            a, b = attach[leg], attach[leg + 1]
-            a_ijk, b_ijk = tuple(search.graph.ijk[a]), tuple(search.graph.ijk[b])
+            a_ijk, b_ijk = attach[leg], attach[leg + 1]
             margin = 0.0
             if use_clearance:
                 bottleneck = bottleneck_clearance(weighted, region, a_ijk, b_ijk, pitch=self.grid.pitch)
                 margin = max(bottleneck - radius, 0.0)
             lap("bottleneck")
-            nodes = search.with_reference(clearance_weight, margin).shortest_path(a, b)
+            cost, floor = costs.with_reference(clearance_weight, margin)
+            found = least_cost_path(region, cost, a_ijk, b_ijk, pitch=self.grid.pitch, cost_floor=floor)
             lap("search")
-            if nodes is None:
+            if found is None:
                 raise self._no_path(leg, names, region, a_ijk, b_ijk, radius)
-            centres = self.grid.centres(search.graph.ijk[nodes])
-            voxel_clear = weighted[tuple(search.graph.ijk[nodes].T)].astype(np.float64)
+            centres = self.grid.centres(found.ijk)
+            voxel_clear = weighted[tuple(found.ijk.T)].astype(np.float64)
             raw_legs.append(np.vstack([sites[leg], centres, sites[leg + 1]]))
             site_keep = keep_fn(np.array([sites[leg], sites[leg + 1]])) * lam.max()
             raw_clearance.append(np.concatenate([[site_keep[0]], voxel_clear, [site_keep[1]]]))
@@ -494,6 +536,41 @@ class Planner:
     def _clearance_fn(self) -> Any:
         return lambda pts: self.fields.exact_clearance(pts)[0]
 
+    def _grid_bounds_fn(self) -> Any:
+        """Lower and upper bounds of the clearance at points from the grid alone: no distance query.
+
+        The grid clearance is exact at voxel centres and the clearance is
+        1-Lipschitz, so ``d(c) − |p − c| ≤ d(p) ≤ d(c) + |p − c|`` for the nearest
+        centre ``c``, widened by a slack for float32 rounding and the backends' agreement.
+        """
+        slack = (TOL.clearance + TOL.backend_agreement) * self.grid.scale
+        clearance = self.fields.clearance
+
+        def bounds(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            ijk = self.grid.index_of(points)
+            offset = np.linalg.norm(points - self.grid.centres(ijk), axis=1) + slack
+            centre = clearance[tuple(ijk.T)].astype(np.float64)
+            return centre - offset, centre + offset
+
+        return bounds
+
+    def _segment_is_free(self, p: NDArray[np.float64], q: NDArray[np.float64], radius: float) -> bool:
+        """:func:`segment_is_free` on the exact clearance, decided from the grid where it can be.
+
+        A sample whose upper bound is below ``radius`` is blocked for the exact
+        check too; balls of the lower bound lie inside those of the exact
+        clearance, so a cover by them proves the segment free. Only segments
+        neither settles (within a quarter voxel) are queried exactly.
+        """
+        spacing = self.grid.pitch / 2
+        bounds = self._grid_bounds_fn()
+        count = max(2, int(np.ceil(float(np.linalg.norm(q - p)) / spacing)) + 1)
+        t = np.linspace(0.0, 1.0, count)
+        if np.any(bounds(p + t[:, None] * (q - p))[1] < radius):
+            return False  # the exact check's first samples are these, and one is inside the ball
+        if segment_is_free(p, q, radius, lambda points: bounds(points)[0], spacing=spacing, give_up=self.grid.pitch / 4):
+            return True
+        return segment_is_free(p, q, radius, self._clearance_fn(), spacing=spacing, give_up=self._give_up())
     def _keep_fn(self, lam: NDArray[np.float64]) -> Any:
         """``F₁ / max λ`` at points: 1-Lipschitz, so covering balls certify it."""
         top = float(lam.max())
@@ -528,9 +605,8 @@ class Planner:
         clearance: float,
         radius: float,
         region: NDArray[np.bool_],
-        node_of: NDArray[np.int64],
-    ) -> int:
-        """Node id of the nearest region voxel that ``site`` reaches along a certified segment."""
+    ) -> tuple[int, int, int]:
+        """The nearest region voxel that ``site`` reaches along a certified segment."""
         centre = self.grid.index_of(site)[0]
         shape = np.asarray(self.grid.shape)
         tried = 0
@@ -545,10 +621,9 @@ class Planner:
             order = np.argsort(np.linalg.norm(points - site, axis=1))
             for k in order[:64]:
                 tried += 1
-                if segment_is_free(
-                    site, points[k], radius, self._clearance_fn(), spacing=self.grid.pitch / 2, give_up=self._give_up()
-                ):
-                    return int(node_of[tuple(ijk[k])])
+                if self._segment_is_free(site, points[k], radius):
+                    x, y, z = ijk[k]
+                    return int(x), int(y), int(z)
         raise PointBlockedError(
             f"{name} {site.tolist()} has clearance {clearance:.6g} (radius {radius:.6g}) but reaches no grid voxel "
             f"with clearance ≥ r + h·√3/2 = {radius + self.grid.pitch * math.sqrt(3) / 2:.6g} within "
@@ -563,30 +638,25 @@ class Planner:
     def _give_up(self) -> float:
         return TOL.segment * self.grid.scale
 
-    def _search_graph(
+    def _search_costs(
         self,
         region: NDArray[np.bool_],
         zone: NDArray[np.bool_] | None,
         weighted: NDArray[np.float32] | None,
         radius: float,
         outside_penalty: float,
-        *,
-        seed: _SearchGraph | None = None,
-    ) -> _SearchGraph:
-        factor = np.ones(self.grid.shape, dtype=np.float64) if zone is None else np.where(zone, 1.0, outside_penalty)
-        extra = []
+    ) -> _SearchCosts:
+        base = np.ones(self.grid.shape, dtype=np.float64) if zone is None else np.where(zone, 1.0, outside_penalty)
+        if not region.any():
+            return _SearchCosts(base=base, clearance_part=None, floors=(1.0, 0.0))
+        part = None
+        floors = (float(base[region].min()), 0.0)
         if weighted is not None:
             # the margin is floored at a quarter voxel: a repelling λ < 1 can put F₁ below r
             margin = np.maximum(weighted.astype(np.float64) - radius, self.grid.pitch / 4)
-            extra.append(factor / margin**2)
-        costs = (factor, *extra)
-        if seed is not None and len(seed.costs) == len(costs):
-            # the previous version's graph, re-priced only around the voxels that changed
-            old_data = [seed.base] + ([seed.clearance_part] if seed.clearance_part is not None else [])
-            graph, parts = update_voxel_graph(seed.graph, seed.costs, old_data, region, list(costs), pitch=self.grid.pitch)
-        else:
-            graph, parts = build_voxel_graph(region, factor, pitch=self.grid.pitch, extra_costs=extra)
-        return _SearchGraph(graph=graph, base=graph.matrix.data, clearance_part=parts[0] if parts else None, costs=costs)
+            part = base / margin**2
+            floors = (floors[0], float(part[region].min()))
+        return _SearchCosts(base=base, clearance_part=part, floors=floors)
 
     def _no_path(
         self,
@@ -638,14 +708,12 @@ class Planner:
             if j == i + 1:
                 return True  # an edge of the search path: free by construction
             if not keep:
-                return segment_is_free(points[i], points[j], radius, clearance_fn, spacing=spacing, give_up=give_up)
+                return self._segment_is_free(points[i], points[j], radius)
             level = float(clearance[i : j + 1].min()) - slack
             if unweighted:
                 ball = max(radius, level)
-                return segment_is_free(points[i], points[j], ball, clearance_fn, spacing=spacing, give_up=give_up)
-            return segment_is_free(
-                points[i], points[j], radius, clearance_fn, spacing=spacing, give_up=give_up
-            ) and segment_is_free(points[i], points[j], level / top, keep_fn, spacing=spacing, give_up=give_up)
+                return self._segment_is_free(points[i], points[j], ball)
+            return self._segment_is_free(points[i], points[j], radius) and segment_is_free(points[i], points[j], level / top, keep_fn, spacing=spacing, give_up=give_up)
 
         last = len(points) - 1
         out = [0]

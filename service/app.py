@@ -15,6 +15,7 @@ from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
 import rfvol
+from rfvol.search import compile_kernels
 from service.config import Settings
 from service.deps import require_api_key
 from service.limits import BodyLimit
@@ -46,6 +47,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         registry = Registry(settings, store)
         app.state.store, app.state.registry = store, registry
         await asyncio.to_thread(registry.resume)  # parses stored specs: not on the event loop
+        await asyncio.to_thread(compile_kernels)  # the first plan does not wait for numba
         try:
             yield
         finally:

@@ -69,39 +69,3 @@ def test_shortest_path_matches_networkx() -> None:
         assert total == pytest.approx(lengths[target], rel=1e-12)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_local_update_equals_a_fresh_build(seed: int) -> None:
-    from rfvol.graph import update_voxel_graph
-
-    rng = np.random.default_rng(seed)
-    shape = (9, 8, 7)
-    region = rng.random(shape) < 0.7
-    cost = rng.uniform(1, 3, size=shape)
-    extra = rng.uniform(0.5, 2, size=shape)
-    graph, (extra_data,) = build_voxel_graph(region, cost, pitch=0.25, extra_costs=[extra])
-    before = graph.matrix.data.copy()
-    # change a box: some voxels leave or join the region, some costs change, one voxel on the grid's face
-    new_region, new_cost, new_extra = region.copy(), cost.copy(), extra.copy()
-    box = (slice(2, 5), slice(3, 6), slice(1, 4))
-    new_region[box] = rng.random(new_region[box].shape) < 0.5
-    new_cost[box] = rng.uniform(1, 3, size=new_cost[box].shape)
-    new_extra[8, 0, 6] = 9.0
-    updated, (updated_extra,) = update_voxel_graph(graph, [cost, extra], [graph.matrix.data, extra_data], new_region, [new_cost, new_extra], pitch=0.25)
-    fresh, (fresh_extra,) = build_voxel_graph(new_region, new_cost, pitch=0.25, extra_costs=[new_extra])
-    assert np.array_equal(updated.node_of, fresh.node_of) and np.array_equal(updated.ijk, fresh.ijk)
-    assert np.array_equal(updated.matrix.indptr, fresh.matrix.indptr)
-    assert np.array_equal(updated.matrix.indices, fresh.matrix.indices)
-    assert np.array_equal(updated.matrix.data, fresh.matrix.data)
-    assert np.array_equal(updated_extra, fresh_extra)
-    assert np.array_equal(graph.matrix.data, before)  # the previous graph is untouched
-
-
-def test_local_update_without_changes_keeps_the_costs() -> None:
-    from rfvol.graph import update_voxel_graph
-
-    rng = np.random.default_rng(9)
-    region = rng.random((6, 6, 6)) < 0.8
-    cost = rng.uniform(1, 2, size=region.shape)
-    graph, _ = build_voxel_graph(region, cost, pitch=1.0)
-    updated, extra = update_voxel_graph(graph, [cost], [graph.matrix.data], region, [cost.copy()], pitch=1.0)
-    assert extra == [] and np.array_equal(updated.matrix.data, graph.matrix.data)

@@ -42,7 +42,7 @@ def test_every_mode_returns_a_certified_path(slot_planner: Planner, mode: str, r
     assert result.length == pytest.approx(np.linalg.norm(np.diff(result.path, axis=0), axis=1).sum())
     assert result.length >= np.linalg.norm(np.subtract(GOAL, START))
     assert 0.0 <= result.zone_fraction <= 1.0
-    assert set(result.timings) >= {"zone", "graph", "search", "smooth", "total"}
+    assert set(result.timings) >= {"zone", "costs", "search", "smooth", "total"}
 
 
 def test_zone_path_crosses_the_slot_on_its_mid_plane(slot_planner: Planner) -> None:

@@ -61,7 +61,7 @@ def test_derived_planner_equals_a_fresh_build(base_planner: Planner, change: str
     if change == "split":  # merge first, then move the ball back out of the wall
         previous = Planner(_changes(base)["merge"][0], previous=base_planner)
         provenance = {**provenance, "ball": "moved"}
-    previous.plan(START, GOAL, radius=0.1)  # its search graph seeds the derived planner's
+    previous.plan(START, GOAL, radius=0.1)  # its cached fields and zones are carried over where nothing changed
     derived = Planner(scene, previous=previous)
     fresh = Planner(scene)
     assert derived.fields.provenance == provenance
@@ -74,12 +74,32 @@ def test_derived_planner_equals_a_fresh_build(base_planner: Planner, change: str
         assert np.array_equal(derived.zone(alpha=alpha, tau=0.5), fresh.zone(alpha=alpha, tau=0.5))
     a, b = derived.plan(START, GOAL, radius=0.1), fresh.plan(START, GOAL, radius=0.1)
     assert np.array_equal(a.path, b.path) and a.length == b.length and a.min_clearance == b.min_clearance
-    assert not derived._seed_graphs  # the previous search graph was updated, not rebuilt, …
-    (updated,) = derived._graphs.items.values()
-    (built,) = fresh._graphs.items.values()
-    x, y = updated.graph.matrix, built.graph.matrix  # … and equals a fresh build entry for entry
-    assert np.array_equal(x.indptr, y.indptr) and np.array_equal(x.indices, y.indices) and np.array_equal(x.data, y.data)
-    assert np.array_equal(updated.clearance_part, built.clearance_part)
+    (derived_costs,) = derived._costs.items.values()  # the search's per-voxel costs: the graph, implicitly
+    (fresh_costs,) = fresh._costs.items.values()
+    assert np.array_equal(derived_costs.base, fresh_costs.base)
+    assert np.array_equal(derived_costs.clearance_part, fresh_costs.clearance_part)
+
+
+def test_carried_fields_and_zones_are_recomputed_in_the_changed_box(base_planner: Planner) -> None:
+    """With a band a small move changes the distances in a box; the cached F_alpha and zone are recomputed there only."""
+    from rfvol.zones import medial_zone
+
+    base_planner.plan(START, GOAL, radius=0.1)
+    base = base_planner.scene
+    scene = base.with_obstacles([o for o in base.obstacles if o.id != "ball"] + [base.obstacle("ball").moved(translate(3.0, 2.0, 1.0))])
+    derived = Planner(scene, previous=base_planner, band=4.0)
+    box = derived.changed_box
+    assert box is not None
+    inside = np.zeros(derived.grid.shape, dtype=bool)
+    inside[box] = True
+    assert 0 < inside.mean() < 1  # a proper part of the grid
+    assert (derived.fields.distances["ball"] == base_planner.fields.distances["ball"])[~inside].all()
+    alpha, tau = scene.alpha, scene.tau
+    assert (alpha, ()) in derived._fields.items and (alpha, tau, ()) in derived._zones.items  # carried, not computed on demand
+    field = derived.field(alpha=alpha)
+    assert np.array_equal(field, derived.fields.combined(alpha=alpha, boundary_weight=scene.boundary_weight))
+    assert np.array_equal(derived.zone(alpha=alpha, tau=tau), medial_zone(field, pitch=derived.grid.pitch, tau=tau))
+    assert not np.array_equal(field, base_planner.field(alpha=alpha))  # and the change did reach them
 
 
 def test_merge_changes_the_field_where_the_ball_went(base_planner: Planner) -> None:

@@ -1,0 +1,252 @@
+"""Least-cost paths on the implicit 26-connected voxel graph: A* in a compiled kernel.
+
+The graph is never stored. Its nodes are the voxels of ``region``; the edge
+between 26-neighbours ``u`` and ``v`` costs ``|x_u − x_v| · (c_u + c_v) / 2``
+for a per-voxel cost factor ``c`` — the same edges :func:`rfvol.graph.build_voxel_graph`
+writes into CSR, which stays as the slow reference. Reading ``c`` and ``region``
+straight from the grid means a new version of the scene or new query settings
+change two arrays, not a graph of 26 slots per voxel (DESIGN §2: the CSR graph
+took ~1.8 s and ~1 GB at 2M voxels).
+
+The search is A* (Hart, Nilsson & Raphael 1968) with the heuristic
+``h(v) = c_min · |x_v − x_target|``, where ``c_min`` is a lower bound of ``c``
+over the region: every edge costs at least ``c_min`` times its length, so ``h``
+is consistent, A* never reopens a node and returns a least-cost path (equal in
+cost to Dijkstra's). It stops when the target leaves the queue, so it explores
+only the nodes cheaper than the answer instead of the whole grid.
+
+The kernel is compiled with numba (``nogil``, so planner threads run in
+parallel; cached on disk after the first compilation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from rfvol.errors import InvalidParameterError
+
+__all__ = ["SearchResult", "least_cost_path", "compile_kernels"]
+
+
+@dataclass(frozen=True, eq=False)
+class SearchResult:
+    """A least-cost path between two voxels.
+
+    Attributes
+    ----------
+    ijk : (m, 3) intp ndarray
+        Voxel indices from source to target.
+    cost : float
+        Sum of the edge costs along ``ijk``.
+    expanded : int
+        Nodes the search settled (a measure of its work).
+    """
+
+    ijk: NDArray[np.intp]
+    cost: float
+    expanded: int
+
+
+@numba.njit(cache=True, nogil=True)
+def _sift_up(keys, nodes, where, i, key, node):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Move ``(key, node)`` up from heap slot ``i`` of an indexed binary min-heap (``where[node]`` its slot)."""
+    while i > 0:
+        parent = (i - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[i] = keys[parent]
+        nodes[i] = nodes[parent]
+        where[nodes[i]] = i
+        i = parent
+    keys[i] = key
+    nodes[i] = node
+    where[node] = i
+
+
+@numba.njit(cache=True, nogil=True)
+def _sift_down(keys, nodes, where, size, key, node):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Place ``(key, node)`` at the root of an indexed heap of ``size`` entries and sift it down."""
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            break
+        if child + 1 < size and keys[child + 1] < keys[child]:
+            child += 1
+        if keys[child] >= key:
+            break
+        keys[i] = keys[child]
+        nodes[i] = nodes[child]
+        where[nodes[i]] = i
+        i = child
+    keys[i] = key
+    nodes[i] = node
+    where[node] = i
+
+
+@numba.njit(cache=True, nogil=True)
+def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """A* over the implicit graph; returns (flat node path from target back to source, cost, expanded).
+
+    The open set is an indexed binary heap with decrease-key (``where[v]``: v's heap
+    slot, −1 when v is not in it), so every voxel is in it at most once.
+    """
+    n = nx * ny * nz
+    g = np.full(n, np.inf)
+    pred = np.full(n, -1, dtype=np.int64)
+    where = np.full(n, -1, dtype=np.int32)
+    # 0: outside the region, 1: not settled, 2: settled
+    state = region.astype(np.uint8)
+    # the 26 neighbour offsets (in the order of rfvol.graph.OFFSETS), their flat steps and half lengths
+    di = np.empty(26, dtype=np.int64)
+    dj = np.empty(26, dtype=np.int64)
+    dk = np.empty(26, dtype=np.int64)
+    half = np.empty(26, dtype=np.float64)
+    m = 0
+    for a in range(-1, 2):
+        for b in range(-1, 2):
+            for c in range(-1, 2):
+                if a == 0 and b == 0 and c == 0:
+                    continue
+                di[m], dj[m], dk[m] = a, b, c
+                half[m] = 0.5 * (pitch * np.sqrt(a * a + b * b + c * c))
+                m += 1
+    step = di * (ny * nz) + dj * nz + dk
+    ti, rest = divmod(target, ny * nz)
+    tj, tk = divmod(rest, nz)
+    h_scale = scale * pitch
+
+    capacity = 1024
+    keys = np.empty(capacity, dtype=np.float64)
+    nodes = np.empty(capacity, dtype=np.int64)
+    g[source] = 0.0
+    keys[0] = 0.0
+    nodes[0] = source
+    where[source] = 0
+    size = 1
+    expanded = 0
+    found = False
+    while size > 0:
+        u = nodes[0]
+        where[u] = -1
+        size -= 1
+        if size > 0:
+            _sift_down(keys, nodes, where, size, keys[size], nodes[size])
+        state[u] = 2
+        expanded += 1
+        if u == target:
+            found = True
+            break
+        ui, rest = divmod(u, ny * nz)
+        uj, uk = divmod(rest, nz)
+        gu = g[u]
+        cu = cost[u]
+        for e in range(26):
+            vi = ui + di[e]
+            vj = uj + dj[e]
+            vk = uk + dk[e]
+            if vi < 0 or vi >= nx or vj < 0 or vj >= ny or vk < 0 or vk >= nz:
+                continue
+            v = u + step[e]
+            if state[v] != 1:
+                continue
+            dist = gu + half[e] * (cu + cost[v])
+            if dist < g[v]:
+                g[v] = dist
+                pred[v] = u
+                key = dist + h_scale * np.sqrt((vi - ti) ** 2 + (vj - tj) ** 2 + (vk - tk) ** 2)
+                slot = where[v]
+                if slot < 0:
+                    if size == capacity:
+                        capacity *= 2
+                        grown_keys = np.empty(capacity, dtype=np.float64)
+                        grown_nodes = np.empty(capacity, dtype=np.int64)
+                        grown_keys[:size] = keys[:size]
+                        grown_nodes[:size] = nodes[:size]
+                        keys, nodes = grown_keys, grown_nodes
+                    slot = size
+                    size += 1
+                _sift_up(keys, nodes, where, slot, key, v)
+    if not found:
+        return np.empty(0, dtype=np.int64), np.inf, expanded
+    length = 1
+    v = target
+    while v != source:
+        v = pred[v]
+        length += 1
+    path = np.empty(length, dtype=np.int64)
+    v = target
+    for i in range(length):
+        path[i] = v
+        v = pred[v]
+    return path, g[target], expanded
+
+
+def least_cost_path(
+    region: NDArray[np.bool_],
+    cost: NDArray[np.floating],
+    source: tuple[int, int, int],
+    target: tuple[int, int, int],
+    *,
+    pitch: float,
+    cost_floor: float | None = None,
+) -> SearchResult | None:
+    """A least-cost path from voxel ``source`` to voxel ``target`` through ``region``.
+
+    Parameters
+    ----------
+    region : (nx, ny, nz) bool ndarray
+        Voxels the path may use.
+    cost : (nx, ny, nz) float ndarray
+        Cost factor per voxel (finite and > 0 inside the region).
+    source, target : tuple of 3 int
+        Region voxels.
+    pitch : float, keyword-only
+        Voxel edge length.
+    cost_floor : float, optional
+        A lower bound of ``cost`` over the region (default: its minimum there).
+        A larger value than the true minimum breaks optimality.
+
+    Returns
+    -------
+    SearchResult or None
+        None when ``target`` cannot be reached.
+
+    Raises
+    ------
+    InvalidParameterError
+        On shapes that differ, or ends outside the region.
+    """
+    region = np.ascontiguousarray(region, dtype=np.bool_)
+    cost = np.ascontiguousarray(cost, dtype=np.float64)
+    if region.ndim != 3 or cost.shape != region.shape:
+        raise InvalidParameterError(
+            f"region and cost must be 3-D arrays of one shape, got {region.shape} and {cost.shape}",
+            parameter="cost",
+            value=cost.shape,
+        )
+    for name, voxel in (("source", source), ("target", target)):
+        inside = all(0 <= int(v) < n for v, n in zip(voxel, region.shape, strict=True))
+        if len(voxel) != 3 or not inside or not region[tuple(voxel)]:
+            raise InvalidParameterError(f"{name} {tuple(voxel)} is not a voxel of the region", parameter=name, value=tuple(voxel))
+    floor = float(cost[region].min()) if cost_floor is None else float(cost_floor)
+    nx, ny, nz = region.shape
+    flat_source = int(np.ravel_multi_index(source, region.shape))
+    flat_target = int(np.ravel_multi_index(target, region.shape))
+    path, total, expanded = _astar(
+        cost.reshape(-1), region.reshape(-1), nx, ny, nz, flat_source, flat_target, float(pitch), floor
+    )
+    if len(path) == 0:
+        return None
+    ijk = np.stack(np.unravel_index(path[::-1], region.shape), axis=1).astype(np.intp)
+    return SearchResult(ijk=ijk, cost=float(total), expanded=int(expanded))
+
+
+def compile_kernels() -> None:
+    """Compile (or load from numba's disk cache) the search kernel now rather than on the first plan."""
+    region = np.ones((2, 1, 1), dtype=np.bool_)
+    least_cost_path(region, np.ones((2, 1, 1)), (0, 0, 0), (1, 0, 0), pitch=1.0)

@@ -1,0 +1,114 @@
+"""The compiled A* against the slow reference: scipy's Dijkstra on the CSR voxel graph."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.sparse import csgraph
+
+from rfvol.errors import InvalidParameterError
+from rfvol.graph import OFFSETS, build_voxel_graph
+from rfvol.search import least_cost_path
+
+
+def _reference_cost(region: np.ndarray, cost: np.ndarray, source: tuple[int, ...], target: tuple[int, ...], pitch: float) -> float:
+    graph, _ = build_voxel_graph(region, cost, pitch=pitch)
+    dist = csgraph.dijkstra(graph.matrix, directed=True, indices=int(np.ravel_multi_index(source, region.shape)))
+    return float(dist[int(np.ravel_multi_index(target, region.shape))])
+
+
+def _edge_cost(u: np.ndarray, v: np.ndarray, cost: np.ndarray, pitch: float) -> float:
+    return 0.5 * (pitch * float(np.linalg.norm(v - u))) * (cost[tuple(u)] + cost[tuple(v)])
+
+
+def _assert_is_a_path_of_cost(found, region: np.ndarray, cost: np.ndarray, source, target, pitch: float) -> None:  # type: ignore[no-untyped-def]
+    ijk = found.ijk
+    assert tuple(ijk[0]) == tuple(source) and tuple(ijk[-1]) == tuple(target)
+    assert region[tuple(ijk.T)].all()  # every voxel in the region …
+    steps = np.diff(ijk, axis=0)
+    assert (np.abs(steps).max(axis=1) == 1).all()  # … each step to one of the 26 neighbours
+    total = sum(_edge_cost(u, v, cost, pitch) for u, v in itertools.pairwise(ijk))
+    assert found.cost == pytest.approx(total, rel=1e-12)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    shape=st.tuples(st.integers(1, 9), st.integers(1, 9), st.integers(1, 9)),
+    density=st.floats(0.3, 1.0),
+    spread=st.floats(1.0, 40.0),
+    pitch=st.floats(0.01, 10.0),
+)
+def test_astar_cost_equals_dijkstra(seed: int, shape: tuple[int, int, int], density: float, spread: float, pitch: float) -> None:
+    rng = np.random.default_rng(seed)
+    region = rng.random(shape) < density
+    voxels = np.argwhere(region)
+    if len(voxels) == 0:
+        return
+    cost = rng.uniform(1.0, spread, size=shape)
+    source = tuple(int(v) for v in voxels[rng.integers(len(voxels))])
+    target = tuple(int(v) for v in voxels[rng.integers(len(voxels))])
+    expected = _reference_cost(region, cost, source, target, pitch)
+    found = least_cost_path(region, cost, source, target, pitch=pitch)  # type: ignore[arg-type]
+    if not np.isfinite(expected):
+        assert found is None
+        return
+    assert found is not None
+    assert found.cost == pytest.approx(expected, rel=1e-9)
+    _assert_is_a_path_of_cost(found, region, cost, source, target, pitch)
+    assert 1 <= found.expanded <= region.sum()
+
+
+def test_a_floor_below_the_minimum_keeps_the_optimum_and_a_better_one_expands_less() -> None:
+    rng = np.random.default_rng(4)
+    region = rng.random((24, 24, 12)) < 0.85
+    cost = rng.uniform(2.0, 3.0, size=region.shape)
+    region[2, 2, 6] = region[21, 21, 6] = True
+    source, target = (2, 2, 6), (21, 21, 6)
+    expected = _reference_cost(region, cost, source, target, 0.5)
+    blind = least_cost_path(region, cost, source, target, pitch=0.5, cost_floor=0.0)  # Dijkstra
+    guided = least_cost_path(region, cost, source, target, pitch=0.5)  # the region's minimum
+    assert blind is not None and guided is not None
+    assert blind.cost == pytest.approx(expected, rel=1e-9) and guided.cost == pytest.approx(expected, rel=1e-9)
+    assert guided.expanded < blind.expanded / 2
+
+
+def test_walls_and_edges_of_the_grid() -> None:
+    # a wall across x with one hole at the far corner: the path must go through the hole
+    region = np.ones((7, 7, 3), dtype=bool)
+    region[3, :, :] = False
+    region[3, 6, 2] = True
+    cost = np.ones(region.shape)
+    found = least_cost_path(region, cost, (0, 0, 0), (6, 0, 0), pitch=1.0)
+    assert found is not None and (3, 6, 2) in {tuple(v) for v in found.ijk}
+    assert found.cost == pytest.approx(_reference_cost(region, cost, (0, 0, 0), (6, 0, 0), 1.0), rel=1e-12)
+    # close the hole: no path
+    region[3, 6, 2] = False
+    assert least_cost_path(region, cost, (0, 0, 0), (6, 0, 0), pitch=1.0) is None
+
+
+def test_source_is_target() -> None:
+    region = np.ones((2, 2, 2), dtype=bool)
+    found = least_cost_path(region, np.ones((2, 2, 2)), (1, 0, 1), (1, 0, 1), pitch=1.0)
+    assert found is not None and found.ijk.tolist() == [[1, 0, 1]] and found.cost == 0 and found.expanded == 1
+
+
+def test_offsets_are_the_reference_order() -> None:
+    # the kernel enumerates neighbours in this order; the reference graph's slots use OFFSETS
+    assert OFFSETS.tolist() == [list(o) for o in itertools.product((-1, 0, 1), repeat=3) if o != (0, 0, 0)]
+
+
+def test_bad_arguments_are_named() -> None:
+    region = np.ones((3, 3, 3), dtype=bool)
+    region[1, 1, 1] = False
+    cost = np.ones((3, 3, 3))
+    with pytest.raises(InvalidParameterError, match=r"region and cost must be 3-D arrays of one shape, got \(3, 3, 3\) and \(3, 3\)"):
+        least_cost_path(region, cost[0], (0, 0, 0), (2, 2, 2), pitch=1.0)
+    with pytest.raises(InvalidParameterError, match=r"source \(1, 1, 1\) is not a voxel of the region"):
+        least_cost_path(region, cost, (1, 1, 1), (2, 2, 2), pitch=1.0)
+    with pytest.raises(InvalidParameterError, match=r"target \(3, 0, 0\) is not a voxel of the region"):
+        least_cost_path(region, cost, (0, 0, 0), (3, 0, 0), pitch=1.0)
