@@ -19,7 +19,7 @@ from typing import Any
 from tqdm import tqdm
 
 from rfvol.errors import RfvolError
-from rfvol.planner import DEFAULT_CLEARANCE_WEIGHT, DEFAULT_OUTSIDE_PENALTY, MODES, Planner
+from rfvol.planner import DEFAULT_BOTTLENECK_FRACTION, DEFAULT_CLEARANCE_WEIGHT, DEFAULT_OUTSIDE_PENALTY, MODES, Planner
 from rfvol.scene import load_scene
 from rfvol.simulation import simulate, trajectories_from_spec
 
@@ -69,6 +69,7 @@ def _plan(planner: Planner, args: argparse.Namespace) -> dict[str, Any]:
         tau=args.tau,
         outside_penalty=args.outside_penalty,
         clearance_weight=args.clearance_weight,
+        bottleneck_fraction=args.bottleneck_fraction,
         smooth=not args.no_smooth,
     )
     out = result.as_dict()
@@ -93,6 +94,8 @@ def _add_search_options(parser: argparse.ArgumentParser) -> None:
                         help=f"cost factor outside the zone (default {DEFAULT_OUTSIDE_PENALTY:g})")
     parser.add_argument("--clearance-weight", type=float, default=DEFAULT_CLEARANCE_WEIGHT,
                         help=f"weight of the clearance term (default {DEFAULT_CLEARANCE_WEIGHT:g}; 0 turns it off)")
+    parser.add_argument("--bottleneck-fraction", type=float, default=DEFAULT_BOTTLENECK_FRACTION,
+                        help=f"keep this share of the widest clearance possible (default {DEFAULT_BOTTLENECK_FRACTION:g}; 0: no floor)")
     parser.add_argument("--no-smooth", action="store_true", help="return the voxel path unshortened")
 
 
@@ -197,7 +200,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 **vars(args),
                 start=query.get("start"), goal=query.get("goal"), via=query.get("via"),
                 radius=query.get("radius", 0.0), mode="zone", alpha=None, tau=None,
-                outside_penalty=DEFAULT_OUTSIDE_PENALTY, clearance_weight=DEFAULT_CLEARANCE_WEIGHT, no_smooth=False,
+                outside_penalty=DEFAULT_OUTSIDE_PENALTY, clearance_weight=DEFAULT_CLEARANCE_WEIGHT,
+                bottleneck_fraction=DEFAULT_BOTTLENECK_FRACTION, no_smooth=False,
             )
             print(_summary(_plan(_planner(str(path), demo_args), demo_args), path.name))
     except RfvolError as exc:

@@ -1,4 +1,4 @@
-"""The 26-connected voxel graph as a matrix, Dijkstra, and bottleneck (widest-path) clearance.
+"""The 26-connected voxel graph as a matrix, Dijkstra, and connected components of a region.
 
 :func:`build_voxel_graph` writes the graph the planner searches into a fixed CSR
 layout of the grid: every voxel is a node with 26 slots, priced by box slicing
@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
-__all__ = ["OFFSETS", "VoxelGraph", "build_voxel_graph", "bottleneck_clearance", "same_component"]
+__all__ = ["OFFSETS", "VoxelGraph", "build_voxel_graph", "same_component"]
 
 OFFSETS = np.array([o for o in itertools.product((-1, 0, 1), repeat=3) if o != (0, 0, 0)], dtype=np.intp)
 """(26, 3) neighbour offsets in voxels."""
@@ -189,60 +189,3 @@ def same_component(region: NDArray[np.bool_], a: tuple[int, int, int], b: tuple[
         return False
     labels, _ = ndimage.label(region, structure=_STRUCTURE_26)
     return bool(labels[a] == labels[b])
-
-
-def bottleneck_clearance(
-    clearance: NDArray[np.floating],
-    region: NDArray[np.bool_],
-    a: tuple[int, int, int],
-    b: tuple[int, int, int],
-    *,
-    pitch: float,
-    max_voxels: int = 300_000,
-) -> float:
-    """Estimate the widest clearance a path from ``a`` to ``b`` can keep (its bottleneck).
-
-    The largest ``t`` such that ``a`` and ``b`` are connected in
-    ``region & (clearance ≥ t)``, found by bisection over ``t`` with connected-
-    component labelling. To keep it cheap the clearance is first min-pooled by
-    an integer factor so at most ``max_voxels`` remain: the result is then a
-    lower bound, good to about one pooled voxel (``factor · pitch``), which is
-    what a cost scale needs.
-
-    Returns
-    -------
-    float
-        The bottleneck clearance; 0 when the ends are not connected at all.
-    """
-    factor = 1
-    while region.size / factor**3 > max_voxels:
-        factor += 1
-    values = np.where(region, clearance, -np.inf).astype(np.float32)
-    if factor > 1:
-        pad = [(0, (-s) % factor) for s in values.shape]
-        values = np.pad(values, pad, constant_values=-np.inf)
-        shape = [s // factor for s in values.shape]
-        values = values.reshape(shape[0], factor, shape[1], factor, shape[2], factor).min(axis=(1, 3, 5))
-        # a pooled voxel containing an end keeps the end's own clearance
-    a_c = tuple(int(v) // factor for v in a)
-    b_c = tuple(int(v) // factor for v in b)
-    top = float(min(clearance[a], clearance[b]))
-    values[a_c] = max(values[a_c], top)
-    values[b_c] = max(values[b_c], top)
-
-    def connected(t: float) -> bool:
-        return same_component(values >= t, a_c, b_c)  # type: ignore[arg-type]
-
-    if not connected(float(np.min(np.where(np.isfinite(values), values, np.inf)))):
-        return 0.0
-    low, high = 0.0, top
-    if connected(high):
-        return high
-    step = max(pitch * factor / 4, 1e-12)
-    while high - low > step:
-        mid = 0.5 * (low + high)
-        if connected(mid):
-            low = mid
-        else:
-            high = mid
-    return low

@@ -42,18 +42,27 @@ from numpy.typing import ArrayLike, NDArray
 from rfvol.distance import Backend
 from rfvol.errors import InvalidParameterError, NoPathError, PointBlockedError
 from rfvol.field import Progress, SceneFields
-from rfvol.graph import bottleneck_clearance, same_component
+from rfvol.graph import same_component
 from rfvol.grid import DEFAULT_MAX_VOXELS, Grid, index_box
 from rfvol.rfunctions import check_alpha
 from rfvol.roadmap import Roadmap, build_roadmap
 from rfvol.scene import Scene, check_tau
-from rfvol.search import least_cost_path
+from rfvol.search import BottleneckTree, bottleneck_tree, least_cost_path
 from rfvol.segments import polyline_length, sample_polyline, segment_is_free
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.tolerance import TOL
 from rfvol.zones import medial_zone, medial_zone_in
 
-__all__ = ["Planner", "PlanResult", "Leg", "Mode", "MODES", "DEFAULT_OUTSIDE_PENALTY", "DEFAULT_CLEARANCE_WEIGHT"]
+__all__ = [
+    "Planner",
+    "PlanResult",
+    "Leg",
+    "Mode",
+    "MODES",
+    "DEFAULT_OUTSIDE_PENALTY",
+    "DEFAULT_CLEARANCE_WEIGHT",
+    "DEFAULT_BOTTLENECK_FRACTION",
+]
 
 Mode = Literal["zone", "skeleton", "shortest"]
 MODES: tuple[str, ...] = ("zone", "skeleton", "shortest")
@@ -63,6 +72,9 @@ DEFAULT_OUTSIDE_PENALTY = 30.0
 
 DEFAULT_CLEARANCE_WEIGHT = 1.0
 """Weight ``w`` of the clearance term ``(m*/m)²`` (DESIGN §3: ``1 + (r*/d)²``)."""
+
+DEFAULT_BOTTLENECK_FRACTION = 0.8
+"""Share of a leg's bottleneck clearance the search keeps by default: a path never gives up more than a fifth of the widest clearance possible."""
 
 _ATTACH_WINDOW = (1, 2, 4, 8)
 """Half-widths (voxels) of the windows searched, in turn, to attach a site to the region."""
@@ -84,7 +96,7 @@ class Leg:
         Indices of the leg's ends in :attr:`PlanResult.path`.
     length : float
     bottleneck : float
-        Estimated widest clearance any path along this leg can keep.
+        Widest weighted clearance any voxel path along this leg can keep (its bottleneck, on the grid).
     """
 
     start: NDArray[np.float64]
@@ -193,16 +205,18 @@ class _SearchCosts:
     bounds ``c`` from below (the A* heuristic's scale).
     """
 
-    base: NDArray[np.float64]
-    clearance_part: NDArray[np.float64] | None
+    base: NDArray[np.float32]
+    clearance_part: NDArray[np.float32] | None
     floors: tuple[float, float]
 
-    def with_reference(self, weight: float, margin: float) -> tuple[NDArray[np.float64], float]:
+    def with_reference(self, weight: float, margin: float) -> tuple[NDArray[np.float32], float]:
         """The cost factor for clearance weight ``w`` and bottleneck margin ``m*``, and its floor."""
         scale = weight * margin * margin
         if self.clearance_part is None or scale == 0:  # no term (and no 0 · inf)
             return self.base, self.floors[0]
-        return self.base + scale * self.clearance_part, self.floors[0] + scale * self.floors[1]
+        cost = self.base + np.float32(scale) * self.clearance_part
+        # the floor of the sum, from the float32 values the search reads
+        return cost, float(min(self.floors[0] + scale * self.floors[1], cost.min()))
 
 
 class Planner:
@@ -255,6 +269,7 @@ class Planner:
         self._fields = _Lru(_CACHE_SIZE)
         self._zones = _Lru(_CACHE_SIZE)
         self._costs = _Lru(2)
+        self._trees = _Lru(2)
         # the index box recomputed when the previous version's caches were carried over (None: nothing was)
         self.changed_box: tuple[slice, ...] | None = None
         if previous is not None and previous.grid.same_as(self.grid):
@@ -391,6 +406,7 @@ class Planner:
         weights: Mapping[str, float] | None = None,
         outside_penalty: float = DEFAULT_OUTSIDE_PENALTY,
         clearance_weight: float = DEFAULT_CLEARANCE_WEIGHT,
+        bottleneck_fraction: float = DEFAULT_BOTTLENECK_FRACTION,
         smooth: bool = True,
     ) -> PlanResult:
         """Plan a collision-free path for a ball of ``radius`` from ``start`` to ``goal``.
@@ -413,6 +429,12 @@ class Planner:
             Cost factor outside the zone (``>= 1``).
         clearance_weight : float
             Weight of the clearance term (``>= 0``; 0 turns it off).
+        bottleneck_fraction : float
+            With the clearance term, search only the voxels whose weighted clearance
+            keeps this fraction of the leg's bottleneck (the widest clearance a voxel
+            path between its ends can keep; ``0 <= f <= 1``; 0: all of the clearance
+            region). The ends are joined at ``f = 1`` already, so the search always
+            succeeds inside; the shortcuts may give up ``h/8`` of it.
         smooth : bool
             Shortcut the voxel path.
 
@@ -443,6 +465,11 @@ class Planner:
                 f"outside_penalty must be >= 1, got {outside_penalty!r}", parameter="outside_penalty", value=outside_penalty
             )
         clearance_weight = _check_nonnegative(clearance_weight, "clearance_weight")
+        bottleneck_fraction = _check_nonnegative(bottleneck_fraction, "bottleneck_fraction")
+        if bottleneck_fraction > 1:
+            raise InvalidParameterError(
+                f"bottleneck_fraction must be <= 1, got {bottleneck_fraction!r}", parameter="bottleneck_fraction", value=bottleneck_fraction
+            )
         alpha = 1.0 if mode == "skeleton" else check_alpha(self.scene.alpha if alpha is None else alpha)
         tau = check_tau(self.scene.tau if tau is None else tau)
         if weights is not None and not isinstance(weights, Mapping):
@@ -478,11 +505,18 @@ class Planner:
             a_ijk, b_ijk = attach[leg], attach[leg + 1]
             margin = 0.0
             if use_clearance:
-                bottleneck = bottleneck_clearance(weighted, region, a_ijk, b_ijk, pitch=self.grid.pitch)
-                margin = max(bottleneck - radius, 0.0)
+                bottleneck = max(self._bottlenecks(radius, weights, weighted, region)(a_ijk, b_ijk), radius)
+                margin = bottleneck - radius
             lap("bottleneck")
             cost, floor = costs.with_reference(clearance_weight, margin)
-            found = least_cost_path(region, cost, a_ijk, b_ijk, pitch=self.grid.pitch, cost_floor=floor)
+            found = None
+            if margin > 0 and bottleneck_fraction > 0:
+                # the voxels that keep the fraction of the bottleneck still join the ends
+                wide = region & (weighted >= np.float32(bottleneck_fraction * bottleneck))
+                wide[a_ijk] = wide[b_ijk] = True
+                found = least_cost_path(wide, cost, a_ijk, b_ijk, pitch=self.grid.pitch, cost_floor=floor)
+            if found is None:
+                found = least_cost_path(region, cost, a_ijk, b_ijk, pitch=self.grid.pitch, cost_floor=floor)
             lap("search")
             if found is None:
                 raise self._no_path(leg, names, region, a_ijk, b_ijk, radius)
@@ -527,6 +561,7 @@ class Planner:
             settings={
                 "outside_penalty": outside_penalty,
                 "clearance_weight": clearance_weight,
+                "bottleneck_fraction": bottleneck_fraction,
                 "smooth": smooth,
                 "weights": dict(self._weights_key(weights)),
             },
@@ -555,26 +590,44 @@ class Planner:
         return bounds
 
     def _segment_is_free(self, p: NDArray[np.float64], q: NDArray[np.float64], radius: float) -> bool:
-        """:func:`segment_is_free` on the exact clearance, decided from the grid where it can be.
+        """:func:`segment_is_free` with exact distances queried only where the grid cannot decide.
 
-        A sample whose upper bound is below ``radius`` is blocked for the exact
-        check too; balls of the lower bound lie inside those of the exact
-        clearance, so a cover by them proves the segment free. Only segments
-        neither settles (within a quarter voxel) are queried exactly.
+        The check runs on the grid's lower bound of the clearance wherever that is at
+        least ``radius + h`` and on exact distances elsewhere: both are at most the
+        clearance, so a cover by their balls proves the segment free, and a sample is
+        called blocked only on an exact value. (Pieces of ``h/2`` between samples
+        the grid answers for are covered by them outright, so where the grid is
+        used it costs no extra bisection.) A sample whose upper bound is already
+        below ``radius`` rejects the segment without a query.
         """
         spacing = self.grid.pitch / 2
         bounds = self._grid_bounds_fn()
+        exact = self._clearance_fn()
         count = max(2, int(np.ceil(float(np.linalg.norm(q - p)) / spacing)) + 1)
         t = np.linspace(0.0, 1.0, count)
         if np.any(bounds(p + t[:, None] * (q - p))[1] < radius):
-            return False  # the exact check's first samples are these, and one is inside the ball
-        if segment_is_free(p, q, radius, lambda points: bounds(points)[0], spacing=spacing, give_up=self.grid.pitch / 4):
-            return True
-        return segment_is_free(p, q, radius, self._clearance_fn(), spacing=spacing, give_up=self._give_up())
+            return False  # the first samples of the check are these, and one is inside the ball
+        decided = radius + self.grid.pitch
+
+        def clearance(points: NDArray[np.float64]) -> NDArray[np.float64]:
+            values = bounds(points)[0]
+            near = values < decided
+            if near.any():
+                values[near] = exact(points[near])
+            return values
+
+        return segment_is_free(p, q, radius, clearance, spacing=spacing, give_up=self._give_up())
+
     def _keep_fn(self, lam: NDArray[np.float64]) -> Any:
         """``F₁ / max λ`` at points: 1-Lipschitz, so covering balls certify it."""
         top = float(lam.max())
         return lambda pts: self.fields.exact_weighted_clearance(pts, lam) / top
+
+    def _bottlenecks(
+        self, radius: float, weights: Mapping[str, float] | None, weighted: NDArray[np.float32], region: NDArray[np.bool_]
+    ) -> BottleneckTree:
+        """The widest-path answers of ``F₁`` over the ball's region (cached: one pass answers every leg and query)."""
+        return self._trees.get((radius, self._weights_key(weights)), lambda: bottleneck_tree(weighted, region))  # type: ignore[no-any-return]
 
     def _weighted(self, weights: Mapping[str, float] | None) -> NDArray[np.float32]:
         """``F₁ = min(λ_B d_B, λ_i d_i)`` on the grid (cached with the fields)."""
@@ -646,15 +699,17 @@ class Planner:
         radius: float,
         outside_penalty: float,
     ) -> _SearchCosts:
-        base = np.ones(self.grid.shape, dtype=np.float64) if zone is None else np.where(zone, 1.0, outside_penalty)
+        # float32, as the fields: the search reads them as they are (4 bytes a voxel each)
+        one, penalty = np.float32(1.0), np.float32(outside_penalty)
+        base = np.ones(self.grid.shape, dtype=np.float32) if zone is None else np.where(zone, one, penalty)
         if not region.any():
             return _SearchCosts(base=base, clearance_part=None, floors=(1.0, 0.0))
         part = None
         floors = (float(base[region].min()), 0.0)
         if weighted is not None:
             # the margin is floored at a quarter voxel: a repelling λ < 1 can put F₁ below r
-            margin = np.maximum(weighted.astype(np.float64) - radius, self.grid.pitch / 4)
-            part = base / margin**2
+            margin = np.maximum(weighted - np.float32(radius), np.float32(self.grid.pitch / 4))
+            part = base / (margin * margin)
             floors = (floors[0], float(part[region].min()))
         return _SearchCosts(base=base, clearance_part=part, floors=floors)
 
@@ -695,12 +750,15 @@ class Planner:
 
         From vertex ``i`` the farthest ``j`` is sought by doubling then bisection.
         The segment ``i → j`` must be free for a ball of radius ``r`` and, when
-        ``keep``, must keep ``F₁ ≥ min(clearance[i..j]) − slack`` (never lower
-        the weighted clearance the search achieved there), certified on the
-        1-Lipschitz ``F₁ / top``. With every λ = 1, ``F₁`` is the clearance and
-        one check does both.
+        ``keep``, must keep ``F₁ ≥ min(clearance[i..j]) − h/8`` (not lower the
+        weighted clearance the search achieved there by more than an eighth of a
+        voxel, the grid's own resolution of it), certified on the 1-Lipschitz
+        ``F₁ / top``. With every λ = 1, ``F₁`` is the clearance and one check does
+        both. The slack matters: where the path runs along a plateau of clearance
+        (midway between parallel walls) a segment that must keep the plateau's
+        own value is certified only by bisecting it to the float32 rounding.
         """
-        slack = TOL.clearance * self.grid.scale
+        slack = self.grid.pitch / 8
         give_up = self._give_up()
         spacing = self.grid.pitch / 2
 

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from rfvol.errors import InvalidParameterError
 
-__all__ = ["SearchResult", "least_cost_path", "compile_kernels"]
+__all__ = ["SearchResult", "least_cost_path", "widest_path_value", "BottleneckTree", "bottleneck_tree", "compile_kernels"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,7 +97,7 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
     """
     n = nx * ny * nz
     g = np.full(n, np.inf)
-    pred = np.full(n, -1, dtype=np.int64)
+    pred = np.full(n, -1, dtype=np.int32)
     where = np.full(n, -1, dtype=np.int32)
     # 0: outside the region, 1: not settled, 2: settled
     state = region.astype(np.uint8)
@@ -122,7 +122,7 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
 
     capacity = 1024
     keys = np.empty(capacity, dtype=np.float64)
-    nodes = np.empty(capacity, dtype=np.int64)
+    nodes = np.empty(capacity, dtype=np.int32)
     g[source] = 0.0
     keys[0] = 0.0
     nodes[0] = source
@@ -164,7 +164,7 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
                     if size == capacity:
                         capacity *= 2
                         grown_keys = np.empty(capacity, dtype=np.float64)
-                        grown_nodes = np.empty(capacity, dtype=np.int64)
+                        grown_nodes = np.empty(capacity, dtype=np.int32)
                         grown_keys[:size] = keys[:size]
                         grown_nodes[:size] = nodes[:size]
                         keys, nodes = grown_keys, grown_nodes
@@ -184,6 +184,267 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
         path[i] = v
         v = pred[v]
     return path, g[target], expanded
+
+
+@numba.njit(cache=True, nogil=True)
+def _widest(values, region, nx, ny, nz, source, target):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Widest-path (maximin) search: the largest ``t`` with ``source`` and ``target`` joined where ``values ≥ t``.
+
+    A Dijkstra whose label is the smallest value along the best path so far,
+    settled largest first (keys are negated labels); stops when the target is settled.
+    """
+    n = nx * ny * nz
+    best = np.full(n, -np.inf)
+    where = np.full(n, -1, dtype=np.int32)
+    state = region.astype(np.uint8)
+    di = np.empty(26, dtype=np.int64)
+    dj = np.empty(26, dtype=np.int64)
+    dk = np.empty(26, dtype=np.int64)
+    m = 0
+    for a in range(-1, 2):
+        for b in range(-1, 2):
+            for c in range(-1, 2):
+                if a == 0 and b == 0 and c == 0:
+                    continue
+                di[m], dj[m], dk[m] = a, b, c
+                m += 1
+    step = di * (ny * nz) + dj * nz + dk
+    capacity = 1024
+    keys = np.empty(capacity, dtype=np.float64)
+    nodes = np.empty(capacity, dtype=np.int32)
+    best[source] = values[source]
+    keys[0] = -best[source]
+    nodes[0] = source
+    where[source] = 0
+    size = 1
+    expanded = 0
+    while size > 0:
+        u = nodes[0]
+        where[u] = -1
+        size -= 1
+        if size > 0:
+            _sift_down(keys, nodes, where, size, keys[size], nodes[size])
+        state[u] = 2
+        expanded += 1
+        if u == target:
+            break
+        ui, rest = divmod(u, ny * nz)
+        uj, uk = divmod(rest, nz)
+        bu = best[u]
+        for e in range(26):
+            vi = ui + di[e]
+            vj = uj + dj[e]
+            vk = uk + dk[e]
+            if vi < 0 or vi >= nx or vj < 0 or vj >= ny or vk < 0 or vk >= nz:
+                continue
+            v = u + step[e]
+            if state[v] != 1:
+                continue
+            label = min(bu, values[v])
+            if label > best[v]:
+                best[v] = label
+                slot = where[v]
+                if slot < 0:
+                    if size == capacity:
+                        capacity *= 2
+                        grown_keys = np.empty(capacity, dtype=np.float64)
+                        grown_nodes = np.empty(capacity, dtype=np.int32)
+                        grown_keys[:size] = keys[:size]
+                        grown_nodes[:size] = nodes[:size]
+                        keys, nodes = grown_keys, grown_nodes
+                    slot = size
+                    size += 1
+                _sift_up(keys, nodes, where, slot, -label, v)
+    return best[target], expanded
+
+
+def widest_path_value(
+    values: NDArray[np.floating],
+    region: NDArray[np.bool_],
+    source: tuple[int, int, int],
+    target: tuple[int, int, int],
+) -> float:
+    """The bottleneck of the widest path: the largest ``t`` such that ``source`` and ``target``
+    are 26-connected through region voxels with ``values ≥ t`` (exact on the grid).
+
+    Parameters
+    ----------
+    values : (nx, ny, nz) float ndarray
+        A value per voxel (the weighted clearance, say).
+    region : (nx, ny, nz) bool ndarray
+    source, target : tuple of 3 int
+        Region voxels.
+
+    Returns
+    -------
+    float
+        ``-inf`` when the ends are not connected at all.
+    """
+    region, values = _checked(region, values, source, target)
+    nx, ny, nz = region.shape
+    top, _ = _widest(
+        values.reshape(-1),
+        region.reshape(-1),
+        nx,
+        ny,
+        nz,
+        int(np.ravel_multi_index(source, region.shape)),
+        int(np.ravel_multi_index(target, region.shape)),
+    )
+    return float(top)
+
+
+@numba.njit(cache=True, nogil=True)
+def _find(parent, v):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Union-find root of ``v``, halving the path on the way."""
+    while parent[v] != v:
+        parent[v] = parent[parent[v]]
+        v = parent[v]
+    return v
+
+
+@numba.njit(cache=True, nogil=True)
+def _merge_tree(order, values, nx, ny, nz):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The merge tree of the superlevel sets of ``values``, voxels added in ``order`` (largest value first).
+
+    Returns (``leaf`` per voxel: the tree node it joined, −1 outside; ``up`` per tree
+    node: its parent, −1 at a root; ``level`` per tree node: the value at which it formed).
+    A node forms when a voxel starts a component or joins two or more; a voxel that
+    joins one component hangs from that component's node. A parent is always
+    created after its children, so it has the larger id.
+    """
+    n = nx * ny * nz
+    parent = np.full(n, -1, dtype=np.int32)  # union-find over the voxels added so far
+    node = np.full(n, -1, dtype=np.int32)  # tree node of each union-find root's component
+    leaf = np.full(n, -1, dtype=np.int32)
+    up = np.full(len(order), -1, dtype=np.int32)
+    level = np.empty(len(order), dtype=np.float64)
+    nodes = 0
+    roots = np.empty(26, dtype=np.int64)
+    for v in order:
+        vi, rest = divmod(v, ny * nz)
+        vj, vk = divmod(rest, nz)
+        count = 0
+        for a in range(-1, 2):
+            for b in range(-1, 2):
+                for c in range(-1, 2):
+                    if a == 0 and b == 0 and c == 0:
+                        continue
+                    wi, wj, wk = vi + a, vj + b, vk + c
+                    if wi < 0 or wi >= nx or wj < 0 or wj >= ny or wk < 0 or wk >= nz:
+                        continue
+                    w = (wi * ny + wj) * nz + wk
+                    if parent[w] < 0:
+                        continue
+                    root = _find(parent, w)
+                    seen = False
+                    for r in range(count):
+                        if roots[r] == root:
+                            seen = True
+                            break
+                    if not seen:
+                        roots[count] = root
+                        count += 1
+        parent[v] = v
+        if count == 1:
+            parent[v] = roots[0]
+            leaf[v] = node[roots[0]]
+            continue
+        created = nodes
+        nodes += 1
+        level[created] = values[v]
+        for r in range(count):
+            up[node[roots[r]]] = created
+            parent[roots[r]] = v
+        node[v] = created
+        leaf[v] = created
+    return leaf, up[:nodes], level[:nodes]
+
+
+@dataclass(frozen=True, eq=False)
+class BottleneckTree:
+    """Answers widest-path queries between any two voxels of a region, after one pass over it.
+
+    The merge tree of the superlevel sets ``{values ≥ t}``: two voxels are joined
+    through voxels of value ``≥ t`` exactly while ``t`` is at most the level of their
+    lowest common tree node (and their own values). Equal to
+    :func:`widest_path_value` for every pair (tested).
+
+    Attributes
+    ----------
+    values : (nx, ny, nz) float ndarray
+    leaf : (nx, ny, nz) int32 ndarray
+        The tree node each region voxel joined (−1 outside the region).
+    up, level : (k,) ndarray
+        Parent (−1 at a root) and formation level of each tree node.
+    """
+
+    values: NDArray[np.floating]
+    leaf: NDArray[np.int32]
+    up: NDArray[np.int32]
+    level: NDArray[np.float64]
+
+    def __call__(self, source: tuple[int, int, int], target: tuple[int, int, int]) -> float:
+        """The widest-path value between two region voxels (``-inf`` when they are not joined)."""
+        x, y = int(self.leaf[source]), int(self.leaf[target])
+        if x < 0 or y < 0:
+            raise InvalidParameterError(
+                f"{source if x < 0 else target} is not a voxel of the region", parameter="source" if x < 0 else "target", value=source if x < 0 else target
+            )
+        while x != y:  # the lower id cannot be the ancestor: climb from it
+            if x < y:
+                x = int(self.up[x])
+            else:
+                y = int(self.up[y])
+            if x < 0 or y < 0:
+                return -np.inf
+        return float(min(self.level[x], self.values[source], self.values[target]))
+
+
+def bottleneck_tree(values: NDArray[np.floating], region: NDArray[np.bool_]) -> BottleneckTree:
+    """Build the :class:`BottleneckTree` of ``values`` over ``region`` (26-connected).
+
+    Parameters
+    ----------
+    values : (nx, ny, nz) float ndarray
+    region : (nx, ny, nz) bool ndarray
+    """
+    region = np.ascontiguousarray(region, dtype=np.bool_)
+    checked = _float_array(values)
+    if region.ndim != 3 or checked.shape != region.shape:
+        raise InvalidParameterError(
+            f"region and values must be 3-D arrays of one shape, got {region.shape} and {checked.shape}", parameter="values", value=checked.shape
+        )
+    flat = checked.reshape(-1)
+    inside = np.flatnonzero(region.reshape(-1)).astype(np.int32)
+    order = inside[np.argsort(-flat[inside], kind="stable")]
+    leaf, up, level = _merge_tree(order, flat, *region.shape)
+    return BottleneckTree(values=checked, leaf=leaf.reshape(region.shape), up=up, level=level)
+
+
+def _float_array(values: NDArray[np.floating]) -> NDArray[np.floating]:
+    """``values`` as a contiguous float32 or float64 array (no copy when it is one already)."""
+    array = np.ascontiguousarray(values)
+    return array if array.dtype in (np.float32, np.float64) else array.astype(np.float64)
+
+
+def _checked(
+    region: NDArray[np.bool_], values: NDArray[np.floating], source: tuple[int, int, int], target: tuple[int, int, int]
+) -> tuple[NDArray[np.bool_], NDArray[np.floating]]:
+    """Contiguous region and float values, after checking shapes and that the ends are region voxels."""
+    region = np.ascontiguousarray(region, dtype=np.bool_)
+    checked = _float_array(values)
+    if region.ndim != 3 or checked.shape != region.shape:
+        raise InvalidParameterError(
+            f"region and cost must be 3-D arrays of one shape, got {region.shape} and {checked.shape}",
+            parameter="cost",
+            value=checked.shape,
+        )
+    for name, voxel in (("source", source), ("target", target)):
+        inside = len(voxel) == 3 and all(0 <= int(v) < n for v, n in zip(voxel, region.shape, strict=True))
+        if not inside or not region[tuple(voxel)]:
+            raise InvalidParameterError(f"{name} {tuple(voxel)} is not a voxel of the region", parameter=name, value=tuple(voxel))
+    return region, checked
 
 
 def least_cost_path(
@@ -221,18 +482,7 @@ def least_cost_path(
     InvalidParameterError
         On shapes that differ, or ends outside the region.
     """
-    region = np.ascontiguousarray(region, dtype=np.bool_)
-    cost = np.ascontiguousarray(cost, dtype=np.float64)
-    if region.ndim != 3 or cost.shape != region.shape:
-        raise InvalidParameterError(
-            f"region and cost must be 3-D arrays of one shape, got {region.shape} and {cost.shape}",
-            parameter="cost",
-            value=cost.shape,
-        )
-    for name, voxel in (("source", source), ("target", target)):
-        inside = all(0 <= int(v) < n for v, n in zip(voxel, region.shape, strict=True))
-        if len(voxel) != 3 or not inside or not region[tuple(voxel)]:
-            raise InvalidParameterError(f"{name} {tuple(voxel)} is not a voxel of the region", parameter=name, value=tuple(voxel))
+    region, cost = _checked(region, cost, source, target)
     floor = float(cost[region].min()) if cost_floor is None else float(cost_floor)
     nx, ny, nz = region.shape
     flat_source = int(np.ravel_multi_index(source, region.shape))
@@ -250,3 +500,5 @@ def compile_kernels() -> None:
     """Compile (or load from numba's disk cache) the search kernel now rather than on the first plan."""
     region = np.ones((2, 1, 1), dtype=np.bool_)
     least_cost_path(region, np.ones((2, 1, 1)), (0, 0, 0), (1, 0, 0), pitch=1.0)
+    widest_path_value(np.ones((2, 1, 1)), region, (0, 0, 0), (1, 0, 0))
+    bottleneck_tree(np.ones((2, 1, 1)), region)

@@ -133,6 +133,7 @@ class PlanRequest(_Strict):
     weights: dict[str, float] = Field(default_factory=dict, description="Per-obstacle λ overrides by obstacle id")
     outside_penalty: float = 30.0
     clearance_weight: float = 1.0
+    bottleneck_fraction: float = Field(0.8, description="Keep this share (0–1) of the widest clearance a path can keep; 0: no floor")
     smooth: bool = True
 
 

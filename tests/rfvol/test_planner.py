@@ -36,8 +36,9 @@ def test_every_mode_returns_a_certified_path(slot_planner: Planner, mode: str, r
     np.testing.assert_array_equal(result.path[-1], GOAL)
     lowest = certify(slot_planner, result, radius)
     assert result.min_clearance >= radius
-    # rfvol samples at h/4, the checker at h/8: the checker can only find less
-    assert lowest <= result.min_clearance + 1e-6
+    # rfvol samples at h/4, the checker at h/8: each of rfvol's samples is within h/16 of one of
+    # the checker's, and the clearance is 1-Lipschitz
+    assert lowest <= result.min_clearance + slot_planner.grid.pitch / 16 + 1e-6
     assert lowest >= result.min_clearance - slot_planner.grid.pitch / 4
     assert result.length == pytest.approx(np.linalg.norm(np.diff(result.path, axis=0), axis=1).sum())
     assert result.length >= np.linalg.norm(np.subtract(GOAL, START))
@@ -69,6 +70,39 @@ def test_zone_keeps_more_clearance_than_shortest(slot_planner: Planner) -> None:
         middle(shortest.path), meshes, bounds, spacing
     )
     assert shortest.length <= zone.length + 1e-9
+
+
+def _two_slots() -> Planner:
+    """A wall across x = 5 with a narrow slot (0.55 < y < 0.95) on the straight line and a wide one (y > 2.2)."""
+    return Planner(
+        scene_from_dict(
+            {
+                "bounds": [[0, 0, 0], [10, 4, 2]],
+                "resolution": 96,
+                "obstacles": [
+                    {"id": "low", "primitive": {"type": "box", "extents": [0.4, 0.55, 2.2]}, "transform": translate(5, 0.275, 1)},
+                    {"id": "mid", "primitive": {"type": "box", "extents": [0.4, 1.25, 2.2]}, "transform": translate(5, 1.575, 1)},
+                ],
+            }
+        )
+    )
+
+
+def test_bottleneck_fraction_keeps_that_share_of_the_widest_clearance() -> None:
+    planner = _two_slots()
+    start, goal = [1.0, 0.75, 1.0], [9.0, 0.75, 1.0]  # clearance 0.75 (the floor y = 0)
+    h = planner.grid.pitch
+    # no floor and almost no clearance term: the short way, through the narrow slot
+    narrow = planner.plan(start, goal, clearance_weight=0.01, bottleneck_fraction=0.0)
+    assert certify(planner, narrow, 0.0) < 0.25
+    for fraction in (0.5, 0.8, 1.0):
+        wide = planner.plan(start, goal, clearance_weight=0.01, bottleneck_fraction=fraction)
+        (leg,) = wide.legs
+        assert leg.bottleneck == pytest.approx(0.75, abs=h)  # the ends are the narrowest part of the wide way
+        lowest = certify(planner, wide, 0.0)
+        assert lowest >= min(fraction * leg.bottleneck - h / 8, 0.75) - 1e-6, fraction  # shortcuts may give up h/8; the ends have 0.75
+        assert wide.length > narrow.length + 1.0  # the detour through the wide slot
+        assert wide.settings["bottleneck_fraction"] == fraction
 
 
 def test_via_sites_are_visited_in_order(slot_planner: Planner) -> None:
@@ -169,6 +203,8 @@ def test_wall_across_the_domain_separates_start_and_goal() -> None:
         ({"weights": {"nope": 2.0}}, r"weights name unknown obstacles \['nope'\]"),
         ({"weights": {"left": 0.0}}, r"weights\['left'\] must be a number > 0 \(from 1e-06 to 1e\+06\), got 0\.0"),
         ({"via": "abc"}, r"via must be a list of points"),
+        ({"bottleneck_fraction": 1.5}, r"bottleneck_fraction must be <= 1, got 1\.5"),
+        ({"bottleneck_fraction": -0.1}, r"bottleneck_fraction must be a finite number >= 0, got -0\.1"),
     ],
 )
 def test_bad_parameters(slot_planner: Planner, kwargs: dict, message: str) -> None:

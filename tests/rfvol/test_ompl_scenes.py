@@ -1,0 +1,55 @@
+"""End to end on two more of OMPL.app's scenes (meshes/ompl_scenes.json): a narrow passage and the clearance floor."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from checker import check_path, sampled_min_clearance, world_meshes
+from conftest import MESHES
+
+from rfvol.planner import Planner
+from rfvol.scene import Obstacle, Scene, load_mesh
+
+ENTRIES = {entry["name"]: entry for entry in json.loads((MESHES / "ompl_scenes.json").read_text())}
+
+
+def _planner(name: str, resolution: int) -> Planner:
+    entry = ENTRIES[name]
+    mesh = load_mesh(MESHES / entry["mesh"])
+    obstacle = Obstacle(
+        id="env", vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces), transform=np.eye(4), watertight=False, source=entry["mesh"]
+    )
+    return Planner(Scene(bounds=np.asarray(entry["bounds"], dtype=float), resolution=resolution, obstacles=(obstacle,)))
+
+
+@pytest.mark.slow
+def test_bugtrap_narrow_passage_is_found_at_128_voxels() -> None:
+    """r* ≈ 0.84 in a 53 × 64 × 29 box: at 128 voxels along y (h = 0.5) a point robot gets out of the trap."""
+    entry = ENTRIES["bugtrap"]
+    planner = _planner("bugtrap", 128)
+    result = planner.plan(entry["start"], entry["goal"])
+    meshes = world_meshes(planner)
+    check_path(result.path, meshes, planner.grid.bounds, 0.0)
+    lowest = sampled_min_clearance(result.path, meshes, planner.grid.bounds, planner.grid.pitch / 8)
+    assert lowest >= 0.75 * entry["bottleneck_radius_estimate"]
+    assert result.legs[0].bottleneck <= entry["bottleneck_radius_estimate"] + planner.grid.pitch
+
+
+@pytest.mark.slow
+def test_home_bottleneck_fraction_buys_clearance_with_length() -> None:
+    """On Home the widest route (r* ≈ 21.7) goes round the house; the default floor (0.8) keeps the doorways (18.2)."""
+    entry = ENTRIES["Home"]
+    planner = _planner("Home", 128)
+    meshes = world_meshes(planner)
+    h = planner.grid.pitch
+    default = planner.plan(entry["start"], entry["goal"])
+    strict = planner.plan(entry["start"], entry["goal"], bottleneck_fraction=0.9)
+    for result, fraction in ((default, 0.8), (strict, 0.9)):
+        check_path(result.path, meshes, planner.grid.bounds, 0.0)
+        lowest = sampled_min_clearance(result.path, meshes, planner.grid.bounds, h / 8)
+        assert lowest >= fraction * result.legs[0].bottleneck - h / 8 - h / 16  # the floor, less the shortcuts' slack and sampling
+    assert strict.legs[0].bottleneck == pytest.approx(entry["bottleneck_radius_estimate"], abs=h)
+    assert sampled_min_clearance(strict.path, meshes, planner.grid.bounds, h / 8) >= 0.9 * entry["bottleneck_radius_estimate"] - h / 4
+    assert default.length < 0.7 * strict.length  # the doorways are much shorter
