@@ -8,8 +8,8 @@ For each scene of ``meshes/ompl_scenes.json`` (bounds, start, goal, the bottlene
 estimate ``r*``, ``ball_radius`` = r*/2, and OMPL 2.0.1's stored 5 s medians) and each
 resolution (voxels along the longest side), in a fresh process:
 
-- rfvol in modes ``zone`` (default α, and with ``bottleneck_fraction`` 0.9), ``skeleton`` and
-  ``shortest``, for a point and for a ball of ``ball_radius``;
+- rfvol in modes ``zone`` (default α; also with ``bottleneck_fraction`` 0.9, and with
+  ``suboptimality`` 0.5), ``skeleton`` and ``shortest``, for a point and for a ball of ``ball_radius``;
 - ``shortest`` with the radius set to OMPL's largest median clearance for that robot: the
   shortest path that keeps every OMPL result's clearance (the dominance setting);
 - the grid A* peer: the 26-connected least-length path over the voxels a ball fits in
@@ -48,11 +48,12 @@ OUT = ROOT / "docs" / "benchmarks"
 SETTINGS: dict[str, dict[str, Any]] = {
     "zone": {"mode": "zone"},
     "zone f=0.9": {"mode": "zone", "bottleneck_fraction": 0.9},
+    "zone ε=0.5": {"mode": "zone", "suboptimality": 0.5},
     "skeleton": {"mode": "skeleton"},
     "shortest": {"mode": "shortest"},
     "grid A*": {"mode": "shortest", "smooth": False},
 }
-"""Rows per robot: rfvol's modes (``f``: ``bottleneck_fraction``) and the grid A* peer."""
+"""Rows per robot: rfvol's modes (``f``: ``bottleneck_fraction``, ``ε``: ``suboptimality``) and the grid A* peer."""
 UNBOUNDED = np.array([[-np.inf] * 3, [np.inf] * 3])
 COMMAND = "python bench/compare.py"
 
@@ -204,8 +205,8 @@ def _tables(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> t
                 )
     summary = [
         "| scene | voxels | zone point: clr ÷ r* | zone ball: clr ÷ r* | zone ball: len ÷ OMPL | zone f=0.9 point: clr ÷ r* | "
-        "zone f=0.9 ball: len ÷ OMPL | shortest ball: len ÷ OMPL | cold s | warm s (zone point) | bytes / voxel |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "zone f=0.9 ball: len ÷ OMPL | shortest ball: len ÷ OMPL | cold s | warm s (zone point) | warm s (zone ε=0.5) | bytes / voxel |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for run in runs:
         entry = entries[run["scene"]]
@@ -225,7 +226,7 @@ def _tables(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> t
             f"{_fmt(value('ball', 'zone', 'clearance_ratio'))} | {_fmt(vs_ompl('ball', 'zone'))} | "
             f"{_fmt(value('point', 'zone f=0.9', 'clearance_ratio'))} | {_fmt(vs_ompl('ball', 'zone f=0.9'))} | "
             f"{_fmt(vs_ompl('ball', 'shortest'))} | {_fmt(run['cold'])} | {_fmt(value('point', 'zone', 'warm'), 3)} | "
-            f"{run['bytes_per_voxel']:.0f} |"
+            f"{_fmt(value('point', 'zone ε=0.5', 'warm'), 3)} | {run['bytes_per_voxel']:.0f} |"
         )
     summary += ["", "Dominance: for each OMPL result, an rfvol path (same robot) no longer and with no less clearance:", ""]
     summary += ["| scene | robot | OMPL planner | OMPL length, clearance | rfvol path that dominates it |", "|---|---|---|---|---|"]

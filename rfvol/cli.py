@@ -70,6 +70,7 @@ def _plan(planner: Planner, args: argparse.Namespace) -> dict[str, Any]:
         outside_penalty=args.outside_penalty,
         clearance_weight=args.clearance_weight,
         bottleneck_fraction=args.bottleneck_fraction,
+        suboptimality=args.suboptimality,
         smooth=not args.no_smooth,
     )
     out = result.as_dict()
@@ -96,6 +97,8 @@ def _add_search_options(parser: argparse.ArgumentParser) -> None:
                         help=f"weight of the clearance term (default {DEFAULT_CLEARANCE_WEIGHT:g}; 0 turns it off)")
     parser.add_argument("--bottleneck-fraction", type=float, default=DEFAULT_BOTTLENECK_FRACTION,
                         help=f"keep this share of the widest clearance possible (default {DEFAULT_BOTTLENECK_FRACTION:g}; 0: no floor)")
+    parser.add_argument("--suboptimality", type=float, default=0.0,
+                        help="let each leg's voxel path cost up to 1 + this times the least (a faster search; default 0)")
     parser.add_argument("--no-smooth", action="store_true", help="return the voxel path unshortened")
 
 
@@ -201,7 +204,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 start=query.get("start"), goal=query.get("goal"), via=query.get("via"),
                 radius=query.get("radius", 0.0), mode="zone", alpha=None, tau=None,
                 outside_penalty=DEFAULT_OUTSIDE_PENALTY, clearance_weight=DEFAULT_CLEARANCE_WEIGHT,
-                bottleneck_fraction=DEFAULT_BOTTLENECK_FRACTION, no_smooth=False,
+                bottleneck_fraction=DEFAULT_BOTTLENECK_FRACTION, suboptimality=0.0, no_smooth=False,
             )
             print(_summary(_plan(_planner(str(path), demo_args), demo_args), path.name))
     except RfvolError as exc:

@@ -407,6 +407,7 @@ class Planner:
         outside_penalty: float = DEFAULT_OUTSIDE_PENALTY,
         clearance_weight: float = DEFAULT_CLEARANCE_WEIGHT,
         bottleneck_fraction: float = DEFAULT_BOTTLENECK_FRACTION,
+        suboptimality: float = 0.0,
         smooth: bool = True,
     ) -> PlanResult:
         """Plan a collision-free path for a ball of ``radius`` from ``start`` to ``goal``.
@@ -435,6 +436,9 @@ class Planner:
             path between its ends can keep; ``0 <= f <= 1``; 0: all of the clearance
             region). The ends are joined at ``f = 1`` already, so the search always
             succeeds inside; the shortcuts may give up ``h/8`` of it.
+        suboptimality : float
+            ``>= 0``: each leg's voxel path may cost up to ``1 + suboptimality``
+            times the least cost (weighted A*), for a search of far fewer voxels.
         smooth : bool
             Shortcut the voxel path.
 
@@ -466,6 +470,7 @@ class Planner:
             )
         clearance_weight = _check_nonnegative(clearance_weight, "clearance_weight")
         bottleneck_fraction = _check_nonnegative(bottleneck_fraction, "bottleneck_fraction")
+        suboptimality = _check_nonnegative(suboptimality, "suboptimality")
         if bottleneck_fraction > 1:
             raise InvalidParameterError(
                 f"bottleneck_fraction must be <= 1, got {bottleneck_fraction!r}", parameter="bottleneck_fraction", value=bottleneck_fraction
@@ -514,9 +519,9 @@ class Planner:
                 # the voxels that keep the fraction of the bottleneck still join the ends
                 wide = region & (weighted >= np.float32(bottleneck_fraction * bottleneck))
                 wide[a_ijk] = wide[b_ijk] = True
-                found = least_cost_path(wide, cost, a_ijk, b_ijk, pitch=self.grid.pitch, cost_floor=floor)
+                found = least_cost_path(wide, cost, a_ijk, b_ijk, pitch=self.grid.pitch, cost_floor=floor, suboptimality=suboptimality)
             if found is None:
-                found = least_cost_path(region, cost, a_ijk, b_ijk, pitch=self.grid.pitch, cost_floor=floor)
+                found = least_cost_path(region, cost, a_ijk, b_ijk, pitch=self.grid.pitch, cost_floor=floor, suboptimality=suboptimality)
             lap("search")
             if found is None:
                 raise self._no_path(leg, names, region, a_ijk, b_ijk, radius)
@@ -562,6 +567,7 @@ class Planner:
                 "outside_penalty": outside_penalty,
                 "clearance_weight": clearance_weight,
                 "bottleneck_fraction": bottleneck_fraction,
+                "suboptimality": suboptimality,
                 "smooth": smooth,
                 "weights": dict(self._weights_key(weights)),
             },

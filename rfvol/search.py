@@ -21,6 +21,7 @@ parallel; cached on disk after the first compilation).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -455,6 +456,7 @@ def least_cost_path(
     *,
     pitch: float,
     cost_floor: float | None = None,
+    suboptimality: float = 0.0,
 ) -> SearchResult | None:
     """A least-cost path from voxel ``source`` to voxel ``target`` through ``region``.
 
@@ -471,6 +473,11 @@ def least_cost_path(
     cost_floor : float, optional
         A lower bound of ``cost`` over the region (default: its minimum there).
         A larger value than the true minimum breaks optimality.
+    suboptimality : float, keyword-only
+        ``ε − 1 >= 0`` for weighted A*: the heuristic is inflated by ``ε``, so the
+        path costs at most ``ε`` times the least cost (nodes are never reopened,
+        which keeps that bound for a consistent heuristic; Likhachev, Gordon &
+        Thrun 2003) and far fewer nodes are searched. 0: a least-cost path.
 
     Returns
     -------
@@ -483,7 +490,12 @@ def least_cost_path(
         On shapes that differ, or ends outside the region.
     """
     region, cost = _checked(region, cost, source, target)
+    if not (math.isfinite(suboptimality) and suboptimality >= 0):
+        raise InvalidParameterError(
+            f"suboptimality must be a finite number >= 0, got {suboptimality!r}", parameter="suboptimality", value=suboptimality
+        )
     floor = float(cost[region].min()) if cost_floor is None else float(cost_floor)
+    floor *= 1.0 + suboptimality
     nx, ny, nz = region.shape
     flat_source = int(np.ravel_multi_index(source, region.shape))
     flat_target = int(np.ravel_multi_index(target, region.shape))

@@ -134,6 +134,7 @@ class PlanRequest(_Strict):
     outside_penalty: float = 30.0
     clearance_weight: float = 1.0
     bottleneck_fraction: float = Field(0.8, description="Keep this share (0–1) of the widest clearance a path can keep; 0: no floor")
+    suboptimality: float = Field(0.0, description="≥ 0: each leg's voxel path may cost up to 1 + this times the least cost, for a faster search")
     smooth: bool = True
 
 

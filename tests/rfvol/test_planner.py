@@ -105,6 +105,14 @@ def test_bottleneck_fraction_keeps_that_share_of_the_widest_clearance() -> None:
         assert wide.settings["bottleneck_fraction"] == fraction
 
 
+def test_suboptimal_search_still_returns_a_certified_path(slot_planner: Planner) -> None:
+    """The cost bound itself is tested on the search (tests/rfvol/test_search.py)."""
+    loose = slot_planner.plan(START, GOAL, radius=0.1, suboptimality=1.0)
+    assert certify(slot_planner, loose, 0.1) >= 0.1
+    np.testing.assert_array_equal(loose.path[[0, -1]], [START, GOAL])
+    assert loose.settings["suboptimality"] == 1.0
+
+
 def test_via_sites_are_visited_in_order(slot_planner: Planner) -> None:
     via = [[2.0, 3.5, 1.0], [7.0, 0.5, 1.0]]
     result = slot_planner.plan(START, GOAL, via=via, radius=0.1)
@@ -205,6 +213,7 @@ def test_wall_across_the_domain_separates_start_and_goal() -> None:
         ({"via": "abc"}, r"via must be a list of points"),
         ({"bottleneck_fraction": 1.5}, r"bottleneck_fraction must be <= 1, got 1\.5"),
         ({"bottleneck_fraction": -0.1}, r"bottleneck_fraction must be a finite number >= 0, got -0\.1"),
+        ({"suboptimality": float("inf")}, r"suboptimality must be a finite number >= 0, got inf"),
     ],
 )
 def test_bad_parameters(slot_planner: Planner, kwargs: dict, message: str) -> None:

@@ -169,3 +169,34 @@ def test_bottleneck_tree_answers_every_pair_as_the_widest_path_search(seed: int,
         source = voxels[rng.integers(len(voxels))]
         target = voxels[rng.integers(len(voxels))]
         assert tree(source, target) == widest_path_value(values, region, source, target)  # type: ignore[arg-type]
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32 - 1), suboptimality=st.floats(0.0, 3.0))
+def test_weighted_astar_stays_within_its_bound(seed: int, suboptimality: float) -> None:
+    rng = np.random.default_rng(seed)
+    shape = (10, 9, 8)
+    region = rng.random(shape) < 0.75
+    voxels = np.argwhere(region)
+    cost = rng.uniform(1.0, 4.0, size=shape)
+    source = tuple(int(v) for v in voxels[0])
+    target = tuple(int(v) for v in voxels[-1])
+    expected = _reference_cost(region, cost, source, target, 0.5)
+    found = least_cost_path(region, cost, source, target, pitch=0.5, suboptimality=suboptimality)  # type: ignore[arg-type]
+    if not np.isfinite(expected):
+        assert found is None
+        return
+    assert found is not None
+    _assert_is_a_path_of_cost(found, region, cost, source, target, 0.5)
+    assert expected - 1e-9 <= found.cost <= (1 + suboptimality) * expected * (1 + 1e-12)
+
+
+def test_weighted_astar_searches_less_on_an_open_grid() -> None:
+    region = np.ones((40, 40, 20), dtype=bool)
+    cost = np.random.default_rng(1).uniform(1.0, 2.0, size=region.shape)
+    exact = least_cost_path(region, cost, (0, 0, 10), (39, 39, 10), pitch=1.0)
+    loose = least_cost_path(region, cost, (0, 0, 10), (39, 39, 10), pitch=1.0, suboptimality=0.5)
+    assert exact is not None and loose is not None
+    assert loose.expanded < exact.expanded / 4
+    with pytest.raises(InvalidParameterError, match=r"suboptimality must be a finite number >= 0, got -0\.5"):
+        least_cost_path(region, cost, (0, 0, 10), (39, 39, 10), pitch=1.0, suboptimality=-0.5)
