@@ -90,19 +90,8 @@ def _sift_down(keys, nodes, where, size, key, node):  # type: ignore[no-untyped-
 
 
 @numba.njit(cache=True, nogil=True)
-def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """A* over the implicit graph; returns (flat node path from target back to source, cost, expanded).
-
-    The open set is an indexed binary heap with decrease-key (``where[v]``: v's heap
-    slot, −1 when v is not in it), so every voxel is in it at most once.
-    """
-    n = nx * ny * nz
-    g = np.full(n, np.inf)
-    pred = np.full(n, -1, dtype=np.int32)
-    where = np.full(n, -1, dtype=np.int32)
-    # 0: outside the region, 1: not settled, 2: settled
-    state = region.astype(np.uint8)
-    # the 26 neighbour offsets (in the order of rfvol.graph.OFFSETS), their flat steps and half lengths
+def _offsets(ny, nz, pitch):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The 26 neighbour offsets in the order of :data:`rfvol.graph.OFFSETS`: (di, dj, dk, flat step, half length)."""
     di = np.empty(26, dtype=np.int64)
     dj = np.empty(26, dtype=np.int64)
     dk = np.empty(26, dtype=np.int64)
@@ -116,14 +105,49 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
                 di[m], dj[m], dk[m] = a, b, c
                 half[m] = 0.5 * (pitch * np.sqrt(a * a + b * b + c * c))
                 m += 1
-    step = di * (ny * nz) + dj * nz + dk
+    return di, dj, dk, di * (ny * nz) + dj * nz + dk, half
+
+
+@numba.njit(cache=True, nogil=True)
+def _offer(keys, nodes, where, size, key, node):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Insert ``node`` with ``key`` into the indexed heap, or lower its key; returns (keys, nodes, size).
+
+    The heap's arrays double when full (so they are returned).
+    """
+    slot = where[node]
+    if slot < 0:
+        if size == len(keys):
+            grown_keys = np.empty(2 * size, dtype=keys.dtype)
+            grown_nodes = np.empty(2 * size, dtype=nodes.dtype)
+            grown_keys[:size] = keys[:size]
+            grown_nodes[:size] = nodes[:size]
+            keys, nodes = grown_keys, grown_nodes
+        slot = size
+        size += 1
+    _sift_up(keys, nodes, where, slot, key, node)
+    return keys, nodes, size
+
+
+@numba.njit(cache=True, nogil=True)
+def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """A* over the implicit graph; returns (flat node path from target back to source, cost, expanded).
+
+    The open set is an indexed binary heap with decrease-key (``where[v]``: v's heap
+    slot, −1 when v is not in it), so every voxel is in it at most once.
+    """
+    n = nx * ny * nz
+    g = np.full(n, np.inf)
+    pred = np.full(n, -1, dtype=np.int32)
+    where = np.full(n, -1, dtype=np.int32)
+    # 0: outside the region, 1: not settled, 2: settled
+    state = region.astype(np.uint8)
+    di, dj, dk, step, half = _offsets(ny, nz, pitch)
     ti, rest = divmod(target, ny * nz)
     tj, tk = divmod(rest, nz)
     h_scale = scale * pitch
 
-    capacity = 1024
-    keys = np.empty(capacity, dtype=np.float64)
-    nodes = np.empty(capacity, dtype=np.int32)
+    keys = np.empty(1024, dtype=np.float64)
+    nodes = np.empty(1024, dtype=np.int32)
     g[source] = 0.0
     keys[0] = 0.0
     nodes[0] = source
@@ -160,18 +184,7 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
                 g[v] = dist
                 pred[v] = u
                 key = dist + h_scale * np.sqrt((vi - ti) ** 2 + (vj - tj) ** 2 + (vk - tk) ** 2)
-                slot = where[v]
-                if slot < 0:
-                    if size == capacity:
-                        capacity *= 2
-                        grown_keys = np.empty(capacity, dtype=np.float64)
-                        grown_nodes = np.empty(capacity, dtype=np.int32)
-                        grown_keys[:size] = keys[:size]
-                        grown_nodes[:size] = nodes[:size]
-                        keys, nodes = grown_keys, grown_nodes
-                    slot = size
-                    size += 1
-                _sift_up(keys, nodes, where, slot, key, v)
+                keys, nodes, size = _offer(keys, nodes, where, size, key, v)
     if not found:
         return np.empty(0, dtype=np.int64), np.inf, expanded
     length = 1
@@ -198,21 +211,9 @@ def _widest(values, region, nx, ny, nz, source, target):  # type: ignore[no-unty
     best = np.full(n, -np.inf)
     where = np.full(n, -1, dtype=np.int32)
     state = region.astype(np.uint8)
-    di = np.empty(26, dtype=np.int64)
-    dj = np.empty(26, dtype=np.int64)
-    dk = np.empty(26, dtype=np.int64)
-    m = 0
-    for a in range(-1, 2):
-        for b in range(-1, 2):
-            for c in range(-1, 2):
-                if a == 0 and b == 0 and c == 0:
-                    continue
-                di[m], dj[m], dk[m] = a, b, c
-                m += 1
-    step = di * (ny * nz) + dj * nz + dk
-    capacity = 1024
-    keys = np.empty(capacity, dtype=np.float64)
-    nodes = np.empty(capacity, dtype=np.int32)
+    di, dj, dk, step, _ = _offsets(ny, nz, 1.0)
+    keys = np.empty(1024, dtype=np.float64)
+    nodes = np.empty(1024, dtype=np.int32)
     best[source] = values[source]
     keys[0] = -best[source]
     nodes[0] = source
@@ -244,18 +245,7 @@ def _widest(values, region, nx, ny, nz, source, target):  # type: ignore[no-unty
             label = min(bu, values[v])
             if label > best[v]:
                 best[v] = label
-                slot = where[v]
-                if slot < 0:
-                    if size == capacity:
-                        capacity *= 2
-                        grown_keys = np.empty(capacity, dtype=np.float64)
-                        grown_nodes = np.empty(capacity, dtype=np.int32)
-                        grown_keys[:size] = keys[:size]
-                        grown_nodes[:size] = nodes[:size]
-                        keys, nodes = grown_keys, grown_nodes
-                    slot = size
-                    size += 1
-                _sift_up(keys, nodes, where, slot, -label, v)
+                keys, nodes, size = _offer(keys, nodes, where, size, -label, v)
     return best[target], expanded
 
 
@@ -322,30 +312,27 @@ def _merge_tree(order, values, nx, ny, nz):  # type: ignore[no-untyped-def]  # p
     level = np.empty(len(order), dtype=np.float64)
     nodes = 0
     roots = np.empty(26, dtype=np.int64)
+    di, dj, dk, step, _ = _offsets(ny, nz, 1.0)
     for v in order:
         vi, rest = divmod(v, ny * nz)
         vj, vk = divmod(rest, nz)
         count = 0
-        for a in range(-1, 2):
-            for b in range(-1, 2):
-                for c in range(-1, 2):
-                    if a == 0 and b == 0 and c == 0:
-                        continue
-                    wi, wj, wk = vi + a, vj + b, vk + c
-                    if wi < 0 or wi >= nx or wj < 0 or wj >= ny or wk < 0 or wk >= nz:
-                        continue
-                    w = (wi * ny + wj) * nz + wk
-                    if parent[w] < 0:
-                        continue
-                    root = _find(parent, w)
-                    seen = False
-                    for r in range(count):
-                        if roots[r] == root:
-                            seen = True
-                            break
-                    if not seen:
-                        roots[count] = root
-                        count += 1
+        for e in range(26):
+            wi, wj, wk = vi + di[e], vj + dj[e], vk + dk[e]
+            if wi < 0 or wi >= nx or wj < 0 or wj >= ny or wk < 0 or wk >= nz:
+                continue
+            w = v + step[e]
+            if parent[w] < 0:
+                continue
+            root = _find(parent, w)
+            seen = False
+            for r in range(count):
+                if roots[r] == root:
+                    seen = True
+                    break
+            if not seen:
+                roots[count] = root
+                count += 1
         parent[v] = v
         if count == 1:
             parent[v] = roots[0]
