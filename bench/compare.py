@@ -312,7 +312,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--resolutions", nargs="+", type=int, default=[64, 128])
     parser.add_argument("--scenes", nargs="+", default=None, help="scene names (default: all six)")
-    parser.add_argument("--refine", nargs="*", default=["bugtrap:192"], help="extra SCENE:RESOLUTION runs (narrow passages)")
+    parser.add_argument(
+        "--refine", nargs="*", default=["bugtrap:192", "Home:192", "Abstract:192"], help="extra SCENE:RESOLUTION runs (narrow gaps)"
+    )
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-figures", action="store_true")
     args = parser.parse_args()
