@@ -88,6 +88,7 @@ def main() -> None:
         parser.error(f"icosphere triangle counts are {sorted(SUBDIVISIONS)}, got {unknown}")
     sweeps: dict[str, list[tuple[int, dict[str, float]]]] = {"voxels": [], "triangles": [], "obstacles": []}
     middle = [SIDE / 2] * 3
+    _measure([_sphere(1280, 2.5, middle, "sphere")], 16, 1)  # warm-up: loads open3d and the compiled search
     for n in args.voxels:
         sweeps["voxels"].append((n, _measure([_sphere(1280, 2.5, middle, "sphere")], n, args.repeat)))
         print(f"voxels {n}³ done", file=sys.stderr)

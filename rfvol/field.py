@@ -314,12 +314,18 @@ class SceneFields:
                 f"weights name unknown obstacles {unknown}; ids are {self.ids}", parameter="weights", value=unknown
             )
         lam_b = np.float32(check_weight(boundary_weight, parameter="boundary_weight"))
-        where = box if box is not None else (slice(None),) * 3
-        terms = [lam_b * self.boundary[where]]
-        for oid, obstacle in self.obstacles.items():
-            lam = np.float32(check_weight(weights.get(oid, obstacle.weight), parameter=f"weights[{oid!r}]"))
-            terms.append(lam * self.distances[oid][where])
-        return fold_and(terms, alpha=alpha).astype(np.float32, copy=False)
+        lams = [np.float32(check_weight(weights.get(oid, o.weight), parameter=f"weights[{oid!r}]")) for oid, o in self.obstacles.items()]
+        if box is None:
+            box = tuple(slice(0, n) for n in self.grid.shape)
+        out = np.empty(tuple(b.stop - b.start for b in box), dtype=np.float32)
+        # the fold is elementwise: done a slab of x at a time, its temporaries stay a slab's size
+        step = max(1, (1 << 18) // max(1, out[0].size))
+        for start in range(0, out.shape[0], step):
+            stop = min(out.shape[0], start + step)
+            where = (slice(box[0].start + start, box[0].start + stop), *box[1:])
+            terms = [lam_b * self.boundary[where]] + [lam * self.distances[oid][where] for lam, oid in zip(lams, self.obstacles, strict=True)]
+            out[start:stop] = fold_and(terms, alpha=alpha)
+        return out
 
     @property
     def clearance(self) -> NDArray[np.float32]:

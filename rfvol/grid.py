@@ -244,7 +244,7 @@ class Grid:
         gx, gy, gz = np.meshgrid(x[start:stop], y, z, indexing="ij")
         return np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
 
-    def slabs(self, max_points: int = 1 << 20) -> Iterator[tuple[int, int]]:
+    def slabs(self, max_points: int = 1 << 18) -> Iterator[tuple[int, int]]:
         """Split the x axis into slabs of at most ``max_points`` voxels each."""
         per_slab = self.shape[1] * self.shape[2]
         step = max(1, max_points // per_slab)
