@@ -2,7 +2,7 @@
 
 Run from the repository root (needs the ``bench`` extra for the figures)::
 
-    .venv/bin/python bench/compare.py [--resolutions 64 128] [--scenes Home ...] [--repeat 3]
+    .venv/bin/python bench/compare.py [--resolutions 64 128] [--scenes Home ...] [--repeat 3] [--ompl 5]
 
 For each scene of ``meshes/ompl_scenes.json`` (bounds, start, goal, the bottleneck radius
 estimate ``r*``, ``ball_radius`` = r*/2, and OMPL 2.0.1's stored 5 s medians) and each
@@ -15,8 +15,9 @@ resolution (voxels along the longest side), in a fresh process:
 - the grid A* peer: the 26-connected least-length path over the voxels a ball fits in
   (``d ≥ r + h·√3/2`` from the same distance grid), without shortcuts — what a hand-rolled grid
   planner returns;
-- OMPL: its stored medians (RRTConnect, RRT*, BIT*, PRM* with path simplification; OMPL is
-  not rerun here).
+- OMPL: its stored medians (RRTConnect, RRT*, BIT*, PRM* with path simplification), or with
+  ``--ompl SECONDS`` (needs ``pip install ompl``) RRTConnect, RRT* and BIT* run live in the same
+  command, their simplified paths certified and measured by the same checker.
 
 Every returned path is certified free for its radius (mesh and bounds) by the independent checker
 (trimesh distances, ``tests/checker.py``), which also measures its minimum clearance to the mesh —
@@ -146,10 +147,93 @@ def _run_scene(entry: dict[str, Any], resolution: int, repeat: int) -> dict[str,
     }
 
 
-def _in_child(entry: dict[str, Any], resolution: int, repeat: int) -> dict[str, Any]:
+def _in_child(work: Any, *args: Any) -> Any:
     context = multiprocessing.get_context("spawn")  # a fresh process: its own peak memory
     with context.Pool(1) as pool:
-        return pool.apply(_run_scene, (entry, resolution, repeat))
+        return pool.apply(work, args)
+
+
+OMPL_PLANNERS = ("RRTConnect", "RRTstar", "BITstar")
+"""PRM* is left out: its Python termination conditions deadlock in OMPL 2.0.1's bindings."""
+
+
+def _run_ompl(entry: dict[str, Any], seconds: float, seeds: int) -> dict[str, dict[str, Any]]:
+    """OMPL 2.0.1 on one scene, in a fresh process: {'point'|'ball': {planner: medians}}.
+
+    Motions are checked at states ``s`` = 0.2% of the space's extent apart, and a state is valid
+    when its exact distance to the mesh (open3d) exceeds the robot's radius plus ``s/2``: the
+    balls of consecutive checked states then cover the motion, so no motion passes through the
+    open surfaces between checks (with ``d > r`` alone a point robot crosses any wall). Paths
+    are simplified, then certified and measured by the independent checker like rfvol's.
+    """
+    sys.path.insert(0, str(ROOT / "tests"))
+    import trimesh
+    from checker import check_path, sampled_min_clearance
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    from rfvol.distance import MeshDistance
+    from rfvol.scene import load_mesh
+
+    ou.setLogLevel(ou.LOG_ERROR)
+    mesh = load_mesh(ROOT / "meshes" / entry["mesh"])
+    distance = MeshDistance(np.asarray(mesh.vertices), np.asarray(mesh.faces), watertight=False)
+    world = [trimesh.Trimesh(vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces), process=False)]
+    bounds = np.asarray(entry["bounds"], dtype=float)
+    spacing = float(np.linalg.norm(bounds[1] - bounds[0])) / 4000
+    out: dict[str, dict[str, Any]] = {}
+    for robot, radius in (("point", 0.0), ("ball", float(entry["ball_radius"]))):
+        out[robot] = {}
+        for name in OMPL_PLANNERS:
+            lengths, clearances, times, collided = [], [], [], 0
+            for seed in range(seeds):
+                space = ob.RealVectorStateSpace(3)
+                box = ob.RealVectorBounds(3)
+                for k in range(3):
+                    box.setLow(k, float(bounds[0, k]))
+                    box.setHigh(k, float(bounds[1, k]))
+                space.setBounds(box)
+                setup = og.SimpleSetup(space)
+
+                margin = radius + 0.001 * space.getMaximumExtent()
+
+                def valid(state: Any, margin: float = margin) -> bool:
+                    point = np.array([[state[0], state[1], state[2]]])
+                    return bool(distance.distance(point)[0] > margin)  # a plain bool: a numpy bool crashes OMPL
+
+                setup.setStateValidityChecker(valid)
+                info = setup.getSpaceInformation()
+                info.setStateValidityCheckingResolution(0.002)
+                start, goal = space.allocState(), space.allocState()
+                for k in range(3):
+                    start[k], goal[k] = entry["start"][k], entry["goal"][k]
+                setup.setStartAndGoalStates(start, goal)
+                setup.setPlanner(getattr(og, name)(info))
+                ou.RNG.setSeed(seed + 1)
+                started = time.perf_counter()
+                solved = setup.solve(seconds)
+                elapsed = time.perf_counter() - started
+                if not solved or not setup.haveExactSolutionPath():
+                    continue
+                setup.simplifySolution()
+                path = setup.getSolutionPath()
+                points = np.array([[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())])
+                try:
+                    check_path(points, world, bounds, radius)
+                except AssertionError:
+                    collided += 1
+                lengths.append(float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()))
+                clearances.append(sampled_min_clearance(points, world, UNBOUNDED, spacing))
+                times.append(elapsed)
+            success = f"{len(lengths)}/{seeds}" + (f", {collided} collide" if collided else "")
+            out[robot][name] = {
+                "median_length_simplified": statistics.median(lengths) if lengths else None,
+                "median_min_clearance_simplified": statistics.median(clearances) if clearances else None,
+                "median_solve_s": statistics.median(times) if times else None,
+                "success": success,
+            }
+    return out
 
 
 def _best_ball(entry: dict[str, Any]) -> tuple[str, float, float] | None:
@@ -194,12 +278,12 @@ def _tables(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> t
             for planner, result in entry[f"ompl_5s_{robot}"].items():
                 length = result.get("median_length_simplified")
                 if length is None:
-                    full.append(f"| {name} | — | {robot} | OMPL {planner} (stored) | none in 5 s ({result['success']}) | | | | | |")
+                    full.append(f"| {name} | — | {robot} | OMPL {planner} | none in the budget ({result['success']}) | | | | | |")
                     continue
                 clearance = result["median_min_clearance_simplified"]
                 best = _best_ball(entry)
                 full.append(
-                    f"| {name} | — | {robot} | OMPL {planner} (stored, {result['success']}) | {length:.1f} | {clearance:.3g} | "
+                    f"| {name} | — | {robot} | OMPL {planner} ({result['success']}) | {length:.1f} | {clearance:.3g} | "
                     f"{clearance / entry['bottleneck_radius_estimate']:.2f} | {_fmt(length / best[1] if best else None)} | "
                     f"{result['median_solve_s']:.2f} | |"
                 )
@@ -254,7 +338,7 @@ def _tables(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> t
     return "\n".join(full), "\n".join(summary)
 
 
-def _figures(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> list[str]:
+def _figures(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]], out: Path) -> list[str]:
     """Length against clearance per scene, and time against voxels; returns the file names written."""
     import matplotlib
 
@@ -287,7 +371,7 @@ def _figures(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> 
         ax.axis("off")
     figure.suptitle("rfvol (blue), grid A* (red), OMPL 5 s medians (grey)")
     figure.tight_layout()
-    figure.savefig(OUT / "length_vs_clearance.png", dpi=110)
+    figure.savefig(out / "length_vs_clearance.png", dpi=110)
     plt.close(figure)
 
     figure, ax = plt.subplots(figsize=(6, 4))
@@ -303,7 +387,7 @@ def _figures(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> 
     ax.set_ylabel("seconds")
     ax.legend()
     figure.tight_layout()
-    figure.savefig(OUT / "time_vs_voxels.png", dpi=110)
+    figure.savefig(out / "time_vs_voxels.png", dpi=110)
     plt.close(figure)
     return ["length_vs_clearance.png", "time_vs_voxels.png"]
 
@@ -316,7 +400,10 @@ def main() -> None:
         "--refine", nargs="*", default=["bugtrap:192", "Home:192", "Abstract:192"], help="extra SCENE:RESOLUTION runs (narrow gaps)"
     )
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--ompl", type=float, default=0.0, help="run OMPL live with this budget in seconds (0: its stored figures)")
+    parser.add_argument("--ompl-seeds", type=int, default=1)
     parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--out", type=Path, default=OUT, help="folder for the tables and figures")
     args = parser.parse_args()
     entries = {entry["name"]: entry for entry in json.loads(SCENES.read_text())}
     names = args.scenes or list(entries)
@@ -328,21 +415,31 @@ def main() -> None:
         name, _, resolution = item.partition(":")
         if name in names:
             jobs.append((name, int(resolution)))
+    source = "stored 5 s medians of `meshes/ompl_scenes.json` (OMPL 2.0.1, 5 seeds, path simplification), not rerun"
+    if args.ompl > 0:
+        for name in names:
+            started = time.perf_counter()
+            live = _in_child(_run_ompl, entries[name], args.ompl, args.ompl_seeds)
+            entries[name] = {**entries[name], "ompl_5s_point": live["point"], "ompl_5s_ball": live["ball"]}
+            print(f"OMPL on {name}: {time.perf_counter() - started:.1f} s", file=sys.stderr)
+        source = (
+            f"run live here: OMPL 2.0.1, {args.ompl:g} s budget, {args.ompl_seeds} seed(s), path simplification, "
+            "validity from open3d distances; medians, their paths measured by the same checker"
+        )
     runs = []
     for name, resolution in jobs:
         started = time.perf_counter()
-        run = _in_child(entries[name], resolution, args.repeat)
+        run = _in_child(_run_scene, entries[name], resolution, args.repeat)
         runs.append(run)
         print(f"{name} at {'×'.join(map(str, run['shape']))}: {time.perf_counter() - started:.1f} s", file=sys.stderr)
     full, summary = _tables({n: entries[n] for n in names}, runs)
-    OUT.mkdir(parents=True, exist_ok=True)
+    args.out.mkdir(parents=True, exist_ok=True)
     command = " ".join([COMMAND, *sys.argv[1:]])
-    figures = [] if args.no_figures else _figures({n: entries[n] for n in names}, runs)
+    figures = [] if args.no_figures else _figures({n: entries[n] for n in names}, runs, args.out)
     text = [
         "# rfvol against OMPL and a grid A* on OMPL.app's scenes",
         "",
-        f"Made by `{command}` on {multiprocessing.cpu_count()} cores. OMPL figures are the stored 5 s",
-        "medians of `meshes/ompl_scenes.json` (OMPL 2.0.1, 5 seeds, path simplification), not rerun.",
+        f"Made by `{command}` on {multiprocessing.cpu_count()} cores. OMPL figures: {source}.",
         "Clearances are measured by the independent checker along every returned path.",
         "",
         "## Summary",
@@ -356,8 +453,8 @@ def main() -> None:
         *[f"![{name}]({name})" for name in figures],
         "",
     ]
-    (OUT / "compare.md").write_text("\n".join(text))
-    (OUT / "compare.json").write_text(json.dumps(runs, indent=1))
+    (args.out / "compare.md").write_text("\n".join(text))
+    (args.out / "compare.json").write_text(json.dumps(runs, indent=1))
     print(summary)
 
 
