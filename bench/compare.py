@@ -177,6 +177,7 @@ def _run_ompl(entry: dict[str, Any], seconds: float, seeds: int) -> dict[str, di
     from rfvol.scene import load_mesh
 
     ou.setLogLevel(ou.LOG_ERROR)
+    ou.RNG.setSeed(1)  # once, before any sampling (OMPL refuses later seeds); the trials then follow on
     mesh = load_mesh(ROOT / "meshes" / entry["mesh"])
     distance = MeshDistance(np.asarray(mesh.vertices), np.asarray(mesh.faces), watertight=False)
     world = [trimesh.Trimesh(vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces), process=False)]
@@ -187,7 +188,7 @@ def _run_ompl(entry: dict[str, Any], seconds: float, seeds: int) -> dict[str, di
         out[robot] = {}
         for name in OMPL_PLANNERS:
             lengths, clearances, times, collided = [], [], [], 0
-            for seed in range(seeds):
+            for _ in range(seeds):
                 space = ob.RealVectorStateSpace(3)
                 box = ob.RealVectorBounds(3)
                 for k in range(3):
@@ -210,7 +211,6 @@ def _run_ompl(entry: dict[str, Any], seconds: float, seeds: int) -> dict[str, di
                     start[k], goal[k] = entry["start"][k], entry["goal"][k]
                 setup.setStartAndGoalStates(start, goal)
                 setup.setPlanner(getattr(og, name)(info))
-                ou.RNG.setSeed(seed + 1)
                 started = time.perf_counter()
                 solved = setup.solve(seconds)
                 elapsed = time.perf_counter() - started
@@ -226,7 +226,7 @@ def _run_ompl(entry: dict[str, Any], seconds: float, seeds: int) -> dict[str, di
                 lengths.append(float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()))
                 clearances.append(sampled_min_clearance(points, world, UNBOUNDED, spacing))
                 times.append(elapsed)
-            success = f"{len(lengths)}/{seeds}" + (f", {collided} collide" if collided else "")
+            success = f"{len(lengths)}/{seeds}" + (f", {collided} fail the checker" if collided else "")
             out[robot][name] = {
                 "median_length_simplified": statistics.median(lengths) if lengths else None,
                 "median_min_clearance_simplified": statistics.median(clearances) if clearances else None,
