@@ -90,6 +90,17 @@ def _sift_down(keys, nodes, where, size, key, node):  # type: ignore[no-untyped-
 
 
 @numba.njit(cache=True, nogil=True)
+def _pop(keys, nodes, where, size):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Remove the root of the indexed heap; returns (its node, the new size)."""
+    u = nodes[0]
+    where[u] = -1
+    size -= 1
+    if size > 0:
+        _sift_down(keys, nodes, where, size, keys[size], nodes[size])
+    return u, size
+
+
+@numba.njit(cache=True, nogil=True)
 def _offsets(ny, nz, pitch):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """The 26 neighbour offsets in the order of :data:`rfvol.graph.OFFSETS`: (di, dj, dk, flat step, half length)."""
     di = np.empty(26, dtype=np.int64)
@@ -156,11 +167,7 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
     expanded = 0
     found = False
     while size > 0:
-        u = nodes[0]
-        where[u] = -1
-        size -= 1
-        if size > 0:
-            _sift_down(keys, nodes, where, size, keys[size], nodes[size])
+        u, size = _pop(keys, nodes, where, size)
         state[u] = 2
         expanded += 1
         if u == target:
@@ -221,11 +228,7 @@ def _widest(values, region, nx, ny, nz, source, target):  # type: ignore[no-unty
     size = 1
     expanded = 0
     while size > 0:
-        u = nodes[0]
-        where[u] = -1
-        size -= 1
-        if size > 0:
-            _sift_down(keys, nodes, where, size, keys[size], nodes[size])
+        u, size = _pop(keys, nodes, where, size)
         state[u] = 2
         expanded += 1
         if u == target:
