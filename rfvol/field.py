@@ -13,6 +13,7 @@ only re-folds the cached arrays. Fields are float32 (4 bytes per voxel each).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -118,7 +119,7 @@ class SceneFields:
         distances are re-queried in its own frame when it moved) and, when it
         did not move, its distance array; weights never touch distances.
     band : float, optional
-        With ``previous``: query a moved obstacle exactly only where it can
+        ``>= 1``. With ``previous``: query a moved obstacle exactly only where it can
         matter, the voxels whose distance to its bounding box is below
         ``band × (c + h)`` with ``c`` the clearance of everything else; elsewhere
         its old field, carried along by the motion (trilinear), stands in. Where a
@@ -145,6 +146,9 @@ class SceneFields:
         previous: SceneFields | None = None,
         band: float | None = None,
     ) -> None:
+        if band is not None and (isinstance(band, bool) or not (isinstance(band, int | float) and math.isfinite(band) and band >= 1)):
+            # below 1 a carried field could be the nearest and the clearance would no longer be exact
+            raise InvalidParameterError(f"band must be a finite number >= 1, got {band!r}", parameter="band", value=band)
         self.grid = grid
         self.backend = backend
         self.obstacles: dict[str, Obstacle] = {o.id: o for o in sorted(obstacles, key=lambda o: o.id)}

@@ -284,7 +284,8 @@ class Planner:
         zone's stencil reaches one voxel further. With the same obstacles and
         weights, both are recomputed over the index box of the voxels whose
         distances changed (for a move with a band, the box the obstacle's old and
-        new places reach) and copied elsewhere: identical to computing them anew.
+        new places reach; for the zone, that box grown by one voxel) and copied
+        elsewhere: identical to computing them anew.
         Adding or removing an obstacle, or a new weight, changes ``F_alpha``
         everywhere (a little), so nothing is carried then.
         """
@@ -299,6 +300,8 @@ class Planner:
             if before is not after:  # unchanged obstacles share their array
                 changed |= before != after
         box = index_box(changed, margin=0)
+        # a zone voxel reads F at its six neighbours: one voxel more of the zone can change
+        zone_box = index_box(changed, margin=1)
         self.changed_box = box
         with previous._fields.lock:
             fields = dict(previous._fields.items)
@@ -317,9 +320,9 @@ class Planner:
             alpha, tau, weights = cast(tuple[float, float, _WeightsKey], key)  # the keys of zone()
             if (alpha, weights) not in carried:
                 continue
-            if box is not None:
+            if zone_box is not None:
                 mask = mask.copy()
-                mask[box] = medial_zone_in(carried[(alpha, weights)], box, pitch=self.grid.pitch, tau=tau)
+                mask[zone_box] = medial_zone_in(carried[(alpha, weights)], zone_box, pitch=self.grid.pitch, tau=tau)
             self._zones.items[key] = mask
 
     def _weights_key(self, weights: Mapping[str, float] | None) -> _WeightsKey:

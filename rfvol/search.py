@@ -377,11 +377,11 @@ class BottleneckTree:
 
     def __call__(self, source: tuple[int, int, int], target: tuple[int, int, int]) -> float:
         """The widest-path value between two region voxels (``-inf`` when they are not joined)."""
+        for name, voxel in (("source", source), ("target", target)):
+            inside = len(voxel) == 3 and all(0 <= int(v) < n for v, n in zip(voxel, self.leaf.shape, strict=True))
+            if not inside or self.leaf[tuple(voxel)] < 0:
+                raise InvalidParameterError(f"{name} {tuple(voxel)} is not a voxel of the region", parameter=name, value=tuple(voxel))
         x, y = int(self.leaf[source]), int(self.leaf[target])
-        if x < 0 or y < 0:
-            raise InvalidParameterError(
-                f"{source if x < 0 else target} is not a voxel of the region", parameter="source" if x < 0 else "target", value=source if x < 0 else target
-            )
         while x != y:  # the lower id cannot be the ancestor: climb from it
             if x < y:
                 x = int(self.up[x])
@@ -406,11 +406,23 @@ def bottleneck_tree(values: NDArray[np.floating], region: NDArray[np.bool_]) -> 
         raise InvalidParameterError(
             f"region and values must be 3-D arrays of one shape, got {region.shape} and {checked.shape}", parameter="values", value=checked.shape
         )
+    _check_size(region)
     flat = checked.reshape(-1)
     inside = np.flatnonzero(region.reshape(-1)).astype(np.int32)
     order = inside[np.argsort(-flat[inside], kind="stable")]
     leaf, up, level = _merge_tree(order, flat, *region.shape)
     return BottleneckTree(values=checked, leaf=leaf.reshape(region.shape), up=up, level=level)
+
+
+_MAX_NODES = 2**31 - 1
+"""The kernels index voxels with int32."""
+
+
+def _check_size(region: NDArray[np.bool_]) -> None:
+    if region.size > _MAX_NODES:
+        raise InvalidParameterError(
+            f"the search handles grids of at most {_MAX_NODES} voxels, got {region.size}", parameter="region", value=region.shape
+        )
 
 
 def _float_array(values: NDArray[np.floating]) -> NDArray[np.floating]:
@@ -431,6 +443,7 @@ def _checked(
             parameter="cost",
             value=checked.shape,
         )
+    _check_size(region)
     for name, voxel in (("source", source), ("target", target)):
         inside = len(voxel) == 3 and all(0 <= int(v) < n for v, n in zip(voxel, region.shape, strict=True))
         if not inside or not region[tuple(voxel)]:

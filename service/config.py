@@ -50,6 +50,13 @@ class Settings(BaseSettings):
     api_key: str | None = Field(default=None, description="When set, every request except /health needs header X-API-Key with this value.")
     cors_origins: list[str] = Field(default_factory=list, description="Origins allowed by CORS (JSON list); empty turns CORS off.")
 
+    @field_validator("update_band")
+    @classmethod
+    def _band_off_or_at_least_one(cls, value: float) -> float:
+        if 0 < value < 1:
+            raise ValueError("update_band must be 0 (off) or >= 1: below 1 the clearance would no longer be exact")
+        return value
+
     @field_validator("api_key", mode="before")
     @classmethod
     def _empty_key_is_none(cls, value: object) -> object:

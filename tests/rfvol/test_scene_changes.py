@@ -86,7 +86,10 @@ def test_carried_fields_and_zones_are_recomputed_in_the_changed_box(base_planner
 
     base_planner.plan(START, GOAL, radius=0.1)
     base = base_planner.scene
-    scene = base.with_obstacles([o for o in base.obstacles if o.id != "ball"] + [base.obstacle("ball").moved(translate(3.0, 2.0, 1.0))])
+    taus = (0.1, 0.5, 1.0)  # zones whose edge lies just outside the changed box, too
+    for tau in taus:
+        base_planner.zone(alpha=base.alpha, tau=tau)
+    scene = base.with_obstacles([o for o in base.obstacles if o.id != "ball"] + [base.obstacle("ball").moved(translate(2.7, 2.0, 1.0))])
     derived = Planner(scene, previous=base_planner, band=4.0)
     box = derived.changed_box
     assert box is not None
@@ -94,12 +97,23 @@ def test_carried_fields_and_zones_are_recomputed_in_the_changed_box(base_planner
     inside[box] = True
     assert 0 < inside.mean() < 1  # a proper part of the grid
     assert (derived.fields.distances["ball"] == base_planner.fields.distances["ball"])[~inside].all()
-    alpha, tau = scene.alpha, scene.tau
-    assert (alpha, ()) in derived._fields.items and (alpha, tau, ()) in derived._zones.items  # carried, not computed on demand
+    alpha = scene.alpha
+    assert (alpha, ()) in derived._fields.items and all((alpha, tau, ()) in derived._zones.items for tau in taus)  # carried
     field = derived.field(alpha=alpha)
     assert np.array_equal(field, derived.fields.combined(alpha=alpha, boundary_weight=scene.boundary_weight))
-    assert np.array_equal(derived.zone(alpha=alpha, tau=tau), medial_zone(field, pitch=derived.grid.pitch, tau=tau))
+    for tau in taus:
+        assert np.array_equal(derived.zone(alpha=alpha, tau=tau), medial_zone(field, pitch=derived.grid.pitch, tau=tau)), tau
     assert not np.array_equal(field, base_planner.field(alpha=alpha))  # and the change did reach them
+
+
+@pytest.mark.parametrize("band", [0.5, 0.0, -1.0, float("nan"), True])
+def test_a_band_below_one_is_refused(base_planner: Planner, band: object) -> None:
+    """Below 1 a carried field could be the nearest one and the clearance would stop being exact."""
+    from rfvol.errors import InvalidParameterError
+
+    scene, _ = _changes(base_planner.scene)["move"]
+    with pytest.raises(InvalidParameterError, match=r"band must be a finite number >= 1, got"):
+        Planner(scene, previous=base_planner, band=band)  # type: ignore[arg-type]
 
 
 def test_merge_changes_the_field_where_the_ball_went(base_planner: Planner) -> None:

@@ -171,6 +171,16 @@ def test_bottleneck_tree_answers_every_pair_as_the_widest_path_search(seed: int,
         assert tree(source, target) == widest_path_value(values, region, source, target)  # type: ignore[arg-type]
 
 
+def test_bottleneck_tree_names_a_voxel_it_does_not_hold() -> None:
+    region = np.ones((3, 3, 3), dtype=bool)
+    region[1, 1, 1] = False
+    tree = bottleneck_tree(np.ones((3, 3, 3)), region)
+    with pytest.raises(InvalidParameterError, match=r"source \(1, 1, 1\) is not a voxel of the region"):
+        tree((1, 1, 1), (0, 0, 0))
+    with pytest.raises(InvalidParameterError, match=r"target \(-1, 0, 0\) is not a voxel of the region"):
+        tree((0, 0, 0), (-1, 0, 0))  # a negative index must not wrap round
+
+
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1), suboptimality=st.floats(0.0, 3.0))
 def test_weighted_astar_stays_within_its_bound(seed: int, suboptimality: float) -> None:

@@ -84,3 +84,15 @@ def test_readme_documents_every_setting() -> None:
     readme = (ROOT / "README.md").read_text()
     for var in sorted(SETTING_VARS):
         assert f"`{var}`" in readme, var
+
+
+@pytest.mark.parametrize(("value", "ok"), [("0", True), ("1", True), ("4.5", True), ("0.5", False), ("-1", False)])
+def test_update_band_is_off_or_at_least_one(monkeypatch: pytest.MonkeyPatch, value: str, ok: bool) -> None:
+    from pydantic import ValidationError
+
+    monkeypatch.setenv("RFVOL_UPDATE_BAND", value)
+    if ok:
+        assert Settings().update_band == float(value)
+        return
+    with pytest.raises(ValidationError, match=r"update_band"):
+        Settings()
