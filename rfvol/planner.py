@@ -539,7 +539,7 @@ class Planner:
 
         keep = mode != "shortest"
         smoothed = [
-            self._shortcut(p, c, radius, keep, clearance_fn, keep_fn, float(lam.max()), bool(np.all(lam == 1))) if smooth else p
+            self._shortcut(p, c, radius, keep, keep_fn, float(lam.max()), bool(np.all(lam == 1))) if smooth else p
             for p, c in zip(raw_legs, raw_clearance, strict=True)
         ]
         lap("smooth")
@@ -750,7 +750,6 @@ class Planner:
         clearance: NDArray[np.float64],
         radius: float,
         keep: bool,
-        clearance_fn: Any,
         keep_fn: Any,
         top: float,
         unweighted: bool,

@@ -512,8 +512,11 @@ def least_cost_path(
 
 
 def compile_kernels() -> None:
-    """Compile (or load from numba's disk cache) the search kernel now rather than on the first plan."""
+    """Compile (or load from numba's disk cache) the kernels a plan uses, now rather than on the first plan.
+
+    :func:`widest_path_value` is left out: the planner answers bottlenecks from the
+    :class:`BottleneckTree`, and the search is its reference.
+    """
     region = np.ones((2, 1, 1), dtype=np.bool_)
     least_cost_path(region, np.ones((2, 1, 1)), (0, 0, 0), (1, 0, 0), pitch=1.0)
-    widest_path_value(np.ones((2, 1, 1)), region, (0, 0, 0), (1, 0, 0))
     bottleneck_tree(np.ones((2, 1, 1)), region)
