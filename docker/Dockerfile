@@ -1,6 +1,13 @@
 # rfvol service image. Build from the repository root:
 #   docker compose -f docker/compose.yml up --build
 # The install steps are the ones .ci/setup runs (tests/service/test_deploy.py keeps them in step).
+
+# The viewer's three.js, from the npm registry at the version service/viewer/package-lock.json pins
+FROM node:20-slim AS viewer
+WORKDIR /viewer
+COPY service/viewer/package.json service/viewer/package-lock.json ./
+RUN npm ci --no-audit --no-fund --loglevel=error
+
 FROM python:3.11-slim
 
 # open3d's shared libraries need libusb-1.0-0 and libgomp1
@@ -14,6 +21,7 @@ COPY pyproject.toml README.md ./
 COPY rfvol ./rfvol
 COPY service ./service
 COPY meshes ./meshes
+COPY --from=viewer /viewer/node_modules ./service/viewer/node_modules
 # editable, as in .ci/setup: the service finds the bundled meshes/ beside its package
 RUN python -m pip install --no-cache-dir --upgrade pip \
  && python -m pip install --no-cache-dir -e '.[service]'

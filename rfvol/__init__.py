@@ -25,6 +25,7 @@ from rfvol.errors import (
 from rfvol.field import SceneFields
 from rfvol.grid import Grid
 from rfvol.planner import MODES, Leg, Planner, PlanResult
+from rfvol.render import render_scene
 from rfvol.rfunctions import fold_and, r_and, r_not, r_or, r_sub
 from rfvol.roadmap import Roadmap, build_roadmap
 from rfvol.scene import Obstacle, Scene, load_mesh, load_scene, scene_from_dict
@@ -60,5 +61,6 @@ __all__ = [
     "r_not",
     "r_or",
     "r_sub",
+    "render_scene",
     "scene_from_dict",
 ]

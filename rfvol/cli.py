@@ -3,7 +3,8 @@
 ``rfvol plan SCENE.json --start X Y Z --goal X Y Z`` prints the plan as JSON
 on stdout; a failure prints ``{"error": kind, "detail": message}`` and exits
 with status 1 (2 for bad command-line usage). Building the distance fields
-shows a progress bar on stderr.
+shows a progress bar on stderr. ``--png OUT.png`` also writes a snapshot of the
+scene with the planned path (see :mod:`rfvol.render`).
 """
 
 from __future__ import annotations
@@ -16,10 +17,12 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from PIL import Image
 from tqdm import tqdm
 
-from rfvol.errors import RfvolError
+from rfvol.errors import InvalidParameterError, RfvolError
 from rfvol.planner import DEFAULT_BOTTLENECK_FRACTION, DEFAULT_CLEARANCE_WEIGHT, DEFAULT_OUTSIDE_PENALTY, MODES, Planner
+from rfvol.render import check_view, render_scene
 from rfvol.scene import load_scene
 from rfvol.simulation import simulate, trajectories_from_spec
 
@@ -78,6 +81,30 @@ def _plan(planner: Planner, args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+def _write_png(planner: Planner, plan: dict[str, Any], args: argparse.Namespace) -> None:
+    """Write the snapshot of the scene, the planned paths and the sites to ``args.png``."""
+    width, height = args.png_size
+    azimuth, elevation = args.view
+    picture = render_scene(
+        planner.scene,
+        path=plan["path"],
+        voxel_path=plan["voxel_path"],
+        start=args.start,
+        goal=args.goal,
+        via=args.via or [],
+        width=width,
+        height=height,
+        azimuth=azimuth,
+        elevation=elevation,
+    )
+    try:
+        Image.fromarray(picture).save(args.png, format="PNG")
+    except OSError as exc:
+        raise InvalidParameterError(
+            f"cannot write the PNG snapshot to {args.png!r}: {exc.strerror or exc}", parameter="png", value=args.png
+        ) from None
+
+
 def _add_query_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "Z"), required=True)
     parser.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "Z"), required=True)
@@ -114,6 +141,12 @@ def _parser() -> argparse.ArgumentParser:
     plan = sub.add_parser("plan", help="plan a path in a scene file and print it as JSON")
     plan.add_argument("scene", help="scene JSON file")
     _add_query_options(plan)
+    plan.add_argument("--png", metavar="OUT.png", help="also write a snapshot of the scene and the path as PNG")
+    plan.add_argument("--png-size", nargs=2, type=int, metavar=("W", "H"), default=[960, 720],
+                      help="snapshot size in pixels, each in [16, 4096] (default 960 720)")
+    plan.add_argument("--view", nargs=2, type=float, metavar=("AZIMUTH", "ELEVATION"), default=[-60.0, 30.0],
+                      help="snapshot camera direction in degrees: azimuth from +x in the x-y plane, "
+                           "elevation above it (default -60 30)")
     _add_build_options(plan)
     roadmap = sub.add_parser("roadmap", help="print the skeleton roadmap of a scene as node-link JSON")
     roadmap.add_argument("scene", help="scene JSON file")
@@ -188,7 +221,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "plan":
-            print(json.dumps(_plan(_planner(args.scene, args), args)))
+            if args.png is not None:
+                check_view(*args.png_size, *args.view)  # before the build and the plan, not after
+            planner = _planner(args.scene, args)
+            data = _plan(planner, args)
+            if args.png is not None:
+                _write_png(planner, data, args)
+                data["png"] = args.png
+            print(json.dumps(data))
         elif args.command == "simulate":
             _simulate(args)
         elif args.command == "roadmap":

@@ -21,7 +21,7 @@ from service.deps import require_api_key
 from service.limits import BodyLimit
 from service.problems import install_problem_handlers
 from service.registry import Registry
-from service.routes import health, inspect, meshes, obstacles, plans, scenes
+from service.routes import drawing, health, inspect, meshes, obstacles, plans, scenes, viewer
 from service.store import Store
 
 __all__ = ["create_app"]
@@ -58,8 +58,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     install_problem_handlers(app)
     app.include_router(health.router)
+    app.include_router(viewer.router)
+    viewer.mount_assets(app)
     secured = [Depends(require_api_key)]
-    for module in (meshes, scenes, obstacles, plans, inspect):
+    for module in (meshes, scenes, obstacles, plans, inspect, drawing):
         app.include_router(module.router, dependencies=secured)
     if settings.cors_origins:
         app.add_middleware(

@@ -7,10 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from checker import check_path
 from conftest import MESHES
 
+from rfvol import cli
 from rfvol.cli import main
 from rfvol.scene import load_scene
 
@@ -65,3 +67,81 @@ def test_rfvol_imports_no_http_module() -> None:
     code = "import sys, rfvol, rfvol.cli; bad = [m for m in ('fastapi', 'starlette', 'pydantic', 'uvicorn') if m in sys.modules]; print(bad)"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert done.stdout.strip() == "[]"
+
+
+# --- the PNG snapshot ---------------------------------------------------------------------------
+
+
+def _tiny_scene(tmp_path: Path) -> Path:
+    """A 4 × 2 × 2 box with a full-height block in the middle that the path must go around."""
+    spec = {
+        "bounds": [[0, 0, 0], [4, 2, 2]],
+        "resolution": 24,
+        "obstacles": [
+            {"id": "block", "primitive": {"type": "box", "extents": [0.6, 1.0, 2.4]},
+             "transform": [[1, 0, 0, 2], [0, 1, 0, 1], [0, 0, 1, 1], [0, 0, 0, 1]]},
+        ],
+    }
+    path = tmp_path / "tiny.json"
+    path.write_text(json.dumps(spec), encoding="utf-8")
+    return path
+
+
+_QUERY = ("--start", "0.5", "1", "1", "--goal", "3.5", "1", "1", "--quiet")
+
+
+@pytest.mark.parametrize(
+    ("options", "size", "view"),
+    [((), (960, 720), (-60.0, 30.0)), (("--png-size", "200", "150", "--view", "-100", "20"), (200, 150), (-100.0, 20.0))],
+)
+def test_plan_writes_the_snapshot_as_png(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, options: tuple[str, ...], size: tuple[int, int], view: tuple[float, float]
+) -> None:
+    from PIL import Image
+
+    from rfvol.render import PATH_COLOUR, START_COLOUR, project, render_scene
+
+    scene_file = _tiny_scene(tmp_path)
+    out = tmp_path / "snapshot.png"
+    code, data = _run(capsys, "plan", str(scene_file), *_QUERY, "--png", str(out), *options)
+    assert code == 0
+    assert data["png"] == str(out)
+    with Image.open(out) as png:
+        assert png.format == "PNG" and png.mode == "RGB" and png.size == size
+        picture = np.asarray(png)
+    # the file holds exactly the renderer's picture of the scene, both paths and the sites
+    scene = load_scene(scene_file)
+    camera = {"width": size[0], "height": size[1], "azimuth": view[0], "elevation": view[1]}
+    expected = render_scene(scene, path=data["path"], voxel_path=data["voxel_path"], start=[0.5, 1, 1], goal=[3.5, 1, 1], **camera)
+    assert np.array_equal(picture, expected)
+    red = np.all(picture == [int(PATH_COLOUR[k : k + 2], 16) for k in (1, 3, 5)], axis=-1)
+    assert red.sum() > 3 * 0.1 * size[0]  # a stroke, not just the goal's disc
+    col, row = np.floor(project([0.5, 1, 1], scene.bounds, **camera)[0]).astype(int)
+    assert picture[row, col].tolist() == [int(START_COLOUR[k : k + 2], 16) for k in (1, 3, 5)]
+
+
+def test_plan_png_to_an_unwritable_path_is_an_error_object(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    out = tmp_path / "missing" / "snapshot.png"
+    code, data = _run(capsys, "plan", str(_tiny_scene(tmp_path)), *_QUERY, "--png", str(out))
+    assert code == 1
+    assert data == {
+        "error": "invalid_parameter",
+        "detail": f"cannot write the PNG snapshot to {str(out)!r}: No such file or directory",
+        "parameter": "png",
+    }
+    assert not out.exists()
+
+
+def test_plan_png_size_out_of_range_is_an_error_object(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "snapshot.png"
+
+    def no_build(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the snapshot size is checked before the scene is built")
+
+    monkeypatch.setattr(cli, "Planner", no_build)
+    code, data = _run(capsys, "plan", str(_tiny_scene(tmp_path)), *_QUERY, "--png", str(out), "--png-size", "8", "720")
+    assert code == 1
+    assert data == {"error": "invalid_parameter", "detail": "width must be an integer in [16, 4096], got 8", "parameter": "width"}
+    assert not out.exists()

@@ -61,18 +61,22 @@ def test_compose_documents_every_setting_and_they_parse(monkeypatch: pytest.Monk
 
 
 def test_dockerfile_is_slim_non_root_with_healthcheck() -> None:
-    assert DOCKERFILE.splitlines()[3] == "FROM python:3.11-slim"
+    stages = re.findall(r"^FROM (.+)$", DOCKERFILE, flags=re.M)
+    assert stages[-1] == "python:3.11-slim"  # the image that runs; earlier stages only fetch
     users = re.findall(r"^USER (\S+)", DOCKERFILE, flags=re.M)
     assert users and users[-1] not in ("root", "0")
     assert re.search(r"^HEALTHCHECK .*\n?.*127\.0\.0\.1:8000/health", _joined(DOCKERFILE), flags=re.M)
     assert re.search(r'^CMD \["rfvol-service"\]', DOCKERFILE, flags=re.M)
     assert "RFVOL_DATABASE=/data/rfvol.sqlite3" in _joined(DOCKERFILE)
-    for copied in re.findall(r"^COPY (\S+)", DOCKERFILE, flags=re.M):
-        assert (ROOT / copied).exists(), copied
+    for line in re.findall(r"^COPY (?!--from)(.+)$", DOCKERFILE, flags=re.M):
+        for copied in line.split()[:-1]:
+            assert (ROOT / copied).exists(), copied
 
 
 def test_ci_setup_mirrors_the_dockerfile() -> None:
-    assert _apt_packages(DOCKERFILE) == _apt_packages(SETUP) == {"libusb-1.0-0", "libgomp1"}
+    assert _apt_packages(DOCKERFILE) == {"libusb-1.0-0", "libgomp1"}
+    # the set-up adds npm where it is missing (the image's viewer stage has it) and the test browser
+    assert _apt_packages(SETUP) == _apt_packages(DOCKERFILE) | {"nodejs", "npm", "chromium", "chromium-driver"}
     (image,) = _pip_targets(DOCKERFILE)
     (ci,) = _pip_targets(SETUP)
     assert image == ".[service]" and ci == ".[test]"
@@ -96,3 +100,16 @@ def test_update_band_is_off_or_at_least_one(monkeypatch: pytest.MonkeyPatch, val
         return
     with pytest.raises(ValidationError, match=r"update_band"):
         Settings()
+
+
+def test_viewer_scripts_come_from_the_lock_file_in_both() -> None:
+    lock = "service/viewer/package-lock.json"
+    assert (ROOT / lock).is_file()
+    assert re.search(r"^COPY service/viewer/package\.json service/viewer/package-lock\.json \./$", DOCKERFILE, flags=re.M)
+    assert re.search(r"^RUN npm ci ", DOCKERFILE, flags=re.M)
+    assert re.search(r"^COPY --from=viewer /viewer/node_modules \./service/viewer/node_modules$", DOCKERFILE, flags=re.M)
+    assert "npm ci --prefix service/viewer" in SETUP
+    # the copy lands where the service looks for three.js
+    from service.routes.viewer import THREE_DIR
+
+    assert THREE_DIR.relative_to(ROOT).as_posix() == "service/viewer/node_modules/three"

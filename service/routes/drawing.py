@@ -1,0 +1,152 @@
+"""What the viewer draws: the obstacles' triangles, the medial zone's voxels and a PNG snapshot.
+
+The browser viewer (:mod:`service.routes.viewer`) reads ``/geometry`` and
+``/zone`` and draws them itself; ``/snapshot.png`` renders the same scene and a
+plan on the server (:func:`rfvol.render.render_scene`) for reports.
+"""
+
+from __future__ import annotations
+
+import io
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, Query
+from fastapi.responses import Response
+from PIL import Image
+
+from rfvol.render import OBSTACLE_COLOURS, render_scene
+from service.deps import RegistryDep, SceneDep, StoreDep
+from service.problems import Conflict, LimitExceeded, NotFound
+from service.schemas import json_safe
+from service.store import PlanRecord, SceneRecord, Store
+
+router = APIRouter(prefix="/scenes/{scene_id}", tags=["inspection"])
+
+MAX_GEOMETRY_TRIANGLES = 500_000
+"""Most triangles ``/geometry`` sends (about 30 MB of JSON)."""
+MAX_ZONE_POINTS = 1_000_000
+"""Most zone voxels ``/zone`` sends."""
+DEFAULT_ZONE_POINTS = 200_000
+
+
+def obstacle_colour(index: int) -> str:
+    """The colour of the ``index``-th obstacle, shared by the viewer and the snapshot."""
+    return OBSTACLE_COLOURS[index % len(OBSTACLE_COLOURS)]
+
+
+@router.get("/geometry", summary="The obstacles' triangles in world coordinates, the bounds and the grid (for drawing)")
+def geometry(record: SceneDep, registry: RegistryDep) -> Any:
+    scene = registry.run(lambda: registry.scene_of(record))
+    triangles = sum(len(o.faces) for o in scene.obstacles)
+    if triangles > MAX_GEOMETRY_TRIANGLES:
+        raise LimitExceeded(
+            f"the scene has {triangles} triangles, over the {MAX_GEOMETRY_TRIANGLES} /geometry sends; "
+            "use GET /scenes/{id}/snapshot.png to look at it",
+            extra={"parameter": "triangles", "limit": MAX_GEOMETRY_TRIANGLES},
+        )
+    grid = scene.grid(max_voxels=2**62)  # shape and origin only: nothing is allocated
+    obstacles = [
+        {
+            "id": o.id,
+            "weight": o.weight,
+            "colour": obstacle_colour(i),
+            "triangles": len(o.faces),
+            "vertices": o.world_vertices().ravel(),
+            "faces": np.asarray(o.faces).ravel(),
+        }
+        for i, o in enumerate(scene.obstacles)
+    ]
+    body = {
+        "scene_id": record.id,
+        "version": record.version,
+        "name": record.name,
+        "bounds": scene.bounds,
+        "alpha": scene.alpha,
+        "tau": scene.tau,
+        "grid": {"origin": grid.origin, "pitch": grid.pitch, "shape": list(grid.shape)},
+        "query": record.spec.get("query"),
+        "obstacles": obstacles,
+    }
+    return registry.run(lambda: json_safe(body))
+
+
+@router.get("/zone", summary="The medial zone's voxels as flat indices into the grid (sampled evenly when many)")
+def zone(
+    record: SceneDep,
+    registry: RegistryDep,
+    alpha: Annotated[float | None, Query(description="R-function α (default the scene's)")] = None,
+    tau: Annotated[float | None, Query(description="Zone threshold (default the scene's)")] = None,
+    max_points: Annotated[int, Query(ge=1, le=MAX_ZONE_POINTS, description="Most voxels to send")] = DEFAULT_ZONE_POINTS,
+) -> Any:
+    planner, state = registry.planner(record)
+    a = planner.scene.alpha if alpha is None else alpha
+    t = planner.scene.tau if tau is None else tau
+
+    def compute() -> dict[str, Any]:
+        indices = np.flatnonzero(planner.zone(alpha=a, tau=t))
+        stride = max(1, -(-len(indices) // max_points))  # ceil: at most max_points sent
+        grid = planner.grid
+        return {
+            "scene_id": record.id,
+            "version": state.version,
+            "alpha": a,
+            "tau": t,
+            "grid": {"origin": grid.origin, "pitch": grid.pitch, "shape": list(grid.shape)},
+            "voxels": len(indices),
+            "stride": stride,
+            "indices": indices[::stride],
+        }
+
+    return json_safe(registry.run(compute))
+
+
+def _plan_to_draw(store: Store, record: SceneRecord, plan_id: str | None) -> PlanRecord | None:
+    """The plan named, or the newest plan of the current version (None when there is none)."""
+    if plan_id is None:
+        return next((p for p in store.plans(record.id, limit=1000) if p.version == record.version), None)
+    plan = store.plan(record.id, plan_id)
+    if plan is None:
+        raise NotFound(f"scene {record.id!r} has no plan {plan_id!r}", extra={"scene_id": record.id, "plan_id": plan_id})
+    if plan.version != record.version:
+        raise Conflict(
+            f"plan {plan_id!r} was made on version {plan.version}; the scene is now at version {record.version}: "
+            "plan again, or leave out plan to draw the scene alone",
+            extra={"scene_id": record.id, "plan_id": plan_id, "version": record.version},
+        )
+    return plan
+
+
+@router.get(
+    "/snapshot.png",
+    summary="A picture of the scene with a plan (the newest of the current version unless one is named)",
+    responses={200: {"content": {"image/png": {}}}},
+)
+def snapshot(
+    record: SceneDep,
+    registry: RegistryDep,
+    store: StoreDep,
+    plan: Annotated[str | None, Query(max_length=100, description="Plan id (default: the newest of the current version)")] = None,
+    width: Annotated[int, Query(ge=16, le=4096)] = 960,
+    height: Annotated[int, Query(ge=16, le=4096)] = 720,
+    azimuth: Annotated[float, Query(ge=-360, le=360, description="Degrees round z from +x")] = -60.0,
+    elevation: Annotated[float, Query(ge=-90, le=90, description="Degrees above the x–y plane")] = 30.0,
+    voxel_path: Annotated[bool, Query(description="Also draw the raw voxel path")] = False,
+) -> Response:
+    drawn = _plan_to_draw(store, record, plan)
+    scene = registry.run(lambda: registry.scene_of(record))
+    options: dict[str, Any] = {}
+    if drawn is not None:
+        request, result = drawn.request, drawn.result
+        options = {"path": result["path"], "start": request["start"], "goal": request["goal"], "via": request.get("via", [])}
+        if voxel_path:
+            options["voxel_path"] = result["voxel_path"]
+
+    def draw() -> bytes:
+        pixels = render_scene(scene, width=width, height=height, azimuth=azimuth, elevation=elevation, **options)
+        buffer = io.BytesIO()
+        Image.fromarray(pixels, mode="RGB").save(buffer, format="PNG")
+        return buffer.getvalue()
+
+    headers = {"X-Rfvol-Version": str(record.version), "X-Rfvol-Plan": drawn.id if drawn is not None else ""}
+    return Response(registry.run(draw), media_type="image/png", headers=headers)

@@ -1,0 +1,252 @@
+// The viewer page: pick a scene, draw it, plan from the controls, show the answer or the service's error.
+
+import { apiKey, getBlob, getJson, postJson, setApiKey } from "./api.js";
+import { SceneView } from "./scene3d.js";
+import { SlicePanel } from "./slice.js";
+
+const $ = (id) => document.getElementById(id);
+const state = { sceneId: null, scene: null, geometry: null, plan: null, weights: {} };
+
+function say(text, kind = "info") {
+  const box = $("message");
+  box.textContent = text;
+  box.className = text ? kind : "";
+}
+
+function sayError(error) {
+  say(error.message || String(error), "error");
+}
+
+function parsePoint(text, name) {
+  const numbers = text.trim().split(/[\s,;]+/).filter(Boolean).map(Number);
+  if (numbers.length !== 3 || numbers.some((n) => !Number.isFinite(n))) throw new Error(`${name} needs three numbers "x y z", got "${text}"`);
+  return numbers;
+}
+
+function formatPoint(point) {
+  return point ? point.join(" ") : "";
+}
+
+let view;
+try {
+  view = new SceneView($("view3d"), $("tooltip"));
+} catch (error) {
+  say(`This browser cannot draw WebGL (${error.message}); GET /scenes/{id}/snapshot.png gives a picture instead.`, "error");
+}
+const slices = new SlicePanel(
+  { quantity: $("slice-quantity"), axis: $("slice-axis"), index: $("slice-index"), indexValue: $("slice-index-value"), image: $("slice-image"), overlay: $("slice-overlay"), info: $("slice-info") },
+  (axis, coordinate, grid) => view && view.setPlane(axis, coordinate, grid),
+);
+
+function showPlan(plan) {
+  state.plan = plan;
+  const total = plan ? Object.values(plan.timings || {}).reduce((a, b) => a + b, 0) : 0;
+  $("result-length").textContent = plan ? plan.length.toFixed(4) : "–";
+  $("result-length").dataset.value = plan ? String(plan.length) : "";
+  $("result-clearance").textContent = plan ? plan.min_clearance.toFixed(4) : "–";
+  $("result-time").textContent = plan ? `${(total * 1000).toFixed(0)} ms` : "–";
+  $("result-plan").textContent = plan ? `${plan.id} (version ${plan.version})` : "–";
+  $("result-plan").dataset.id = plan ? plan.id : "";
+  if (!view) return;
+  view.setPath(plan ? plan.path : null, plan && $("show-voxel-path").checked ? plan.voxel_path : null, plan ? plan.radius : 0);
+  slices.setPath(plan ? plan.path : []);
+}
+
+function showSites() {
+  if (!view) return;
+  const read = (id) => { try { return parsePoint($(id).value, id); } catch (_) { return null; } };
+  const via = $("via").value.split("\n").filter((l) => l.trim()).map((l) => { try { return parsePoint(l, "via"); } catch (_) { return null; } }).filter(Boolean);
+  view.setSites(read("start"), read("goal"), via, Number($("radius").value) || 0);
+}
+
+function fillControls(query) {
+  if (!query) return;
+  $("start").value = formatPoint(query.start);
+  $("goal").value = formatPoint(query.goal);
+  $("via").value = (query.via || []).map(formatPoint).join("\n");
+  $("radius").value = String(query.radius ?? 0);
+  if (query.mode) $("mode").value = query.mode;
+  $("alpha").value = query.alpha ?? "";
+  for (const [id, value] of Object.entries(query.weights || {})) setWeight(id, value);
+  showSites();
+}
+
+function setWeight(id, value) {
+  const slider = document.querySelector(`#weights input[data-obstacle="${CSS.escape(id)}"]`);
+  if (!slider) return;
+  slider.value = String(Math.log10(value));
+  slider.dispatchEvent(new Event("input"));
+}
+
+function buildWeightsAndLegend(geometry) {
+  const weights = $("weights"), legend = $("legend");
+  weights.replaceChildren();
+  legend.replaceChildren();
+  weights.className = geometry.obstacles.length ? "" : "muted";
+  if (!geometry.obstacles.length) weights.textContent = "no obstacles";
+  for (const obstacle of geometry.obstacles) {
+    const row = document.createElement("label");
+    row.className = "weight-row";
+    const name = document.createElement("span");
+    const value = document.createElement("output");
+    const slider = document.createElement("input");
+    Object.assign(slider, { type: "range", min: "-1", max: "1", step: "0.01", value: String(Math.log10(obstacle.weight)) });
+    slider.dataset.obstacle = obstacle.id;
+    slider.addEventListener("input", () => {
+      const lambda = Number((10 ** Number(slider.value)).toPrecision(3));
+      value.textContent = String(lambda);
+      if (Math.abs(lambda - obstacle.weight) > 1e-9) state.weights[obstacle.id] = lambda;
+      else delete state.weights[obstacle.id];
+    });
+    value.textContent = String(Number(obstacle.weight.toPrecision(3)));
+    name.textContent = obstacle.id;
+    row.append(name, value, slider);
+    weights.append(row);
+    const item = document.createElement("li");
+    item.innerHTML = `<span class="swatch" style="background:${obstacle.colour}"></span>`;
+    item.append(`${obstacle.id} — λ ${Number(obstacle.weight.toPrecision(3))}, ${obstacle.triangles} triangles`);
+    legend.append(item);
+  }
+}
+
+async function latestPlan(sceneId, version) {
+  const plans = await getJson(`/scenes/${encodeURIComponent(sceneId)}/plans?limit=20`);
+  const newest = plans.find((p) => p.version === version);
+  if (!newest) return null;
+  const plan = await getJson(`/scenes/${encodeURIComponent(sceneId)}/plans/${encodeURIComponent(newest.id)}`);
+  return { ...plan, request: newest.request };  // the list carries the request the plan answered
+}
+
+async function waitUntilReady(sceneId) {
+  for (;;) {
+    const scene = await getJson(`/scenes/${encodeURIComponent(sceneId)}`);
+    if (scene.status !== "building") return scene;
+    say(`Scene ${scene.name || sceneId} is building: ${(100 * scene.progress).toFixed(0)}% (${scene.stage})`);
+    await new Promise((resolve) => setTimeout(resolve, 1000));
+  }
+}
+
+// Load (or reload) the chosen scene: geometry, zone, slice and path. After a change through the API the
+// version differs, so the path shown is planned again on the new version with the current controls.
+async function loadScene({ refresh = false } = {}) {
+  const sceneId = state.sceneId;
+  if (!sceneId) return;
+  const previousVersion = state.scene ? state.scene.version : null;
+  say(refresh ? "Refreshing…" : "Loading…");
+  const geometry = await getJson(`/scenes/${encodeURIComponent(sceneId)}/geometry`);
+  state.geometry = geometry;
+  state.weights = {};
+  buildWeightsAndLegend(geometry);
+  if (view) view.setGeometry(geometry, { keepCamera: refresh });
+  const scene = await waitUntilReady(sceneId);
+  state.scene = scene;
+  $("scene-info").textContent = `${scene.name || scene.id} · version ${scene.version} · ${scene.shape.join("×")} voxels, pitch ${scene.pitch.toPrecision(4)} · ${scene.status}`;
+  if (scene.status === "failed") { say(`The scene failed to build: ${scene.error}`, "error"); return; }
+  slices.setScene(sceneId, geometry.grid);
+  const zone = await getJson(`/scenes/${encodeURIComponent(sceneId)}/zone`);
+  if (view) view.setZone(zone);
+  await slices.load();
+  const plan = await latestPlan(sceneId, scene.version);
+  if (!refresh || (!plan && !$("start").value)) {
+    const stored = plan ? plan.request : geometry.query;
+    fillControls(stored);
+  }
+  showSites();
+  if (plan) {
+    showPlan(plan);
+    say(`Showing plan ${plan.id}. ${zone.voxels} zone voxels${zone.stride > 1 ? ` (every ${zone.stride}th drawn)` : ""}.`);
+  } else if (refresh && previousVersion !== scene.version && $("start").value && $("goal").value) {
+    await planFromControls();
+  } else {
+    showPlan(null);
+    const next = $("start").value && $("goal").value ? "Plan to see a path." : "Enter a start and a goal, then Plan.";
+    say(`${zone.voxels} zone voxels${zone.stride > 1 ? ` (every ${zone.stride}th drawn)` : ""}. ${next}`);
+  }
+}
+
+function requestFromControls() {
+  const body = {
+    start: parsePoint($("start").value, "start"),
+    goal: parsePoint($("goal").value, "goal"),
+    via: $("via").value.split("\n").filter((l) => l.trim()).map((l) => parsePoint(l, "via")),
+    radius: Number($("radius").value || 0),
+    mode: $("mode").value,
+  };
+  if ($("alpha").value !== "") body.alpha = Number($("alpha").value);
+  if (Object.keys(state.weights).length) body.weights = { ...state.weights };
+  return body;
+}
+
+async function planFromControls() {
+  if (!state.sceneId) { say("Choose a scene first.", "error"); return; }
+  let body;
+  try { body = requestFromControls(); } catch (error) { sayError(error); return; }
+  showSites();
+  say("Planning…");
+  $("plan-button").disabled = true;
+  const started = performance.now();
+  try {
+    const plan = await postJson(`/scenes/${encodeURIComponent(state.sceneId)}/plans`, body);
+    showPlan(plan);
+    say(`Planned in ${(performance.now() - started).toFixed(0)} ms (round trip).`);
+  } catch (error) {
+    showPlan(null);
+    sayError(error);
+  } finally {
+    $("plan-button").disabled = false;
+  }
+}
+
+async function snapshot() {
+  if (!state.sceneId) { say("Choose a scene first.", "error"); return; }
+  const query = new URLSearchParams({ voxel_path: String($("show-voxel-path").checked) });
+  if (state.plan) query.set("plan", state.plan.id);
+  if (view) {
+    const { azimuth, elevation } = view.viewAngles();
+    query.set("azimuth", azimuth.toFixed(2));
+    query.set("elevation", elevation.toFixed(2));
+  }
+  const { blob } = await getBlob(`/scenes/${encodeURIComponent(state.sceneId)}/snapshot.png?${query}`);
+  const link = document.createElement("a");
+  link.href = URL.createObjectURL(blob);
+  link.download = `${state.sceneId}-v${state.scene.version}.png`;
+  link.click();
+  setTimeout(() => URL.revokeObjectURL(link.href), 10000);
+}
+
+async function listScenes() {
+  const select = $("scene-select");
+  const scenes = await getJson("/scenes");
+  for (const scene of scenes) {
+    const option = document.createElement("option");
+    option.value = scene.id;
+    option.textContent = `${scene.name || scene.id} (${scene.status})`;
+    select.append(option);
+  }
+  if (state.sceneId) select.value = state.sceneId;
+}
+
+function guard(work) {
+  return (...args) => work(...args).catch(sayError);
+}
+
+$("api-key").value = apiKey();
+$("api-key").addEventListener("change", guard(async () => { setApiKey($("api-key").value); await listScenes(); await loadScene(); }));
+$("scene-select").addEventListener("change", guard(async () => {
+  state.sceneId = $("scene-select").value || null;
+  state.scene = null;
+  const url = new URL(window.location);
+  url.searchParams.set("scene", state.sceneId || "");
+  history.replaceState(null, "", url);
+  await loadScene();
+}));
+$("plan-button").addEventListener("click", guard(planFromControls));
+$("refresh-button").addEventListener("click", guard(() => loadScene({ refresh: true })));
+$("snapshot-button").addEventListener("click", guard(snapshot));
+for (const id of ["start", "goal", "via", "radius"]) $(id).addEventListener("change", showSites);
+$("show-zone").addEventListener("change", () => view && view.show("zone", $("show-zone").checked));
+$("show-plane").addEventListener("change", () => view && view.show("plane", $("show-plane").checked));
+$("show-voxel-path").addEventListener("change", () => showPlan(state.plan));
+
+state.sceneId = new URLSearchParams(window.location.search).get("scene") || null;
+guard(async () => { await listScenes(); await loadScene(); })().finally(() => { document.body.dataset.ready = "true"; });
