@@ -248,6 +248,13 @@ class Store:
         rows = self._read("SELECT * FROM plans WHERE id = ? AND scene_id = ?", (plan_id, scene_id))
         return _plan(rows[0]) if rows else None
 
+    def latest_plan(self, scene_id: str, version: int) -> PlanRecord | None:
+        """The newest plan of one version of a scene, or None."""
+        rows = self._read(
+            "SELECT * FROM plans WHERE scene_id = ? AND version = ? ORDER BY created DESC, id LIMIT 1", (scene_id, version)
+        )
+        return _plan(rows[0]) if rows else None
+
     def plans(self, scene_id: str, *, limit: int = 100) -> list[PlanRecord]:
         """The latest ``limit`` plans of a scene, newest first."""
         rows = self._read("SELECT * FROM plans WHERE scene_id = ? ORDER BY created DESC, id LIMIT ?", (scene_id, limit))

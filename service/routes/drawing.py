@@ -12,10 +12,12 @@ from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Query
-from fastapi.responses import Response
+from fastapi.responses import JSONResponse, Response
 from PIL import Image
 
 from rfvol.render import OBSTACLE_COLOURS, render_scene
+from rfvol.rfunctions import check_alpha
+from rfvol.scene import check_tau
 from service.deps import RegistryDep, SceneDep, StoreDep
 from service.problems import Conflict, LimitExceeded, NotFound
 from service.schemas import json_safe
@@ -46,29 +48,33 @@ def geometry(record: SceneDep, registry: RegistryDep) -> Any:
             extra={"parameter": "triangles", "limit": MAX_GEOMETRY_TRIANGLES},
         )
     grid = scene.grid(max_voxels=2**62)  # shape and origin only: nothing is allocated
-    obstacles = [
-        {
-            "id": o.id,
-            "weight": o.weight,
-            "colour": obstacle_colour(i),
-            "triangles": len(o.faces),
-            "vertices": o.world_vertices().ravel(),
-            "faces": np.asarray(o.faces).ravel(),
+
+    def body() -> dict[str, Any]:
+        # the coordinates are finite (the scene loaded), so plain lists: no per-number walk
+        obstacles = [
+            {
+                "id": o.id,
+                "weight": o.weight,
+                "colour": obstacle_colour(i),
+                "triangles": len(o.faces),
+                "vertices": o.world_vertices().ravel().tolist(),
+                "faces": np.asarray(o.faces).ravel().tolist(),
+            }
+            for i, o in enumerate(scene.obstacles)
+        ]
+        return {
+            "scene_id": record.id,
+            "version": record.version,
+            "name": record.name,
+            "bounds": scene.bounds.tolist(),
+            "alpha": scene.alpha,
+            "tau": scene.tau,
+            "grid": {"origin": grid.origin.tolist(), "pitch": grid.pitch, "shape": list(grid.shape)},
+            "query": json_safe(record.spec.get("query")),
+            "obstacles": obstacles,
         }
-        for i, o in enumerate(scene.obstacles)
-    ]
-    body = {
-        "scene_id": record.id,
-        "version": record.version,
-        "name": record.name,
-        "bounds": scene.bounds,
-        "alpha": scene.alpha,
-        "tau": scene.tau,
-        "grid": {"origin": grid.origin, "pitch": grid.pitch, "shape": list(grid.shape)},
-        "query": record.spec.get("query"),
-        "obstacles": obstacles,
-    }
-    return registry.run(lambda: json_safe(body))
+
+    return JSONResponse(registry.run(body))
 
 
 @router.get("/zone", summary="The medial zone's voxels as flat indices into the grid (sampled evenly when many)")
@@ -80,11 +86,12 @@ def zone(
     max_points: Annotated[int, Query(ge=1, le=MAX_ZONE_POINTS, description="Most voxels to send")] = DEFAULT_ZONE_POINTS,
 ) -> Any:
     planner, state = registry.planner(record)
-    a = planner.scene.alpha if alpha is None else alpha
-    t = planner.scene.tau if tau is None else tau
+    a = check_alpha(planner.scene.alpha if alpha is None else alpha)
+    t = check_tau(planner.scene.tau if tau is None else tau)
 
     def compute() -> dict[str, Any]:
-        indices = np.flatnonzero(planner.zone(alpha=a, tau=t))
+        # the zone's free voxels, as the zone slice shows them
+        indices = np.flatnonzero(planner.zone(alpha=a, tau=t) & planner.region(0.0))
         stride = max(1, -(-len(indices) // max_points))  # ceil: at most max_points sent
         grid = planner.grid
         return {
@@ -95,16 +102,18 @@ def zone(
             "grid": {"origin": grid.origin, "pitch": grid.pitch, "shape": list(grid.shape)},
             "voxels": len(indices),
             "stride": stride,
-            "indices": indices[::stride],
+            "indices": indices[::stride].tolist(),
         }
 
-    return json_safe(registry.run(compute))
+    return JSONResponse(json_safe(registry.run(compute)))
 
 
 def _plan_to_draw(store: Store, record: SceneRecord, plan_id: str | None) -> PlanRecord | None:
-    """The plan named, or the newest plan of the current version (None when there is none)."""
+    """The plan named, the newest plan of the current version by default, or none for ``plan=none``."""
+    if plan_id == "none":
+        return None
     if plan_id is None:
-        return next((p for p in store.plans(record.id, limit=1000) if p.version == record.version), None)
+        return store.latest_plan(record.id, record.version)
     plan = store.plan(record.id, plan_id)
     if plan is None:
         raise NotFound(f"scene {record.id!r} has no plan {plan_id!r}", extra={"scene_id": record.id, "plan_id": plan_id})
@@ -126,7 +135,9 @@ def snapshot(
     record: SceneDep,
     registry: RegistryDep,
     store: StoreDep,
-    plan: Annotated[str | None, Query(max_length=100, description="Plan id (default: the newest of the current version)")] = None,
+    plan: Annotated[
+        str | None, Query(max_length=100, description="Plan id (default: the newest of the current version; none: the scene alone)")
+    ] = None,
     width: Annotated[int, Query(ge=16, le=4096)] = 960,
     height: Annotated[int, Query(ge=16, le=4096)] = 720,
     azimuth: Annotated[float, Query(ge=-360, le=360, description="Degrees round z from +x")] = -60.0,

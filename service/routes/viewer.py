@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 from typing import Annotated
+from urllib.parse import quote
 
 from fastapi import APIRouter, FastAPI
 from fastapi import Path as PathParam
@@ -23,7 +24,11 @@ VIEWER_DIR = Path(__file__).resolve().parent.parent / "viewer"
 """The viewer's page, scripts and npm manifest."""
 THREE_DIR = VIEWER_DIR / "node_modules" / "three"
 """The npm package three, installed by the set-up."""
-_NEEDED = (THREE_DIR / "build" / "three.module.js", THREE_DIR / "examples" / "jsm" / "controls" / "OrbitControls.js")
+_NEEDED = (
+    VIEWER_DIR / "static" / "index.html",
+    THREE_DIR / "build" / "three.module.js",
+    THREE_DIR / "examples" / "jsm" / "controls" / "OrbitControls.js",
+)
 
 router = APIRouter(tags=["viewer"])
 
@@ -53,11 +58,11 @@ def viewer_page() -> Response:
 
 @router.get("/scenes/{scene_id}/view", summary="Open a scene in the viewer (redirects to /viewer?scene=ID)")
 def view_scene(scene_id: Annotated[str, PathParam(max_length=100)]) -> RedirectResponse:
-    return RedirectResponse(f"/viewer?scene={scene_id}", status_code=307)
+    return RedirectResponse(f"/viewer?scene={quote(scene_id, safe='')}", status_code=307)
 
 
 def mount_assets(app: FastAPI) -> None:
     """Serve the page's own scripts and the parts of three.js it imports."""
-    app.mount("/viewer/static", StaticFiles(directory=VIEWER_DIR / "static"), name="viewer-static")
+    app.mount("/viewer/static", StaticFiles(directory=VIEWER_DIR / "static", check_dir=False), name="viewer-static")
     for part in ("build", "examples/jsm"):
         app.mount(f"/viewer/vendor/three/{part}", StaticFiles(directory=THREE_DIR / part, check_dir=False), name=f"three-{part}")

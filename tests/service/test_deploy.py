@@ -24,7 +24,7 @@ def _joined(text: str) -> str:
 
 def _apt_packages(text: str) -> set[str]:
     found = set()
-    for match in re.finditer(r"apt-get install (-y [^\n&;\"]*)", _joined(text)):
+    for match in re.finditer(r"apt-get install (-y [^\n&;|\"]*)", _joined(text)):
         found |= {w for w in shlex.split(match.group(1)) if not w.startswith("-") and "$" not in w}
     return found
 

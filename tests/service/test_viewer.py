@@ -18,7 +18,7 @@ from PIL import Image
 from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, make_settings, spec_meshes
 
 from rfvol import Planner
-from rfvol.render import OBSTACLE_COLOURS, PATH_COLOUR
+from rfvol.render import GOAL_COLOUR, OBSTACLE_COLOURS, PATH_COLOUR, project
 from service.app import create_app
 from service.routes import drawing, viewer
 
@@ -35,8 +35,15 @@ def _picture(content: bytes) -> np.ndarray:
     return np.asarray(picture.convert("RGB")).astype(int)
 
 
-def _count(pixels: np.ndarray, colour: str, tolerance: int = 0) -> int:
-    return int(np.all(np.abs(pixels - _rgb(colour)) <= tolerance, axis=-1).sum())
+def _count(pixels: np.ndarray, colour: str, tolerance: int = 0, *, away_from: list[float] | None = None, bounds: list | None = None) -> int:
+    """Pixels of ``colour``; with ``away_from``, only those more than 10 px from where that point is drawn."""
+    hits = np.all(np.abs(pixels - _rgb(colour)) <= tolerance, axis=-1)
+    if away_from is not None:
+        height, width = hits.shape
+        column, row = project([away_from], np.asarray(bounds, dtype=float), width=width, height=height)[0]
+        rows, columns = np.indices(hits.shape)
+        hits &= np.hypot(rows + 0.5 - row, columns + 0.5 - column) > 10
+    return int(hits.sum())
 
 
 # ------------------------------------------------------------------ the page
@@ -75,6 +82,9 @@ def test_scene_view_redirects_to_the_viewer(client: TestClient, slot_scene: dict
     response = client.get(f"/scenes/{slot_scene['id']}/view", follow_redirects=False)
     assert response.status_code == 307
     assert response.headers["location"] == f"/viewer?scene={slot_scene['id']}"
+    # an id is quoted into the query, so it cannot add parameters of its own
+    odd = client.get("/scenes/a%26x%3D1/view", follow_redirects=False)
+    assert odd.headers["location"] == "/viewer?scene=a%26x%3D1"
 
 
 def test_the_page_needs_no_key_but_its_data_does(tmp_path: Path) -> None:
@@ -137,7 +147,7 @@ def test_zone_indices_are_the_planners_zone(client: TestClient, slot_scene: dict
     planner = Planner(library_slot_scene(40))
     for params, alpha in (({}, planner.scene.alpha), ({"alpha": 0.7}, 0.7)):
         body = client.get(f"/scenes/{slot_scene['id']}/zone", params=params).json()
-        expected = np.flatnonzero(planner.zone(alpha=alpha, tau=planner.scene.tau))
+        expected = np.flatnonzero(planner.zone(alpha=alpha, tau=planner.scene.tau) & planner.region(0.0))
         assert body["alpha"] == alpha and body["tau"] == planner.scene.tau
         assert body["voxels"] == len(expected) > 0 and body["stride"] == 1
         assert body["indices"] == expected.tolist()
@@ -152,7 +162,9 @@ def test_zone_is_sampled_evenly_under_max_points(client: TestClient, slot_scene:
     assert body["indices"] == full["indices"][:: body["stride"]]
 
 
-@pytest.mark.parametrize(("params", "parameter"), [({"max_points": 0}, "max_points"), ({"tau": -1}, "tau"), ({"alpha": 2}, "alpha")])
+@pytest.mark.parametrize(
+    ("params", "parameter"), [({"max_points": 0}, "max_points"), ({"tau": -1}, "tau"), ({"tau": "inf"}, "tau"), ({"alpha": 2}, "alpha")]
+)
 def test_zone_parameters_are_checked(client: TestClient, slot_scene: dict, params: dict, parameter: str) -> None:
     response = client.get(f"/scenes/{slot_scene['id']}/zone", params=params)
     assert response.status_code == 422
@@ -172,9 +184,13 @@ def test_snapshot_draws_the_newest_plan_of_the_current_version(client: TestClien
     plan = client.post(f"/scenes/{slot_scene['id']}/plans", json=SLOT_QUERY).json()
     drawn = client.get(url, params={"width": 200, "height": 120})
     assert drawn.headers["x-rfvol-plan"] == plan["id"] and drawn.headers["x-rfvol-version"] == "1"
-    assert _count(_picture(drawn.content), PATH_COLOUR, 10) > 50
+    # the path's colour away from the goal's disc (drawn in the same red): the path itself
+    assert GOAL_COLOUR == PATH_COLOUR
+    assert _count(_picture(drawn.content), PATH_COLOUR, 10, away_from=SLOT_QUERY["goal"], bounds=SLOT_SPEC["bounds"]) > 50
     named = client.get(url, params={"width": 200, "height": 120, "plan": plan["id"]})
     assert named.content == drawn.content
+    alone = client.get(url, params={"width": 200, "height": 120, "plan": "none"})
+    assert alone.headers["x-rfvol-plan"] == "" and alone.content == empty.content
 
 
 def test_snapshot_of_an_old_version_or_unknown_plan_is_refused(client: TestClient, slot_scene: dict) -> None:

@@ -21,16 +21,19 @@ export function crossings(path, axis, coordinate) {
 }
 
 export class SlicePanel {
-  constructor(elements, onPlaneChange) {
+  constructor(elements, onPlaneChange, onError) {
     this.el = elements;
     this.onPlaneChange = onPlaneChange;
     this.grid = null;
     this.sceneId = null;
     this.path = [];
     this.pending = 0;
-    for (const name of ["quantity", "axis"]) this.el[name].addEventListener("change", () => { this.resetIndex(); this.load(); });
+    this.onError = onError;
+    const reload = () => this.load().catch(this.onError);
+    this.el.quantity.addEventListener("change", reload);
+    this.el.axis.addEventListener("change", () => { this.resetIndex(); reload(); });
     this.el.index.addEventListener("input", () => { this.el.indexValue.textContent = this.el.index.value; this.planeChanged(); });
-    this.el.index.addEventListener("change", () => this.load());
+    this.el.index.addEventListener("change", reload);
   }
 
   axis() { return this.el.axis.value; }
@@ -78,8 +81,13 @@ export class SlicePanel {
     this.scale = scale;
     this.inPlane = inPlane;
     this.size = [nu, nv];
-    await new Promise((resolve) => { this.el.image.onload = resolve; this.el.image.src = URL.createObjectURL(blob); });
-    this.drawCrossings();
+    await new Promise((resolve) => {
+      // settles on the next load or error of the picture, whichever load asked for it
+      this.el.image.addEventListener("load", resolve, { once: true });
+      this.el.image.addEventListener("error", resolve, { once: true });
+      this.el.image.src = URL.createObjectURL(blob);
+    });
+    if (ticket === this.pending) this.drawCrossings();
   }
 
   // Mark where the path crosses the layer: picture column u to the right, v upwards, voxel centres at half pixels.

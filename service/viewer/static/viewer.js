@@ -36,11 +36,12 @@ try {
 const slices = new SlicePanel(
   { quantity: $("slice-quantity"), axis: $("slice-axis"), index: $("slice-index"), indexValue: $("slice-index-value"), image: $("slice-image"), overlay: $("slice-overlay"), info: $("slice-info") },
   (axis, coordinate, grid) => view && view.setPlane(axis, coordinate, grid),
+  sayError,
 );
 
 function showPlan(plan) {
   state.plan = plan;
-  const total = plan ? Object.values(plan.timings || {}).reduce((a, b) => a + b, 0) : 0;
+  const total = plan && plan.timings ? plan.timings.total ?? 0 : 0;
   $("result-length").textContent = plan ? plan.length.toFixed(4) : "–";
   $("result-length").dataset.value = plan ? String(plan.length) : "";
   $("result-clearance").textContent = plan ? plan.min_clearance.toFixed(4) : "–";
@@ -67,23 +68,33 @@ function fillControls(query) {
   $("radius").value = String(query.radius ?? 0);
   if (query.mode) $("mode").value = query.mode;
   $("alpha").value = query.alpha ?? "";
-  for (const [id, value] of Object.entries(query.weights || {})) setWeight(id, value);
+  for (const [id, value] of Object.entries(query.weights || {})) setWeight(id, Number(value));
   showSites();
 }
 
+// λ per obstacle: the number is kept as given (a stored plan may use any λ); the slider moves it on a log scale.
 function setWeight(id, value) {
   const slider = document.querySelector(`#weights input[data-obstacle="${CSS.escape(id)}"]`);
   if (!slider) return;
   slider.value = String(Math.log10(value));
-  slider.dispatchEvent(new Event("input"));
+  showWeight(id, value);
 }
 
-function buildWeightsAndLegend(geometry) {
+function showWeight(id, value) {
+  const obstacle = state.geometry.obstacles.find((o) => o.id === id);
+  if (obstacle && Math.abs(value - obstacle.weight) <= 1e-12 * obstacle.weight) delete state.weights[id];
+  else state.weights[id] = value;
+  const output = document.querySelector(`#weights output[data-obstacle="${CSS.escape(id)}"]`);
+  if (output) output.textContent = String(Number(value.toPrecision(4)));
+}
+
+function buildWeightsAndLegend(geometry, kept) {
   const weights = $("weights"), legend = $("legend");
   weights.replaceChildren();
   legend.replaceChildren();
   weights.className = geometry.obstacles.length ? "" : "muted";
   if (!geometry.obstacles.length) weights.textContent = "no obstacles";
+  state.weights = {};
   for (const obstacle of geometry.obstacles) {
     const row = document.createElement("label");
     row.className = "weight-row";
@@ -91,20 +102,18 @@ function buildWeightsAndLegend(geometry) {
     const value = document.createElement("output");
     const slider = document.createElement("input");
     Object.assign(slider, { type: "range", min: "-1", max: "1", step: "0.01", value: String(Math.log10(obstacle.weight)) });
-    slider.dataset.obstacle = obstacle.id;
-    slider.addEventListener("input", () => {
-      const lambda = Number((10 ** Number(slider.value)).toPrecision(3));
-      value.textContent = String(lambda);
-      if (Math.abs(lambda - obstacle.weight) > 1e-9) state.weights[obstacle.id] = lambda;
-      else delete state.weights[obstacle.id];
-    });
-    value.textContent = String(Number(obstacle.weight.toPrecision(3)));
+    slider.dataset.obstacle = value.dataset.obstacle = obstacle.id;
+    slider.addEventListener("input", () => showWeight(obstacle.id, Number((10 ** Number(slider.value)).toPrecision(3))));
     name.textContent = obstacle.id;
     row.append(name, value, slider);
     weights.append(row);
+    showWeight(obstacle.id, kept && obstacle.id in kept ? kept[obstacle.id] : obstacle.weight);
+    if (kept && obstacle.id in kept) slider.value = String(Math.log10(kept[obstacle.id]));
     const item = document.createElement("li");
-    item.innerHTML = `<span class="swatch" style="background:${obstacle.colour}"></span>`;
-    item.append(`${obstacle.id} — λ ${Number(obstacle.weight.toPrecision(3))}, ${obstacle.triangles} triangles`);
+    const swatch = document.createElement("span");
+    swatch.className = "swatch";
+    swatch.style.background = obstacle.colour;
+    item.append(swatch, `${obstacle.id} — λ ${Number(obstacle.weight.toPrecision(3))}, ${obstacle.triangles} triangles`);
     legend.append(item);
   }
 }
@@ -117,12 +126,29 @@ async function latestPlan(sceneId, version) {
   return { ...plan, request: newest.request };  // the list carries the request the plan answered
 }
 
-async function waitUntilReady(sceneId) {
+const sleep = (ms) => new Promise((resolve) => setTimeout(resolve, ms));
+let loading = 0;  // each load takes a ticket; a load that is no longer the newest stops drawing
+
+class Superseded extends Error {}
+
+function current(ticket) {
+  if (ticket !== loading) throw new Superseded();
+}
+
+// The zone, once the scene's fields are in memory: a 409 says it is building (or being rebuilt after
+// eviction or a restart; asking starts that), so ask again until it is ready or has failed.
+async function zoneWhenReady(sceneId, ticket) {
   for (;;) {
-    const scene = await getJson(`/scenes/${encodeURIComponent(sceneId)}`);
-    if (scene.status !== "building") return scene;
-    say(`Scene ${scene.name || sceneId} is building: ${(100 * scene.progress).toFixed(0)}% (${scene.stage})`);
-    await new Promise((resolve) => setTimeout(resolve, 1000));
+    try {
+      return await getJson(`/scenes/${encodeURIComponent(sceneId)}/zone`);
+    } catch (error) {
+      const body = error.body || {};
+      if (error.status !== 409 || body.kind !== "scene_not_ready" || body.scene_status !== "building") throw error;
+      current(ticket);
+      say(`The scene is building: ${(100 * (body.progress || 0)).toFixed(0)}%`);
+      await sleep(1000);
+      current(ticket);
+    }
   }
 }
 
@@ -131,36 +157,39 @@ async function waitUntilReady(sceneId) {
 async function loadScene({ refresh = false } = {}) {
   const sceneId = state.sceneId;
   if (!sceneId) return;
-  const previousVersion = state.scene ? state.scene.version : null;
-  say(refresh ? "Refreshing…" : "Loading…");
-  const geometry = await getJson(`/scenes/${encodeURIComponent(sceneId)}/geometry`);
-  state.geometry = geometry;
-  state.weights = {};
-  buildWeightsAndLegend(geometry);
-  if (view) view.setGeometry(geometry, { keepCamera: refresh });
-  const scene = await waitUntilReady(sceneId);
-  state.scene = scene;
-  $("scene-info").textContent = `${scene.name || scene.id} · version ${scene.version} · ${scene.shape.join("×")} voxels, pitch ${scene.pitch.toPrecision(4)} · ${scene.status}`;
-  if (scene.status === "failed") { say(`The scene failed to build: ${scene.error}`, "error"); return; }
-  slices.setScene(sceneId, geometry.grid);
-  const zone = await getJson(`/scenes/${encodeURIComponent(sceneId)}/zone`);
-  if (view) view.setZone(zone);
-  await slices.load();
-  const plan = await latestPlan(sceneId, scene.version);
-  if (!refresh || (!plan && !$("start").value)) {
-    const stored = plan ? plan.request : geometry.query;
-    fillControls(stored);
-  }
-  showSites();
-  if (plan) {
-    showPlan(plan);
-    say(`Showing plan ${plan.id}. ${zone.voxels} zone voxels${zone.stride > 1 ? ` (every ${zone.stride}th drawn)` : ""}.`);
-  } else if (refresh && previousVersion !== scene.version && $("start").value && $("goal").value) {
-    await planFromControls();
-  } else {
-    showPlan(null);
-    const next = $("start").value && $("goal").value ? "Plan to see a path." : "Enter a start and a goal, then Plan.";
-    say(`${zone.voxels} zone voxels${zone.stride > 1 ? ` (every ${zone.stride}th drawn)` : ""}. ${next}`);
+  const ticket = ++loading;
+  try {
+    const previousVersion = state.scene ? state.scene.version : null;
+    say(refresh ? "Refreshing…" : "Loading…");
+    const geometry = await getJson(`/scenes/${encodeURIComponent(sceneId)}/geometry`);
+    current(ticket);
+    state.geometry = geometry;
+    buildWeightsAndLegend(geometry, refresh ? { ...state.weights } : null);
+    if (view) view.setGeometry(geometry, { keepCamera: refresh });
+    const zone = await zoneWhenReady(sceneId, ticket);
+    const scene = await getJson(`/scenes/${encodeURIComponent(sceneId)}`);
+    current(ticket);
+    state.scene = scene;
+    $("scene-info").textContent = `${scene.name || scene.id} · version ${scene.version} · ${scene.shape.join("×")} voxels, pitch ${scene.pitch.toPrecision(4)} · ${scene.status}`;
+    if (view) view.setZone(zone);
+    slices.setScene(sceneId, geometry.grid);
+    await slices.load().catch(sayError);
+    const plan = await latestPlan(sceneId, scene.version);
+    current(ticket);
+    if (!refresh || (!plan && !$("start").value)) fillControls(plan ? plan.request : geometry.query);
+    showSites();
+    const drawn = `${zone.voxels} zone voxels${zone.stride > 1 ? ` (every ${zone.stride}th drawn)` : ""}.`;
+    if (plan) {
+      showPlan(plan);
+      say(`Showing plan ${plan.id}. ${drawn}`);
+    } else if (refresh && previousVersion !== scene.version && $("start").value && $("goal").value) {
+      await planFromControls();
+    } else {
+      showPlan(null);
+      say(`${drawn} ${$("start").value && $("goal").value ? "Plan to see a path." : "Enter a start and a goal, then Plan."}`);
+    }
+  } catch (error) {
+    if (!(error instanceof Superseded)) throw error;
   }
 }
 
@@ -198,9 +227,8 @@ async function planFromControls() {
 }
 
 async function snapshot() {
-  if (!state.sceneId) { say("Choose a scene first.", "error"); return; }
-  const query = new URLSearchParams({ voxel_path: String($("show-voxel-path").checked) });
-  if (state.plan) query.set("plan", state.plan.id);
+  if (!state.sceneId || !state.scene) { say("Choose a scene and wait until it is drawn.", "error"); return; }
+  const query = new URLSearchParams({ voxel_path: String($("show-voxel-path").checked), plan: state.plan ? state.plan.id : "none" });
   if (view) {
     const { azimuth, elevation } = view.viewAngles();
     query.set("azimuth", azimuth.toFixed(2));
@@ -217,6 +245,7 @@ async function snapshot() {
 async function listScenes() {
   const select = $("scene-select");
   const scenes = await getJson("/scenes");
+  select.replaceChildren(select.options[0]);
   for (const scene of scenes) {
     const option = document.createElement("option");
     option.value = scene.id;
