@@ -86,7 +86,7 @@ def _run_scene(entry: dict[str, Any], resolution: int, repeat: int) -> dict[str,
     )
     bounds = np.asarray(entry["bounds"], dtype=float)
     scene = Scene(bounds=bounds, resolution=resolution, obstacles=(obstacle,))
-    from rfvol.search import compile_kernels
+    from rfvol.kernels import compile_kernels
 
     compile_kernels()  # the compiled code is not the scene's memory
     check_path(np.array([entry["start"], entry["start"]]), world, bounds, 0.0)  # nor the checker's tree

@@ -25,8 +25,8 @@ COPY --from=viewer /viewer/node_modules ./service/viewer/node_modules
 # editable, as in .ci/setup: the service finds the bundled meshes/ beside its package
 RUN python -m pip install --no-cache-dir --upgrade pip \
  && python -m pip install --no-cache-dir -e '.[service]'
-# compile the search kernel into numba's cache beside the package, so no container compiles it again
-RUN python -c "from rfvol.search import compile_kernels; compile_kernels()"
+# compile the numba kernels into their cache beside the package, so no container compiles them again
+RUN python -c "from rfvol.kernels import compile_kernels; compile_kernels()"
 
 RUN mkdir /data && chown rfvol:rfvol /data
 USER rfvol

@@ -24,6 +24,7 @@ from scipy import ndimage
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.grid import Grid, check_points, index_box
+from rfvol.lattice import BLOCK, GROUP, grouped_distance, lattice_distance
 from rfvol.rfunctions import check_alpha, fold_and
 from rfvol.scene import Obstacle, check_weight
 
@@ -153,6 +154,8 @@ class SceneFields:
         self.backend = backend
         self.obstacles: dict[str, Obstacle] = {o.id: o for o in sorted(obstacles, key=lambda o: o.id)}
         self.meshes: dict[str, MeshDistance] = {}
+        self.culled: dict[str, bool] = {}
+        """Per obstacle: its distances come from the block-culled kernel (rfvol.lattice), else point by point."""
         self.distances: dict[str, NDArray[np.float32]] = {}
         self.provenance: dict[str, str] = {}
         self.exact: dict[str, NDArray[np.bool_] | None] = {}
@@ -171,6 +174,7 @@ class SceneFields:
             self.exact[obstacle.id] = None
             if before is not None and previous is not None and _same_geometry(before, obstacle):
                 self.meshes[obstacle.id] = previous.meshes[obstacle.id]
+                self.culled[obstacle.id] = previous.culled[obstacle.id]  # as its first build chose: the same values
                 carried_before = previous.exact.get(obstacle.id) is not None
                 if np.array_equal(before.transform, obstacle.transform) and (band is not None or not carried_before):
                     self.distances[obstacle.id] = previous.distances[obstacle.id]
@@ -266,7 +270,9 @@ class SceneFields:
         """Exact distances of obstacle ``oid`` at the voxels ``where`` into ``field``, which becomes its field."""
         ijk = np.argwhere(where)
         if len(ijk):
-            field[tuple(ijk.T)] = self.meshes[oid].distance(self.obstacles[oid].to_local(self.grid.centres(ijk)))
+            mesh, points = self.meshes[oid], self.obstacles[oid].to_local(self.grid.centres(ijk))
+            # the same value at a voxel as a full build gives it (rfvol.lattice)
+            field[tuple(ijk.T)] = grouped_distance(mesh, points, ijk) if self.culled[oid] else mesh.distance(points)
         field.flags.writeable = False
         self.distances[oid] = field
 
@@ -278,9 +284,24 @@ class SceneFields:
     def _distance_grid(self, obstacle: Obstacle, report: Callable[[float], None]) -> NDArray[np.float32]:
         field = np.empty(self.grid.shape, dtype=np.float32)
         mesh = self.meshes[obstacle.id]
-        for start, stop in self.grid.slabs():
+        layer = self.grid.shape[1:]
+        # exact, with triangles culled per block of voxels (rfvol.lattice) where it pays: open3d's own
+        # query for the reference backend, and for a mesh whose first slab is mostly crowded blocks
+        deciding = obstacle.id not in self.culled  # a mesh kept from an earlier version keeps its choice
+        culled = self.culled.setdefault(obstacle.id, mesh.backend == "open3d")
+        # slabs at least a parent of blocks thick
+        for start, stop in self.grid.slabs(max(1 << 18, BLOCK * GROUP * layer[0] * layer[1])):
             points = obstacle.to_local(self.grid.slab_points(start, stop))
-            field[start:stop] = mesh.distance(points).reshape(stop - start, *self.grid.shape[1:])
+            if culled:
+                counts: dict[str, int] = {}
+                field[start:stop] = lattice_distance(mesh, points.reshape(stop - start, *layer, 3), counts=counts)
+                if deciding:
+                    culled = self.culled[obstacle.id] = counts["crowded"] <= counts["points"] // 2
+                    deciding = False
+                if not culled:  # every voxel of the obstacle from one method, so re-queries match the build
+                    field[start:stop] = mesh.distance(points).reshape(stop - start, *layer)
+            else:
+                field[start:stop] = mesh.distance(points).reshape(stop - start, *layer)
             report(stop / self.grid.shape[0])
         field.flags.writeable = False  # shared with later versions of the scene
         return field

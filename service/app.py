@@ -15,7 +15,7 @@ from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
 import rfvol
-from rfvol.search import compile_kernels
+from rfvol.kernels import compile_kernels
 from service.config import Settings
 from service.deps import require_api_key
 from service.limits import BodyLimit

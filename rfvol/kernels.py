@@ -1,0 +1,25 @@
+"""Compile every numba kernel now (or load it from numba's disk cache), not on first use.
+
+The service calls :func:`compile_kernels` at start-up and the Docker image at
+build time, so no request waits for the compiler: the culled distance queries
+of a scene build (:mod:`rfvol.lattice`), the search and the bottleneck tree
+(:mod:`rfvol.search`) and the snapshot renderer (:mod:`rfvol.render`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rfvol import lattice, render, search
+from rfvol.scene import Obstacle, Scene
+
+__all__ = ["compile_kernels"]
+
+
+def compile_kernels() -> None:
+    """Run each kernel once on a tiny input."""
+    search.compile_kernels()
+    lattice.compile_kernel()
+    triangle = Obstacle(id="t", vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]))
+    scene = Scene(bounds=np.array([[-1.0, -1, -1], [2, 2, 2]]), obstacles=(triangle,))
+    render.render_scene(scene, path=[[0, 0, 1], [1, 1, 1]], start=[0, 0, 1], width=16, height=16)
