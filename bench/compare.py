@@ -23,7 +23,8 @@ Every returned path is certified free for its radius (mesh and bounds) by the in
 (trimesh distances, ``tests/checker.py``), which also measures its minimum clearance to the mesh —
 the measure of ``r*`` and of OMPL's figures, whose bounds confine the robot's centre only; rfvol
 keeps the whole ball inside the bounds, which on cubicles caps its clearance below ``r*``.
-Cold = scene build + first plan; warm = median of ``--repeat`` plans on the built scene; memory =
+Cold = scene build + first plan (after the kernels are compiled and open3d is imported, as the service does at
+start-up); warm = median of ``--repeat`` plans on the built scene; memory =
 the process's peak resident set above what it held before the build, per voxel. Writes
 ``docs/benchmarks/compare.md`` and two figures there, and prints the summary table.
 """
@@ -86,9 +87,9 @@ def _run_scene(entry: dict[str, Any], resolution: int, repeat: int) -> dict[str,
     )
     bounds = np.asarray(entry["bounds"], dtype=float)
     scene = Scene(bounds=bounds, resolution=resolution, obstacles=(obstacle,))
-    from rfvol.kernels import compile_kernels
+    from rfvol.kernels import warm_up
 
-    compile_kernels()  # the compiled code is not the scene's memory
+    warm_up()  # the compiled code and open3d's import are not the scene's memory or time (the service warms up alike)
     check_path(np.array([entry["start"], entry["start"]]), world, bounds, 0.0)  # nor the checker's tree
     before = _peak_bytes()
     started = time.perf_counter()

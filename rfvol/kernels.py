@@ -1,7 +1,7 @@
 """Compile every numba kernel now (or load it from numba's disk cache), not on first use.
 
-The service calls :func:`compile_kernels` at start-up and the Docker image at
-build time, so no request waits for the compiler: the culled distance queries
+The service calls :func:`warm_up` at start-up and the Docker image
+:func:`compile_kernels` at build time, so no request waits for the compiler: the culled distance queries
 of a scene build (:mod:`rfvol.lattice`), the search and the bottleneck tree
 (:mod:`rfvol.search`) and the snapshot renderer (:mod:`rfvol.render`).
 """
@@ -11,9 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from rfvol import lattice, render, search
+from rfvol.distance import open3d_module
 from rfvol.scene import Obstacle, Scene
 
-__all__ = ["compile_kernels"]
+__all__ = ["compile_kernels", "warm_up"]
 
 
 def compile_kernels() -> None:
@@ -23,3 +24,9 @@ def compile_kernels() -> None:
     triangle = Obstacle(id="t", vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]))
     scene = Scene(bounds=np.array([[-1.0, -1, -1], [2, 2, 2]]), obstacles=(triangle,))
     render.render_scene(scene, path=[[0, 0, 1], [1, 1, 1]], start=[0, 0, 1], width=16, height=16)
+
+
+def warm_up() -> None:
+    """:func:`compile_kernels`, and import open3d (about a second and 100 MB), so the first build waits for neither."""
+    compile_kernels()
+    open3d_module()

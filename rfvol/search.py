@@ -9,10 +9,13 @@ change two arrays, not a graph of 26 slots per voxel (DESIGN §2: the CSR graph
 took ~1.8 s and ~1 GB at 2M voxels).
 
 The search is A* (Hart, Nilsson & Raphael 1968) with the heuristic
-``h(v) = c_min · |x_v − x_target|``, where ``c_min`` is a lower bound of ``c``
-over the region: every edge costs at least ``c_min`` times its length, so ``h``
-is consistent, A* never reopens a node and returns a least-cost path (equal in
-cost to Dijkstra's). It stops when the target leaves the queue, so it explores
+``h(v) = c_min · L(v, target)``, where ``c_min`` is a lower bound of ``c``
+over the region and ``L`` the length of the shortest 26-connected step path
+between the two voxels with no obstacle (``√3·lo + √2·(mid − lo) + (hi − mid)``
+of the sorted index offsets, times the pitch; up to 8% above the straight
+distance). Every edge costs at least ``c_min`` times its length and ``L`` obeys
+the triangle inequality over single steps, so ``h`` is consistent, A* never
+reopens a node and returns a least-cost path (equal in cost to Dijkstra's). It stops when the target leaves the queue, so it explores
 only the nodes cheaper than the answer instead of the whole grid.
 
 The kernel is compiled with numba (``nogil``, so planner threads run in
@@ -29,6 +32,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rfvol.errors import InvalidParameterError
+
+_SQRT2 = math.sqrt(2.0)
+_SQRT3 = math.sqrt(3.0)
 
 __all__ = ["SearchResult", "least_cost_path", "widest_path_value", "BottleneckTree", "bottleneck_tree", "compile_kernels"]
 
@@ -139,6 +145,20 @@ def _offer(keys, nodes, where, size, key, node):  # type: ignore[no-untyped-def]
     return keys, nodes, size
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _lattice_length(a, b, c):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Length, in pitches, of the shortest 26-connected step path over the offset ``(a, b, c) ≥ 0``.
+
+    With the offsets sorted ``hi ≥ mid ≥ lo``: ``lo`` diagonal steps of √3, ``mid − lo`` of √2 and
+    ``hi − mid`` straight ones. It is the graph's own metric without obstacles, so no longer than
+    any path, and a triangle inequality over single steps (what makes the heuristic consistent).
+    """
+    hi = max(a, b, c)
+    lo = min(a, b, c)
+    mid = a + b + c - hi - lo
+    return _SQRT3 * lo + _SQRT2 * (mid - lo) + (hi - mid)
+
+
 @numba.njit(cache=True, nogil=True)
 def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ignore[no-untyped-def]  # pragma: no cover
     """A* over the implicit graph; returns (flat node path from target back to source, cost, expanded).
@@ -190,7 +210,7 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
             if dist < g[v]:
                 g[v] = dist
                 pred[v] = u
-                key = dist + h_scale * np.sqrt((vi - ti) ** 2 + (vj - tj) ** 2 + (vk - tk) ** 2)
+                key = dist + h_scale * _lattice_length(abs(vi - ti), abs(vj - tj), abs(vk - tk))
                 keys, nodes, size = _offer(keys, nodes, where, size, key, v)
     if not found:
         return np.empty(0, dtype=np.int64), np.inf, expanded
@@ -409,7 +429,7 @@ def bottleneck_tree(values: NDArray[np.floating], region: NDArray[np.bool_]) -> 
     _check_size(region)
     flat = checked.reshape(-1)
     inside = np.flatnonzero(region.reshape(-1)).astype(np.int32)
-    order = inside[np.argsort(-flat[inside], kind="stable")]
+    order = inside[np.argsort(-flat[inside])]  # ties in any order: the maximin values do not depend on it
     leaf, up, level = _merge_tree(order, flat, *region.shape)
     return BottleneckTree(values=checked, leaf=leaf.reshape(region.shape), up=up, level=level)
 
@@ -518,5 +538,6 @@ def compile_kernels() -> None:
     :class:`BottleneckTree`, and the search is its reference.
     """
     region = np.ones((2, 1, 1), dtype=np.bool_)
-    least_cost_path(region, np.ones((2, 1, 1)), (0, 0, 0), (1, 0, 0), pitch=1.0)
-    bottleneck_tree(np.ones((2, 1, 1)), region)
+    for dtype in (np.float32, np.float64):  # the planner's costs and clearances are float32; callers may pass float64
+        least_cost_path(region, np.ones((2, 1, 1), dtype=dtype), (0, 0, 0), (1, 0, 0), pitch=1.0)
+        bottleneck_tree(np.ones((2, 1, 1), dtype=dtype), region)

@@ -15,7 +15,7 @@ from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
 import rfvol
-from rfvol.kernels import compile_kernels
+from rfvol.kernels import warm_up
 from service.config import Settings
 from service.deps import require_api_key
 from service.limits import BodyLimit
@@ -47,7 +47,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         registry = Registry(settings, store)
         app.state.store, app.state.registry = store, registry
         await asyncio.to_thread(registry.resume)  # parses stored specs: not on the event loop
-        await asyncio.to_thread(compile_kernels)  # the first plan does not wait for numba
+        await asyncio.to_thread(warm_up)  # the first build and plan wait neither for numba nor for open3d's import
         try:
             yield
         finally:

@@ -52,14 +52,17 @@ pytestmark = pytest.mark.slow
 class LiveService:
     """The service on ``http://127.0.0.1:port`` in a background thread, with a tiny JSON client."""
 
-    def __init__(self, tmp_path: Path) -> None:
+    def __init__(self, tmp_path: Path, **settings: Any) -> None:
         import uvicorn
 
         with socket.socket() as probe:
             probe.bind(("127.0.0.1", 0))
             self.port = probe.getsockname()[1]
         self.base = f"http://127.0.0.1:{self.port}"
-        config = uvicorn.Config(create_app(make_settings(tmp_path)), host="127.0.0.1", port=self.port, log_level="warning")
+        self.headers = {"Content-Type": "application/json"}
+        if "api_key" in settings:
+            self.headers["X-API-Key"] = settings["api_key"]
+        config = uvicorn.Config(create_app(make_settings(tmp_path, **settings)), host="127.0.0.1", port=self.port, log_level="warning")
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True)
         self.thread.start()
@@ -71,7 +74,7 @@ class LiveService:
 
     def call(self, method: str, path: str, body: Any = None) -> tuple[int, Any]:
         data = None if body is None else json.dumps(body).encode()
-        request = urllib.request.Request(self.base + path, data=data, method=method, headers={"Content-Type": "application/json"})
+        request = urllib.request.Request(self.base + path, data=data, method=method, headers=self.headers)
         try:
             with urllib.request.urlopen(request, timeout=60) as response:
                 return response.status, json.loads(response.read())
@@ -223,3 +226,24 @@ def test_refresh_after_a_move_shows_the_new_version(browser: WebDriver, live: Li
     assert status == 200 and plan["version"] == 2, plan
     assert browser.find_element(By.ID, "result-length").text == f"{plan['length']:.4f}"
     assert "(version 2)" in browser.find_element(By.ID, "result-plan").text
+
+
+def test_a_keyed_service_asks_for_the_key_and_then_draws(browser: WebDriver, tmp_path: Path) -> None:
+    keyed = LiveService(tmp_path, api_key="sesame")
+    try:
+        status, scene = keyed.call("POST", "/scenes", slot_spec())
+        assert status == 201, scene
+        browser.get(f"{keyed.base}/viewer?scene={scene['id']}")
+        browser.execute_script("localStorage.clear()")  # no key from an earlier page on this origin
+        browser.refresh()
+        _wait(browser, lambda b: b.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "true")
+        message = browser.find_element(By.ID, "message")
+        assert "error" in message.get_attribute("class")
+        assert "API key missing or wrong" in message.text and "enter the API key above" in message.text
+        _type(browser, "api-key", "sesame\n")  # change event: stored, then the scenes and the scene load
+        _wait(browser, lambda b: "version 1" in b.find_element(By.ID, "scene-info").text)
+        assert "error" not in (browser.find_element(By.ID, "message").get_attribute("class") or "")
+        options = [o.text for o in browser.find_elements(By.CSS_SELECTOR, "#scene-select option")]
+        assert options == ["(choose a scene)", "slot (ready)"]
+    finally:
+        keyed.stop()
