@@ -602,9 +602,10 @@ class Planner:
         """:func:`segment_is_free` with exact distances queried only where the grid cannot decide.
 
         The check runs on the grid's lower bound of the clearance wherever that is at
-        least ``radius + h`` and on exact distances elsewhere: both are at most the
-        clearance, so a cover by their balls proves the segment free, and a sample is
-        called blocked only on an exact value. (Pieces of ``h/2`` between samples
+        least ``radius + h`` and on exact distances less their error bound elsewhere:
+        both are below the clearance, so a cover by their balls proves the segment
+        free (balls that merely touch, as on either side of a sheet crossed square on,
+        do not cover), and a sample is called blocked only on an exact value. (Pieces of ``h/2`` between samples
         the grid answers for are covered by them outright, so where the grid is
         used it costs no extra bisection.) A sample whose upper bound is already
         below ``radius`` rejects the segment without a query.
@@ -617,12 +618,15 @@ class Planner:
         if np.any(bounds(p + t[:, None] * (q - p))[1] < radius):
             return False  # the first samples of the check are these, and one is inside the ball
         decided = radius + self.grid.pitch
+        # an exact query is good to the backends' agreement (open3d answers in float32): less that, a lower bound.
+        # Without it, balls that only touch — a segment crossing a sheet square on — would count as a cover.
+        error = TOL.backend_agreement * self.grid.scale
 
         def clearance(points: NDArray[np.float64]) -> NDArray[np.float64]:
             values = bounds(points)[0]
             near = values < decided
             if near.any():
-                values[near] = exact(points[near])
+                values[near] = exact(points[near]) - error
             return values
 
         return segment_is_free(p, q, radius, clearance, spacing=spacing, give_up=self._give_up())

@@ -250,3 +250,36 @@ def test_demo_scene_with_open_surface_and_split_wall(demo_planner: Planner) -> N
     lowest = certify(demo_planner, result, 0.1)
     assert lowest >= 0.1
     assert result.zone_fraction > 0.5
+
+
+def _sheet_planner() -> Planner:
+    """A 10 × 4 × 4 box cut at x = 5 by an open square sheet (two triangles) that stops short of the walls."""
+    import trimesh
+
+    from rfvol.scene import Obstacle, Scene
+
+    sheet = trimesh.Trimesh(vertices=[[5, 0.5, 0.5], [5, 3.5, 0.5], [5, 3.5, 3.5], [5, 0.5, 3.5]], faces=[[0, 1, 2], [0, 2, 3]])
+    obstacle = Obstacle(id="sheet", vertices=np.asarray(sheet.vertices), faces=np.asarray(sheet.faces))
+    return Planner(Scene(bounds=np.array([[0.0, 0, 0], [10, 4, 4]]), resolution=40, obstacles=(obstacle,)))
+
+
+@pytest.mark.parametrize("y", [2.0, 1.3, 3.05])
+def test_a_segment_through_an_open_surface_is_never_certified(y: float) -> None:
+    """Crossing a sheet square on: the sample balls on either side touch exactly at the sheet.
+
+    With exact distances their radii sum to the gap, so a cover test that trusts them to the
+    last bit passes a point robot straight through; the exact values are lower-bounded by their
+    error, which leaves the crossing uncovered until it is too thin and blocked.
+    """
+    planner = _sheet_planner()
+    for p, q in (([4.0, y, 2.0], [6.0, y, 2.0]), ([2.0, y, 2.0], [8.0, y, 2.0]), ([4.1, y, 1.7], [5.9, y, 1.7])):
+        assert not planner._segment_is_free(np.array(p), np.array(q), 0.0)
+    # around the sheet's edge is free
+    assert planner._segment_is_free(np.array([4.0, 2.0, 3.9]), np.array([6.0, 2.0, 3.9]), 0.0)
+
+
+def test_shortest_point_path_goes_round_an_open_sheet() -> None:
+    planner = _sheet_planner()
+    result = planner.plan([4.0, 2.0, 2.0], [6.0, 2.0, 2.0], mode="shortest")
+    assert check_path(result.path, world_meshes(planner), planner.scene.bounds, 0.0) > 0
+    assert result.length > 2.0 + 1e-6
