@@ -289,8 +289,10 @@ class SceneFields:
         # query for the reference backend, and for a mesh whose first slab is mostly crowded blocks
         deciding = obstacle.id not in self.culled  # a mesh kept from an earlier version keeps its choice
         culled = self.culled.setdefault(obstacle.id, mesh.backend == "open3d")
-        # slabs at least a parent of blocks thick
-        for start, stop in self.grid.slabs(max(1 << 18, BLOCK * GROUP * layer[0] * layer[1])):
+        # slabs a parent of blocks thick, after a first one a block thick that decides (and wastes no more)
+        nx = self.grid.shape[0]
+        slabs = [(0, min(BLOCK, nx))] + [(a, min(a + BLOCK * GROUP, nx)) for a in range(BLOCK, nx, BLOCK * GROUP)]
+        for start, stop in slabs:
             points = obstacle.to_local(self.grid.slab_points(start, stop))
             if culled:
                 counts: dict[str, int] = {}
