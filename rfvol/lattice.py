@@ -20,12 +20,16 @@ The candidates hold every triangle within ``d(p)`` (plus a margin) of ``p``, so
 the value is the minimum over *all* triangles of the same point–triangle
 distance, whatever the grouping: a voxel gets the same float64 value from a
 full build (:func:`lattice_distance`) and from a partial re-query
-(:func:`grouped_distance`). A block whose candidates are too many at nearly one
-distance (a fine mesh seen from near its medial axis) is answered by the mesh's own query instead, which
-is faster there; :class:`rfvol.field.SceneFields` turns the culling off for an
-obstacle whose field is mostly such blocks. The sign of a watertight mesh is its centre's where
-the surface stays farther than ``ρ`` from ``c`` (no surface separates the block
-from its centre), and the mesh's own signed query elsewhere.
+(:func:`grouped_distance`).
+
+A block whose candidates are too many at nearly one distance (a fine mesh seen
+from near its medial axis) is answered by the mesh's own query instead, which is
+faster there, and whose value (open3d's, float32) is then the one exception to
+the rule above; :class:`rfvol.field.SceneFields` turns the culling off for an
+obstacle whose first slab is mostly such blocks. The sign of a watertight mesh
+is its centre's where the surface stays farther than ``ρ`` from ``c`` (no
+surface separates the block from its centre), and the mesh's own signed query
+elsewhere.
 
 The tests hold both to the per-face numpy reference of :mod:`rfvol.distance`.
 """
