@@ -187,6 +187,29 @@ def test_plan_from_the_controls_shows_the_services_answer(browser: WebDriver, li
     info = browser.find_element(By.ID, "slice-info")
     assert info.get_attribute("data-crossings") == "1", info.text
     assert browser.execute_script("return document.getElementById('slice-image').naturalWidth") > 0
+    # the ring sits where the path crosses the layer: picture column u (y here) to the right, v (z) upwards;
+    # a low corner-to-corner path and a layer near the start, so a flipped axis would put it elsewhere
+    _plan_from_page(browser, [1.0, 0.6, 0.4], [9.0, 3.4, 0.4])
+    _, plan = live.call("GET", f"/scenes/{scene_id}/plans/{browser.find_element(By.ID, 'result-plan').get_attribute('data-id')}")
+    browser.execute_script("const s = document.getElementById('slice-index'); s.value = '6'; s.dispatchEvent(new Event('change'))")
+    _wait(browser, lambda b: "(index 6)" in b.find_element(By.ID, "slice-info").text)
+    _, geometry = live.call("GET", f"/scenes/{scene_id}/geometry")
+    grid = geometry["grid"]
+    index = int(browser.find_element(By.ID, "slice-index").get_attribute("value"))
+    x = grid["origin"][0] + index * grid["pitch"]
+    path = np.asarray(plan["path"])
+    k = int(np.flatnonzero((path[:-1, 0] - x) * (path[1:, 0] - x) <= 0)[0])
+    crossing = path[k] + (x - path[k, 0]) / (path[k + 1, 0] - path[k, 0]) * (path[k + 1] - path[k])
+    width, height = browser.execute_script("const c = document.getElementById('slice-overlay'); return [c.width, c.height]")
+    scale = width // grid["shape"][1]
+    column = ((crossing[1] - grid["origin"][1]) / grid["pitch"] + 0.5) * scale
+    row = (grid["shape"][2] - 0.5 - (crossing[2] - grid["origin"][2]) / grid["pitch"]) * scale
+    radius = max(4, width / 40)
+    alpha = "return document.getElementById('slice-overlay').getContext('2d').getImageData(arguments[0], arguments[1], 1, 1).data[3]"
+    assert browser.execute_script(alpha, int(column + radius), int(row)) > 0  # on the ring
+    assert browser.execute_script(alpha, int(column - radius), int(row)) > 0
+    assert browser.execute_script(alpha, int(column), int(row)) == 0  # its centre is clear
+    assert abs(crossing[1] - 2.0) > 0.5 and abs(crossing[2] - 1.0) > 0.3  # off both mid-lines of the layer
 
 
 def test_a_reload_shows_the_newest_plan_with_its_request(browser: WebDriver, live: LiveService, scene_id: str) -> None:
