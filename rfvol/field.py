@@ -163,6 +163,7 @@ class SceneFields:
         same_grid = previous is not None and previous.grid.same_as(grid) and previous.backend == backend
         self.boundary: NDArray[np.float32] = previous.boundary if same_grid and previous is not None else _boundary_grid(grid)
         self._clearance: NDArray[np.float32] | None = None
+        self._distance_scale: float | None = None
         self._owner: NDArray[np.int16] | None = None
         total = max(1, len(self.obstacles))
         for n, obstacle in enumerate(self.obstacles.values()):
@@ -368,6 +369,26 @@ class SceneFields:
             stack = np.stack([self.boundary, *self.distances.values()])
             self._owner = (np.argmin(stack, axis=0) - 1).astype(np.int16)
         return self._owner
+
+    @property
+    def distance_scale(self) -> float:
+        """The length the backends' agreement (``TOL.backend_agreement``) is relative to.
+
+        open3d answers in float32 in each mesh's own recentred frame, so its error
+        grows with the coordinates it sees there: the mesh's reach from its centre
+        plus the farthest grid point's. That is the bounds' diagonal unless a mesh
+        reaches far beyond them.
+        """
+        if self._distance_scale is None:
+            corners = np.array(np.meshgrid(*self.grid.bounds.T, indexing="ij")).reshape(3, -1).T
+            scale = self.grid.scale
+            for oid, obstacle in self.obstacles.items():
+                mesh = self.meshes[oid]
+                local = obstacle.to_local(corners) - mesh.centre
+                reach = float(np.abs(mesh.vertices - mesh.centre).max()) + float(np.linalg.norm(local, axis=1).max())
+                scale = max(scale, reach)
+            self._distance_scale = scale
+        return self._distance_scale
 
     def exact_clearance(self, points: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Exact clearance at arbitrary world points, from the meshes themselves.

@@ -293,9 +293,9 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
                     if near[ranked[s]] - r > best + slack:
                         break  # every later candidate is farther from p than the best, even by rounding
                     d = math.sqrt(_squared_distance(px, py, pz, tri, kept[ranked[s]]))
+                    budget -= 1
                     if d < best:
                         best = d
-                budget -= s + 1
                 out[i] = best
                 if budget < 0:  # crowded: candidates at nearly one distance (near a medial point of a fine mesh)
                     for j in range(block_start[q], block_start[q + 1]):

@@ -587,7 +587,7 @@ class Planner:
         1-Lipschitz, so ``d(c) − |p − c| ≤ d(p) ≤ d(c) + |p − c|`` for the nearest
         centre ``c``, widened by a slack for float32 rounding and the backends' agreement.
         """
-        slack = (TOL.clearance + TOL.backend_agreement) * self.grid.scale
+        slack = TOL.clearance * self.grid.scale + TOL.backend_agreement * self.fields.distance_scale
         clearance = self.fields.clearance
 
         def bounds(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -620,7 +620,7 @@ class Planner:
         decided = radius + self.grid.pitch
         # an exact query is good to the backends' agreement (open3d answers in float32): less that, a lower bound.
         # Without it, balls that only touch — a segment crossing a sheet square on — would count as a cover.
-        error = TOL.backend_agreement * self.grid.scale
+        error = TOL.backend_agreement * self.fields.distance_scale
 
         def clearance(points: NDArray[np.float64]) -> NDArray[np.float64]:
             values = bounds(points)[0]
@@ -648,13 +648,16 @@ class Planner:
 
     def _check_sites(self, sites: list[NDArray[np.float64]], names: list[str], radius: float) -> list[float]:
         clearance, nearest = self.fields.exact_clearance(np.array(sites))
+        # the segment checks take an exact value as good only to its error: a site closer than that is blocked too
+        error = TOL.backend_agreement * self.fields.distance_scale
         for site, name, value, owner in zip(sites, names, clearance, nearest, strict=True):
-            if value < radius:
+            if value - error < radius:
                 obstacle = self.fields.obstacle_name(int(owner))
                 where = f"obstacle {obstacle!r}" if obstacle is not None else "the bounds"
                 inside = " (it lies inside the obstacle)" if value < 0 else ""
+                within = f", less the distances' error {error:.2g}," if value >= radius else ""
                 raise PointBlockedError(
-                    f"{name} {site.tolist()} is blocked: its clearance {value:.6g} to {where} is less than "
+                    f"{name} {site.tolist()} is blocked: its clearance {value:.6g} to {where}{within} is less than "
                     f"the robot radius {radius:.6g}{inside}",
                     parameter=name,
                     value=site.tolist(),

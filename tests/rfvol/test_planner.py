@@ -252,13 +252,13 @@ def test_demo_scene_with_open_surface_and_split_wall(demo_planner: Planner) -> N
     assert result.zone_fraction > 0.5
 
 
-def _sheet_planner() -> Planner:
-    """A 10 × 4 × 4 box cut at x = 5 by an open square sheet (two triangles) that stops short of the walls."""
+def _sheet_planner(low_y: float = 0.5) -> Planner:
+    """A 10 × 4 × 4 box cut at x = 5 by an open sheet (two triangles) that stops short of the walls (``low_y`` its low edge)."""
     import trimesh
 
     from rfvol.scene import Obstacle, Scene
 
-    sheet = trimesh.Trimesh(vertices=[[5, 0.5, 0.5], [5, 3.5, 0.5], [5, 3.5, 3.5], [5, 0.5, 3.5]], faces=[[0, 1, 2], [0, 2, 3]])
+    sheet = trimesh.Trimesh(vertices=[[5, low_y, 0.5], [5, 3.5, 0.5], [5, 3.5, 3.5], [5, low_y, 3.5]], faces=[[0, 1, 2], [0, 2, 3]])
     obstacle = Obstacle(id="sheet", vertices=np.asarray(sheet.vertices), faces=np.asarray(sheet.faces))
     return Planner(Scene(bounds=np.array([[0.0, 0, 0], [10, 4, 4]]), resolution=40, obstacles=(obstacle,)))
 
@@ -278,8 +278,23 @@ def test_a_segment_through_an_open_surface_is_never_certified(y: float) -> None:
     assert planner._segment_is_free(np.array([4.0, 2.0, 3.9]), np.array([6.0, 2.0, 3.9]), 0.0)
 
 
-def test_shortest_point_path_goes_round_an_open_sheet() -> None:
-    planner = _sheet_planner()
+@pytest.mark.parametrize("low_y", [0.5, -1000.0])
+def test_shortest_point_path_goes_round_an_open_sheet(low_y: float) -> None:
+    """Also when the sheet reaches far beyond the bounds: open3d's float32 error grows with the mesh, not the bounds."""
+    planner = _sheet_planner(low_y)
     result = planner.plan([4.0, 2.0, 2.0], [6.0, 2.0, 2.0], mode="shortest")
     assert check_path(result.path, world_meshes(planner), planner.scene.bounds, 0.0) > 0
     assert result.length > 2.0 + 1e-6
+    if low_y < 0:
+        assert planner.fields.distance_scale > 1000 > planner.grid.scale
+        for z in np.linspace(0.6, 3.4, 15):  # square-on crossings all over the sheet
+            assert not planner._segment_is_free(np.array([4.0, 2.0, z]), np.array([6.0, 2.0, z]), 0.0)
+
+
+def test_a_site_within_the_distance_error_of_the_radius_is_blocked() -> None:
+    planner = _sheet_planner()
+    error = 1e-6 * planner.fields.distance_scale
+    with pytest.raises(PointBlockedError, match=r"less the distances' error .* is less than the robot radius 0\.1") as caught:
+        planner.plan([4.9 - error / 4, 2.0, 2.0], [1.0, 2.0, 2.0], radius=0.1)
+    assert caught.value.parameter == "start"
+    assert planner.plan([4.9 - 4 * error, 2.0, 2.0], [1.0, 2.0, 2.0], radius=0.1).length > 0
