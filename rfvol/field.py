@@ -301,9 +301,7 @@ class SceneFields:
                 if deciding:
                     culled = self.culled[obstacle.id] = counts["crowded"] <= counts["points"] // 2
                     deciding = False
-                if not culled:  # every voxel of the obstacle from one method, so re-queries match the build
-                    field[start:stop] = mesh.distance(points).reshape(stop - start, *layer)
-            else:
+            if not culled:  # (the probe slab too, if it turned culling off: one method per obstacle, as re-queries use)
                 field[start:stop] = mesh.distance(points).reshape(stop - start, *layer)
             report(stop / self.grid.shape[0])
         field.flags.writeable = False  # shared with later versions of the scene

@@ -580,6 +580,11 @@ class Planner:
     def _clearance_fn(self) -> Any:
         return lambda pts: self.fields.exact_clearance(pts)[0]
 
+    @property
+    def _distance_error(self) -> float:
+        """How far an exact distance may be off: the backends' agreement, at the meshes' own scale (open3d is float32)."""
+        return TOL.backend_agreement * self.fields.distance_scale
+
     def _grid_bounds_fn(self) -> Any:
         """Lower and upper bounds of the clearance at points from the grid alone: no distance query.
 
@@ -587,7 +592,7 @@ class Planner:
         1-Lipschitz, so ``d(c) − |p − c| ≤ d(p) ≤ d(c) + |p − c|`` for the nearest
         centre ``c``, widened by a slack for float32 rounding and the backends' agreement.
         """
-        slack = TOL.clearance * self.grid.scale + TOL.backend_agreement * self.fields.distance_scale
+        slack = TOL.clearance * self.grid.scale + self._distance_error
         clearance = self.fields.clearance
 
         def bounds(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -618,9 +623,9 @@ class Planner:
         if np.any(bounds(p + t[:, None] * (q - p))[1] < radius):
             return False  # the first samples of the check are these, and one is inside the ball
         decided = radius + self.grid.pitch
-        # an exact query is good to the backends' agreement (open3d answers in float32): less that, a lower bound.
-        # Without it, balls that only touch — a segment crossing a sheet square on — would count as a cover.
-        error = TOL.backend_agreement * self.fields.distance_scale
+        # an exact query less its error is a lower bound. Without it, balls that only touch — a segment
+        # crossing a sheet square on — would count as a cover.
+        error = self._distance_error
 
         def clearance(points: NDArray[np.float64]) -> NDArray[np.float64]:
             values = bounds(points)[0]
@@ -649,7 +654,7 @@ class Planner:
     def _check_sites(self, sites: list[NDArray[np.float64]], names: list[str], radius: float) -> list[float]:
         clearance, nearest = self.fields.exact_clearance(np.array(sites))
         # the segment checks take an exact value as good only to its error: a site closer than that is blocked too
-        error = TOL.backend_agreement * self.fields.distance_scale
+        error = self._distance_error
         for site, name, value, owner in zip(sites, names, clearance, nearest, strict=True):
             if value - error < radius:
                 obstacle = self.fields.obstacle_name(int(owner))

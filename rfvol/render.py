@@ -42,6 +42,7 @@ __all__ = [
     "MIN_SIZE",
     "MAX_SIZE",
     "check_view",
+    "obstacle_colour",
     "project",
     "render_scene",
 ]
@@ -59,6 +60,12 @@ OBSTACLE_COLOURS: tuple[str, ...] = (
     "#86bcb6",
 )
 """Obstacle ``i`` gets ``OBSTACLE_COLOURS[i % len(OBSTACLE_COLOURS)]`` (the browser viewer's palette)."""
+
+
+def obstacle_colour(index: int) -> str:
+    """The colour of obstacle ``index`` of a scene: the palette, repeated."""
+    return OBSTACLE_COLOURS[index % len(OBSTACLE_COLOURS)]
+
 
 PATH_COLOUR = "#d62728"
 VOXEL_PATH_COLOUR = "#7f7f7f"
@@ -390,7 +397,7 @@ def _shaded_triangles(
         [
             np.empty((0, 3)),
             *(
-                np.tile(_rgb(OBSTACLE_COLOURS[i % len(OBSTACLE_COLOURS)]).astype(np.float64), (len(o.faces), 1))
+                np.tile(_rgb(obstacle_colour(i)).astype(np.float64), (len(o.faces), 1))
                 for i, o in enumerate(scene.obstacles)
             ),
         ]

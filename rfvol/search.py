@@ -15,8 +15,9 @@ between the two voxels with no obstacle (``√3·lo + √2·(mid − lo) + (hi �
 of the sorted index offsets, times the pitch; up to 8% above the straight
 distance). Every edge costs at least ``c_min`` times its length and ``L`` obeys
 the triangle inequality over single steps, so ``h`` is consistent, A* never
-reopens a node and returns a least-cost path (equal in cost to Dijkstra's). It stops when the target leaves the queue, so it explores
-only the nodes cheaper than the answer instead of the whole grid.
+reopens a node and returns a least-cost path (equal in cost to Dijkstra's). It
+stops when the target leaves the queue, so it explores only the nodes cheaper
+than the answer instead of the whole grid.
 
 The kernel is compiled with numba (``nogil``, so planner threads run in
 parallel; cached on disk after the first compilation).

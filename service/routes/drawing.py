@@ -15,7 +15,8 @@ from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse, Response
 from PIL import Image
 
-from rfvol.render import OBSTACLE_COLOURS, render_scene
+from rfvol.grid import Grid
+from rfvol.render import obstacle_colour, render_scene
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import check_tau
 from service.deps import RegistryDep, SceneDep, StoreDep
@@ -32,9 +33,9 @@ MAX_ZONE_POINTS = 1_000_000
 DEFAULT_ZONE_POINTS = 200_000
 
 
-def obstacle_colour(index: int) -> str:
-    """The colour of the ``index``-th obstacle, shared by the viewer and the snapshot."""
-    return OBSTACLE_COLOURS[index % len(OBSTACLE_COLOURS)]
+def _grid_body(grid: Grid) -> dict[str, Any]:
+    """What the page needs of the grid to place voxels: ``origin + (i, j, k) · pitch``, C order over ``shape``."""
+    return {"origin": grid.origin.tolist(), "pitch": grid.pitch, "shape": list(grid.shape)}
 
 
 @router.get("/geometry", summary="The obstacles' triangles in world coordinates, the bounds and the grid (for drawing)")
@@ -69,7 +70,7 @@ def geometry(record: SceneDep, registry: RegistryDep) -> Any:
             "bounds": scene.bounds.tolist(),
             "alpha": scene.alpha,
             "tau": scene.tau,
-            "grid": {"origin": grid.origin.tolist(), "pitch": grid.pitch, "shape": list(grid.shape)},
+            "grid": _grid_body(grid),
             "query": json_safe(record.spec.get("query")),
             "obstacles": obstacles,
         }
@@ -93,13 +94,12 @@ def zone(
         # the zone's free voxels, as the zone slice shows them
         indices = np.flatnonzero(planner.zone(alpha=a, tau=t) & planner.region(0.0))
         stride = max(1, -(-len(indices) // max_points))  # ceil: at most max_points sent
-        grid = planner.grid
         return {
             "scene_id": record.id,
             "version": state.version,
             "alpha": a,
             "tau": t,
-            "grid": {"origin": grid.origin, "pitch": grid.pitch, "shape": list(grid.shape)},
+            "grid": _grid_body(planner.grid),
             "voxels": len(indices),
             "stride": stride,
             "indices": indices[::stride].tolist(),

@@ -43,7 +43,7 @@ then reload. The API works without it, and <code>GET /scenes/{{id}}/snapshot.png
 
 
 def assets_missing() -> list[Path]:
-    """The three.js files the page needs that are not installed."""
+    """The files the page needs (its own and three.js's) that are missing from this install."""
     return [path for path in _NEEDED if not path.is_file()]
 
 
