@@ -20,13 +20,19 @@ stops when the target leaves the queue, so it explores only the nodes cheaper
 than the answer instead of the whole grid.
 
 The kernel is compiled with numba (``nogil``, so planner threads run in
-parallel; cached on disk after the first compilation).
+parallel; cached on disk after the first compilation). Its per-voxel arrays
+are kept between searches (:class:`_Workspace`), so a search costs the voxels
+it reaches, not the grid: allocating and clearing them anew took ~16 ms at 2M
+voxels.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
@@ -128,7 +134,7 @@ def _offsets(ny, nz, pitch):  # type: ignore[no-untyped-def]  # pragma: no cover
 
 @numba.njit(cache=True, nogil=True)
 def _offer(keys, nodes, where, size, key, node):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    """Insert ``node`` with ``key`` into the indexed heap, or lower its key; returns (keys, nodes, size).
+    """Insert ``node`` with ``key`` into the indexed heap (``where[node] < 0``: not in it), or lower its key; returns (keys, nodes, size).
 
     The heap's arrays double when full (so they are returned).
     """
@@ -161,26 +167,23 @@ def _lattice_length(a, b, c):  # type: ignore[no-untyped-def]  # pragma: no cove
 
 
 @numba.njit(cache=True, nogil=True)
-def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """A* over the implicit graph; returns (flat node path from target back to source, cost, expanded).
+def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, pred, where, stamp, keys, nodes):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """A* over the implicit graph; returns (flat node path from target back to source, cost, expanded, the heap's arrays).
 
     The open set is an indexed binary heap with decrease-key (``where[v]``: v's heap
-    slot, −1 when v is not in it), so every voxel is in it at most once.
+    slot), so every voxel is in it at most once. ``mark``, ``g``, ``pred`` and
+    ``where`` are a :class:`_Workspace`'s, left over from earlier searches: a voxel's
+    entries count only where ``mark[v]`` is this search's ``stamp`` (reached, in the
+    heap) or ``stamp + 1`` (settled), so nothing is cleared between searches.
     """
-    n = nx * ny * nz
-    g = np.full(n, np.inf)
-    pred = np.full(n, -1, dtype=np.int32)
-    where = np.full(n, -1, dtype=np.int32)
-    # 0: outside the region, 1: not settled, 2: settled
-    state = region.astype(np.uint8)
     di, dj, dk, step, half = _offsets(ny, nz, pitch)
     ti, rest = divmod(target, ny * nz)
     tj, tk = divmod(rest, nz)
     h_scale = scale * pitch
+    settled = stamp + 1
 
-    keys = np.empty(1024, dtype=np.float64)
-    nodes = np.empty(1024, dtype=np.int32)
     g[source] = 0.0
+    mark[source] = stamp
     keys[0] = 0.0
     nodes[0] = source
     where[source] = 0
@@ -189,7 +192,7 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
     found = False
     while size > 0:
         u, size = _pop(keys, nodes, where, size)
-        state[u] = 2
+        mark[u] = settled
         expanded += 1
         if u == target:
             found = True
@@ -198,23 +201,29 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
         uj, uk = divmod(rest, nz)
         gu = g[u]
         cu = cost[u]
+        inner = 0 < ui < nx - 1 and 0 < uj < ny - 1 and 0 < uk < nz - 1  # all 26 neighbours on the grid
         for e in range(26):
             vi = ui + di[e]
             vj = uj + dj[e]
             vk = uk + dk[e]
-            if vi < 0 or vi >= nx or vj < 0 or vj >= ny or vk < 0 or vk >= nz:
+            if not inner and (vi < 0 or vi >= nx or vj < 0 or vj >= ny or vk < 0 or vk >= nz):
                 continue
             v = u + step[e]
-            if state[v] != 1:
+            seen = mark[v] == stamp
+            if not (seen or (region[v] and mark[v] != settled)):
                 continue
             dist = gu + half[e] * (cu + cost[v])
-            if dist < g[v]:
-                g[v] = dist
-                pred[v] = u
-                key = dist + h_scale * _lattice_length(abs(vi - ti), abs(vj - tj), abs(vk - tk))
-                keys, nodes, size = _offer(keys, nodes, where, size, key, v)
+            if seen and dist >= g[v]:
+                continue
+            g[v] = dist
+            pred[v] = u
+            key = dist + h_scale * _lattice_length(abs(vi - ti), abs(vj - tj), abs(vk - tk))
+            if not seen:
+                mark[v] = stamp
+                where[v] = -1
+            keys, nodes, size = _offer(keys, nodes, where, size, key, v)
     if not found:
-        return np.empty(0, dtype=np.int64), np.inf, expanded
+        return np.empty(0, dtype=np.int64), np.inf, expanded, keys, nodes
     length = 1
     v = target
     while v != source:
@@ -225,7 +234,7 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale):  # type: ign
     for i in range(length):
         path[i] = v
         v = pred[v]
-    return path, g[target], expanded
+    return path, g[target], expanded, keys, nodes
 
 
 @numba.njit(cache=True, nogil=True)
@@ -435,6 +444,63 @@ def bottleneck_tree(values: NDArray[np.floating], region: NDArray[np.bool_]) -> 
     return BottleneckTree(values=checked, leaf=leaf.reshape(region.shape), up=up, level=level)
 
 
+@dataclass(eq=False)
+class _Workspace:
+    """A search's per-voxel arrays, kept for the next search on a grid of the same size.
+
+    Allocating and clearing them cost ~16 ms per search at 2M voxels, more than
+    many searches' own work; reused, a search touches only the voxels it reaches
+    (:func:`_astar` tells its own entries apart by ``mark``).
+
+    Attributes
+    ----------
+    mark : (n,) uint32 ndarray
+        ``stamp`` or ``stamp + 1`` where the current search has reached or settled a voxel.
+    g : (n,) float64 ndarray
+    pred, where : (n,) int32 ndarray
+    keys, nodes : (k,) float64 and int32 ndarray
+        The open set's heap (grown by the searches).
+    stamp : int
+        The last search's stamp (even; 0 before the first).
+    """
+
+    mark: NDArray[np.uint32]
+    g: NDArray[np.float64]
+    pred: NDArray[np.int32]
+    where: NDArray[np.int32]
+    keys: NDArray[np.float64] = field(default_factory=lambda: np.empty(1024))
+    nodes: NDArray[np.int32] = field(default_factory=lambda: np.empty(1024, np.int32))
+    stamp: int = 0
+
+
+_KEPT_WORKSPACES = 2
+"""Workspaces kept between searches (each 20 bytes per voxel, committed only where searches reach)."""
+
+_idle: list[_Workspace] = []
+_idle_lock = threading.Lock()
+
+
+@contextmanager
+def _workspace(n: int) -> Iterator[tuple[_Workspace, int]]:
+    """Lend a workspace for ``n`` voxels and the stamp of the search that uses it; concurrent searches get their own."""
+    with _idle_lock:
+        found = next((k for k, space in enumerate(_idle) if len(space.mark) == n), None)
+        space = _idle.pop(found) if found is not None else None
+    if space is None:
+        # np.zeros and np.empty only reserve: pages are committed as a search first touches them
+        space = _Workspace(np.zeros(n, np.uint32), np.empty(n), np.empty(n, np.int32), np.empty(n, np.int32))
+    if space.stamp >= np.iinfo(np.uint32).max - 3:  # the stamps wrapped: forget every mark
+        space.mark[:] = 0
+        space.stamp = 0
+    space.stamp += 2
+    try:
+        yield space, space.stamp
+    finally:
+        with _idle_lock:
+            _idle.insert(0, space)
+            del _idle[_KEPT_WORKSPACES:]
+
+
 _MAX_NODES = 2**31 - 1
 """The kernels index voxels with int32."""
 
@@ -523,9 +589,25 @@ def least_cost_path(
     nx, ny, nz = region.shape
     flat_source = int(np.ravel_multi_index(source, region.shape))
     flat_target = int(np.ravel_multi_index(target, region.shape))
-    path, total, expanded = _astar(
-        cost.reshape(-1), region.reshape(-1), nx, ny, nz, flat_source, flat_target, float(pitch), floor
-    )
+    with _workspace(region.size) as (space, stamp):
+        path, total, expanded, space.keys, space.nodes = _astar(
+            cost.reshape(-1),
+            region.reshape(-1),
+            nx,
+            ny,
+            nz,
+            flat_source,
+            flat_target,
+            float(pitch),
+            floor,
+            space.mark,
+            space.g,
+            space.pred,
+            space.where,
+            stamp,
+            space.keys,
+            space.nodes,
+        )
     if len(path) == 0:
         return None
     ijk = np.stack(np.unravel_index(path[::-1], region.shape), axis=1).astype(np.intp)

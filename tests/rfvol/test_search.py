@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse import csgraph
 
+from rfvol import search
 from rfvol.errors import InvalidParameterError
 from rfvol.graph import OFFSETS, build_voxel_graph
 from rfvol.search import bottleneck_tree, least_cost_path, widest_path_value
@@ -210,3 +212,63 @@ def test_weighted_astar_searches_less_on_an_open_grid() -> None:
     assert loose.expanded < exact.expanded / 4
     with pytest.raises(InvalidParameterError, match=r"suboptimality must be a finite number >= 0, got -0\.5"):
         least_cost_path(region, cost, (0, 0, 10), (39, 39, 10), pitch=1.0, suboptimality=-0.5)
+
+
+def _problems(shape: tuple[int, int, int], count: int, seed: int) -> list[tuple[np.ndarray, np.ndarray, tuple[int, ...], tuple[int, ...]]]:
+    """Random searches on one grid shape, each with its own region, costs and ends."""
+    rng = np.random.default_rng(seed)
+    problems = []
+    for _ in range(count):
+        region = rng.random(shape) < rng.uniform(0.4, 0.95)
+        voxels = np.argwhere(region)
+        cost = rng.uniform(1.0, 5.0, size=shape)
+        ends = voxels[rng.integers(len(voxels), size=2)]
+        problems.append((region, cost, tuple(int(v) for v in ends[0]), tuple(int(v) for v in ends[1])))
+    return problems
+
+
+def test_searches_that_reuse_a_workspace_answer_as_fresh_ones() -> None:
+    # each search leaves its marks, costs and heap in the kept workspace; the next one, on other
+    # voxels and costs, must not see them: same path and cost as a search with a new workspace
+    problems = _problems((9, 8, 7), 12, seed=5)
+    fresh = []
+    for region, cost, source, target in problems:
+        search._idle.clear()
+        fresh.append(least_cost_path(region, cost, source, target, pitch=0.5))
+    for (region, cost, source, target), alone in zip(problems * 2, fresh * 2, strict=True):
+        reused = least_cost_path(region, cost, source, target, pitch=0.5)
+        if alone is None:
+            assert reused is None and not np.isfinite(_reference_cost(region, cost, source, target, 0.5))
+            continue
+        assert reused is not None and reused.ijk.tolist() == alone.ijk.tolist() and reused.cost == alone.cost
+        assert reused.cost == pytest.approx(_reference_cost(region, cost, source, target, 0.5), rel=1e-9)
+    assert len(search._idle) == 1 and search._idle[0].stamp >= 2 * 24  # one workspace served every search
+
+
+def test_a_workspace_whose_stamps_wrap_forgets_its_marks() -> None:
+    problems = _problems((6, 6, 6), 4, seed=9)
+    least_cost_path(*problems[0][:2], problems[0][2], problems[0][3], pitch=1.0)
+    space = next(s for s in search._idle if len(s.mark) == 6**3)
+    space.stamp = int(np.iinfo(np.uint32).max) - 5  # two searches from the wrap
+    space.mark[:] = space.stamp + 1  # every voxel settled by the last search before the wrap
+    for region, cost, source, target in problems:
+        found = least_cost_path(region, cost, source, target, pitch=1.0)
+        expected = _reference_cost(region, cost, source, target, 1.0)
+        assert (found is None) == (not np.isfinite(expected))
+        assert found is None or found.cost == pytest.approx(expected, rel=1e-9)
+    assert space.stamp < 16
+
+
+def test_concurrent_searches_get_their_own_workspaces() -> None:
+    problems = _problems((16, 16, 16), 6, seed=2)
+    expected = [_reference_cost(region, cost, source, target, 1.0) for region, cost, source, target in problems]
+
+    def run(k: int) -> float:
+        region, cost, source, target = problems[k % len(problems)]
+        found = least_cost_path(region, cost, source, target, pitch=1.0)
+        return np.inf if found is None else found.cost
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        costs = list(pool.map(run, range(48)))
+    assert costs == pytest.approx([expected[k % len(problems)] for k in range(48)], rel=1e-9)
+    assert len(search._idle) <= search._KEPT_WORKSPACES
