@@ -48,7 +48,7 @@ from rfvol.rfunctions import check_alpha
 from rfvol.roadmap import Roadmap, build_roadmap
 from rfvol.scene import Scene, check_tau
 from rfvol.search import BottleneckTree, bottleneck_tree, least_cost_path
-from rfvol.segments import polyline_length, sample_polyline, segment_is_free
+from rfvol.segments import polyline_length, sample_polyline, segments_are_free
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.tolerance import TOL
 from rfvol.zones import medial_zone, medial_zone_in
@@ -604,37 +604,39 @@ class Planner:
         return bounds
 
     def _segment_is_free(self, p: NDArray[np.float64], q: NDArray[np.float64], radius: float) -> bool:
-        """:func:`segment_is_free` with exact distances queried only where the grid cannot decide.
+        """One segment of :meth:`_segments_are_free`."""
+        return bool(self._segments_are_free(p[None], q[None], np.array([radius]))[0])
+
+    def _segments_are_free(self, p: NDArray[np.float64], q: NDArray[np.float64], radius: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """:func:`segments_are_free` with exact distances queried only where the grid cannot decide.
 
         The check runs on the grid's lower bound of the clearance wherever that is at
         least ``radius + h`` and on exact distances less their error bound elsewhere:
         both are below the clearance, so a cover by their balls proves the segment
         free (balls that merely touch, as on either side of a sheet crossed square on,
-        do not cover), and a sample is called blocked only on an exact value. (Pieces of ``h/2`` between samples
-        the grid answers for are covered by them outright, so where the grid is
-        used it costs no extra bisection.) A sample whose upper bound is already
-        below ``radius`` rejects the segment without a query.
+        do not cover), and a sample is called blocked only on an exact value or on a
+        grid upper bound already below ``radius`` (no query). (Pieces of ``h/2``
+        between samples the grid answers for are covered by them outright, so where
+        the grid is used it costs no extra bisection.)
         """
-        spacing = self.grid.pitch / 2
         bounds = self._grid_bounds_fn()
         exact = self._clearance_fn()
-        count = max(2, int(np.ceil(float(np.linalg.norm(q - p)) / spacing)) + 1)
-        t = np.linspace(0.0, 1.0, count)
-        if np.any(bounds(p + t[:, None] * (q - p))[1] < radius):
-            return False  # the first samples of the check are these, and one is inside the ball
-        decided = radius + self.grid.pitch
         # an exact query less its error is a lower bound. Without it, balls that only touch — a segment
         # crossing a sheet square on — would count as a cover.
         error = self._distance_error
+        pitch = self.grid.pitch
 
-        def clearance(points: NDArray[np.float64]) -> NDArray[np.float64]:
-            values = bounds(points)[0]
-            near = values < decided
+        def clearance(points: NDArray[np.float64], ball: NDArray[np.float64]) -> NDArray[np.float64]:
+            lower, upper = bounds(points)
+            values = lower
+            blocked = upper < ball
+            values[blocked] = upper[blocked]  # below the radius, as the clearance is
+            near = (lower < ball + pitch) & ~blocked
             if near.any():
                 values[near] = exact(points[near]) - error
             return values
 
-        return segment_is_free(p, q, radius, clearance, spacing=spacing, give_up=self._give_up())
+        return segments_are_free(p, q, radius, clearance, spacing=pitch / 2, give_up=self._give_up())
 
     def _keep_fn(self, lam: NDArray[np.float64]) -> Any:
         """``F₁ / max λ`` at points: 1-Lipschitz, so covering balls certify it."""
@@ -768,7 +770,9 @@ class Planner:
     ) -> NDArray[np.float64]:
         """Greedy string pulling through certified segments.
 
-        From vertex ``i`` the farthest ``j`` is sought by doubling then bisection.
+        From vertex ``i``, segments to ``i + 2, i + 4, i + 8, …`` are checked in one
+        batch, then every ``j`` below the first that fails in a second one; the path
+        jumps to the farthest free ``j`` found.
         The segment ``i → j`` must be free for a ball of radius ``r`` and, when
         ``keep``, must keep ``F₁ ≥ min(clearance[i..j]) − h/8`` (not lower the
         weighted clearance the search achieved there by more than an eighth of a
@@ -781,38 +785,44 @@ class Planner:
         slack = self.grid.pitch / 8
         give_up = self._give_up()
         spacing = self.grid.pitch / 2
-
-        def free(i: int, j: int) -> bool:
-            if j == i + 1:
-                return True  # an edge of the search path: free by construction
-            if not keep:
-                return self._segment_is_free(points[i], points[j], radius)
-            level = float(clearance[i : j + 1].min()) - slack
-            if unweighted:
-                ball = max(radius, level)
-                return self._segment_is_free(points[i], points[j], ball)
-            return self._segment_is_free(points[i], points[j], radius) and segment_is_free(points[i], points[j], level / top, keep_fn, spacing=spacing, give_up=give_up)
-
         last = len(points) - 1
+
+        def free(i: int, ends: NDArray[np.intp]) -> NDArray[np.bool_]:
+            """Which of the segments ``i → j`` (``j ≥ i + 2`` in ``ends``) may replace the path between."""
+            p = np.repeat(points[i][None], len(ends), axis=0)
+            q = points[ends]
+            ball = np.full(len(ends), radius)
+            if not keep:
+                return self._segments_are_free(p, q, ball)
+            level = np.minimum.accumulate(clearance[i:])[ends - i] - slack
+            if unweighted:
+                return self._segments_are_free(p, q, np.maximum(ball, level))
+            ok = self._segments_are_free(p, q, ball)
+            if ok.any():
+                ok[ok] = segments_are_free(p[ok], q[ok], level[ok] / top, lambda pts, _: keep_fn(pts), spacing=spacing, give_up=give_up)
+            return ok
+
         out = [0]
         i = 0
         while i < last:
-            good, step = i + 1, 1
-            bad = None
-            while good < last:
-                probe = min(last, i + 2 * step)
-                if free(i, probe):
-                    good, step = probe, 2 * step
+            # Strategy: probe i + 2, i + 4, i + 8, … (and the end) in one batch; the edge to
+            # i + 1 is free by construction. Below the first probe that fails, every
+            # vertex is tried in a second batch and the farthest free one is kept.
+            probes = np.unique(np.minimum(i + 2 ** np.arange(1, max(2, last - i).bit_length() + 1), last))
+            probes = probes[probes >= i + 2]
+            good = i + 1
+            if len(probes):
+                ok = free(i, probes)
+                failed = np.flatnonzero(~ok)
+                if len(failed) == 0:
+                    good = last
                 else:
-                    bad = probe
-                    break
-            if bad is not None:
-                while bad - good > 1:
-                    mid = (good + bad) // 2
-                    if free(i, mid):
-                        good = mid
-                    else:
-                        bad = mid
+                    below = probes[: failed[0]]
+                    good = int(below[-1]) if len(below) else i + 1
+                    between = np.arange(good + 1, probes[failed[0]])
+                    if len(between):
+                        fits = between[free(i, between)]
+                        good = int(fits[-1]) if len(fits) else good
             out.append(good)
             i = good
         return points[out]

@@ -17,10 +17,13 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ClearanceFn", "segment_is_free", "sample_polyline", "polyline_length"]
+__all__ = ["ClearanceFn", "BoundFn", "segment_is_free", "segments_are_free", "sample_polyline", "polyline_length"]
 
 ClearanceFn = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 """Exact clearance at (n, 3) points → (n,)."""
+
+BoundFn = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
+"""Clearance, or a lower bound of it, at (n, 3) points for balls of the (n,) radii → (n,)."""
 
 _MAX_LEVELS = 60
 
@@ -54,32 +57,85 @@ def segment_is_free(
     bool
         True only when the sample balls provably cover the segment.
     """
-    length = float(np.linalg.norm(q - p))
-    count = max(2, int(np.ceil(length / max(spacing, 1e-300))) + 1)
-    t = np.linspace(0.0, 1.0, count)
-    d = clearance(p + t[:, None] * (q - p))
-    if np.any(d < radius):
-        return False
-    # Strategy: keep the parameters t of the samples and their clearances d in
-    # two aligned arrays; each round finds the uncovered neighbour pairs, inserts
-    # their midpoints (one batched clearance query), and repeats on just those.
-    t0, t1, d0, d1 = t[:-1], t[1:], d[:-1], d[1:]
+    free = segments_are_free(
+        np.asarray(p, dtype=np.float64)[None],
+        np.asarray(q, dtype=np.float64)[None],
+        np.array([radius], dtype=np.float64),
+        lambda points, _radius: clearance(points),
+        spacing=spacing,
+        give_up=give_up,
+    )
+    return bool(free[0])
+
+
+def segments_are_free(
+    p: NDArray[np.float64],
+    q: NDArray[np.float64],
+    radius: NDArray[np.float64],
+    clearance: BoundFn,
+    *,
+    spacing: float,
+    give_up: float,
+) -> NDArray[np.bool_]:
+    """:func:`segment_is_free` for many segments at once: one clearance query per round for all of them.
+
+    Parameters
+    ----------
+    p, q : (m, 3) float ndarray
+        Segment ends.
+    radius : (m,) float ndarray
+        Each segment's ball radius.
+    clearance : callable
+        ``clearance(points, radius)`` at (n, 3) points, with the (n,) radius of
+        each point's segment: a lower bound of the clearance where it is at least
+        the radius, and below the radius only where the clearance is (the radius
+        lets a caller spend exact queries only where they decide).
+    spacing, give_up : float
+        As for :func:`segment_is_free`.
+
+    Returns
+    -------
+    (m,) bool ndarray
+        True only where the sample balls provably cover the segment.
+    """
+    m = len(p)
+    free = np.ones(m, dtype=np.bool_)
+    if m == 0:
+        return free
+    direction = q - p
+    length = np.linalg.norm(direction, axis=1)
+    count = np.maximum(2, np.ceil(length / max(spacing, 1e-300)).astype(np.int64) + 1)
+    # Strategy: every segment's samples in flat arrays, tagged with their segment
+    # (``owner``) and parameter ``t``; the pieces between consecutive samples of one
+    # segment are kept as aligned (t0, t1, d0, d1, owner) arrays. Each round drops
+    # the covered pieces and those of segments already known blocked, queries the
+    # midpoints of the rest in one call, and splits each piece in two.
+    owner = np.repeat(np.arange(m), count)
+    first = np.cumsum(count) - count
+    t = (np.arange(len(owner)) - first[owner]) / (count[owner] - 1)
+    d = clearance(p[owner] + t[:, None] * direction[owner], radius[owner])
+    free[owner[d < radius[owner]]] = False
+    piece = owner[:-1] == owner[1:]
+    t0, t1, d0, d1, own = t[:-1][piece], t[1:][piece], d[:-1][piece], d[1:][piece], owner[:-1][piece]
     for _ in range(_MAX_LEVELS):
-        gap = (t1 - t0) * length
-        uncovered = (d0 - radius) + (d1 - radius) < gap
+        live = free[own]
+        t0, t1, d0, d1, own = t0[live], t1[live], d0[live], d1[live], own[live]
+        gap = (t1 - t0) * length[own]
+        r = radius[own]
+        uncovered = (d0 - r) + (d1 - r) < gap
         if not uncovered.any():
-            return True
-        t0, t1, d0, d1, gap = t0[uncovered], t1[uncovered], d0[uncovered], d1[uncovered], gap[uncovered]
-        if np.any(gap < give_up):
-            return False
+            return free
+        t0, t1, d0, d1, own, gap, r = t0[uncovered], t1[uncovered], d0[uncovered], d1[uncovered], own[uncovered], gap[uncovered], r[uncovered]
+        free[own[gap < give_up]] = False
         tm = 0.5 * (t0 + t1)
-        dm = clearance(p + tm[:, None] * (q - p))
-        if np.any(dm < radius):
-            return False
+        dm = clearance(p[own] + tm[:, None] * direction[own], r)
+        free[own[dm < r]] = False
         # each uncovered piece becomes two halves sharing the new midpoint
         t0, t1 = np.concatenate([t0, tm]), np.concatenate([tm, t1])
         d0, d1 = np.concatenate([d0, dm]), np.concatenate([dm, d1])
-    return False
+        own = np.concatenate([own, own])
+    free[own] = False  # still uncovered after every level
+    return free
 
 
 def sample_polyline(path: NDArray[np.float64], spacing: float) -> NDArray[np.float64]:
