@@ -18,7 +18,9 @@ query-independent part). ``Planner.plan(start, goal, ...)`` then:
 5. shortcuts the voxel path only along segments certified free for the ball
    (exact distances, covering balls) that also keep the weighted clearance
    the search achieved there (certified on ``F₁ / max λ``, which is
-   1-Lipschitz);
+   1-Lipschitz); in ``shortest`` mode it then pulls the path taut against
+   ``d ≥ r`` (:func:`rfvol.tighten.tighten`), which the voxel centres keep
+   by up to ``h·√3/2`` more than needed;
 6. reports length, minimum exact clearance (sampled at ≤ h/4), the fraction
    inside the zone, the legs and timings.
 
@@ -50,6 +52,7 @@ from rfvol.scene import Scene, check_tau
 from rfvol.search import BottleneckTree, bottleneck_tree, least_cost_path
 from rfvol.segments import polyline_length, sample_polyline, segments_are_free
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
+from rfvol.tighten import farthest_jumps, tighten
 from rfvol.tolerance import TOL
 from rfvol.zones import medial_zone, medial_zone_in
 
@@ -80,6 +83,10 @@ _ATTACH_WINDOW = (1, 2, 4, 8)
 """Half-widths (voxels) of the windows searched, in turn, to attach a site to the region."""
 
 _CACHE_SIZE = 4
+
+_TIGHTEN_PIECE = 4.0
+"""Longest piece (voxels) of a ``shortest`` path before it is pulled taut. On OMPL's scenes, pieces of
+8 voxels left the paths 0.3–1% longer than 4, and 2 gained under 0.3% more for up to twice the time."""
 
 _WeightsKey = tuple[tuple[str, float], ...]
 
@@ -443,7 +450,7 @@ class Planner:
             ``>= 0``: each leg's voxel path may cost up to ``1 + suboptimality``
             times the least cost (weighted A*), for a search of far fewer voxels.
         smooth : bool
-            Shortcut the voxel path.
+            Shortcut the voxel path (and, in ``shortest`` mode, pull it taut).
 
         Returns
         -------
@@ -542,6 +549,10 @@ class Planner:
             self._shortcut(p, c, radius, keep, keep_fn, float(lam.max()), bool(np.all(lam == 1))) if smooth else p
             for p, c in zip(raw_legs, raw_clearance, strict=True)
         ]
+        if smooth and not keep:
+            ball = np.float64(radius)
+            piece = _TIGHTEN_PIECE * self.grid.pitch
+            smoothed = [tighten(p, lambda a, b: self._segments_are_free(a, b, np.full(len(a), ball)), piece=piece) for p in smoothed]
         lap("smooth")
 
         path, legs = _join_legs(smoothed, bottlenecks)
@@ -770,9 +781,7 @@ class Planner:
     ) -> NDArray[np.float64]:
         """Greedy string pulling through certified segments.
 
-        From vertex ``i``, segments to ``i + 2, i + 4, i + 8, …`` are checked in one
-        batch, then every ``j`` below the first that fails in a second one; the path
-        jumps to the farthest free ``j`` found.
+        The jumps are :func:`rfvol.tighten.farthest_jumps`'s.
         The segment ``i → j`` must be free for a ball of radius ``r`` and, when
         ``keep``, must keep ``F₁ ≥ min(clearance[i..j]) − h/8`` (not lower the
         weighted clearance the search achieved there by more than an eighth of a
@@ -785,7 +794,6 @@ class Planner:
         slack = self.grid.pitch / 8
         give_up = self._give_up()
         spacing = self.grid.pitch / 2
-        last = len(points) - 1
 
         def free(i: int, ends: NDArray[np.intp]) -> NDArray[np.bool_]:
             """Which of the segments ``i → j`` (``j ≥ i + 2`` in ``ends``) may replace the path between."""
@@ -802,30 +810,7 @@ class Planner:
                 ok[ok] = segments_are_free(p[ok], q[ok], level[ok] / top, lambda pts, _: keep_fn(pts), spacing=spacing, give_up=give_up)
             return ok
 
-        out = [0]
-        i = 0
-        while i < last:
-            # Strategy: probe i + 2, i + 4, i + 8, … (and the end) in one batch; the edge to
-            # i + 1 is free by construction. Below the first probe that fails, every
-            # vertex is tried in a second batch and the farthest free one is kept.
-            probes = np.unique(np.minimum(i + 2 ** np.arange(1, max(2, last - i).bit_length() + 1), last))
-            probes = probes[probes >= i + 2]
-            good = i + 1
-            if len(probes):
-                ok = free(i, probes)
-                failed = np.flatnonzero(~ok)
-                if len(failed) == 0:
-                    good = last
-                else:
-                    below = probes[: failed[0]]
-                    good = int(below[-1]) if len(below) else i + 1
-                    between = np.arange(good + 1, probes[failed[0]])
-                    if len(between):
-                        fits = between[free(i, between)]
-                        good = int(fits[-1]) if len(fits) else good
-            out.append(good)
-            i = good
-        return points[out]
+        return points[farthest_jumps(len(points), free)]
 
 
 def _check_nonnegative(value: Any, name: str) -> float:
