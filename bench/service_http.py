@@ -1,6 +1,7 @@
-"""The HTTP service's overhead: create + plan on OMPL.app's Home through the API vs the library.
+"""The HTTP service's overhead: create + plan on one of OMPL.app's scenes through the API vs the library.
 
-Run from the repository root: ``.venv/bin/python bench/service_http.py [RESOLUTION] [--changes RESOLUTION]``.
+Run from the repository root: ``.venv/bin/python bench/service_http.py [RESOLUTION] [--scene NAME] [--changes RESOLUTION]``
+(``--scene``: Home, the default, or a name in ``meshes/ompl_scenes.json``; Abstract at 128 is 2.1M voxels).
 In one process it times, on the same scene and query: the library (``Planner`` build, warm
 ``plan``, build + first plan), and the service through FastAPI's TestClient on a throw-away database (``POST /scenes``
 until ready, warm ``POST /scenes/{id}/plans``, a plan right after ``PATCH`` of the obstacle).
@@ -14,7 +15,6 @@ it times through HTTP what a client does when one obstacle moves: ``PATCH`` it a
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import statistics
 import tempfile
@@ -25,7 +25,7 @@ from fastapi.testclient import TestClient
 from scene_changes import GOAL, PLACES, START  # the ten-obstacle scene (bench/ is the script's folder)
 
 from rfvol.planner import Planner
-from rfvol.scene import load_scene
+from rfvol.scene import scene_from_dict
 from service.app import create_app
 from service.config import Settings
 
@@ -46,11 +46,11 @@ def main() -> None:
     parser.add_argument("resolution", nargs="?", type=int, default=128)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--changes", type=int, default=96, help="voxels along x of the ten-obstacle scene")
+    parser.add_argument("--scene", default="Home", help="a scene of meshes/ompl_scenes.json")
     args = parser.parse_args()
-    spec = json.loads((ROOT / "meshes" / "ompl_home.json").read_text())
-    spec["resolution"] = args.resolution
+    spec, obstacle = _scene_file(args.scene, args.resolution)
     query = {k: spec["query"][k] for k in ("start", "goal")}
-    scene = dataclasses.replace(load_scene(ROOT / "meshes" / "ompl_home.json"), resolution=args.resolution)
+    scene = scene_from_dict(spec, base_dir=ROOT / "meshes")
 
     planner = Planner(scene)
     library_build = median_seconds(lambda: Planner(scene), args.repeat)
@@ -77,7 +77,7 @@ def main() -> None:
             def move_and_plan() -> None:
                 dz = next(moves) * 1e-3
                 transform = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, dz], [0, 0, 0, 1]]
-                client.patch(f"/scenes/{sid}/obstacles/home", json={"transform": transform}).raise_for_status()
+                client.patch(f"/scenes/{sid}/obstacles/{obstacle}", json={"transform": transform}).raise_for_status()
                 client.post(f"/scenes/{sid}/plans", json=query).raise_for_status()
 
             http_change = median_seconds(move_and_plan, args.repeat)
@@ -103,7 +103,7 @@ def main() -> None:
                 client.delete(f"/scenes/{sid}").raise_for_status()
 
     shape = "×".join(map(str, planner.grid.shape))
-    print(f"OMPL Home at {shape} voxels, medians of {args.repeat}:")
+    print(f"OMPL {args.scene} at {shape} voxels, medians of {args.repeat}:")
     print("| step | library s | HTTP s | HTTP ÷ library |")
     print("|---|---|---|---|")
     print(f"| build (POST /scenes, 201) | {library_build:.2f} | {http_build:.2f} | {http_build / library_build:.2f} |")
@@ -117,6 +117,25 @@ def main() -> None:
     print(f"| POST /scenes (moved scene anew) + POST /plans | {create:.2f} |")
     print(f"| PATCH one obstacle + POST /plans | {patch:.2f} |")
     print(f"| PATCH ÷ POST | {patch / create:.2f} |")
+
+
+def _scene_file(name: str, resolution: int) -> tuple[dict, str]:
+    """The scene file of an OMPL.app scene (Home's own, or one made from ``ompl_scenes.json``) and its obstacle's id."""
+    if name == "Home":
+        spec = json.loads((ROOT / "meshes" / "ompl_home.json").read_text())
+        return {**spec, "resolution": resolution}, "home"
+    entries = {e["name"]: e for e in json.loads((ROOT / "meshes" / "ompl_scenes.json").read_text())}
+    if name not in entries:
+        raise SystemExit(f"--scene must be Home or one of {sorted(entries)}, got {name!r}")
+    entry = entries[name]
+    spec = {
+        "name": f"OMPL.app {name}",
+        "bounds": entry["bounds"],
+        "resolution": resolution,
+        "obstacles": [{"id": "env", "mesh": entry["mesh"]}],
+        "query": {"start": entry["start"], "goal": entry["goal"], "radius": 0.0},
+    }
+    return spec, "env"
 
 
 def _ten_obstacles(resolution: int) -> dict:
