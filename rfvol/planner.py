@@ -550,9 +550,11 @@ class Planner:
             for p, c in zip(raw_legs, raw_clearance, strict=True)
         ]
         if smooth and not keep:
-            ball = np.float64(radius)
-            piece = _TIGHTEN_PIECE * self.grid.pitch
-            smoothed = [tighten(p, lambda a, b: self._segments_are_free(a, b, np.full(len(a), ball)), piece=piece) for p in smoothed]
+
+            def free(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:
+                return self._segments_are_free(p, q, np.full(len(p), radius))
+
+            smoothed = [tighten(p, free, piece=_TIGHTEN_PIECE * self.grid.pitch) for p in smoothed]
         lap("smooth")
 
         path, legs = _join_legs(smoothed, bottlenecks)

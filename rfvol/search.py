@@ -167,14 +167,17 @@ def _lattice_length(a, b, c):  # type: ignore[no-untyped-def]  # pragma: no cove
 
 
 @numba.njit(cache=True, nogil=True)
-def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, pred, where, stamp, keys, nodes):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, where, stamp, keys, nodes):  # type: ignore[no-untyped-def]  # pragma: no cover
     """A* over the implicit graph; returns (flat node path from target back to source, cost, expanded, the heap's arrays).
 
     The open set is an indexed binary heap with decrease-key (``where[v]``: v's heap
-    slot), so every voxel is in it at most once. ``mark``, ``g``, ``pred`` and
-    ``where`` are a :class:`_Workspace`'s, left over from earlier searches: a voxel's
-    entries count only where ``mark[v]`` is this search's ``stamp`` (reached, in the
-    heap) or ``stamp + 1`` (settled), so nothing is cleared between searches.
+    slot), so every voxel is in it at most once. ``mark``, ``g`` and ``where`` are a
+    :class:`_Workspace`'s, left over from earlier searches: a voxel's entries count
+    only where ``mark[v]`` is this search's ``stamp`` (reached, in the heap) or
+    ``stamp + 1`` (settled), so nothing is cleared between searches. No predecessors
+    are stored: the path is traced back from the target through settled neighbours
+    whose ``g`` plus the edge gives the voxel's ``g`` exactly (the same float64 sum
+    that set it), so it strictly falls to the source.
     """
     di, dj, dk, step, half = _offsets(ny, nz, pitch)
     ti, rest = divmod(target, ny * nz)
@@ -216,7 +219,6 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, pred
             if seen and dist >= g[v]:
                 continue
             g[v] = dist
-            pred[v] = u
             key = dist + h_scale * _lattice_length(abs(vi - ti), abs(vj - tj), abs(vk - tk))
             if not seen:
                 mark[v] = stamp
@@ -224,17 +226,31 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, pred
             keys, nodes, size = _offer(keys, nodes, where, size, key, v)
     if not found:
         return np.empty(0, dtype=np.int64), np.inf, expanded, keys, nodes
-    length = 1
+    trace = [target]
     v = target
     while v != source:
-        v = pred[v]
-        length += 1
-    path = np.empty(length, dtype=np.int64)
-    v = target
-    for i in range(length):
-        path[i] = v
-        v = pred[v]
-    return path, g[target], expanded, keys, nodes
+        v = _predecessor(cost, nx, ny, nz, v, g, mark, settled, di, dj, dk, step, half)
+        if v < 0:
+            raise RuntimeError("A* could not trace its path back")  # a broken invariant, never a user error
+        trace.append(v)
+    return np.array(trace, dtype=np.int64), g[target], expanded, keys, nodes
+
+
+@numba.njit(cache=True, nogil=True)
+def _predecessor(cost, nx, ny, nz, v, g, mark, settled, di, dj, dk, step, half):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """A settled neighbour ``u`` of ``v`` with ``g[u] + edge(u, v) == g[v]``: the one whose relaxation set ``g[v]``, or one as good."""
+    vi, rest = divmod(v, ny * nz)
+    vj, vk = divmod(rest, nz)
+    for e in range(26):
+        ui = vi - di[e]
+        uj = vj - dj[e]
+        uk = vk - dk[e]
+        if ui < 0 or ui >= nx or uj < 0 or uj >= ny or uk < 0 or uk >= nz:
+            continue
+        u = v - step[e]
+        if mark[u] == settled and g[u] + half[e] * (cost[u] + cost[v]) == g[v]:
+            return u
+    return -1  # not reached: the relaxation that set g[v] came from a settled neighbour
 
 
 @numba.njit(cache=True, nogil=True)
@@ -454,19 +470,18 @@ class _Workspace:
 
     Attributes
     ----------
-    mark : (n,) uint32 ndarray
+    mark : (n,) uint16 ndarray
         ``stamp`` or ``stamp + 1`` where the current search has reached or settled a voxel.
     g : (n,) float64 ndarray
-    pred, where : (n,) int32 ndarray
+    where : (n,) int32 ndarray
     keys, nodes : (k,) float64 and int32 ndarray
         The open set's heap (grown by the searches).
     stamp : int
         The last search's stamp (even; 0 before the first).
     """
 
-    mark: NDArray[np.uint32]
+    mark: NDArray[np.uint16]
     g: NDArray[np.float64]
-    pred: NDArray[np.int32]
     where: NDArray[np.int32]
     keys: NDArray[np.float64] = field(default_factory=lambda: np.empty(1024))
     nodes: NDArray[np.int32] = field(default_factory=lambda: np.empty(1024, np.int32))
@@ -474,7 +489,7 @@ class _Workspace:
 
 
 _KEPT_WORKSPACES = 2
-"""Workspaces kept between searches (each 20 bytes per voxel, committed only where searches reach)."""
+"""Workspaces kept between searches (each 14 bytes per voxel, committed only where searches reach)."""
 
 _idle: list[_Workspace] = []
 _idle_lock = threading.Lock()
@@ -488,8 +503,8 @@ def _workspace(n: int) -> Iterator[tuple[_Workspace, int]]:
         space = _idle.pop(found) if found is not None else None
     if space is None:
         # np.zeros and np.empty only reserve: pages are committed as a search first touches them
-        space = _Workspace(np.zeros(n, np.uint32), np.empty(n), np.empty(n, np.int32), np.empty(n, np.int32))
-    if space.stamp >= np.iinfo(np.uint32).max - 3:  # the stamps wrapped: forget every mark
+        space = _Workspace(np.zeros(n, np.uint16), np.empty(n), np.empty(n, np.int32))
+    if space.stamp >= np.iinfo(np.uint16).max - 3:  # the stamps wrapped (every 32k searches): forget every mark
         space.mark[:] = 0
         space.stamp = 0
     space.stamp += 2
@@ -602,7 +617,6 @@ def least_cost_path(
             floor,
             space.mark,
             space.g,
-            space.pred,
             space.where,
             stamp,
             space.keys,

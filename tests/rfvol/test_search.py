@@ -249,7 +249,7 @@ def test_a_workspace_whose_stamps_wrap_forgets_its_marks() -> None:
     problems = _problems((6, 6, 6), 4, seed=9)
     least_cost_path(*problems[0][:2], problems[0][2], problems[0][3], pitch=1.0)
     space = next(s for s in search._idle if len(s.mark) == 6**3)
-    space.stamp = int(np.iinfo(np.uint32).max) - 5  # two searches from the wrap
+    space.stamp = int(np.iinfo(np.uint16).max) - 5  # two searches from the wrap
     space.mark[:] = space.stamp + 1  # every voxel settled by the last search before the wrap
     for region, cost, source, target in problems:
         found = least_cost_path(region, cost, source, target, pitch=1.0)
