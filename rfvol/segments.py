@@ -17,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ClearanceFn", "BoundFn", "segment_is_free", "segments_are_free", "sample_polyline", "polyline_length"]
+__all__ = ["ClearanceFn", "BoundFn", "segment_is_free", "segments_are_free", "first_samples", "sample_polyline", "polyline_length"]
 
 ClearanceFn = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 """Exact clearance at (n, 3) points → (n,)."""
@@ -104,15 +104,12 @@ def segments_are_free(
         return free
     direction = q - p
     length = np.linalg.norm(direction, axis=1)
-    count = np.maximum(2, np.ceil(length / max(spacing, 1e-300)).astype(np.int64) + 1)
     # Strategy: every segment's samples in flat arrays, tagged with their segment
     # (``owner``) and parameter ``t``; the pieces between consecutive samples of one
     # segment are kept as aligned (t0, t1, d0, d1, owner) arrays. Each round drops
     # the covered pieces and those of segments already known blocked, queries the
     # midpoints of the rest in one call, and splits each piece in two.
-    owner = np.repeat(np.arange(m), count)
-    first = np.cumsum(count) - count
-    t = (np.arange(len(owner)) - first[owner]) / (count[owner] - 1)
+    t, owner = first_samples(p, q, spacing)
     d = clearance(p[owner] + t[:, None] * direction[owner], radius[owner])
     free[owner[d < radius[owner]]] = False
     piece = owner[:-1] == owner[1:]
@@ -136,6 +133,29 @@ def segments_are_free(
         own = np.concatenate([own, own])
     free[own] = False  # still uncovered after every level
     return free
+
+
+def first_samples(p: NDArray[np.float64], q: NDArray[np.float64], spacing: float) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """The samples :func:`segments_are_free` starts from: both ends and at most ``spacing`` apart.
+
+    Parameters
+    ----------
+    p, q : (m, 3) float ndarray
+        Segment ends.
+    spacing : float
+
+    Returns
+    -------
+    t : (s,) float64 ndarray
+        Parameters along their segments, 0 and 1 included, increasing within each segment.
+    owner : (s,) intp ndarray
+        The segment of each sample, non-decreasing.
+    """
+    length = np.linalg.norm(q - p, axis=1)
+    count = np.maximum(2, np.ceil(length / max(spacing, 1e-300)).astype(np.int64) + 1)
+    owner = np.repeat(np.arange(len(p)), count)
+    first = np.cumsum(count) - count
+    return (np.arange(len(owner)) - first[owner]) / (count[owner] - 1), owner
 
 
 def sample_polyline(path: NDArray[np.float64], spacing: float) -> NDArray[np.float64]:

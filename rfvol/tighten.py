@@ -75,9 +75,12 @@ def farthest_jumps(count: int, free_from: Callable[[int, NDArray[np.intp]], NDAr
     """Greedy string pulling over ``count`` vertices: the indices kept, first and last included.
 
     From vertex ``i``, the jumps to ``i + 2, i + 4, i + 8, …`` (and the last
-    vertex) are checked in one batch, then every ``j`` below the first that fails
-    in a second one; the path jumps to the farthest free ``j`` found (``i + 1``,
-    an edge of the path, is always free).
+    vertex) are checked in one batch; between the first that fails and the one
+    before it, batches of three evenly spread jumps narrow the choice until the
+    path jumps to a free ``j`` whose ``j + 1`` failed (``i + 1``, an edge of the
+    path, is always free). A batch costs one clearance query per bisection round
+    for all of its segments; checking every ``j`` below the failure at once would
+    spend exact queries on many segments that are never used.
 
     Parameters
     ----------
@@ -90,22 +93,21 @@ def farthest_jumps(count: int, free_from: Callable[[int, NDArray[np.intp]], NDAr
     out = [0]
     i, last = 0, count - 1
     while i < last:
-        # Strategy: the probes are i + 2^k clipped to the last vertex; below the first
-        # failing probe every vertex is a candidate, and the farthest free one wins.
+        # Strategy: the probes are i + 2^k clipped to the last vertex; the first one
+        # that fails and the probe before it bound the jump, and rounds of three
+        # probes spread between the bounds narrow it to neighbours (a 4-ary search).
         probes = np.unique(np.minimum(i + 2 ** np.arange(1, max(2, last - i).bit_length() + 1), last))
+        good, bad = i + 1, last + 1
         probes = probes[probes >= i + 2]
-        good = i + 1
-        if len(probes):
+        while len(probes):
             failed = np.flatnonzero(~free_from(i, probes))
             if len(failed) == 0:
-                good = last
+                good = int(probes[-1])
             else:
-                below = probes[: failed[0]]
-                good = int(below[-1]) if len(below) else i + 1
-                between = np.arange(good + 1, probes[failed[0]])
-                if len(between):
-                    fits = between[free_from(i, between)]
-                    good = int(fits[-1]) if len(fits) else good
+                bad = int(probes[failed[0]])
+                good = int(probes[failed[0] - 1]) if failed[0] > 0 else good
+            probes = np.unique(np.linspace(good, bad, 5)[1:-1].round().astype(np.intp))
+            probes = probes[(probes > good) & (probes < bad)]
         out.append(good)
         i = good
     return out

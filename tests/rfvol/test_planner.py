@@ -298,3 +298,23 @@ def test_a_site_within_the_distance_error_of_the_radius_is_blocked() -> None:
         planner.plan([4.9 - error / 4, 2.0, 2.0], [1.0, 2.0, 2.0], radius=0.1)
     assert caught.value.parameter == "start"
     assert planner.plan([4.9 - 4 * error, 2.0, 2.0], [1.0, 2.0, 2.0], radius=0.1).length > 0
+
+
+def test_segments_are_judged_in_one_batch_and_the_grid_alone_rejects_a_crossing(slot_planner: Planner, monkeypatch: pytest.MonkeyPatch) -> None:
+    # through the left wall (blocked), through the slot on its mid-line (free), through the slot for a ball too big
+    p = np.array([[2.0, 0.75, 1.0], [2.0, 2.0, 1.0], [2.0, 2.0, 1.0]])
+    q = np.array([[8.0, 0.75, 1.0], [8.0, 2.0, 1.0], [8.0, 2.0, 1.0]])
+    radius = np.array([0.0, 0.3, 0.6])
+    alone = [slot_planner._segment_is_free(a, b, float(r)) for a, b, r in zip(p, q, radius, strict=True)]
+    queried: list[np.ndarray] = []
+    exact = slot_planner.fields.exact_clearance
+
+    def counted(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        queried.append(np.array(points))
+        return exact(points)
+
+    monkeypatch.setattr(slot_planner.fields, "exact_clearance", counted)
+    assert slot_planner._segments_are_free(p, q, radius).tolist() == alone == [False, True, False]
+    asked = np.concatenate(queried)
+    # nothing on the line through the wall was queried: samples inside it fail on the grid's upper bound
+    assert not np.any(np.isclose(asked[:, 1], 0.75) & np.isclose(asked[:, 2], 1.0))
