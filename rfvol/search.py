@@ -216,8 +216,11 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, wher
             if not (seen or (region[v] and mark[v] != settled)):
                 continue
             dist = gu + half[e] * (cu + cost[v])
-            if seen and dist >= g[v]:
-                continue
+            if seen:
+                if dist >= g[v]:
+                    continue
+            elif not dist < np.inf:
+                continue  # an infinite cost factor: no way through v
             g[v] = dist
             key = dist + h_scale * _lattice_length(abs(vi - ti), abs(vj - tj), abs(vk - tk))
             if not seen:
@@ -230,15 +233,15 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, wher
     v = target
     while v != source:
         v = _predecessor(cost, nx, ny, nz, v, g, mark, settled, di, dj, dk, step, half)
-        if v < 0:
-            raise RuntimeError("A* could not trace its path back")  # a broken invariant, never a user error
+        if v < 0:  # only where an edge adds nothing to g: a cost factor of 0, or one swamped by rounding
+            return np.empty(0, dtype=np.int64), -1.0, expanded, keys, nodes
         trace.append(v)
     return np.array(trace, dtype=np.int64), g[target], expanded, keys, nodes
 
 
 @numba.njit(cache=True, nogil=True)
 def _predecessor(cost, nx, ny, nz, v, g, mark, settled, di, dj, dk, step, half):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """A settled neighbour ``u`` of ``v`` with ``g[u] + edge(u, v) == g[v]``: the one whose relaxation set ``g[v]``, or one as good."""
+    """A settled neighbour ``u`` of ``v`` with ``g[u] < g[v] == g[u] + edge(u, v)``: the one whose relaxation set ``g[v]``, or one as good; −1 if none."""
     vi, rest = divmod(v, ny * nz)
     vj, vk = divmod(rest, nz)
     for e in range(26):
@@ -248,9 +251,9 @@ def _predecessor(cost, nx, ny, nz, v, g, mark, settled, di, dj, dk, step, half):
         if ui < 0 or ui >= nx or uj < 0 or uj >= ny or uk < 0 or uk >= nz:
             continue
         u = v - step[e]
-        if mark[u] == settled and g[u] + half[e] * (cost[u] + cost[v]) == g[v]:
+        if mark[u] == settled and g[u] < g[v] and g[u] + half[e] * (cost[u] + cost[v]) == g[v]:
             return u
-    return -1  # not reached: the relaxation that set g[v] came from a settled neighbour
+    return -1
 
 
 @numba.njit(cache=True, nogil=True)
@@ -621,6 +624,12 @@ def least_cost_path(
             stamp,
             space.keys,
             space.nodes,
+        )
+    if total < 0:
+        raise InvalidParameterError(
+            "cost must be finite and > 0 inside the region: a path could not be traced back through edges that add nothing to its cost",
+            parameter="cost",
+            value=floor,
         )
     if len(path) == 0:
         return None

@@ -23,7 +23,7 @@ ClearanceFn = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 """Exact clearance at (n, 3) points → (n,)."""
 
 BoundFn = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
-"""Clearance, or a lower bound of it, at (n, 3) points for balls of the (n,) radii → (n,)."""
+"""Clearance at (n, 3) points for balls of the (n,) radii → (n,): lower bounds of it at or above the radius (see :func:`segments_are_free`)."""
 
 _MAX_LEVELS = 60
 
@@ -87,9 +87,10 @@ def segments_are_free(
         Each segment's ball radius.
     clearance : callable
         ``clearance(points, radius)`` at (n, 3) points, with the (n,) radius of
-        each point's segment: a lower bound of the clearance where it is at least
-        the radius, and below the radius only where the clearance is (the radius
-        lets a caller spend exact queries only where they decide).
+        each point's segment. A value at or above the radius must be a lower bound
+        of the clearance; a value below it calls the segment blocked, so it should
+        be one only where the clearance is below the radius, or within an error of
+        it (the radius lets a caller spend exact queries only where they decide).
     spacing, give_up : float
         As for :func:`segment_is_free`.
 
@@ -124,6 +125,10 @@ def segments_are_free(
             return free
         t0, t1, d0, d1, own, gap, r = t0[uncovered], t1[uncovered], d0[uncovered], d1[uncovered], own[uncovered], gap[uncovered], r[uncovered]
         free[own[gap < give_up]] = False
+        live = free[own]  # no midpoints for the segments just given up
+        t0, t1, d0, d1, own, r = t0[live], t1[live], d0[live], d1[live], own[live], r[live]
+        if len(own) == 0:
+            return free
         tm = 0.5 * (t0 + t1)
         dm = clearance(p[own] + tm[:, None] * direction[own], r)
         free[own[dm < r]] = False

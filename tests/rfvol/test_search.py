@@ -250,7 +250,8 @@ def test_a_workspace_whose_stamps_wrap_forgets_its_marks() -> None:
     least_cost_path(*problems[0][:2], problems[0][2], problems[0][3], pitch=1.0)
     space = next(s for s in search._idle if len(s.mark) == 6**3)
     space.stamp = int(np.iinfo(np.uint16).max) - 5  # two searches from the wrap
-    space.mark[:] = space.stamp + 1  # every voxel settled by the last search before the wrap
+    # marks left from long ago, with the values the first stamps after the wrap take (2: reached, 3: settled)
+    space.mark[:] = np.arange(space.mark.size) % 2 + 2
     for region, cost, source, target in problems:
         found = least_cost_path(region, cost, source, target, pitch=1.0)
         expected = _reference_cost(region, cost, source, target, 1.0)
@@ -269,6 +270,17 @@ def test_concurrent_searches_get_their_own_workspaces() -> None:
         return np.inf if found is None else found.cost
 
     with ThreadPoolExecutor(max_workers=4) as pool:
-        costs = list(pool.map(run, range(48)))
-    assert costs == pytest.approx([expected[k % len(problems)] for k in range(48)], rel=1e-9)
-    assert len(search._idle) <= search._KEPT_WORKSPACES
+        costs = list(pool.map(run, range(96)))
+    assert costs == pytest.approx([expected[k % len(problems)] for k in range(96)], rel=1e-9)
+    assert len({id(space) for space in search._idle}) == len(search._idle)  # no workspace kept twice
+
+
+def test_costs_that_add_nothing_or_block_are_told_apart() -> None:
+    region = np.ones((1, 1, 4), dtype=bool)
+    # a zero cost factor: edges that add nothing cannot be traced back, and the error says so
+    with pytest.raises(InvalidParameterError, match=r"cost must be finite and > 0 inside the region"):
+        least_cost_path(region, np.zeros((1, 1, 4)), (0, 0, 0), (0, 0, 3), pitch=1.0, cost_floor=0.0)
+    # an infinite one (a float32 overflow of a huge penalty): no way through that voxel
+    assert least_cost_path(region, np.array([[[1.0, np.inf, 1.0, 1.0]]]), (0, 0, 0), (0, 0, 3), pitch=1.0, cost_floor=1.0) is None
+    found = least_cost_path(region, np.array([[[1.0, 1.0, np.inf, 1.0]]]), (0, 0, 0), (0, 0, 1), pitch=1.0, cost_floor=1.0)
+    assert found is not None and found.cost == 1.0
