@@ -50,7 +50,7 @@ from rfvol.rfunctions import check_alpha
 from rfvol.roadmap import Roadmap, build_roadmap
 from rfvol.scene import Scene, check_tau
 from rfvol.search import BottleneckTree, bottleneck_tree, least_cost_path
-from rfvol.segments import first_samples, polyline_length, sample_polyline, segments_are_free
+from rfvol.segments import polyline_length, sample_polyline, segments_are_free
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.tighten import farthest_jumps, tighten
 from rfvol.tolerance import TOL
@@ -649,15 +649,10 @@ class Planner:
                 values[near] = exact(points[near]) - error
             return values
 
-        # the grid alone rejects the segments with a first sample inside the ball, before any query: a
-        # batch of jumps holds many that cross an obstacle, and their exact queries would cost the most
-        t, owner = first_samples(p, q, pitch / 2)
-        upper = bounds(p[owner] + t[:, None] * (q - p)[owner])[1]
-        live = np.ones(len(p), dtype=np.bool_)
-        live[owner[upper < radius[owner]]] = False
-        if live.any():
-            live[live] = segments_are_free(p[live], q[live], radius[live], clearance, spacing=pitch / 2, give_up=self._give_up())
-        return live
+        # the grid alone rejects the segments with a first sample inside the ball, before any query
+        return segments_are_free(
+            p, q, radius, clearance, spacing=pitch / 2, give_up=self._give_up(), upper=lambda points: bounds(points)[1]
+        )
 
     def _keep_fn(self, lam: NDArray[np.float64]) -> Any:
         """``F₁ / max λ`` at points: 1-Lipschitz, so covering balls certify it."""

@@ -17,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ClearanceFn", "BoundFn", "segment_is_free", "segments_are_free", "first_samples", "sample_polyline", "polyline_length"]
+__all__ = ["ClearanceFn", "BoundFn", "segment_is_free", "segments_are_free", "sample_polyline", "polyline_length"]
 
 ClearanceFn = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 """Exact clearance at (n, 3) points → (n,)."""
@@ -76,6 +76,7 @@ def segments_are_free(
     *,
     spacing: float,
     give_up: float,
+    upper: ClearanceFn | None = None,
 ) -> NDArray[np.bool_]:
     """:func:`segment_is_free` for many segments at once: one clearance query per round for all of them.
 
@@ -93,6 +94,11 @@ def segments_are_free(
         it (the radius lets a caller spend exact queries only where they decide).
     spacing, give_up : float
         As for :func:`segment_is_free`.
+    upper : callable, optional
+        An upper bound of the clearance at (n, 3) points, cheaper than ``clearance``:
+        a segment with a first sample whose bound is below its radius is blocked
+        before ``clearance`` sees any of its samples (in a batch of long jumps, many
+        cross an obstacle, and their queries would cost the most).
 
     Returns
     -------
@@ -110,8 +116,15 @@ def segments_are_free(
     # segment are kept as aligned (t0, t1, d0, d1, owner) arrays. Each round drops
     # the covered pieces and those of segments already known blocked, queries the
     # midpoints of the rest in one call, and splits each piece in two.
-    t, owner = first_samples(p, q, spacing)
-    d = clearance(p[owner] + t[:, None] * direction[owner], radius[owner])
+    t, owner = _first_samples(length, spacing)
+    points = p[owner] + t[:, None] * direction[owner]
+    if upper is not None:
+        free[owner[upper(points) < radius[owner]]] = False
+        if not free.any():
+            return free
+        live = free[owner]  # whole segments go, so consecutive samples stay pieces of one segment
+        t, owner, points = t[live], owner[live], points[live]
+    d = clearance(points, radius[owner])
     free[owner[d < radius[owner]]] = False
     piece = owner[:-1] == owner[1:]
     t0, t1, d0, d1, own = t[:-1][piece], t[1:][piece], d[:-1][piece], d[1:][piece], owner[:-1][piece]
@@ -140,13 +153,13 @@ def segments_are_free(
     return free
 
 
-def first_samples(p: NDArray[np.float64], q: NDArray[np.float64], spacing: float) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+def _first_samples(length: NDArray[np.float64], spacing: float) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
     """The samples :func:`segments_are_free` starts from: both ends and at most ``spacing`` apart.
 
     Parameters
     ----------
-    p, q : (m, 3) float ndarray
-        Segment ends.
+    length : (m,) float ndarray
+        Segment lengths.
     spacing : float
 
     Returns
@@ -156,9 +169,8 @@ def first_samples(p: NDArray[np.float64], q: NDArray[np.float64], spacing: float
     owner : (s,) intp ndarray
         The segment of each sample, non-decreasing.
     """
-    length = np.linalg.norm(q - p, axis=1)
     count = np.maximum(2, np.ceil(length / max(spacing, 1e-300)).astype(np.int64) + 1)
-    owner = np.repeat(np.arange(len(p)), count)
+    owner = np.repeat(np.arange(len(length)), count)
     first = np.cumsum(count) - count
     return (np.arange(len(owner)) - first[owner]) / (count[owner] - 1), owner
 

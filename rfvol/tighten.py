@@ -19,7 +19,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from rfvol.segments import polyline_length
+from rfvol.segments import polyline_length, sample_polyline
 
 __all__ = ["SegmentsFreeFn", "farthest_jumps", "tighten"]
 
@@ -65,7 +65,7 @@ def tighten(
     """
     points = np.asarray(path, dtype=np.float64)
     for _ in range(rounds):
-        points, settled = _slide(_split(_shortcut(points, free), piece), free, sweeps, gain)
+        points, settled = _slide(sample_polyline(_shortcut(points, free), piece), free, sweeps, gain)
         if settled:
             break  # the last sweep gained almost nothing; else the slides are slow to spread along the pieces
     return _shortcut(points, free)
@@ -146,15 +146,6 @@ def _slide(points: NDArray[np.float64], free: SegmentsFreeFn, sweeps: int, gain:
         if before - polyline_length(points) <= gain * before:
             return points, True
     return points, False
-
-
-def _split(points: NDArray[np.float64], piece: float) -> NDArray[np.float64]:
-    """``points`` with vertices added evenly along each segment longer than ``piece`` (pieces of the same segment stay on it, so stay free)."""
-    parts = [points[:1]]
-    for a, b in zip(points[:-1], points[1:], strict=True):
-        count = max(1, int(np.ceil(float(np.linalg.norm(b - a)) / piece)))
-        parts.append(a + (np.arange(1, count + 1) / count)[:, None] * (b - a))
-    return np.concatenate(parts)
 
 
 def _drop_straight(points: NDArray[np.float64], free: SegmentsFreeFn) -> NDArray[np.float64]:

@@ -73,3 +73,20 @@ def test_each_segment_is_judged_with_its_own_radius_and_bounds() -> None:
     assert segments_are_free(p, q, radius, bound, spacing=0.5, give_up=1e-9).tolist() == [True, False, True]
     assert set(np.concatenate(seen).tolist()) <= {0.4, 0.6, 0.0}  # every query names its segment's radius
     assert segments_are_free(np.empty((0, 3)), np.empty((0, 3)), np.empty(0), bound, spacing=0.5, give_up=1e-9).tolist() == []
+
+
+def test_an_upper_bound_below_the_radius_blocks_a_segment_before_any_query() -> None:
+    p = np.array([[-3.0, 0.0, 0.0], [0.0, -3.0, 1.5]])  # through the first ball; 0.5 above it
+    q = np.array([[3.0, 0.0, 0.0], [0.0, 1.5, 1.5]])
+    asked: list[np.ndarray] = []
+
+    def bound(points: np.ndarray, _ball: np.ndarray) -> np.ndarray:
+        asked.append(points.copy())
+        return _clearance(points)
+
+    free = segments_are_free(p, q, np.array([0.2, 0.2]), bound, spacing=0.5, give_up=1e-9, upper=_clearance)
+    assert free.tolist() == [False, True]
+    assert all(np.allclose(points[:, 2], 1.5) for points in asked)  # only the second segment was queried
+    calls = len(asked)
+    assert segments_are_free(p[:1], q[:1], np.array([0.2]), bound, spacing=0.5, give_up=1e-9, upper=_clearance).tolist() == [False]
+    assert len(asked) == calls  # a batch of blocked segments asks nothing at all
