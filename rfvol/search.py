@@ -65,7 +65,7 @@ class SearchResult:
     expanded: int
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _sift_up(keys, nodes, where, i, key, node):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Move ``(key, node)`` up from heap slot ``i`` of an indexed binary min-heap (``where[node]`` its slot)."""
     while i > 0:
@@ -81,7 +81,7 @@ def _sift_up(keys, nodes, where, i, key, node):  # type: ignore[no-untyped-def] 
     where[node] = i
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _sift_down(keys, nodes, where, size, key, node):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Place ``(key, node)`` at the root of an indexed heap of ``size`` entries and sift it down."""
     i = 0
@@ -102,7 +102,7 @@ def _sift_down(keys, nodes, where, size, key, node):  # type: ignore[no-untyped-
     where[node] = i
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _pop(keys, nodes, where, size):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Remove the root of the indexed heap; returns (its node, the new size)."""
     u = nodes[0]
@@ -133,23 +133,18 @@ def _offsets(ny, nz, pitch):  # type: ignore[no-untyped-def]  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True)
-def _offer(keys, nodes, where, size, key, node):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    """Insert ``node`` with ``key`` into the indexed heap (``where[node] < 0``: not in it), or lower its key; returns (keys, nodes, size).
+def _grown(keys, nodes, size):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Copies of the heap's arrays of twice the length, holding its first ``size`` entries.
 
-    The heap's arrays double when full (so they are returned).
+    The kernels call it only when a voxel's neighbours might not fit, never inside an
+    offer: a compiled function that returns arrays pays their reference counting on
+    every call, and an offer that did took more than half of the search's time.
     """
-    slot = where[node]
-    if slot < 0:
-        if size == len(keys):
-            grown_keys = np.empty(2 * size, dtype=keys.dtype)
-            grown_nodes = np.empty(2 * size, dtype=nodes.dtype)
-            grown_keys[:size] = keys[:size]
-            grown_nodes[:size] = nodes[:size]
-            keys, nodes = grown_keys, grown_nodes
-        slot = size
-        size += 1
-    _sift_up(keys, nodes, where, slot, key, node)
-    return keys, nodes, size
+    grown_keys = np.empty(2 * len(keys), dtype=keys.dtype)
+    grown_nodes = np.empty(2 * len(keys), dtype=nodes.dtype)
+    grown_keys[:size] = keys[:size]
+    grown_nodes[:size] = nodes[:size]
+    return grown_keys, grown_nodes
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -205,6 +200,8 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, wher
         gu = g[u]
         cu = cost[u]
         inner = 0 < ui < nx - 1 and 0 < uj < ny - 1 and 0 < uk < nz - 1  # all 26 neighbours on the grid
+        if size + 26 > len(keys):
+            keys, nodes = _grown(keys, nodes, size)
         for e in range(26):
             vi = ui + di[e]
             vj = uj + dj[e]
@@ -216,17 +213,19 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, wher
             if not (seen or (region[v] and mark[v] != settled)):
                 continue
             dist = gu + half[e] * (cu + cost[v])
-            if seen:
+            if seen:  # in the heap: lower its key
                 if dist >= g[v]:
                     continue
-            elif not dist < np.inf:
-                continue  # an infinite cost factor: no way through v
+                slot = where[v]
+            else:
+                if not dist < np.inf:
+                    continue  # an infinite cost factor: no way through v
+                mark[v] = stamp
+                slot = size
+                size += 1
             g[v] = dist
             key = dist + h_scale * _lattice_length(abs(vi - ti), abs(vj - tj), abs(vk - tk))
-            if not seen:
-                mark[v] = stamp
-                where[v] = -1
-            keys, nodes, size = _offer(keys, nodes, where, size, key, v)
+            _sift_up(keys, nodes, where, slot, key, v)
     if not found:
         return np.empty(0, dtype=np.int64), np.inf, expanded, keys, nodes
     trace = [target]
@@ -285,6 +284,8 @@ def _widest(values, region, nx, ny, nz, source, target):  # type: ignore[no-unty
         ui, rest = divmod(u, ny * nz)
         uj, uk = divmod(rest, nz)
         bu = best[u]
+        if size + 26 > len(keys):
+            keys, nodes = _grown(keys, nodes, size)
         for e in range(26):
             vi = ui + di[e]
             vj = uj + dj[e]
@@ -297,7 +298,11 @@ def _widest(values, region, nx, ny, nz, source, target):  # type: ignore[no-unty
             label = min(bu, values[v])
             if label > best[v]:
                 best[v] = label
-                keys, nodes, size = _offer(keys, nodes, where, size, -label, v)
+                slot = where[v]
+                if slot < 0:  # not in the heap yet
+                    slot = size
+                    size += 1
+                _sift_up(keys, nodes, where, slot, -label, v)
     return best[target], expanded
 
 
