@@ -21,7 +21,14 @@ from PIL import Image
 from tqdm import tqdm
 
 from rfvol.errors import InvalidParameterError, RfvolError
-from rfvol.planner import DEFAULT_BOTTLENECK_FRACTION, DEFAULT_CLEARANCE_WEIGHT, DEFAULT_OUTSIDE_PENALTY, MODES, Planner
+from rfvol.planner import (
+    DEFAULT_BOTTLENECK_FRACTION,
+    DEFAULT_CLEARANCE_CAP,
+    DEFAULT_CLEARANCE_WEIGHT,
+    DEFAULT_OUTSIDE_PENALTY,
+    MODES,
+    Planner,
+)
 from rfvol.render import check_view, render_scene
 from rfvol.scene import load_scene
 from rfvol.simulation import simulate, trajectories_from_spec
@@ -74,6 +81,7 @@ def _plan(planner: Planner, args: argparse.Namespace) -> dict[str, Any]:
         clearance_weight=args.clearance_weight,
         bottleneck_fraction=args.bottleneck_fraction,
         suboptimality=args.suboptimality,
+        clearance_cap=args.clearance_cap,
         smooth=not args.no_smooth,
     )
     out = result.as_dict()
@@ -126,6 +134,8 @@ def _add_search_options(parser: argparse.ArgumentParser) -> None:
                         help=f"keep this share of the widest clearance possible (default {DEFAULT_BOTTLENECK_FRACTION:g}; 0: no floor)")
     parser.add_argument("--suboptimality", type=float, default=0.0,
                         help="let each leg's voxel path cost up to 1 + this times the least (a faster search; default 0)")
+    parser.add_argument("--clearance-cap", type=float, default=DEFAULT_CLEARANCE_CAP,
+                        help=f"keep the voxel path's clearance up to this many times the leg's bottleneck (default {DEFAULT_CLEARANCE_CAP:g})")
     parser.add_argument("--no-smooth", action="store_true", help="return the voxel path unshortened")
 
 
@@ -244,7 +254,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 start=query.get("start"), goal=query.get("goal"), via=query.get("via"),
                 radius=query.get("radius", 0.0), mode="zone", alpha=None, tau=None,
                 outside_penalty=DEFAULT_OUTSIDE_PENALTY, clearance_weight=DEFAULT_CLEARANCE_WEIGHT,
-                bottleneck_fraction=DEFAULT_BOTTLENECK_FRACTION, suboptimality=0.0, no_smooth=False,
+                bottleneck_fraction=DEFAULT_BOTTLENECK_FRACTION, suboptimality=0.0, clearance_cap=DEFAULT_CLEARANCE_CAP, no_smooth=False,
             )
             print(_summary(_plan(_planner(str(path), demo_args), demo_args), path.name))
     except RfvolError as exc:

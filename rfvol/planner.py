@@ -65,6 +65,7 @@ __all__ = [
     "DEFAULT_OUTSIDE_PENALTY",
     "DEFAULT_CLEARANCE_WEIGHT",
     "DEFAULT_BOTTLENECK_FRACTION",
+    "DEFAULT_CLEARANCE_CAP",
 ]
 
 Mode = Literal["zone", "skeleton", "shortest"]
@@ -78,6 +79,14 @@ DEFAULT_CLEARANCE_WEIGHT = 1.0
 
 DEFAULT_BOTTLENECK_FRACTION = 0.8
 """Share of a leg's bottleneck clearance the search keeps by default: a path never gives up more than a fifth of the widest clearance possible."""
+
+DEFAULT_CLEARANCE_CAP = 1.25
+"""The shortcuts keep a zone path's clearance up to this many times its leg's bottleneck, not more.
+
+Clearance beyond the bottleneck raises no path's minimum, only its length. On OMPL.app's scenes at
+64 and 128 voxels, 1.25 shortened the default paths by 0.3–4% (Abstract 1.22–1.24 → 1.19–1.20 of
+OMPL's ball length) and lowered no path's minimum clearance; 1 lowered it by up to 9% (a plateau at
+the cap is certified only less ``h/8``), and 1.1 by up to 3%."""
 
 _ATTACH_WINDOW = (1, 2, 4, 8)
 """Half-widths (voxels) of the windows searched, in turn, to attach a site to the region."""
@@ -418,6 +427,7 @@ class Planner:
         clearance_weight: float = DEFAULT_CLEARANCE_WEIGHT,
         bottleneck_fraction: float = DEFAULT_BOTTLENECK_FRACTION,
         suboptimality: float = 0.0,
+        clearance_cap: float = DEFAULT_CLEARANCE_CAP,
         smooth: bool = True,
     ) -> PlanResult:
         """Plan a collision-free path for a ball of ``radius`` from ``start`` to ``goal``.
@@ -449,6 +459,10 @@ class Planner:
         suboptimality : float
             ``>= 0``: each leg's voxel path may cost up to ``1 + suboptimality``
             times the least cost (weighted A*), for a search of far fewer voxels.
+        clearance_cap : float
+            ``>= 1`` (zone and skeleton modes): the shortcuts keep the weighted clearance
+            the voxel path had, up to ``clearance_cap`` times the leg's bottleneck. Where
+            the path runs wider than that, it may cut corners down to the cap.
         smooth : bool
             Shortcut the voxel path (and, in ``shortest`` mode, pull it taut).
 
@@ -481,6 +495,11 @@ class Planner:
         clearance_weight = _check_nonnegative(clearance_weight, "clearance_weight")
         bottleneck_fraction = _check_nonnegative(bottleneck_fraction, "bottleneck_fraction")
         suboptimality = _check_nonnegative(suboptimality, "suboptimality")
+        clearance_cap = _check_nonnegative(clearance_cap, "clearance_cap")
+        if clearance_cap < 1:
+            raise InvalidParameterError(
+                f"clearance_cap must be >= 1, got {clearance_cap!r}", parameter="clearance_cap", value=clearance_cap
+            )
         if bottleneck_fraction > 1:
             raise InvalidParameterError(
                 f"bottleneck_fraction must be <= 1, got {bottleneck_fraction!r}", parameter="bottleneck_fraction", value=bottleneck_fraction
@@ -546,8 +565,10 @@ class Planner:
 
         keep = mode != "shortest"
         smoothed = [
-            self._shortcut(p, c, radius, keep, keep_fn, float(lam.max()), bool(np.all(lam == 1))) if smooth else p
-            for p, c in zip(raw_legs, raw_clearance, strict=True)
+            self._shortcut(p, np.minimum(c, clearance_cap * b), radius, keep, keep_fn, float(lam.max()), bool(np.all(lam == 1)))
+            if smooth
+            else p
+            for p, c, b in zip(raw_legs, raw_clearance, bottlenecks, strict=True)
         ]
         if smooth and not keep:
 
@@ -584,6 +605,7 @@ class Planner:
                 "clearance_weight": clearance_weight,
                 "bottleneck_fraction": bottleneck_fraction,
                 "suboptimality": suboptimality,
+                "clearance_cap": clearance_cap,
                 "smooth": smooth,
                 "weights": dict(self._weights_key(weights)),
             },

@@ -135,6 +135,9 @@ class PlanRequest(_Strict):
     clearance_weight: float = 1.0
     bottleneck_fraction: float = Field(0.8, description="Keep this share (0–1) of the widest clearance a path can keep; 0: no floor")
     suboptimality: float = Field(0.0, description="≥ 0: each leg's voxel path may cost up to 1 + this times the least cost, for a faster search")
+    clearance_cap: float = Field(
+        1.25, description="≥ 1 (zone, skeleton): keep the voxel path's clearance up to this many times the leg's bottleneck; wider, cut corners"
+    )
     smooth: bool = True
 
 

@@ -80,3 +80,8 @@ def sampled_min_clearance(path: ArrayLike, meshes: Sequence[trimesh.Trimesh], bo
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
         samples.append(a + (np.arange(1, n + 1) / n)[:, None] * (b - a))
     return float(_clearance(np.concatenate(samples), meshes, np.asarray(bounds, dtype=np.float64)).min())
+
+
+def clearance_at(points: ArrayLike, meshes: Sequence[trimesh.Trimesh], bounds: ArrayLike) -> NDArray[np.float64]:
+    """Exact clearance (distance to the nearest mesh or the bounds' faces) at each of ``points``, shape (n,)."""
+    return _clearance(np.asarray(points, dtype=np.float64).reshape(-1, 3), meshes, np.asarray(bounds, dtype=np.float64))

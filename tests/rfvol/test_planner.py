@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from checker import check_path, sampled_min_clearance, world_meshes
+from checker import check_path, clearance_at, sampled_min_clearance, world_meshes
 from conftest import slot_scene, translate
 
 from rfvol.errors import (
@@ -103,6 +103,55 @@ def test_bottleneck_fraction_keeps_that_share_of_the_widest_clearance() -> None:
         assert lowest >= min(fraction * leg.bottleneck - h / 8, 0.75) - 1e-6, fraction  # shortcuts may give up h/8; the ends have 0.75
         assert wide.length > narrow.length + 1.0  # the detour through the wide slot
         assert wide.settings["bottleneck_fraction"] == fraction
+
+
+def _slot_then_pillar() -> Planner:
+    """A wall across x = 3 with a slot 0.6 wide round y = 4 (the bottleneck), then a room whose far side a pillar blocks above y = 3.5."""
+    return Planner(
+        scene_from_dict(
+            {
+                "bounds": [[0, 0, 0], [12, 8, 2]],
+                "resolution": 96,
+                "obstacles": [
+                    {"id": "below", "primitive": {"type": "box", "extents": [0.4, 3.7, 2.2]}, "transform": translate(3, 1.85, 1)},
+                    {"id": "above", "primitive": {"type": "box", "extents": [0.4, 3.7, 2.2]}, "transform": translate(3, 6.15, 1)},
+                    {"id": "pillar", "primitive": {"type": "box", "extents": [1.0, 4.5, 2.2]}, "transform": translate(6.5, 5.75, 1)},
+                ],
+            }
+        )
+    )
+
+
+def test_clearance_cap_keeps_each_segment_at_the_capped_voxel_clearance() -> None:
+    planner = _slot_then_pillar()
+    start, goal = [1.0, 4.0, 1.0], [10.0, 6.5, 1.0]
+    meshes, bounds, h = world_meshes(planner), planner.grid.bounds, planner.grid.pitch
+    results = {}
+    for cap in (1.25, 1e6):
+        result = planner.plan(start, goal, clearance_cap=cap)
+        (leg,) = result.legs
+        assert leg.bottleneck == pytest.approx(0.3 - h / 2, abs=1e-5)  # the slot's voxel centres
+        certify(planner, result, 0.0)
+        # the shortcuts pick voxel-path points: each segment i → j keeps min(kept[i..j], cap·bottleneck) − h/8
+        kept = clearance_at(result.voxel_path, meshes, bounds)
+        index = [0]
+        for vertex in result.path[1:]:
+            index.append(index[-1] + int(np.flatnonzero((result.voxel_path[index[-1] :] == vertex).all(axis=1))[0]))
+        for i, j in zip(index[:-1], index[1:], strict=True):
+            level = min(kept[i : j + 1].min(), cap * leg.bottleneck) - h / 8
+            check_path(result.voxel_path[[i, j]], meshes, bounds, level - 1e-5)
+        assert result.settings["clearance_cap"] == cap
+        results[cap] = result
+    capped, kept_all = results[1.25], results[1e6]
+    # past the slot the uncapped path keeps the room's clearance round the pillar; the capped one cuts closer
+    def room_clearance(path):  # noqa: ANN001, ANN202
+        samples = np.concatenate([np.linspace(a, b, 400) for a, b in zip(path[:-1], path[1:], strict=True)])
+        return clearance_at(samples[samples[:, 0] > 4.0], meshes, bounds).min()
+
+    assert room_clearance(capped.path) < room_clearance(kept_all.path) - 0.2
+    assert room_clearance(capped.path) >= 1.25 * capped.legs[0].bottleneck - h / 8 - 1e-5
+    assert capped.length < kept_all.length - 0.3
+    assert capped.min_clearance == pytest.approx(kept_all.min_clearance, abs=h / 8)  # the slot decides both
 
 
 def test_suboptimal_search_still_returns_a_certified_path(slot_planner: Planner) -> None:
@@ -214,6 +263,8 @@ def test_wall_across_the_domain_separates_start_and_goal() -> None:
         ({"bottleneck_fraction": 1.5}, r"bottleneck_fraction must be <= 1, got 1\.5"),
         ({"bottleneck_fraction": -0.1}, r"bottleneck_fraction must be a finite number >= 0, got -0\.1"),
         ({"suboptimality": float("inf")}, r"suboptimality must be a finite number >= 0, got inf"),
+        ({"clearance_cap": 0.5}, r"clearance_cap must be >= 1, got 0\.5"),
+        ({"clearance_cap": float("nan")}, r"clearance_cap must be a finite number >= 0, got nan"),
     ],
 )
 def test_bad_parameters(slot_planner: Planner, kwargs: dict, message: str) -> None:

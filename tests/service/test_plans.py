@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
 from conftest import translate
 from fastapi.testclient import TestClient
 from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, check_plan, make_settings, slot_spec
 
+from rfvol.planner import Planner
 from service.app import create_app
+from service.schemas import PlanRequest
 
 
 def test_plan_returns_a_free_path_through_the_slot(client: TestClient, slot_scene: dict) -> None:
@@ -94,6 +98,7 @@ def test_stored_plans_are_read_back(client: TestClient, slot_scene: dict) -> Non
         ({**SLOT_QUERY, "weights": {"left": -2.0}}, "invalid_parameter", "weights['left']", {}),
         ({**SLOT_QUERY, "alpha": 1.5}, "invalid_parameter", "alpha", {"parameter": "alpha"}),
         ({**SLOT_QUERY, "outside_penalty": 0.5}, "invalid_parameter", "outside_penalty must be >= 1", {}),
+        ({**SLOT_QUERY, "clearance_cap": 0.5}, "invalid_parameter", "clearance_cap must be >= 1, got 0.5", {"parameter": "clearance_cap"}),
         ({**SLOT_QUERY, "mode": "fastest"}, "validation_error", "body.mode", {}),
         ({"start": [1, 1], "goal": [9, 3, 1]}, "validation_error", "body.start", {}),
         ({**SLOT_QUERY, "speed": 3}, "validation_error", "body.speed: Extra inputs are not permitted", {}),
@@ -103,6 +108,18 @@ def test_plan_problems(client: TestClient, slot_scene: dict, query: dict, kind: 
     body = assert_problem(client.post(f"/scenes/{slot_scene['id']}/plans", json=query), 422, kind, detail=detail)
     for key, value in fields.items():
         assert body[key] == value
+
+
+def test_plan_request_defaults_are_the_planners() -> None:
+    """A request that leaves a setting out plans as the library's own default does."""
+    defaults = inspect.signature(Planner.plan).parameters
+    compared = 0
+    for name, field in PlanRequest.model_fields.items():
+        if name in ("start", "goal", "via", "weights"):  # required, or an empty list / mapping for the library's () / None
+            continue
+        assert field.default == defaults[name].default, name
+        compared += 1
+    assert compared == len(defaults) - 5  # self, start, goal, via, weights: every other keyword is in the request
 
 
 def test_blocked_point_reports_its_clearance(client: TestClient, slot_scene: dict) -> None:
