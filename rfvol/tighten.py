@@ -136,9 +136,10 @@ def _slide(points: NDArray[np.float64], free: SegmentsFreeFn, sweeps: int, gain:
             foot = a + t[:, None] * chord
             candidates = b[:, None, :] + _STEPS[None, :, None] * (foot - b)[:, None, :]  # (n, s, 3)
             flat = candidates.reshape(-1, 3)
-            steps = len(_STEPS)
-            ok = free(np.repeat(a, steps, axis=0), flat) & free(flat, np.repeat(c, steps, axis=0))
-            ok = ok.reshape(len(moving), steps)
+            steps, count = len(_STEPS), len(flat)
+            # both new segments of every candidate in one batch: a query round serves them all
+            both = free(np.concatenate([np.repeat(a, steps, axis=0), flat]), np.concatenate([flat, np.repeat(c, steps, axis=0)]))
+            ok = (both[:count] & both[count:]).reshape(len(moving), steps)
             moved = ok.any(axis=1)
             best = np.argmax(ok, axis=1)
             points[moving[moved]] = candidates[moved, best[moved]]
