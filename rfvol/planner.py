@@ -97,6 +97,13 @@ _TIGHTEN_PIECE = 4.0
 """Longest piece (voxels) of a ``shortest`` path before it is pulled taut. On OMPL's scenes, pieces of
 8 voxels left the paths 0.3–1% longer than 4, and 2 gained under 0.3% more for up to twice the time."""
 
+_ZONE_SWEEPS = 2
+"""Sweeps of one round (:func:`rfvol.tighten.tighten`) that pull zone and skeleton paths taut where they run
+wider than the clearance cap. On OMPL.app's scenes at 128 voxels they shortened the default paths by up to 4%
+(Abstract 1.19 → 1.16 of OMPL's ball length, cubicles 1.08 → 1.04; Twistycooler's runs are narrower than its
+cap) for 10–50 ms, and lowered no path's minimum clearance; four sweeps gained under 0.3% more for up to
+twice the time."""
+
 _WeightsKey = tuple[tuple[str, float], ...]
 
 
@@ -563,19 +570,20 @@ class Planner:
                 bottleneck = float(voxel_clear.min()) if len(voxel_clear) else radius
             bottlenecks.append(float(bottleneck))
 
-        keep = mode != "shortest"
-        smoothed = [
-            self._shortcut(p, np.minimum(c, clearance_cap * b), radius, keep, keep_fn, float(lam.max()), bool(np.all(lam == 1)))
-            if smooth
-            else p
-            for p, c, b in zip(raw_legs, raw_clearance, bottlenecks, strict=True)
-        ]
-        if smooth and not keep:
+        smoothed = raw_legs
+        if smooth and mode != "shortest":
+            keeps = self._keeps_fn(radius, keep_fn, float(lam.max()), bool(np.all(lam == 1)))
+            slack = self.grid.pitch / 8
+            smoothed = [
+                self._pull_wide(self._shortcut(p, np.minimum(c, clearance_cap * b), keeps), clearance_cap * b - slack, keeps)
+                for p, c, b in zip(raw_legs, raw_clearance, bottlenecks, strict=True)
+            ]
+        elif smooth:
 
             def free(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:
                 return self._segments_are_free(p, q, np.full(len(p), radius))
 
-            smoothed = [tighten(p, free, piece=_TIGHTEN_PIECE * self.grid.pitch) for p in smoothed]
+            smoothed = [tighten(p, free, piece=_TIGHTEN_PIECE * self.grid.pitch) for p in raw_legs]  # it shortcuts first
         lap("smooth")
 
         path, legs = _join_legs(smoothed, bottlenecks)
@@ -796,40 +804,17 @@ class Planner:
             separated=separated,
         )
 
-    def _shortcut(
-        self,
-        points: NDArray[np.float64],
-        clearance: NDArray[np.float64],
-        radius: float,
-        keep: bool,
-        keep_fn: Any,
-        top: float,
-        unweighted: bool,
-    ) -> NDArray[np.float64]:
-        """Greedy string pulling through certified segments.
+    def _keeps_fn(self, radius: float, keep_fn: Any, top: float, unweighted: bool) -> Any:
+        """``keeps(p, q, level)``: which segments are free for a ball of ``radius`` and keep ``F₁ ≥ level`` (one level per segment).
 
-        The jumps are :func:`rfvol.tighten.farthest_jumps`'s.
-        The segment ``i → j`` must be free for a ball of radius ``r`` and, when
-        ``keep``, must keep ``F₁ ≥ min(clearance[i..j]) − h/8`` (not lower the
-        weighted clearance the search achieved there by more than an eighth of a
-        voxel, the grid's own resolution of it), certified on the 1-Lipschitz
-        ``F₁ / top``. With every λ = 1, ``F₁`` is the clearance and one check does
-        both. The slack matters: where the path runs along a plateau of clearance
-        (midway between parallel walls) a segment that must keep the plateau's
-        own value is certified only by bisecting it to the float32 rounding.
+        The level is certified on the 1-Lipschitz ``F₁ / top``. With every λ = 1, ``F₁`` is
+        the clearance and one check does both.
         """
-        slack = self.grid.pitch / 8
         give_up = self._give_up()
         spacing = self.grid.pitch / 2
 
-        def free(i: int, ends: NDArray[np.intp]) -> NDArray[np.bool_]:
-            """Which of the segments ``i → j`` (``j ≥ i + 2`` in ``ends``) may replace the path between."""
-            p = np.repeat(points[i][None], len(ends), axis=0)
-            q = points[ends]
-            ball = np.full(len(ends), radius)
-            if not keep:
-                return self._segments_are_free(p, q, ball)
-            level = np.minimum.accumulate(clearance[i:])[ends - i] - slack
+        def keeps(p: NDArray[np.float64], q: NDArray[np.float64], level: NDArray[np.float64]) -> NDArray[np.bool_]:
+            ball = np.full(len(p), radius)
             if unweighted:
                 return self._segments_are_free(p, q, np.maximum(ball, level))
             ok = self._segments_are_free(p, q, ball)
@@ -837,7 +822,60 @@ class Planner:
                 ok[ok] = segments_are_free(p[ok], q[ok], level[ok] / top, lambda pts, _: keep_fn(pts), spacing=spacing, give_up=give_up)
             return ok
 
+        return keeps
+
+    def _shortcut(self, points: NDArray[np.float64], clearance: NDArray[np.float64], keeps: Any) -> NDArray[np.float64]:
+        """Greedy string pulling through certified segments.
+
+        The jumps are :func:`rfvol.tighten.farthest_jumps`'s.
+        The segment ``i → j`` must be free for the robot's ball and must keep
+        ``F₁ ≥ min(clearance[i..j]) − h/8`` (``keeps``): not lower the weighted
+        clearance the search achieved there (as capped by the caller) by more than
+        an eighth of a voxel, the grid's own resolution of it. The slack matters:
+        where the path runs along a plateau of clearance (midway between parallel
+        walls) a segment that must keep the plateau's own value is certified only
+        by bisecting it to the float32 rounding.
+        """
+        slack = self.grid.pitch / 8
+
+        def free(i: int, ends: NDArray[np.intp]) -> NDArray[np.bool_]:
+            """Which of the segments ``i → j`` (``j ≥ i + 2`` in ``ends``) may replace the path between."""
+            p = np.repeat(points[i][None], len(ends), axis=0)
+            level = np.minimum.accumulate(clearance[i:])[ends - i] - slack
+            return keeps(p, points[ends], level)  # type: ignore[no-any-return]
+
         return points[farthest_jumps(len(points), free)]
+
+    def _pull_wide(self, points: NDArray[np.float64], level: float, keeps: Any) -> NDArray[np.float64]:
+        """Pull taut (:func:`rfvol.tighten.tighten`) each run of two or more segments that keep ``F₁ ≥ level``, and leave the rest.
+
+        In zone and skeleton modes ``level`` is the clearance cap less ``h/8``: inside
+        a run every segment keeps at least what the shortcuts asked of it, so the
+        slides may not take the path below the cap. Segments narrower than the cap
+        stay as the shortcuts left them.
+        """
+        if len(points) < 3:
+            return points
+        wide = keeps(points[:-1], points[1:], np.full(len(points) - 1, level))
+
+        def free(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:
+            return keeps(p, q, np.full(len(p), level))  # type: ignore[no-any-return]
+
+        out = [points[:1]]
+        k = 0
+        while k < len(wide):
+            end = k
+            while end < len(wide) and wide[end]:
+                end += 1
+            if end - k >= 2:  # segments k .. end-1: their inner vertices may slide
+                run = points[k : end + 1]
+                # the shortcuts have just pulled the run through segments at least as loose as these
+                out.append(tighten(run, free, piece=_TIGHTEN_PIECE * self.grid.pitch, rounds=1, sweeps=_ZONE_SWEEPS, shortcut_first=False)[1:])
+                k = end
+            else:
+                out.append(points[k + 1 : k + 2])
+                k += 1
+        return np.concatenate(out)
 
 
 def _check_nonnegative(value: Any, name: str) -> float:

@@ -38,6 +38,7 @@ def tighten(
     rounds: int = 3,
     sweeps: int = 12,
     gain: float = 1e-4,
+    shortcut_first: bool = True,
 ) -> NDArray[np.float64]:
     """Shorten ``path`` by sliding its interior vertices towards their neighbours' chords.
 
@@ -57,6 +58,9 @@ def tighten(
         At most this many passes over the vertices in a round.
     gain : float
         A pass that shortens the path by less than this fraction settles the slides.
+    shortcut_first : bool
+        Shortcut the path before the first round. False for a path that was just
+        shortcut through the same ``free`` (or a looser one), where it finds nothing.
 
     Returns
     -------
@@ -64,8 +68,10 @@ def tighten(
         The same ends; every segment accepted by ``free``, and no longer than ``path``.
     """
     points = np.asarray(path, dtype=np.float64)
-    for _ in range(rounds):
-        points, settled = _slide(sample_polyline(_shortcut(points, free), piece), free, sweeps, gain)
+    for k in range(rounds):
+        if k > 0 or shortcut_first:
+            points = _shortcut(points, free)
+        points, settled = _slide(sample_polyline(points, piece), free, sweeps, gain)
         if settled:
             break  # the last sweep gained almost nothing; else the slides are slow to spread along the pieces
     return _shortcut(points, free)

@@ -36,6 +36,20 @@ def test_plan_prints_the_result_as_json(capsys: pytest.CaptureFixture[str]) -> N
     check_path(data["path"], meshes, scene.bounds, 0.1)
 
 
+def test_plan_passes_the_search_options_to_the_planner(capsys: pytest.CaptureFixture[str]) -> None:
+    code, data = _run(capsys, "plan", str(MESHES / "demo.json"), "--start", "1", "1", "1", "--goal", "9", "5", "3", "--quiet",
+                      "--outside-penalty", "10", "--clearance-weight", "0.5", "--bottleneck-fraction", "0.6",
+                      "--suboptimality", "0.3", "--clearance-cap", "2", "--no-smooth")
+    assert code == 0
+    assert {k: data["settings"][k] for k in ("outside_penalty", "clearance_weight", "bottleneck_fraction", "suboptimality", "clearance_cap", "smooth")} == {
+        "outside_penalty": 10.0, "clearance_weight": 0.5, "bottleneck_fraction": 0.6, "suboptimality": 0.3, "clearance_cap": 2.0, "smooth": False,
+    }
+    code, data = _run(capsys, "plan", str(MESHES / "demo.json"), "--start", "1", "1", "1", "--goal", "9", "5", "3", "--quiet",
+                      "--clearance-cap", "0.5")
+    assert code == 1
+    assert data["error"] == "invalid_parameter" and data["detail"] == "clearance_cap must be >= 1, got 0.5"
+
+
 def test_plan_failure_prints_an_error_object(capsys: pytest.CaptureFixture[str]) -> None:
     code, data = _run(capsys, "plan", str(MESHES / "demo.json"), "--start", "-1", "1", "1", "--goal", "9", "5", "3", "--quiet")
     assert code == 1

@@ -132,17 +132,20 @@ def test_clearance_cap_keeps_each_segment_at_the_capped_voxel_clearance() -> Non
         (leg,) = result.legs
         assert leg.bottleneck == pytest.approx(0.3 - h / 2, abs=1e-5)  # the slot's voxel centres
         certify(planner, result, 0.0)
-        # the shortcuts pick voxel-path points: each segment i → j keeps min(kept[i..j], cap·bottleneck) − h/8
+        # a segment between voxel-path points i < j keeps min(kept[i..j], cap·bottleneck) − h/8 (the shortcuts);
+        # one from a vertex pulled off the voxel path keeps cap·bottleneck − h/8 (the pulling, where the path runs wider)
         kept = clearance_at(result.voxel_path, meshes, bounds)
-        index = [0]
-        for vertex in result.path[1:]:
-            index.append(index[-1] + int(np.flatnonzero((result.voxel_path[index[-1] :] == vertex).all(axis=1))[0]))
-        for i, j in zip(index[:-1], index[1:], strict=True):
-            level = min(kept[i : j + 1].min(), cap * leg.bottleneck) - h / 8
-            check_path(result.voxel_path[[i, j]], meshes, bounds, level - 1e-5)
+        index = [next(iter(np.flatnonzero((result.voxel_path == v).all(axis=1))), None) for v in result.path]
+        for (a, b), (i, j) in zip(zip(result.path[:-1], result.path[1:], strict=True), zip(index[:-1], index[1:], strict=True), strict=True):
+            level = cap * leg.bottleneck
+            if i is not None and j is not None and i < j:
+                level = min(kept[i : j + 1].min(), level)
+            check_path([a, b], meshes, bounds, level - h / 8 - 1e-5)
+        results[cap] = (result, index)
         assert result.settings["clearance_cap"] == cap
-        results[cap] = result
-    capped, kept_all = results[1.25], results[1e6]
+    (capped, capped_index), (kept_all, kept_all_index) = results[1.25], results[1e6]
+    assert None not in kept_all_index  # nothing runs wider than a cap of 10⁶: the shortcuts' path as it is
+    assert None in capped_index  # pulled taut in the room
     # past the slot the uncapped path keeps the room's clearance round the pillar; the capped one cuts closer
     def room_clearance(path):  # noqa: ANN001, ANN202
         samples = np.concatenate([np.linspace(a, b, 400) for a, b in zip(path[:-1], path[1:], strict=True)])
