@@ -27,6 +27,7 @@ from rfvol.grid import Grid, check_points, index_box
 from rfvol.lattice import BLOCK, GROUP, grouped_distance, lattice_distance
 from rfvol.rfunctions import check_alpha, fold_and
 from rfvol.scene import Obstacle, check_weight
+from rfvol.tolerance import TOL
 
 __all__ = ["SceneFields", "boundary_distance", "Progress"]
 
@@ -164,6 +165,7 @@ class SceneFields:
         self.boundary: NDArray[np.float32] = previous.boundary if same_grid and previous is not None else _boundary_grid(grid)
         self._clearance: NDArray[np.float32] | None = None
         self._distance_scale: float | None = None
+        self._box_corners: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         self._owner: NDArray[np.int16] | None = None
         total = max(1, len(self.obstacles))
         for n, obstacle in enumerate(self.obstacles.values()):
@@ -402,16 +404,54 @@ class SceneFields:
         nearest : (n,) int64 ndarray
             Index into :attr:`ids` of the nearest obstacle, −1 for the boundary.
         """
-        stack = self._exact_distances(points)
+        stack = self._exact_distances(points, np.ones(1 + len(self.obstacles)))
         return stack.min(axis=0), np.argmin(stack, axis=0) - 1
 
-    def _exact_distances(self, points: ArrayLike) -> NDArray[np.float64]:
-        """(1 + obstacles, n) exact distances at world points: the boundary, then each obstacle in id order."""
+    def _exact_distances(self, points: ArrayLike, lam: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(1 + obstacles, n) ``λ_k d_k`` at world points, the boundary first, then each obstacle in id order.
+
+        Only the obstacles that can hold a point's minimum are queried; the others'
+        entries are +inf. An obstacle is no nearer than its bounding box, so a point
+        asks first the obstacle whose box is (weighted) nearest, then only those whose
+        box is nearer than the minimum so far (or than 0 inside an obstacle, where
+        every box holding the point is asked). With many obstacles a point asks one
+        or two of them, not all: each asked one costs a BVH query.
+        """
         pts = check_points(points)
-        values = [boundary_distance(pts, self.grid.bounds)]
-        for oid, obstacle in self.obstacles.items():
-            values.append(self.meshes[oid].distance(obstacle.to_local(pts)))
-        return np.stack(values)
+        lam = np.asarray(lam, dtype=np.float64)
+        stack = np.full((1 + len(self.obstacles), len(pts)), np.inf)
+        stack[0] = lam[0] * boundary_distance(pts, self.grid.bounds)
+        if not self.obstacles or len(pts) == 0:
+            return stack
+        # Strategy: (k, n) weighted distances to the boxes bound the obstacles' from
+        # below; the box-nearest obstacle answers first, then a second round asks each
+        # obstacle at the points where its bound is below the minimum found (plus the
+        # backends' error, so rounding cannot drop the nearest).
+        low, high = self._boxes()
+        outside = np.maximum(np.maximum(low[:, None, :] - pts[None], pts[None] - high[:, None, :]), 0.0)
+        bound = lam[1:, None] * np.linalg.norm(outside, axis=2)
+        first = np.argmin(bound, axis=0)
+        asked = np.zeros(bound.shape, dtype=np.bool_)
+        asked[first, np.arange(len(pts))] = True
+        self._ask(pts, lam, asked, stack)
+        margin = TOL.backend_agreement * self.distance_scale * float(lam[1:].max())
+        asked = (bound <= np.maximum(stack.min(axis=0), 0.0) + margin) & ~asked
+        self._ask(pts, lam, asked, stack)
+        return stack
+
+    def _ask(self, pts: NDArray[np.float64], lam: NDArray[np.float64], asked: NDArray[np.bool_], stack: NDArray[np.float64]) -> None:
+        """Fill ``stack[1 + k]`` with ``λ_k d_k`` where ``asked[k]``: one query per obstacle."""
+        for k, (oid, obstacle) in enumerate(self.obstacles.items()):
+            where = np.flatnonzero(asked[k])
+            if len(where):
+                stack[1 + k, where] = lam[1 + k] * self.meshes[oid].distance(obstacle.to_local(pts[where]))
+
+    def _boxes(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(k, 3) low and high corners of each obstacle's world bounding box, in id order (cached)."""
+        if self._box_corners is None:
+            placed = [o.world_vertices() for o in self.obstacles.values()]
+            self._box_corners = (np.array([v.min(axis=0) for v in placed]), np.array([v.max(axis=0) for v in placed]))
+        return self._box_corners
 
     def weights_of(self, weights: Mapping[str, float] | None, boundary_weight: float) -> NDArray[np.float64]:
         """λ of the boundary then of each obstacle (in :attr:`ids` order), overrides applied."""
@@ -430,7 +470,7 @@ class SceneFields:
         self, points: ArrayLike, lam: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         """``min_k λ_k d_k`` at arbitrary points, ``lam`` from :meth:`weights_of`."""
-        return np.min(np.asarray(lam)[:, None] * self._exact_distances(points), axis=0)
+        return self._exact_distances(points, np.asarray(lam, dtype=np.float64)).min(axis=0)
 
     def obstacle_name(self, index: int) -> str | None:
         """Id for an index from :meth:`exact_clearance` (``None`` for the boundary)."""

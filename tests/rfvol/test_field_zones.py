@@ -6,13 +6,17 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import MESHES
+import trimesh
+from conftest import MESHES, translate
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rfvol.errors import InvalidParameterError
 from rfvol.field import SceneFields, boundary_distance
+from rfvol.grid import Grid
 from rfvol.planner import Planner
 from rfvol.rfunctions import r_and
-from rfvol.scene import load_scene
+from rfvol.scene import Obstacle, load_scene
 from rfvol.zones import laplacian, medial_zone
 
 
@@ -36,6 +40,63 @@ def test_exact_clearance_matches_the_grid_at_voxel_centres(slot_planner: Planner
     clearance, nearest = slot_planner.fields.exact_clearance(grid.centres(ijk))
     np.testing.assert_allclose(clearance, slot_planner.fields.clearance[tuple(ijk.T)], atol=1e-6)
     assert nearest.min() >= -1 and nearest.max() < len(slot_planner.fields.ids)
+
+
+def _crowd() -> SceneFields:
+    """Nine obstacles in a 10-unit box: rotated boxes (two of them overlapping), spheres and an open sheet."""
+    rng = np.random.default_rng(3)
+    obstacles = []
+    for k in range(6):
+        mesh = trimesh.creation.box(extents=rng.uniform(0.5, 1.5, 3))
+        place = trimesh.transformations.random_rotation_matrix(rng.random(3))
+        place[:3, 3] = [1.5 + 3 * (k % 3), 2.5 + 5 * (k // 3), 5] if k != 5 else [1.6, 2.55, 5.05]  # box 5 overlaps box 0
+        obstacles.append(Obstacle(f"box{k}", np.asarray(mesh.vertices), np.asarray(mesh.faces), place, watertight=True))
+    for k, centre in enumerate([(3.0, 5.0, 2.0), (7.0, 5.0, 8.0)]):
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.8)
+        obstacles.append(Obstacle(f"sphere{k}", np.asarray(mesh.vertices), np.asarray(mesh.faces), np.array(translate(*centre)), watertight=True))
+    sheet = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 3.0, 0.5], [0.0, 3.0, 0.5]])
+    obstacles.append(Obstacle("sheet", sheet, np.array([[0, 1, 2], [0, 2, 3]]), np.array(translate(6.0, 6.0, 1.0))))
+    return SceneFields(Grid.from_bounds([[0.0] * 3, [10.0] * 3], resolution=12), obstacles)
+
+
+_CROWD: list[SceneFields] = []
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), weighted=st.booleans())
+def test_exact_distances_ask_only_the_obstacles_that_can_be_nearest(seed: int, weighted: bool) -> None:
+    if not _CROWD:
+        _CROWD.append(_crowd())
+    fields = _CROWD[0]
+    rng = np.random.default_rng(seed)
+    # round the obstacles, a few beyond the bounds, and deep inside each (box 5's centre is inside box 0 too)
+    centres = np.array([o.world_vertices().mean(axis=0) for o in fields.obstacles.values()])
+    points = np.concatenate([rng.uniform(-1.0, 11.0, (300, 3)), centres + rng.uniform(-0.1, 0.1, centres.shape)])
+    lam = rng.uniform(0.3, 3.0, 1 + len(fields.ids)) if weighted else np.ones(1 + len(fields.ids))
+    # the reference asks every obstacle at every point
+    every = [lam[0] * boundary_distance(points, fields.grid.bounds)]
+    every += [lam[1 + k] * fields.meshes[oid].distance(fields.obstacles[oid].to_local(points)) for k, oid in enumerate(fields.ids)]
+    reference = np.stack(every)
+    asked = []
+    for mesh in fields.meshes.values():
+        original = mesh.distance
+
+        def counted(local, original=original):  # noqa: ANN001, ANN202
+            asked.append(len(local))
+            return original(local)
+
+        mesh.distance = counted  # type: ignore[method-assign]
+    try:
+        if weighted:
+            np.testing.assert_array_equal(fields.exact_weighted_clearance(points, lam), reference.min(axis=0))
+        else:
+            clearance, nearest = fields.exact_clearance(points)
+            np.testing.assert_array_equal(clearance, reference.min(axis=0))
+            np.testing.assert_array_equal(nearest, np.argmin(reference, axis=0) - 1)
+    finally:
+        for mesh in fields.meshes.values():
+            del mesh.distance
+    assert sum(asked) < 0.3 * len(points) * len(fields.ids)  # most points ask one or two of the nine
 
 
 def test_laplacian_of_a_quadratic() -> None:
