@@ -423,6 +423,9 @@ class SceneFields:
         stack[0] = lam[0] * boundary_distance(pts, self.grid.bounds)
         if not self.obstacles or len(pts) == 0:
             return stack
+        if len(self.obstacles) == 1:  # nothing to choose between
+            self._ask(pts, lam, np.ones((1, len(pts)), dtype=np.bool_), stack)
+            return stack
         # Strategy: (k, n) weighted distances to the boxes bound the obstacles' from
         # below; the box-nearest obstacle answers first, then a second round asks each
         # obstacle at the points where its bound is below the minimum found (plus the

@@ -17,10 +17,11 @@ query-independent part). ``Planner.plan(start, goal, ...)`` then:
    and, through λ, towards attracting and away from repelling obstacles;
 5. shortcuts the voxel path only along segments certified free for the ball
    (exact distances, covering balls) that also keep the weighted clearance
-   the search achieved there (certified on ``F₁ / max λ``, which is
-   1-Lipschitz); in ``shortest`` mode it then pulls the path taut against
-   ``d ≥ r`` (:func:`rfvol.tighten.tighten`), which the voxel centres keep
-   by up to ``h·√3/2`` more than needed;
+   the search achieved there, up to ``clearance_cap`` times the leg's
+   bottleneck (certified on ``F₁ / max λ``, which is 1-Lipschitz), and pulls
+   the stretches wider than that cap taut against it; in ``shortest`` mode it
+   pulls the whole path taut against ``d ≥ r`` (:func:`rfvol.tighten.tighten`),
+   which the voxel centres keep by up to ``h·√3/2`` more than needed;
 6. reports length, minimum exact clearance (sampled at ≤ h/4), the fraction
    inside the zone, the legs and timings.
 
@@ -120,6 +121,8 @@ class Leg:
     length : float
     bottleneck : float
         Widest weighted clearance any voxel path along this leg can keep (its bottleneck, on the grid).
+        Without the clearance term (``shortest`` mode, ``clearance_weight=0``) the search does not
+        look for it: then it is the voxel path's own narrowest weighted clearance.
     """
 
     start: NDArray[np.float64]
@@ -469,9 +472,11 @@ class Planner:
         clearance_cap : float
             ``>= 1`` (zone and skeleton modes): the shortcuts keep the weighted clearance
             the voxel path had, up to ``clearance_cap`` times the leg's bottleneck. Where
-            the path runs wider than that, it may cut corners down to the cap.
+            the path runs wider than that, it is pulled taut down to the cap. (Without the
+            clearance term the bottleneck is the voxel path's narrowest clearance.)
         smooth : bool
-            Shortcut the voxel path (and, in ``shortest`` mode, pull it taut).
+            Shortcut the voxel path and pull it taut (in zone and skeleton modes, only
+            where it runs wider than the clearance cap).
 
         Returns
         -------
@@ -502,11 +507,15 @@ class Planner:
         clearance_weight = _check_nonnegative(clearance_weight, "clearance_weight")
         bottleneck_fraction = _check_nonnegative(bottleneck_fraction, "bottleneck_fraction")
         suboptimality = _check_nonnegative(suboptimality, "suboptimality")
-        clearance_cap = _check_nonnegative(clearance_cap, "clearance_cap")
-        if clearance_cap < 1:
+        try:
+            cap_ok = not isinstance(clearance_cap, bool) and math.isfinite(float(clearance_cap)) and float(clearance_cap) >= 1
+        except (TypeError, ValueError):
+            cap_ok = False
+        if not cap_ok:
             raise InvalidParameterError(
-                f"clearance_cap must be >= 1, got {clearance_cap!r}", parameter="clearance_cap", value=clearance_cap
+                f"clearance_cap must be a finite number >= 1, got {clearance_cap!r}", parameter="clearance_cap", value=clearance_cap
             )
+        clearance_cap = float(clearance_cap)
         if bottleneck_fraction > 1:
             raise InvalidParameterError(
                 f"bottleneck_fraction must be <= 1, got {bottleneck_fraction!r}", parameter="bottleneck_fraction", value=bottleneck_fraction

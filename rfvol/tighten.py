@@ -4,7 +4,7 @@ The search runs on voxel centres whose clearance is at least ``r + h·√3/2``,
 so even after the shortcuts every corner of a path keeps up to ``0.87 h`` more
 clearance than the ball needs, and the path is that much longer around each
 obstacle. :func:`tighten` repeats, in rounds: shortcut the path
-(:func:`farthest_jumps`), split its segments into short pieces, and slide each
+(:func:`farthest_jumps`; the first round may skip it), split its segments into short pieces, and slide each
 interior vertex towards the chord of its neighbours as far as both of its
 segments stay certified free, until a sweep gains almost nothing. Sliding
 shortens the path monotonically: ``|a − x| + |x − c|`` is convex along the way
@@ -60,7 +60,8 @@ def tighten(
         A pass that shortens the path by less than this fraction settles the slides.
     shortcut_first : bool
         Shortcut the path before the first round. False for a path that was just
-        shortcut through the same ``free`` (or a looser one), where it finds nothing.
+        shortcut through segments at least as loose as ``free``'s, where it would find
+        little (the last shortcut, after the slides, still runs).
 
     Returns
     -------

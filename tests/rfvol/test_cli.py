@@ -47,7 +47,7 @@ def test_plan_passes_the_search_options_to_the_planner(capsys: pytest.CaptureFix
     code, data = _run(capsys, "plan", str(MESHES / "demo.json"), "--start", "1", "1", "1", "--goal", "9", "5", "3", "--quiet",
                       "--clearance-cap", "0.5")
     assert code == 1
-    assert data["error"] == "invalid_parameter" and data["detail"] == "clearance_cap must be >= 1, got 0.5"
+    assert data["error"] == "invalid_parameter" and data["detail"] == "clearance_cap must be a finite number >= 1, got 0.5"
 
 
 def test_plan_failure_prints_an_error_object(capsys: pytest.CaptureFixture[str]) -> None:

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
+import trimesh
 from checker import check_path, clearance_at, sampled_min_clearance, world_meshes
 from conftest import slot_scene, translate
 
@@ -157,6 +160,57 @@ def test_clearance_cap_keeps_each_segment_at_the_capped_voxel_clearance() -> Non
     assert capped.min_clearance == pytest.approx(kept_all.min_clearance, abs=h / 8)  # the slot decides both
 
 
+def test_the_shortcuts_alone_honour_the_cap(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without the pulling, the capped shortcuts still jump further round the pillar than the uncapped ones."""
+    planner = _slot_then_pillar()
+    monkeypatch.setattr(Planner, "_pull_wide", lambda self, points, level, keeps: points)
+    start, goal = [1.0, 4.0, 1.0], [10.0, 6.5, 1.0]
+    capped, kept_all = planner.plan(start, goal), planner.plan(start, goal, clearance_cap=1e6)
+    assert capped.length < kept_all.length - 0.1
+    meshes, bounds, h = world_meshes(planner), planner.grid.bounds, planner.grid.pitch
+    kept = clearance_at(capped.voxel_path, meshes, bounds)
+    index = [int(np.flatnonzero((capped.voxel_path == v).all(axis=1))[0]) for v in capped.path]  # no vertex is pulled
+    for i, j in itertools.pairwise(index):
+        check_path(capped.voxel_path[[i, j]], meshes, bounds, min(kept[i : j + 1].min(), 1.25 * capped.legs[0].bottleneck) - h / 8 - 1e-5)
+
+
+def _weighted_clearance(points: np.ndarray, planner: Planner, weights: dict[str, float]) -> np.ndarray:
+    """``F₁ = min(λ_B d_B, λ_k d_k)`` at points, from trimesh's distances to each mesh (the checker's way)."""
+    points = np.asarray(points, dtype=np.float64)
+    box = planner.grid.bounds
+    values = [planner.scene.boundary_weight * np.minimum((points - box[0]).min(axis=1), (box[1] - points).min(axis=1))]
+    for obstacle, mesh in zip(planner.scene.obstacles, world_meshes(planner), strict=True):
+        values.append(weights.get(obstacle.id, obstacle.weight) * trimesh.proximity.closest_point(mesh, points)[1])
+    return np.min(values, axis=0)
+
+
+def test_clearance_cap_holds_leg_by_leg_with_weights() -> None:
+    """Two legs with bottlenecks 4× apart, the pillar weighted: each segment keeps its own leg's capped F₁."""
+    planner = _slot_then_pillar()
+    weights = {"pillar": 2.0}
+    # leg 0 through the slot (bottleneck ≈ 0.24); leg 1 round the pillar's foot, where the floor and ceiling allow ≈ 0.94
+    result = planner.plan([1.0, 4.0, 1.0], [5.0, 6.5, 1.0], via=[[10.0, 6.5, 1.0]], weights=weights)
+    certify(planner, result, 0.0)
+    h = planner.grid.pitch
+    assert [round(leg.bottleneck, 2) for leg in result.legs] == [0.24, 0.94]
+    kept = _weighted_clearance(result.voxel_path, planner, weights)
+    index: list[int | None] = []
+    for vertex in result.path:  # voxel-path points in order, None for a pulled vertex
+        after = index[-1] if index and index[-1] is not None else 0
+        hits = np.flatnonzero((result.voxel_path[after:] == vertex).all(axis=1))
+        index.append(after + int(hits[0]) if len(hits) else None)
+    for leg in result.legs:
+        for s in range(leg.first, leg.last):
+            i, j = index[s], index[s + 1]
+            level = 1.25 * leg.bottleneck
+            if i is not None and j is not None and i < j:
+                level = min(kept[i : j + 1].min(), level)
+            a, b = result.path[s], result.path[s + 1]
+            samples = a + np.linspace(0.0, 1.0, max(2, int(np.linalg.norm(b - a) / (h / 16)) + 1))[:, None] * (b - a)
+            # samples h/16 apart: F₁ (2-Lipschitz here) dips at most h/16 between them
+            assert _weighted_clearance(samples, planner, weights).min() >= level - h / 8 - h / 16 - 1e-5, (s, level)
+
+
 def test_suboptimal_search_still_returns_a_certified_path(slot_planner: Planner) -> None:
     """The cost bound itself is tested on the search (tests/rfvol/test_search.py)."""
     loose = slot_planner.plan(START, GOAL, radius=0.1, suboptimality=1.0)
@@ -266,8 +320,9 @@ def test_wall_across_the_domain_separates_start_and_goal() -> None:
         ({"bottleneck_fraction": 1.5}, r"bottleneck_fraction must be <= 1, got 1\.5"),
         ({"bottleneck_fraction": -0.1}, r"bottleneck_fraction must be a finite number >= 0, got -0\.1"),
         ({"suboptimality": float("inf")}, r"suboptimality must be a finite number >= 0, got inf"),
-        ({"clearance_cap": 0.5}, r"clearance_cap must be >= 1, got 0\.5"),
-        ({"clearance_cap": float("nan")}, r"clearance_cap must be a finite number >= 0, got nan"),
+        ({"clearance_cap": 0.5}, r"clearance_cap must be a finite number >= 1, got 0\.5"),
+        ({"clearance_cap": -1.0}, r"clearance_cap must be a finite number >= 1, got -1\.0"),
+        ({"clearance_cap": float("nan")}, r"clearance_cap must be a finite number >= 1, got nan"),
     ],
 )
 def test_bad_parameters(slot_planner: Planner, kwargs: dict, message: str) -> None:

@@ -245,6 +245,26 @@ def test_searches_that_reuse_a_workspace_answer_as_fresh_ones() -> None:
     assert len(search._idle) == 1 and search._idle[0].stamp >= 2 * 24  # one workspace served every search
 
 
+@pytest.mark.parametrize("kernel", ["astar", "widest"])
+def test_searches_whose_heap_grows_answer_as_the_reference(kernel: str) -> None:
+    """A frontier of thousands of voxels: the heap outgrows its first 1024 slots mid-search."""
+    rng = np.random.default_rng(11)
+    shape = (32, 32, 32)
+    region = rng.random(shape) < 0.9
+    region[0, 0, 0] = region[-1, -1, -1] = True
+    values = rng.uniform(1.0, 3.0, size=shape)
+    source, target = (0, 0, 0), (31, 31, 31)
+    search._idle.clear()  # a new workspace, with the first heap
+    if kernel == "astar":
+        found = least_cost_path(region, values, source, target, pitch=0.5, cost_floor=1e-3)  # a weak bound: Dijkstra's frontier
+        assert found is not None
+        _assert_is_a_path_of_cost(found, region, values, source, target, 0.5)
+        assert found.cost == pytest.approx(_reference_cost(region, values, source, target, 0.5), rel=1e-12)
+        assert len(search._idle[0].keys) >= 4096  # it doubled twice
+    else:
+        assert widest_path_value(values, region, source, target) == bottleneck_tree(values, region)(source, target)
+
+
 def test_a_workspace_whose_stamps_wrap_forgets_its_marks() -> None:
     problems = _problems((6, 6, 6), 4, seed=9)
     least_cost_path(*problems[0][:2], problems[0][2], problems[0][3], pitch=1.0)

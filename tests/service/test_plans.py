@@ -98,7 +98,7 @@ def test_stored_plans_are_read_back(client: TestClient, slot_scene: dict) -> Non
         ({**SLOT_QUERY, "weights": {"left": -2.0}}, "invalid_parameter", "weights['left']", {}),
         ({**SLOT_QUERY, "alpha": 1.5}, "invalid_parameter", "alpha", {"parameter": "alpha"}),
         ({**SLOT_QUERY, "outside_penalty": 0.5}, "invalid_parameter", "outside_penalty must be >= 1", {}),
-        ({**SLOT_QUERY, "clearance_cap": 0.5}, "invalid_parameter", "clearance_cap must be >= 1, got 0.5", {"parameter": "clearance_cap"}),
+        ({**SLOT_QUERY, "clearance_cap": 0.5}, "invalid_parameter", "clearance_cap must be a finite number >= 1, got 0.5", {"parameter": "clearance_cap"}),
         ({**SLOT_QUERY, "mode": "fastest"}, "validation_error", "body.mode", {}),
         ({"start": [1, 1], "goal": [9, 3, 1]}, "validation_error", "body.start", {}),
         ({**SLOT_QUERY, "speed": 3}, "validation_error", "body.speed: Extra inputs are not permitted", {}),
