@@ -234,15 +234,29 @@ class _SearchCosts:
     base: NDArray[np.float32]
     clearance_part: NDArray[np.float32] | None
     floors: tuple[float, float]
+    last: dict[float, tuple[NDArray[np.float32], float]] = field(default_factory=dict)
+    """The last two sums made, by their scale ``w·m*²``: a plan asked again reads the same arrays."""
 
     def with_reference(self, weight: float, margin: float) -> tuple[NDArray[np.float32], float]:
-        """The cost factor for clearance weight ``w`` and bottleneck margin ``m*``, and its floor."""
+        """The cost factor for clearance weight ``w`` and bottleneck margin ``m*``, and its floor.
+
+        The sum is kept for the next calls with the same scale. A new 8 MB array at 2M voxels
+        for every plan cost more than making it: the search reads it at random, and fresh
+        pages made its time vary by a third from one plan to the next.
+        """
         scale = weight * margin * margin
         if self.clearance_part is None or scale == 0:  # no term (and no 0 · inf)
             return self.base, self.floors[0]
-        cost = self.base + np.float32(scale) * self.clearance_part
-        # the floor of the sum, from the float32 values the search reads
-        return cost, float(min(self.floors[0] + scale * self.floors[1], cost.min()))
+        made = self.last.get(scale)
+        if made is None:
+            cost = self.base + np.float32(scale) * self.clearance_part
+            # the floor of the sum, from the float32 values the search reads (compared as float64: against a
+            # float32, the float would be rounded first and could win the tie while above the minimum)
+            made = (cost, min(self.floors[0] + scale * self.floors[1], float(cost.min())))
+            while len(self.last) >= 2:  # two kept (two legs' worth): a new query makes its own
+                del self.last[next(iter(self.last))]
+            self.last[scale] = made
+        return made
 
 
 class Planner:
