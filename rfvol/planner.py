@@ -37,6 +37,7 @@ import time
 from collections import OrderedDict
 from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, Literal, cast
 
 import numpy as np
@@ -234,29 +235,16 @@ class _SearchCosts:
     base: NDArray[np.float32]
     clearance_part: NDArray[np.float32] | None
     floors: tuple[float, float]
-    last: dict[float, tuple[NDArray[np.float32], float]] = field(default_factory=dict)
-    """The last two sums made, by their scale ``w·m*²``: a plan asked again reads the same arrays."""
 
     def with_reference(self, weight: float, margin: float) -> tuple[NDArray[np.float32], float]:
-        """The cost factor for clearance weight ``w`` and bottleneck margin ``m*``, and its floor.
-
-        The sum is kept for the next calls with the same scale. A new 8 MB array at 2M voxels
-        for every plan cost more than making it: the search reads it at random, and fresh
-        pages made its time vary by a third from one plan to the next.
-        """
+        """The cost factor for clearance weight ``w`` and bottleneck margin ``m*``, and its floor."""
         scale = weight * margin * margin
         if self.clearance_part is None or scale == 0:  # no term (and no 0 · inf)
             return self.base, self.floors[0]
-        made = self.last.get(scale)
-        if made is None:
-            cost = self.base + np.float32(scale) * self.clearance_part
-            # the floor of the sum, from the float32 values the search reads (compared as float64: against a
-            # float32, the float would be rounded first and could win the tie while above the minimum)
-            made = (cost, min(self.floors[0] + scale * self.floors[1], float(cost.min())))
-            while len(self.last) >= 2:  # two kept (two legs' worth): a new query makes its own
-                del self.last[next(iter(self.last))]
-            self.last[scale] = made
-        return made
+        cost = self.base + np.float32(scale) * self.clearance_part
+        # the floor of the sum, from the float32 values the search reads (compared as float64: against a
+        # float32, the float would be rounded first and could win the tie while above the minimum)
+        return cost, min(self.floors[0] + scale * self.floors[1], float(cost.min()))
 
 
 class Planner:
@@ -309,6 +297,9 @@ class Planner:
         self._fields = _Lru(_CACHE_SIZE)
         self._zones = _Lru(_CACHE_SIZE)
         self._costs = _Lru(2)
+        # the last leg's cost factor: a new 8 MB array at 2M voxels for every plan cost more than making it,
+        # as the search reads it at random and fresh pages made its time vary by a third from plan to plan
+        self._sums = _Lru(1)
         self._trees = _Lru(2)
         # the index box recomputed when the previous version's caches were carried over (None: nothing was)
         self.changed_box: tuple[slice, ...] | None = None
@@ -572,7 +563,7 @@ class Planner:
                 bottleneck = max(self._bottlenecks(radius, weights, weighted, region)(a_ijk, b_ijk), radius)
                 margin = bottleneck - radius
             lap("bottleneck")
-            cost, floor = costs.with_reference(clearance_weight, margin)
+            cost, floor = self._sums.get((key, clearance_weight, margin), partial(costs.with_reference, clearance_weight, margin))
             found = None
             if margin > 0 and bottleneck_fraction > 0:
                 # the voxels that keep the fraction of the bottleneck still join the ends

@@ -211,20 +211,18 @@ def test_clearance_cap_holds_leg_by_leg_with_weights() -> None:
             assert _weighted_clearance(samples, planner, weights).min() >= level - h / 8 - h / 16 - 1e-5, (s, level)
 
 
-def test_a_repeated_plan_reads_the_cost_arrays_it_made() -> None:
+def test_a_repeated_plan_reads_the_cost_array_it_made() -> None:
     planner = Planner(slot_scene())
     first = planner.plan(START, GOAL, radius=0.1)
-    (costs,) = planner._costs.items.values()
-    kept = {scale: array for scale, (array, _) in costs.last.items()}
+    ((_, (made, floor)),) = planner._sums.items.items()
     again = planner.plan(START, GOAL, radius=0.1)
-    assert {scale: array for scale, (array, _) in costs.last.items()} == kept  # the same arrays, not copies
+    ((_, (reread, _)),) = planner._sums.items.items()
+    assert reread is made  # the same array, not a new one
     np.testing.assert_array_equal(again.path, first.path)
-    made, floor = costs.with_reference(2.0, 0.3)
-    np.testing.assert_array_equal(made, costs.base + np.float32(2.0 * 0.3 * 0.3) * costs.clearance_part)
-    assert floor <= float(made.min())
-    costs.with_reference(1.0, 0.5)
-    costs.with_reference(1.0, 0.7)
-    assert len(costs.last) == 2 and costs.with_reference(2.0, 0.3)[0] is not made  # two kept: the oldest went
+    assert floor <= float(made.min())  # the heuristic's bound, compared in float64
+    planner.plan(START, GOAL, radius=0.2)  # another ball: its own sum, and only it kept
+    ((_, (other, _)),) = planner._sums.items.items()
+    assert other is not made
 
 
 def test_suboptimal_search_still_returns_a_certified_path(slot_planner: Planner) -> None:
