@@ -86,9 +86,10 @@ DEFAULT_CLEARANCE_CAP = 1.25
 """The shortcuts keep a zone path's clearance up to this many times its leg's bottleneck, not more.
 
 Clearance beyond the bottleneck raises no path's minimum, only its length. On OMPL.app's scenes at
-64 and 128 voxels, 1.25 shortened the default paths by 0.3–4% (Abstract 1.22–1.24 → 1.19–1.20 of
-OMPL's ball length) and lowered no path's minimum clearance; 1 lowered it by up to 9% (a plateau at
-the cap is certified only less ``h/8``), and 1.1 by up to 3%."""
+64 and 128 voxels, 1.25 in the shortcuts alone shortened the default paths by 0.3–4% (Abstract
+1.22–1.24 → 1.19–1.20 of OMPL's ball length; with the pulling of :data:`_ZONE_SWEEPS`, 1.16) and
+lowered no path's minimum clearance; 1 lowered it by up to 9% (a plateau at the cap is certified
+only less ``h/8``), and 1.1 by up to 3%."""
 
 _ATTACH_WINDOW = (1, 2, 4, 8)
 """Half-widths (voxels) of the windows searched, in turn, to attach a site to the region."""
