@@ -513,15 +513,7 @@ class Planner:
         clearance_weight = _check_nonnegative(clearance_weight, "clearance_weight")
         bottleneck_fraction = _check_nonnegative(bottleneck_fraction, "bottleneck_fraction")
         suboptimality = _check_nonnegative(suboptimality, "suboptimality")
-        try:
-            cap_ok = not isinstance(clearance_cap, bool) and math.isfinite(float(clearance_cap)) and float(clearance_cap) >= 1
-        except (TypeError, ValueError):
-            cap_ok = False
-        if not cap_ok:
-            raise InvalidParameterError(
-                f"clearance_cap must be a finite number >= 1, got {clearance_cap!r}", parameter="clearance_cap", value=clearance_cap
-            )
-        clearance_cap = float(clearance_cap)
+        clearance_cap = _check_nonnegative(clearance_cap, "clearance_cap", low=1.0)
         if bottleneck_fraction > 1:
             raise InvalidParameterError(
                 f"bottleneck_fraction must be <= 1, got {bottleneck_fraction!r}", parameter="bottleneck_fraction", value=bottleneck_fraction
@@ -893,13 +885,14 @@ class Planner:
         return np.concatenate(out)
 
 
-def _check_nonnegative(value: Any, name: str) -> float:
+def _check_nonnegative(value: Any, name: str, *, low: float = 0.0) -> float:
+    """``value`` as a float, if it is a finite number ``>= low`` (not a bool); else an error naming ``name``."""
     try:
         number = float(value)
     except (TypeError, ValueError):
         number = math.nan
-    if isinstance(value, bool) or not math.isfinite(number) or number < 0:
-        raise InvalidParameterError(f"{name} must be a finite number >= 0, got {value!r}", parameter=name, value=value)
+    if isinstance(value, bool) or not math.isfinite(number) or number < low:
+        raise InvalidParameterError(f"{name} must be a finite number >= {low:g}, got {value!r}", parameter=name, value=value)
     return number
 
 
