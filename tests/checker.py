@@ -15,12 +15,19 @@ import trimesh
 from numpy.typing import ArrayLike, NDArray
 
 
-def _clearance(points: NDArray[np.float64], meshes: Sequence[trimesh.Trimesh], bounds: NDArray[np.float64]) -> NDArray[np.float64]:
+def _clearance(
+    points: NDArray[np.float64],
+    meshes: Sequence[trimesh.Trimesh],
+    bounds: NDArray[np.float64],
+    weights: Sequence[float] | None = None,
+    boundary_weight: float = 1.0,
+) -> NDArray[np.float64]:
+    """``min(λ_B d_B, λ_k d_k)`` at points: every weight 1 unless given (one per mesh)."""
     inside_box = np.minimum((points - bounds[0]).min(axis=1), (bounds[1] - points).min(axis=1))
-    values = [inside_box]
-    for mesh in meshes:
+    values = [boundary_weight * inside_box]
+    for mesh, weight in zip(meshes, [1.0] * len(meshes) if weights is None else weights, strict=True):
         _, distance, _ = trimesh.proximity.closest_point(mesh, points)
-        values.append(np.asarray(distance, dtype=np.float64))
+        values.append(weight * np.asarray(distance, dtype=np.float64))
     return np.min(np.stack(values), axis=0)
 
 
@@ -82,6 +89,16 @@ def sampled_min_clearance(path: ArrayLike, meshes: Sequence[trimesh.Trimesh], bo
     return float(_clearance(np.concatenate(samples), meshes, np.asarray(bounds, dtype=np.float64)).min())
 
 
-def clearance_at(points: ArrayLike, meshes: Sequence[trimesh.Trimesh], bounds: ArrayLike) -> NDArray[np.float64]:
-    """Exact clearance (distance to the nearest mesh or the bounds' faces) at each of ``points``, shape (n,)."""
-    return _clearance(np.asarray(points, dtype=np.float64).reshape(-1, 3), meshes, np.asarray(bounds, dtype=np.float64))
+def clearance_at(
+    points: ArrayLike,
+    meshes: Sequence[trimesh.Trimesh],
+    bounds: ArrayLike,
+    weights: Sequence[float] | None = None,
+    boundary_weight: float = 1.0,
+) -> NDArray[np.float64]:
+    """Exact clearance (distance to the nearest mesh or the bounds' faces) at each of ``points``, shape (n,).
+
+    With ``weights`` (one per mesh) and ``boundary_weight``, the weighted clearance ``min(λ_B d_B, λ_k d_k)``.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return _clearance(pts, meshes, np.asarray(bounds, dtype=np.float64), weights, boundary_weight)

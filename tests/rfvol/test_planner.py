@@ -6,7 +6,6 @@ import itertools
 
 import numpy as np
 import pytest
-import trimesh
 from checker import check_path, clearance_at, sampled_min_clearance, world_meshes
 from conftest import slot_scene, translate
 
@@ -175,13 +174,9 @@ def test_the_shortcuts_alone_honour_the_cap(monkeypatch: pytest.MonkeyPatch) -> 
 
 
 def _weighted_clearance(points: np.ndarray, planner: Planner, weights: dict[str, float]) -> np.ndarray:
-    """``F₁ = min(λ_B d_B, λ_k d_k)`` at points, from trimesh's distances to each mesh (the checker's way)."""
-    points = np.asarray(points, dtype=np.float64)
-    box = planner.grid.bounds
-    values = [planner.scene.boundary_weight * np.minimum((points - box[0]).min(axis=1), (box[1] - points).min(axis=1))]
-    for obstacle, mesh in zip(planner.scene.obstacles, world_meshes(planner), strict=True):
-        values.append(weights.get(obstacle.id, obstacle.weight) * trimesh.proximity.closest_point(mesh, points)[1])
-    return np.min(values, axis=0)
+    """``F₁ = min(λ_B d_B, λ_k d_k)`` at points, from the checker's trimesh distances to each mesh."""
+    lam = [weights.get(o.id, o.weight) for o in planner.scene.obstacles]
+    return clearance_at(points, world_meshes(planner), planner.grid.bounds, lam, planner.scene.boundary_weight)
 
 
 def test_clearance_cap_holds_leg_by_leg_with_weights() -> None:
