@@ -12,6 +12,7 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -262,6 +263,27 @@ class Grid:
         ijk = np.rint((pts - self.origin) / self.pitch).astype(np.intp)
         return np.clip(ijk, 0, np.asarray(self.shape) - 1)
 
+    def nearest_values(self, values: NDArray[np.floating], points: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The value at the voxel :meth:`index_of` picks for each point, and the point's distance from that voxel's centre.
+
+        Parameters
+        ----------
+        values : (nx, ny, nz) float ndarray
+            A field on this grid.
+        points : (n, 3) array_like
+
+        Returns
+        -------
+        value : (n,) float64 ndarray
+        away : (n,) float64 ndarray
+            ``|p − c|`` for the voxel centre ``c``.
+        """
+        pts = check_points(points)
+        field = np.ascontiguousarray(values)
+        if field.shape != self.shape:
+            raise InvalidParameterError(f"values must have the grid's shape {self.shape}, got {field.shape}", parameter="values", value=field.shape)
+        return _nearest_values(pts, self.origin, float(self.pitch), field)  # type: ignore[no-any-return]
+
     def centres(self, ijk: ArrayLike) -> NDArray[np.float64]:
         """(n, 3) world coordinates of voxel centres for integer indices ``ijk`` (n, 3)."""
         return self.origin + self.pitch * np.asarray(ijk, dtype=np.float64)
@@ -282,3 +304,31 @@ class Grid:
                 value=pts[0].tolist(),
             )
         return pts[0]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _nearest_index(x, origin, pitch, count):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The index along one axis whose centre is nearest ``x`` (clipped into ``count``), and ``x`` less that centre."""
+    i = min(max(int(np.rint((x - origin) / pitch)), 0), count - 1)
+    return i, x - (origin + pitch * i)
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_values(points, origin, pitch, values):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """:meth:`Grid.nearest_values` in one pass: the same rounding and clipping as :meth:`Grid.index_of`."""
+    shape = values.shape
+    value = np.empty(len(points))
+    away = np.empty(len(points))
+    for m in range(len(points)):
+        i, gi = _nearest_index(points[m, 0], origin[0], pitch, shape[0])
+        j, gj = _nearest_index(points[m, 1], origin[1], pitch, shape[1])
+        k, gk = _nearest_index(points[m, 2], origin[2], pitch, shape[2])
+        value[m] = values[i, j, k]
+        away[m] = np.sqrt(gi * gi + gj * gj + gk * gk)
+    return value, away
+
+
+def compile_kernel() -> None:
+    """Compile (or load from numba's disk cache) :meth:`Grid.nearest_values`' kernel for the fields' float32 and float64."""
+    for dtype in (np.float32, np.float64):
+        _nearest_values(np.zeros((1, 3)), np.zeros(3), 1.0, np.zeros((1, 1, 1), dtype=dtype))

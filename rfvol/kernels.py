@@ -3,14 +3,15 @@
 The service calls :func:`warm_up` at start-up and the Docker image
 :func:`compile_kernels` at build time, so no request waits for the compiler: the culled distance queries
 of a scene build (:mod:`rfvol.lattice`), the search and the bottleneck tree
-(:mod:`rfvol.search`) and the snapshot renderer (:mod:`rfvol.render`).
+(:mod:`rfvol.search`), the grid's bounds of the clearance for segment checks (:mod:`rfvol.grid`) and the
+snapshot renderer (:mod:`rfvol.render`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from rfvol import lattice, render, search
+from rfvol import grid, lattice, render, search
 from rfvol.distance import open3d_module
 from rfvol.scene import Obstacle, Scene
 
@@ -21,6 +22,7 @@ def compile_kernels() -> None:
     """Run each kernel once on a tiny input."""
     search.compile_kernels()
     lattice.compile_kernel()
+    grid.compile_kernel()
     triangle = Obstacle(id="t", vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]))
     scene = Scene(bounds=np.array([[-1.0, -1, -1], [2, 2, 2]]), obstacles=(triangle,))
     render.render_scene(scene, path=[[0, 0, 1], [1, 1, 1]], start=[0, 0, 1], width=16, height=16)

@@ -100,6 +100,12 @@ _TIGHTEN_PIECE = 4.0
 """Longest piece (voxels) of a ``shortest`` path before it is pulled taut. On OMPL's scenes, pieces of
 8 voxels left the paths 0.3–1% longer than 4, and 2 gained under 0.3% more for up to twice the time."""
 
+_EXACT_BAND = 0.25
+"""Segment checks query exact distances where the grid's lower bound of the clearance is less than this many
+voxels above the ball's radius. Nearer the radius the grid's balls are small and their bisection costs more than
+the queries; above it they cover the segment cheaply. On OMPL.app's scenes at 128 voxels a quarter voxel smoothed
+the default paths 4–10% faster than a whole one, and 0 slower again; the paths are the same."""
+
 _ZONE_SWEEPS = 2
 """Sweeps of one round (:func:`rfvol.tighten.tighten`) that pull zone and skeleton paths taut where they run
 wider than the clearance cap. On OMPL.app's scenes at 128 voxels they shortened the default paths by up to 4%
@@ -646,10 +652,9 @@ class Planner:
         clearance = self.fields.clearance
 
         def bounds(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-            ijk = self.grid.index_of(points)
-            offset = np.linalg.norm(points - self.grid.centres(ijk), axis=1) + slack
-            centre = clearance[tuple(ijk.T)].astype(np.float64)
-            return centre - offset, centre + offset
+            centre, away = self.grid.nearest_values(clearance, points)
+            away += slack
+            return centre - away, centre + away
 
         return bounds
 
@@ -661,7 +666,7 @@ class Planner:
         """:func:`segments_are_free` with exact distances queried only where the grid cannot decide.
 
         The check runs on the grid's lower bound of the clearance wherever that is at
-        least ``radius + h`` and on exact distances less their error bound elsewhere:
+        least ``radius + h/4`` (:data:`_EXACT_BAND`) and on exact distances less their error bound elsewhere:
         both are below the clearance, so a cover by their balls proves the segment
         free (balls that merely touch, as on either side of a sheet crossed square on,
         do not cover), and a sample is called blocked only on an exact value or on a
@@ -681,7 +686,7 @@ class Planner:
             values = lower
             blocked = upper < ball
             values[blocked] = upper[blocked]  # below the radius, as the clearance is
-            near = (lower < ball + pitch) & ~blocked
+            near = (lower < ball + _EXACT_BAND * pitch) & ~blocked
             if near.any():
                 values[near] = exact(points[near]) - error
             return values

@@ -26,7 +26,7 @@ __all__ = ["SegmentsFreeFn", "farthest_jumps", "tighten"]
 SegmentsFreeFn = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.bool_]]
 """Whether each segment ``p[k] → q[k]`` of (m, 3) ends is certified free → (m,) bool."""
 
-_STEPS = 2.0 ** -np.arange(7)
+_STEPS: NDArray[np.float64] = 2.0 ** -np.arange(7.0)
 """Fractions of the way to the chord tried for each vertex, largest first (the last is 1/64)."""
 
 
@@ -133,27 +133,68 @@ def _slide(points: NDArray[np.float64], free: SegmentsFreeFn, sweeps: int, gain:
             moving = np.arange(parity, len(points) - 1, 2)
             if len(moving) == 0:
                 continue
-            # Strategy: for every moving vertex b between a and c, the candidates
-            # b + s·(m − b) for the steps s, where m is b's nearest point on the chord
-            # a → c; both new segments of all candidates are checked in one batch and
-            # each vertex takes its largest certified step.
-            a, b, c = points[moving - 1], points[moving], points[moving + 1]
-            chord = c - a
-            t = np.clip(np.einsum("ij,ij->i", b - a, chord) / np.maximum(np.einsum("ij,ij->i", chord, chord), 1e-300), 0.0, 1.0)
-            foot = a + t[:, None] * chord
-            candidates = b[:, None, :] + _STEPS[None, :, None] * (foot - b)[:, None, :]  # (n, s, 3)
-            flat = candidates.reshape(-1, 3)
-            steps, count = len(_STEPS), len(flat)
-            # both new segments of every candidate in one batch: a query round serves them all
-            both = free(np.concatenate([np.repeat(a, steps, axis=0), flat]), np.concatenate([flat, np.repeat(c, steps, axis=0)]))
-            ok = (both[:count] & both[count:]).reshape(len(moving), steps)
-            moved = ok.any(axis=1)
-            best = np.argmax(ok, axis=1)
-            points[moving[moved]] = candidates[moved, best[moved]]
+            points[moving] = _towards_chords(points[moving - 1], points[moving], points[moving + 1], free)
         points = _drop_straight(points, free)
         if before - polyline_length(points) <= gain * before:
             return points, True
     return points, False
+
+
+def _towards_chords(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], free: SegmentsFreeFn) -> NDArray[np.float64]:
+    """Each vertex ``b`` (between ``a`` and ``c``) moved by the largest of :data:`_STEPS` towards the chord ``a → c`` that keeps both its segments free.
+
+    Parameters
+    ----------
+    a, b, c : (n, 3) float ndarray
+    free : callable
+
+    Returns
+    -------
+    (n, 3) float64 ndarray
+        The moved vertices; ``b`` itself where no step is certified.
+    """
+    # Strategy: the candidates for b are b + s·(m − b) for the steps s, where m is
+    # b's nearest point on the chord. Most vertices reach the chord outright, so the
+    # full step is checked first for all of them and the shorter steps only for
+    # those it failed: the largest certified step is the same, for about 40% of
+    # the segments on OMPL.app's scenes.
+    chord = c - a
+    t = np.clip(np.einsum("ij,ij->i", b - a, chord) / np.maximum(np.einsum("ij,ij->i", chord, chord), 1e-300), 0.0, 1.0)
+    foot = a + t[:, None] * chord
+    moved = _certified_steps(a, b, c, foot, _STEPS[:1], free)
+    stuck = np.flatnonzero(np.isnan(moved[:, 0]))
+    if len(stuck):
+        moved[stuck] = _certified_steps(a[stuck], b[stuck], c[stuck], foot[stuck], _STEPS[1:], free)
+    return np.where(np.isnan(moved), b, moved)
+
+
+def _certified_steps(
+    a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], foot: NDArray[np.float64], steps: NDArray[np.float64], free: SegmentsFreeFn
+) -> NDArray[np.float64]:
+    """Each vertex ``b`` (between ``a`` and ``c``) moved the largest of ``steps`` towards ``foot`` that keeps both its segments free.
+
+    Parameters
+    ----------
+    a, b, c, foot : (n, 3) float ndarray
+    steps : (s,) float ndarray
+        Fractions of the way to ``foot``, largest first.
+    free : callable
+
+    Returns
+    -------
+    (n, 3) float64 ndarray
+        The moved vertices; NaN rows where no step is certified.
+    """
+    candidates = b[:, None, :] + steps[None, :, None] * (foot - b)[:, None, :]  # (n, s, 3)
+    flat = candidates.reshape(-1, 3)
+    count = len(flat)
+    # both new segments of every candidate in one batch: a query round serves them all
+    both = free(np.concatenate([np.repeat(a, len(steps), axis=0), flat]), np.concatenate([flat, np.repeat(c, len(steps), axis=0)]))
+    ok = (both[:count] & both[count:]).reshape(len(b), len(steps))
+    out = np.full((len(b), 3), np.nan)
+    moved = ok.any(axis=1)
+    out[moved] = candidates[moved, np.argmax(ok, axis=1)[moved]]
+    return out
 
 
 def _drop_straight(points: NDArray[np.float64], free: SegmentsFreeFn) -> NDArray[np.float64]:

@@ -132,6 +132,28 @@ def test_index_of_promotes_one_point() -> None:
     np.testing.assert_array_equal(grid.index_of([0.9, 0.1, 0.4]), [[3, 0, 1]])
 
 
+@PROFILE
+@given(
+    points=st.lists(st.tuples(st.floats(-3, 13), st.floats(-3, 9), st.floats(-3, 7)), min_size=1, max_size=20),
+    dtype=st.sampled_from([np.float32, np.float64]),
+)
+def test_nearest_values_reads_the_voxel_index_of_picks(points: list[tuple[float, float, float]], dtype: type) -> None:
+    grid = Grid.from_bounds(ROOM, resolution=20)
+    values = np.random.default_rng(3).random(grid.shape).astype(dtype)
+    pts = np.asarray(points)
+    value, away = grid.nearest_values(values, pts)
+    ijk = grid.index_of(pts)  # points outside the grid are clipped onto its faces, as index_of does
+    np.testing.assert_array_equal(value, values[tuple(ijk.T)].astype(np.float64))
+    np.testing.assert_allclose(away, np.linalg.norm(pts - grid.centres(ijk), axis=1), rtol=1e-12, atol=1e-12)
+    assert value.dtype == away.dtype == np.float64
+
+
+def test_nearest_values_refuses_a_field_of_another_shape() -> None:
+    grid = Grid.from_bounds(CUBE, resolution=4)
+    with pytest.raises(InvalidParameterError, match=r"values must have the grid's shape \(4, 4, 4\), got \(4, 4, 3\)"):
+        grid.nearest_values(np.zeros((4, 4, 3)), [[0.5, 0.5, 0.5]])
+
+
 def test_contains_uses_the_closed_bounds() -> None:
     grid = Grid.from_bounds(ROOM, resolution=8)
     points = [

@@ -419,10 +419,11 @@ def test_a_site_within_the_distance_error_of_the_radius_is_blocked() -> None:
 
 
 def test_segments_are_judged_in_one_batch_and_the_grid_alone_rejects_a_crossing(slot_planner: Planner, monkeypatch: pytest.MonkeyPatch) -> None:
-    # through the left wall (blocked), through the slot on its mid-line (free), through the slot for a ball too big
+    # through the left wall (blocked), through the slot on its mid-line (free, with 0.1 to spare: only exact
+    # distances certify it), through the slot for a ball too big
     p = np.array([[2.0, 0.75, 1.0], [2.0, 2.0, 1.0], [2.0, 2.0, 1.0]])
     q = np.array([[8.0, 0.75, 1.0], [8.0, 2.0, 1.0], [8.0, 2.0, 1.0]])
-    radius = np.array([0.0, 0.3, 0.6])
+    radius = np.array([0.0, 0.4, 0.6])
     alone = [slot_planner._segment_is_free(a, b, float(r)) for a, b, r in zip(p, q, radius, strict=True)]
     queried: list[np.ndarray] = []
     exact = slot_planner.fields.exact_clearance

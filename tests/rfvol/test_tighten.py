@@ -12,7 +12,7 @@ from conftest import translate
 from rfvol.planner import Planner
 from rfvol.scene import scene_from_dict
 from rfvol.segments import segments_are_free
-from rfvol.tighten import tighten
+from rfvol.tighten import _STEPS, _towards_chords, tighten
 
 RHO = 2.0  # obstacle radius plus the robot's: the centre must stay this far from the origin
 
@@ -79,3 +79,35 @@ def test_shortest_plans_are_pulled_against_their_radius() -> None:
     clearance = sampled_min_clearance(taut.path, meshes, scene.bounds, planner.grid.pitch / 16)
     assert radius <= clearance <= radius + 0.05 * planner.grid.pitch  # touching the wall's corner, not a voxel away
     assert taut.length < loose.length
+
+
+
+def test_each_vertex_takes_its_largest_certified_step_whether_or_not_the_full_step_is_certified() -> None:
+    # Three vertices above the ball: the full step to the chord is free for the far one only,
+    # the others stop short of the ball. The reference checks every step of each vertex alone.
+    a = np.array([[-3.0, 0.0, 0.0], [-3.0, 0.0, 1.0], [-8.0, 9.0, 0.0]])
+    b = np.array([[0.0, 4.0, 0.0], [0.0, 3.0, 1.0], [0.0, 10.0, 0.0]])
+    c = np.array([[3.0, 0.0, 0.0], [3.0, 0.0, 1.0], [8.0, 9.0, 0.0]])
+    foot = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 9.0, 0.0]])
+    batches: list[int] = []
+
+    def counted(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        batches.append(len(p))
+        return _free(p, q)
+
+    moved = _towards_chords(a, b, c, counted)
+    for k in range(3):
+        candidates = [b[k] + s * (foot[k] - b[k]) for s in _STEPS]
+        free = [bool(_free(np.array([a[k], x]), np.array([x, c[k]])).all()) for x in candidates]
+        largest = free.index(True)
+        assert (largest == 0) == (k == 2)  # only the far one reaches its chord
+        np.testing.assert_array_equal(moved[k], candidates[largest])
+    assert moved[0][1] < b[0][1] and moved[1][1] < b[1][1]  # the near ones still moved down
+    # the full steps of all three in one batch, then the shorter steps of the two it failed
+    assert batches == [2 * 3, 2 * 2 * (len(_STEPS) - 1)]
+
+
+def test_a_vertex_with_no_certified_step_stays() -> None:
+    # the vertex touches the ball already: every step towards the chord through the ball is blocked
+    a, b, c = np.array([[-3.0, 0.0, 0.0]]), np.array([[0.0, RHO, 0.0]]), np.array([[3.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(_towards_chords(a, b, c, _free), b)
