@@ -373,15 +373,21 @@ def _merge_tree(order, values, nx, ny, nz):  # type: ignore[no-untyped-def]  # p
     for v in order:
         vi, rest = divmod(v, ny * nz)
         vj, vk = divmod(rest, nz)
+        inner = 0 < vi < nx - 1 and 0 < vj < ny - 1 and 0 < vk < nz - 1  # all 26 neighbours on the grid
         count = 0
+        last = -1  # the root found last: most neighbours hang from it, often straight
         for e in range(26):
-            wi, wj, wk = vi + di[e], vj + dj[e], vk + dk[e]
-            if wi < 0 or wi >= nx or wj < 0 or wj >= ny or wk < 0 or wk >= nz:
-                continue
+            if not inner:
+                wi, wj, wk = vi + di[e], vj + dj[e], vk + dk[e]
+                if wi < 0 or wi >= nx or wj < 0 or wj >= ny or wk < 0 or wk >= nz:
+                    continue
             w = v + step[e]
-            if parent[w] < 0:
+            above = parent[w]
+            if above < 0 or above == last:
                 continue
             root = _find(parent, w)
+            if root == last:
+                continue
             seen = False
             for r in range(count):
                 if roots[r] == root:
@@ -390,6 +396,7 @@ def _merge_tree(order, values, nx, ny, nz):  # type: ignore[no-untyped-def]  # p
             if not seen:
                 roots[count] = root
                 count += 1
+            last = root
         parent[v] = v
         if count == 1:
             parent[v] = roots[0]
