@@ -268,17 +268,24 @@ class Grid:
 
         Parameters
         ----------
-        values : (nx, ny, nz) float ndarray
-            A field on this grid.
+        values : (nx, ny, nz) float32 or float64 ndarray
+            A field on this grid (the warm-up compiles the kernel for writeable arrays of
+            these two types; others compile on first use).
         points : (n, 3) array_like
+            World points, inside the grid or not (outside, the nearest voxel on its faces).
 
         Returns
         -------
         value : (n,) float64 ndarray
         away : (n,) float64 ndarray
             ``|p − c|`` for the voxel centre ``c``.
+
+        Raises
+        ------
+        InvalidParameterError
+            On points that are not finite (n, 3), or ``values`` of another shape.
         """
-        pts = check_points(points)
+        pts = np.ascontiguousarray(check_points(points))
         field = np.ascontiguousarray(values)
         if field.shape != self.shape:
             raise InvalidParameterError(f"values must have the grid's shape {self.shape}, got {field.shape}", parameter="values", value=field.shape)

@@ -104,7 +104,7 @@ _EXACT_BAND = 0.25
 """Segment checks query exact distances where the grid's lower bound of the clearance is less than this many
 voxels above the ball's radius. Nearer the radius the grid's balls are small and their bisection costs more than
 the queries; above it they cover the segment cheaply. On OMPL.app's scenes at 128 voxels a quarter voxel smoothed
-the default paths 4–10% faster than a whole one, and 0 slower again; the paths are the same."""
+the default paths 4–10% faster than a whole one, and 0 slower again; the paths came out the same."""
 
 _ZONE_SWEEPS = 2
 """Sweeps of one round (:func:`rfvol.tighten.tighten`) that pull zone and skeleton paths taut where they run
@@ -666,13 +666,13 @@ class Planner:
         """:func:`segments_are_free` with exact distances queried only where the grid cannot decide.
 
         The check runs on the grid's lower bound of the clearance wherever that is at
-        least ``radius + h/4`` (:data:`_EXACT_BAND`) and on exact distances less their error bound elsewhere:
+        least ``radius + _EXACT_BAND·h`` and on exact distances less their error bound elsewhere:
         both are below the clearance, so a cover by their balls proves the segment
         free (balls that merely touch, as on either side of a sheet crossed square on,
         do not cover), and a sample is called blocked only on an exact value or on a
-        grid upper bound already below ``radius`` (no query). (Pieces of ``h/2``
-        between samples the grid answers for are covered by them outright, so where
-        the grid is used it costs no extra bisection.)
+        grid upper bound already below ``radius`` (no query). (A piece of ``h/2``
+        between two samples the grid answers for is covered by them, up to rounding,
+        so where the grid answers both ends it costs no bisection.)
         """
         bounds = self._grid_bounds_fn()
         exact = self._clearance_fn()

@@ -156,8 +156,8 @@ def _towards_chords(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[n
     # Strategy: the candidates for b are b + s·(m − b) for the steps s, where m is
     # b's nearest point on the chord. Most vertices reach the chord outright, so the
     # full step is checked first for all of them and the shorter steps only for
-    # those it failed: the largest certified step is the same, for about 40% of
-    # the segments on OMPL.app's scenes.
+    # those it failed: the same step is chosen as when all steps are checked at
+    # once, with about 40% of the segment checks on OMPL.app's scenes.
     chord = c - a
     t = np.clip(np.einsum("ij,ij->i", b - a, chord) / np.maximum(np.einsum("ij,ij->i", chord, chord), 1e-300), 0.0, 1.0)
     foot = a + t[:, None] * chord

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rfvol.errors import GridTooLargeError, InvalidParameterError, PointOutsideBoundsError
@@ -137,6 +137,8 @@ def test_index_of_promotes_one_point() -> None:
     points=st.lists(st.tuples(st.floats(-3, 13), st.floats(-3, 9), st.floats(-3, 7)), min_size=1, max_size=20),
     dtype=st.sampled_from([np.float32, np.float64]),
 )
+@example(points=[(0.5, 1.0, 1.5), (2.0, 0.5, 3.5)], dtype=np.float64)  # halfway between centres: rounded half to even
+@example(points=[(-3.0, 2.0, 7.0), (13.0, -3.0, 2.0)], dtype=np.float32)  # outside: clipped onto the faces
 def test_nearest_values_reads_the_voxel_index_of_picks(points: list[tuple[float, float, float]], dtype: type) -> None:
     grid = Grid.from_bounds(ROOM, resolution=20)
     values = np.random.default_rng(3).random(grid.shape).astype(dtype)

@@ -434,6 +434,8 @@ def test_segments_are_judged_in_one_batch_and_the_grid_alone_rejects_a_crossing(
 
     monkeypatch.setattr(slot_planner.fields, "exact_clearance", counted)
     assert slot_planner._segments_are_free(p, q, radius).tolist() == alone == [False, True, False]
+    assert queried  # the slot's mid-line for the ball of 0.4 (on the grid alone, 0.41 − 0.4 is too little)
     asked = np.concatenate(queried)
+    assert np.any(np.isclose(asked[:, 1], 2.0) & np.isclose(asked[:, 2], 1.0))
     # nothing on the line through the wall was queried: samples inside it fail on the grid's upper bound
     assert not np.any(np.isclose(asked[:, 1], 0.75) & np.isclose(asked[:, 2], 1.0))

@@ -81,7 +81,6 @@ def test_shortest_plans_are_pulled_against_their_radius() -> None:
     assert taut.length < loose.length
 
 
-
 def test_each_vertex_takes_its_largest_certified_step_whether_or_not_the_full_step_is_certified() -> None:
     # Three vertices above the ball: the full step to the chord is free for the far one only,
     # the others stop short of the ball. The reference checks every step of each vertex alone.
