@@ -5,7 +5,9 @@ Run from the repository root: ``.venv/bin/python bench/service_http.py [RESOLUTI
 In one process it times, on the same scene and query: the library (``Planner`` build, warm
 ``plan``, build + first plan), and the service through FastAPI's TestClient on a throw-away database (``POST /scenes``
 until ready, warm ``POST /scenes/{id}/plans``, a plan right after ``PATCH`` of the obstacle).
-Prints medians of --repeat runs and the ratio HTTP ÷ library.
+The warm plans of the two take turns, so that a slow minute of the machine slows both.
+Prints medians of --repeat runs, the ratio HTTP ÷ library, and what HTTP adds to a plan
+(the request's time less the plan's own ``timings.total``).
 
 Then, on the ten-obstacle scene of ``bench/scene_changes.py`` (at ``--changes`` voxels along x),
 it times through HTTP what a client does when one obstacle moves: ``PATCH`` it and plan, against
@@ -55,7 +57,6 @@ def main() -> None:
     planner = Planner(scene)
     library_build = median_seconds(lambda: Planner(scene), args.repeat)
     planner.plan(query["start"], query["goal"])
-    library_plan = median_seconds(lambda: planner.plan(query["start"], query["goal"]), args.repeat)
     library_cold = median_seconds(lambda: Planner(scene).plan(query["start"], query["goal"]), args.repeat)
 
     with tempfile.TemporaryDirectory() as folder:
@@ -70,8 +71,17 @@ def main() -> None:
                 sid = response.json()["id"]
 
             http_build = median_seconds(create, args.repeat)
-            client.post(f"/scenes/{sid}/plans", json=query)
-            http_plan = median_seconds(lambda: client.post(f"/scenes/{sid}/plans", json=query).raise_for_status(), args.repeat)
+            client.post(f"/scenes/{sid}/plans", json=query).raise_for_status()
+            # warm plans in turns, library then HTTP, so that both see the machine as it is at the time
+            library_plans, http_plans, overheads = [], [], []
+            for _ in range(args.repeat):
+                library_plans.append(median_seconds(lambda: planner.plan(query["start"], query["goal"]), 1))
+                started = time.perf_counter()
+                response = client.post(f"/scenes/{sid}/plans", json=query)
+                http_plans.append(time.perf_counter() - started)
+                response.raise_for_status()
+                overheads.append(http_plans[-1] - response.json()["timings"]["total"])  # all but the plan itself
+            library_plan, http_plan = statistics.median(library_plans), statistics.median(http_plans)
             moves = iter(range(1, 10**6))
 
             def move_and_plan() -> None:
@@ -108,6 +118,7 @@ def main() -> None:
     print("|---|---|---|---|")
     print(f"| build (POST /scenes, 201) | {library_build:.2f} | {http_build:.2f} | {http_build / library_build:.2f} |")
     print(f"| warm plan (POST /plans) | {library_plan:.3f} | {http_plan:.3f} | {http_plan / library_plan:.2f} |")
+    print(f"| HTTP's own share of a warm plan (request time − the plan's own `timings.total`) | | {statistics.median(overheads):.3f} | |")
     print(f"| move obstacle + plan (PATCH, POST /plans) vs new Planner + first plan | {library_cold:.2f} | {http_change:.2f} | {http_change / library_cold:.2f} |")
     create, patch = statistics.median(created), statistics.median(patched)
     print()
