@@ -161,16 +161,16 @@ def _towards_chords(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[n
     chord = c - a
     t = np.clip(np.einsum("ij,ij->i", b - a, chord) / np.maximum(np.einsum("ij,ij->i", chord, chord), 1e-300), 0.0, 1.0)
     foot = a + t[:, None] * chord
-    moved = _certified_steps(a, b, c, foot, _STEPS[:1], free)
-    stuck = np.flatnonzero(np.isnan(moved[:, 0]))
+    moved, slid = _certified_steps(a, b, c, foot, _STEPS[:1], free)
+    stuck = np.flatnonzero(~slid)
     if len(stuck):
-        moved[stuck] = _certified_steps(a[stuck], b[stuck], c[stuck], foot[stuck], _STEPS[1:], free)
-    return np.where(np.isnan(moved), b, moved)
+        moved[stuck] = _certified_steps(a[stuck], b[stuck], c[stuck], foot[stuck], _STEPS[1:], free)[0]
+    return moved
 
 
 def _certified_steps(
     a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], foot: NDArray[np.float64], steps: NDArray[np.float64], free: SegmentsFreeFn
-) -> NDArray[np.float64]:
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Each vertex ``b`` (between ``a`` and ``c``) moved the largest of ``steps`` towards ``foot`` that keeps both its segments free.
 
     Parameters
@@ -182,8 +182,10 @@ def _certified_steps(
 
     Returns
     -------
-    (n, 3) float64 ndarray
-        The moved vertices; NaN rows where no step is certified.
+    moved : (n, 3) float64 ndarray
+        The moved vertices; ``b`` itself where no step is certified.
+    slid : (n,) bool ndarray
+        Where a step is certified.
     """
     candidates = b[:, None, :] + steps[None, :, None] * (foot - b)[:, None, :]  # (n, s, 3)
     flat = candidates.reshape(-1, 3)
@@ -191,10 +193,10 @@ def _certified_steps(
     # both new segments of every candidate in one batch: a query round serves them all
     both = free(np.concatenate([np.repeat(a, len(steps), axis=0), flat]), np.concatenate([flat, np.repeat(c, len(steps), axis=0)]))
     ok = (both[:count] & both[count:]).reshape(len(b), len(steps))
-    out = np.full((len(b), 3), np.nan)
-    moved = ok.any(axis=1)
-    out[moved] = candidates[moved, np.argmax(ok, axis=1)[moved]]
-    return out
+    slid: NDArray[np.bool_] = np.any(ok, axis=1)
+    moved = b.copy()
+    moved[slid] = candidates[slid, np.argmax(ok, axis=1)[slid]]
+    return moved, slid
 
 
 def _drop_straight(points: NDArray[np.float64], free: SegmentsFreeFn) -> NDArray[np.float64]:
