@@ -15,6 +15,7 @@ __all__ = [
     "RfvolError",
     "InvalidParameterError",
     "GridTooLargeError",
+    "LimitExceededError",
     "MeshError",
     "SceneFileError",
     "PointOutsideBoundsError",
@@ -55,6 +56,22 @@ class GridTooLargeError(InvalidParameterError):
     """The requested voxel grid exceeds the voxel limit (checked before allocation)."""
 
     kind = "grid_too_large"
+
+
+class LimitExceededError(InvalidParameterError):
+    """Input over a limit the caller set (obstacles after splitting, triangles), found before the work.
+
+    Attributes
+    ----------
+    limit : int
+        The limit that was passed.
+    """
+
+    kind = "limit_exceeded"
+
+    def __init__(self, message: str, *, parameter: str, value: Any = None, limit: int) -> None:
+        super().__init__(message, parameter=parameter, value=value)
+        self.limit = limit
 
 
 class MeshError(RfvolError, ValueError):

@@ -30,11 +30,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.sparse
 import trimesh
 from numpy.typing import ArrayLike, NDArray
+from scipy.sparse.csgraph import connected_components
 
-from rfvol.errors import InvalidParameterError, MeshError, SceneFileError
-from rfvol.grid import DEFAULT_MAX_VOXELS, Grid, check_bounds
+from rfvol.errors import InvalidParameterError, LimitExceededError, MeshError, SceneFileError
+from rfvol.grid import BOUNDS_RANGE, DEFAULT_MAX_VOXELS, Grid, check_bounds
 from rfvol.rfunctions import check_alpha
 from rfvol.tolerance import TOL
 
@@ -49,9 +51,15 @@ __all__ = [
     "primitive_mesh",
     "check_transform",
     "check_weight",
+    "count_parts",
+    "COORDINATE_LIMIT",
     "load_scene",
     "scene_from_dict",
 ]
+
+COORDINATE_LIMIT = BOUNDS_RANGE[1]
+"""Largest magnitude of a mesh coordinate, a translation or a primitive's size: the bounds' own
+limit, so that nothing that enters the geometry can overflow what a scene with valid bounds computes."""
 
 MESH_FORMATS = ("stl", "obj", "ply", "off", "glb", "gltf", "dae")
 """File types :func:`load_mesh` accepts (``dae`` is COLLADA, through pycollada)."""
@@ -251,6 +259,13 @@ def check_transform(transform: ArrayLike, *, parameter: str = "transform") -> ND
         raise InvalidParameterError(
             f"{parameter} must be finite, got {arr.tolist()}", parameter=parameter, value=transform
         )
+    translation = arr[:3, 3]
+    if np.abs(translation).max() > COORDINATE_LIMIT:
+        raise InvalidParameterError(
+            f"{parameter} translation must lie within ±{COORDINATE_LIMIT:g}, as the bounds do, got {translation.tolist()}",
+            parameter=parameter,
+            value=transform,
+        )
     rotation = arr[:3, :3]
     rigid = (
         np.allclose(arr[3], [0, 0, 0, 1], atol=TOL.rigid)
@@ -283,6 +298,12 @@ def clean_mesh(mesh: trimesh.Trimesh, *, name: str) -> trimesh.Trimesh:
         bad = int((~np.isfinite(vertices)).any(axis=1).sum())
         raise MeshError(
             f"mesh {name!r} has {bad} vertices with NaN or infinite coordinates",
+            parameter="mesh",
+            value=name,
+        )
+    if np.abs(vertices).max() > COORDINATE_LIMIT:
+        raise MeshError(
+            f"mesh {name!r} has coordinates beyond ±{COORDINATE_LIMIT:g} (the bounds' limit): largest {np.abs(vertices).max():g}",
             parameter="mesh",
             value=name,
         )
@@ -370,9 +391,9 @@ def primitive_mesh(spec: Mapping[str, Any], *, name: str = "primitive") -> trime
             number = float(value)  # type: ignore[arg-type]
         except (TypeError, ValueError):
             number = math.nan
-        if isinstance(value, bool) or not math.isfinite(number) or number <= 0:
+        if isinstance(value, bool) or not math.isfinite(number) or not 0 < number <= COORDINATE_LIMIT:
             raise SceneFileError(
-                f"primitive {kind!r} of {name!r} needs {key} > 0, got {value!r}", parameter=key, value=value
+                f"primitive {kind!r} of {name!r} needs 0 < {key} <= {COORDINATE_LIMIT:g}, got {value!r}", parameter=key, value=value
             )
         return number
 
@@ -392,9 +413,11 @@ def primitive_mesh(spec: Mapping[str, Any], *, name: str = "primitive") -> trime
             ext = np.asarray(extents, dtype=np.float64)
         except (TypeError, ValueError):
             ext = np.full(1, np.nan)
-        if ext.shape != (3,) or not np.all(np.isfinite(ext)) or not np.all(ext > 0):
+        if ext.shape != (3,) or not np.all(np.isfinite(ext)) or not np.all((ext > 0) & (ext <= COORDINATE_LIMIT)):
             raise SceneFileError(
-                f"box of {name!r} needs extents [x, y, z] > 0, got {extents!r}", parameter="extents", value=extents
+                f"box of {name!r} needs extents [x, y, z] with 0 < each <= {COORDINATE_LIMIT:g}, got {extents!r}",
+                parameter="extents",
+                value=extents,
             )
         mesh = trimesh.creation.box(extents=ext)
     elif kind == "sphere":
@@ -404,12 +427,31 @@ def primitive_mesh(spec: Mapping[str, Any], *, name: str = "primitive") -> trime
     return clean_mesh(mesh, name=name)
 
 
+def count_parts(mesh: trimesh.Trimesh) -> int:
+    """How many obstacles ``"split": true`` makes of ``mesh``, without splitting it.
+
+    The parts are the connected components of the faces joined by a shared edge,
+    as :meth:`trimesh.Trimesh.split` finds them, so the count equals
+    ``len(mesh.split(only_watertight=False))``; it costs one sparse graph
+    search over the face adjacency, not a mesh per part.
+    """
+    faces = len(mesh.faces)
+    if faces == 0:
+        return 0
+    # Strategy: faces are nodes, trimesh's face adjacency (pairs of faces sharing an edge)
+    # the edges; scipy labels the components in one pass.
+    pairs = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
+    graph = scipy.sparse.coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(faces, faces))
+    count, _ = connected_components(graph, directed=False)
+    return int(count)
+
+
 def _is_closed(mesh: trimesh.Trimesh) -> bool:
     return bool(mesh.is_watertight and mesh.is_winding_consistent)
 
 
 def _obstacles_from_spec(
-    spec: Mapping[str, Any], index: int, *, base_dir: Path | None, resolve_mesh: MeshResolver | None
+    spec: Mapping[str, Any], index: int, *, base_dir: Path | None, resolve_mesh: MeshResolver | None, max_parts: int | None = None
 ) -> list[Obstacle]:
     if not isinstance(spec, Mapping):
         raise SceneFileError(f"obstacles[{index}] must be an object, got {spec!r}", parameter=f"obstacles[{index}]", value=spec)
@@ -446,6 +488,14 @@ def _obstacles_from_spec(
         source = ref
     parts = [mesh]
     if split:
+        count = count_parts(mesh)  # before any part is made: a refusal costs one graph search
+        if max_parts is not None and count > max_parts:
+            raise LimitExceededError(
+                f"obstacle {oid!r} splits into {count} parts, more than the {max_parts} obstacles the scene may still have",
+                parameter="split",
+                value=oid,
+                limit=max_parts,
+            )
         parts = [clean_mesh(p, name=oid) for p in mesh.split(only_watertight=False)] or [mesh]
     obstacles = []
     for k, part in enumerate(parts):
@@ -480,8 +530,14 @@ def scene_from_dict(
     *,
     base_dir: str | Path | None = None,
     resolve_mesh: MeshResolver | None = None,
+    max_voxels: int | None = None,
+    max_obstacles: int | None = None,
 ) -> Scene:
     """Build a :class:`Scene` from the scene-file structure.
+
+    The limits are checked from the cheapest facts first: the grid's size from the
+    bounds and resolution before any mesh is read, the number of obstacle entries
+    before any is resolved, and a split mesh's part count before it is split.
 
     Parameters
     ----------
@@ -492,10 +548,14 @@ def scene_from_dict(
     resolve_mesh : callable, optional
         Maps a ``mesh`` reference to a trimesh mesh or a file path (the service
         uses it for uploaded and bundled meshes); replaces path lookup.
+    max_voxels : int, optional
+        Largest grid allowed (:class:`~rfvol.errors.GridTooLargeError` beyond); no limit by default.
+    max_obstacles : int, optional
+        Most obstacles after splitting (:class:`~rfvol.errors.LimitExceededError` beyond); no limit by default.
 
     Raises
     ------
-    SceneFileError, InvalidParameterError, MeshError
+    SceneFileError, InvalidParameterError, MeshError, GridTooLargeError, LimitExceededError
     """
     if not isinstance(data, Mapping):
         raise SceneFileError(f"a scene must be a JSON object, got {type(data).__name__}", parameter="scene", value=None)
@@ -510,16 +570,26 @@ def scene_from_dict(
     pitch = data.get("pitch")
     if resolution is None and pitch is None:
         resolution = 64
+    bounds = check_bounds(data["bounds"])
+    Grid.from_bounds(bounds, resolution=resolution, pitch=pitch, max_voxels=2**62 if max_voxels is None else max_voxels)
     obstacles_spec = data.get("obstacles", [])
     if not isinstance(obstacles_spec, list):
         raise SceneFileError(f"obstacles must be a list, got {obstacles_spec!r}", parameter="obstacles", value=None)
+    if max_obstacles is not None and len(obstacles_spec) > max_obstacles:
+        raise LimitExceededError(
+            f"a scene may have at most {max_obstacles} obstacles, got {len(obstacles_spec)}",
+            parameter="obstacles",
+            value=len(obstacles_spec),
+            limit=max_obstacles,
+        )
     base = Path(base_dir) if base_dir is not None else None
     obstacles: list[Obstacle] = []
     for index, spec in enumerate(obstacles_spec):
-        obstacles.extend(_obstacles_from_spec(spec, index, base_dir=base, resolve_mesh=resolve_mesh))
+        left = None if max_obstacles is None else max_obstacles - len(obstacles) - (len(obstacles_spec) - index - 1)
+        obstacles.extend(_obstacles_from_spec(spec, index, base_dir=base, resolve_mesh=resolve_mesh, max_parts=left))
     name = data.get("name", "")
     scene = Scene(
-        bounds=check_bounds(data["bounds"]),
+        bounds=bounds,
         resolution=resolution,
         pitch=pitch,
         obstacles=tuple(obstacles),
