@@ -4,9 +4,13 @@ Run from the repository root (needs the ``bench`` extra for the figures)::
 
     .venv/bin/python bench/compare.py [--resolutions 64 128] [--scenes Home ...] [--repeat 3] [--ompl 5]
 
-For each scene of ``meshes/ompl_scenes.json`` (bounds, start, goal, the bottleneck radius
-estimate ``r*``, ``ball_radius`` = r*/2, and OMPL 2.0.1's stored 5 s medians) and each
-resolution (voxels along the longest side), in a fresh process:
+The scenes are not part of the project (OMPL.app's licence forbids redistributing them): they
+are read from the folder ``RFVOL_OMPL_SCENES`` names, else ``../shared/scenes/ompl`` beside the
+repository (``tests/ompl_scenes.py``); ``bench/convert_ompl.py`` makes one from an OMPL.app
+checkout. For each scene there (bounds, start, goal, the bottleneck radius estimate ``r*``)
+that ``bench/ompl_results.json`` has OMPL 2.0.1's stored 5 s medians for (with the ball radius
+they were measured at, ``ball_radius``, about r*/2), and each resolution (voxels along the
+longest side), in a fresh process:
 
 - rfvol in modes ``zone`` (default α; also with ``bottleneck_fraction`` 0.9, and with
   ``suboptimality`` 0.5), ``skeleton`` and ``shortest``, for a point and for a ball of ``ball_radius``;
@@ -45,7 +49,6 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENES = ROOT / "meshes" / "ompl_scenes.json"
 OUT = ROOT / "docs" / "benchmarks"
 SETTINGS: dict[str, dict[str, Any]] = {
     "zone": {"mode": "zone"},
@@ -73,7 +76,7 @@ def _run_scene(entry: dict[str, Any], resolution: int, repeat: int) -> dict[str,
     from rfvol.planner import Planner
     from rfvol.scene import Obstacle, Scene, load_mesh
 
-    mesh = load_mesh(ROOT / "meshes" / entry["mesh"])
+    mesh = load_mesh(entry["mesh_path"])
     import trimesh
 
     world = [trimesh.Trimesh(vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces), process=False)]
@@ -179,7 +182,7 @@ def _run_ompl(entry: dict[str, Any], seconds: float, seeds: int) -> dict[str, di
 
     ou.setLogLevel(ou.LOG_ERROR)
     ou.RNG.setSeed(1)  # once, before any sampling (OMPL refuses later seeds); the trials then follow on
-    mesh = load_mesh(ROOT / "meshes" / entry["mesh"])
+    mesh = load_mesh(entry["mesh_path"])
     distance = MeshDistance(np.asarray(mesh.vertices), np.asarray(mesh.faces), watertight=False)
     world = [trimesh.Trimesh(vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces), process=False)]
     bounds = np.asarray(entry["bounds"], dtype=float)
@@ -396,7 +399,7 @@ def _figures(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]], out
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--resolutions", nargs="+", type=int, default=[64, 128])
-    parser.add_argument("--scenes", nargs="+", default=None, help="scene names (default: all six)")
+    parser.add_argument("--scenes", nargs="+", default=None, help="scene names (default: those with stored OMPL results)")
     parser.add_argument(
         "--refine", nargs="*", default=["bugtrap:192", "Home:192", "Abstract:192"], help="extra SCENE:RESOLUTION runs (narrow gaps)"
     )
@@ -406,17 +409,29 @@ def main() -> None:
     parser.add_argument("--no-figures", action="store_true")
     parser.add_argument("--out", type=Path, default=OUT, help="folder for the tables and figures")
     args = parser.parse_args()
-    entries = {entry["name"]: entry for entry in json.loads(SCENES.read_text())}
-    names = args.scenes or list(entries)
+    sys.path.insert(0, str(ROOT / "tests"))
+    from ompl_scenes import load_results, load_scenes
+
+    try:
+        scenes = load_scenes()
+    except FileNotFoundError as error:
+        parser.error(str(error))
+    results = load_results()
+    # a scene's stored OMPL results, and the ball radius they were measured at, over its folder's entry
+    entries = {name: {**scene, **results.get(name, {})} for name, scene in scenes.items()}
+    names = args.scenes or [name for name in scenes if name in results]
     unknown = sorted(set(names) - set(entries))
     if unknown:
         parser.error(f"unknown scenes {unknown}; known: {sorted(entries)}")
+    unmeasured = [name for name in names if name not in results]
+    if unmeasured and args.ompl <= 0:
+        parser.error(f"bench/ompl_results.json has no OMPL results for {unmeasured}: run OMPL live with --ompl SECONDS")
     jobs = [(name, resolution) for name in names for resolution in args.resolutions]
     for item in args.refine:
         name, _, resolution = item.partition(":")
         if name in names:
             jobs.append((name, int(resolution)))
-    source = "stored 5 s medians of `meshes/ompl_scenes.json` (OMPL 2.0.1, 5 seeds, path simplification), not rerun"
+    source = "stored 5 s medians of `bench/ompl_results.json` (OMPL 2.0.1, 5 seeds, path simplification), not rerun"
     if args.ompl > 0:
         for name in names:
             started = time.perf_counter()

@@ -1,7 +1,9 @@
 """The HTTP service's overhead: create + plan on one of OMPL.app's scenes through the API vs the library.
 
 Run from the repository root: ``.venv/bin/python bench/service_http.py [RESOLUTION] [--scene NAME] [--changes RESOLUTION]``
-(``--scene``: Home, the default, or a name in ``meshes/ompl_scenes.json``; Abstract at 128 is 2.1M voxels).
+(``--scene``: Home, the default, or another scene of the OMPL scenes folder, ``RFVOL_OMPL_SCENES`` or
+``../shared/scenes/ompl`` beside the repository, as ``tests/ompl_scenes.py`` finds it; Abstract at 128
+is 2.1M voxels).
 In one process it times, on the same scene and query: the library (``Planner`` build, warm
 ``plan``, build + first plan), and the service through FastAPI's TestClient on a throw-away database (``POST /scenes``
 until ready, warm ``POST /scenes/{id}/plans``, a plan right after ``PATCH`` of the obstacle).
@@ -17,11 +19,12 @@ it times through HTTP what a client does when one obstacle moves: ``PATCH`` it a
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from fastapi.testclient import TestClient
 from scene_changes import GOAL, PLACES, START  # the ten-obstacle scene (bench/ is the script's folder)
@@ -48,19 +51,20 @@ def main() -> None:
     parser.add_argument("resolution", nargs="?", type=int, default=128)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--changes", type=int, default=96, help="voxels along x of the ten-obstacle scene")
-    parser.add_argument("--scene", default="Home", help="a scene of meshes/ompl_scenes.json")
+    parser.add_argument("--scene", default="Home", help="a scene of the OMPL scenes folder (RFVOL_OMPL_SCENES)")
     args = parser.parse_args()
-    spec, obstacle = _scene_file(args.scene, args.resolution)
+    spec, obstacle, folder = _scene_file(args.scene, args.resolution)
     query = {k: spec["query"][k] for k in ("start", "goal")}
-    scene = scene_from_dict(spec, base_dir=ROOT / "meshes")
+    scene = scene_from_dict(spec, base_dir=folder)
 
     planner = Planner(scene)
     library_build = median_seconds(lambda: Planner(scene), args.repeat)
     planner.plan(query["start"], query["goal"])
     library_cold = median_seconds(lambda: Planner(scene).plan(query["start"], query["goal"]), args.repeat)
 
-    with tempfile.TemporaryDirectory() as folder:
-        settings = Settings(database=Path(folder) / "bench.sqlite3", sync_build_voxels=10**9)
+    with tempfile.TemporaryDirectory() as temporary:
+        # the service serves the scene's mesh from the scenes folder, as it serves meshes/ by default
+        settings = Settings(database=Path(temporary) / "bench.sqlite3", sync_build_voxels=10**9, meshes_dir=folder)
         with TestClient(create_app(settings)) as client:
             sid = ""
 
@@ -92,7 +96,7 @@ def main() -> None:
 
             http_change = median_seconds(move_and_plan, args.repeat)
 
-        settings = Settings(database=Path(folder) / "changes.sqlite3", sync_build_voxels=10**9)
+        settings = Settings(database=Path(temporary) / "changes.sqlite3", sync_build_voxels=10**9)
         with TestClient(create_app(settings)) as client:
             changes = _ten_obstacles(args.changes)
             plan = {"start": START, "goal": GOAL}
@@ -120,24 +124,27 @@ def main() -> None:
     print(f"| warm plan (POST /plans) | {library_plan:.3f} | {http_plan:.3f} | {http_plan / library_plan:.2f} |")
     print(f"| HTTP's own share of a warm plan (request time − the plan's own `timings.total`) | | {statistics.median(overheads):.3f} | |")
     print(f"| move obstacle + plan (PATCH, POST /plans) vs new Planner + first plan | {library_cold:.2f} | {http_change:.2f} | {http_change / library_cold:.2f} |")
-    create, patch = statistics.median(created), statistics.median(patched)
+    anew, patch_and_plan = statistics.median(created), statistics.median(patched)
     print()
     print(f"Ten obstacles at {args.changes} voxels along x, medians of {args.repeat} moves, through HTTP:")
     print("| step | s |")
     print("|---|---|")
-    print(f"| POST /scenes (moved scene anew) + POST /plans | {create:.2f} |")
-    print(f"| PATCH one obstacle + POST /plans | {patch:.2f} |")
-    print(f"| PATCH ÷ POST | {patch / create:.2f} |")
+    print(f"| POST /scenes (moved scene anew) + POST /plans | {anew:.2f} |")
+    print(f"| PATCH one obstacle + POST /plans | {patch_and_plan:.2f} |")
+    print(f"| PATCH ÷ POST | {patch_and_plan / anew:.2f} |")
 
 
-def _scene_file(name: str, resolution: int) -> tuple[dict, str]:
-    """The scene file of an OMPL.app scene (Home's own, or one made from ``ompl_scenes.json``) and its obstacle's id."""
-    if name == "Home":
-        spec = json.loads((ROOT / "meshes" / "ompl_home.json").read_text())
-        return {**spec, "resolution": resolution}, "home"
-    entries = {e["name"]: e for e in json.loads((ROOT / "meshes" / "ompl_scenes.json").read_text())}
+def _scene_file(name: str, resolution: int) -> tuple[dict, str, Path]:
+    """The scene file of an OMPL.app scene, its obstacle's id, and the folder its mesh is in."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from ompl_scenes import load_scenes, scenes_dir
+
+    try:
+        entries = load_scenes()
+    except FileNotFoundError as error:
+        raise SystemExit(str(error)) from error
     if name not in entries:
-        raise SystemExit(f"--scene must be Home or one of {sorted(entries)}, got {name!r}")
+        raise SystemExit(f"--scene must be one of {sorted(entries)}, got {name!r}")
     entry = entries[name]
     spec = {
         "name": f"OMPL.app {name}",
@@ -146,12 +153,12 @@ def _scene_file(name: str, resolution: int) -> tuple[dict, str]:
         "obstacles": [{"id": "env", "mesh": entry["mesh"]}],
         "query": {"start": entry["start"], "goal": entry["goal"], "radius": 0.0},
     }
-    return spec, "env"
+    return spec, "env", scenes_dir()
 
 
 def _ten_obstacles(resolution: int) -> dict:
     """The scene of bench/scene_changes.py as a scene file: primitives and the bundled torus."""
-    shapes = [
+    shapes: list[dict[str, Any]] = [
         {"primitive": {"type": "sphere", "radius": 1.5}},
         {"mesh": "torus.obj"},
         {"primitive": {"type": "box", "extents": [2.0, 4.0, 6.0]}},

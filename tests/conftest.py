@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -10,7 +13,20 @@ import pytest
 from rfvol.planner import Planner
 from rfvol.scene import Scene, scene_from_dict
 
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
+ROOT = Path(__file__).resolve().parent.parent
+MESHES = ROOT / "meshes"
+
+
+def import_script(path: Path) -> ModuleType:
+    """Import a script that is not on the import path (``bench/``, ``meshes/``) as a module named after its file."""
+    if path.stem in sys.modules:
+        return sys.modules[path.stem]
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    assert spec is not None and spec.loader is not None, f"cannot import {path}"
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[path.stem] = module  # dataclasses look their module up while the script runs
+    spec.loader.exec_module(module)
+    return module
 
 
 def translate(x: float, y: float, z: float) -> list[list[float]]:

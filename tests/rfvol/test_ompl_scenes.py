@@ -1,34 +1,33 @@
-"""End to end on two more of OMPL.app's scenes (meshes/ompl_scenes.json): a narrow passage and the clearance floor."""
+"""End to end on two more of OMPL.app's scenes: a narrow passage and the clearance floor.
+
+The scenes are read from the OMPL scenes folder (``tests/ompl_scenes.py``: ``RFVOL_OMPL_SCENES``,
+else ``../shared/scenes/ompl``; skipped without it). ``meshes/`` holds generated scenes with the
+same traits, which ``test_generated_scenes.py`` plans on everywhere.
+"""
 
 from __future__ import annotations
 
-import json
-
-import numpy as np
 import pytest
 from checker import check_path, sampled_min_clearance, world_meshes
-from conftest import MESHES
+from ompl_scenes import env_scene, load_scenes, missing_reason, scenes_dir
 
 from rfvol.planner import Planner
-from rfvol.scene import Obstacle, Scene, load_mesh
 
-ENTRIES = {entry["name"]: entry for entry in json.loads((MESHES / "ompl_scenes.json").read_text())}
+SCENES = scenes_dir()
+REASON = missing_reason(SCENES, ("bugtrap", "Home"))
+pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
 
 
-def _planner(name: str, resolution: int) -> Planner:
-    entry = ENTRIES[name]
-    mesh = load_mesh(MESHES / entry["mesh"])
-    obstacle = Obstacle(
-        id="env", vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces), transform=np.eye(4), watertight=False, source=entry["mesh"]
-    )
-    return Planner(Scene(bounds=np.asarray(entry["bounds"], dtype=float), resolution=resolution, obstacles=(obstacle,)))
+@pytest.fixture(scope="module")
+def entries() -> dict[str, dict]:
+    return load_scenes(SCENES)
 
 
 @pytest.mark.slow
-def test_bugtrap_narrow_passage_is_found_at_128_voxels() -> None:
+def test_bugtrap_narrow_passage_is_found_at_128_voxels(entries: dict[str, dict]) -> None:
     """r* ≈ 0.84 in a 53 × 64 × 29 box: at 128 voxels along y (h = 0.5) a point robot gets out of the trap."""
-    entry = ENTRIES["bugtrap"]
-    planner = _planner("bugtrap", 128)
+    entry = entries["bugtrap"]
+    planner = Planner(env_scene(entry, 128))
     result = planner.plan(entry["start"], entry["goal"])
     meshes = world_meshes(planner)
     check_path(result.path, meshes, planner.grid.bounds, 0.0)
@@ -38,10 +37,10 @@ def test_bugtrap_narrow_passage_is_found_at_128_voxels() -> None:
 
 
 @pytest.mark.slow
-def test_home_bottleneck_fraction_buys_clearance_with_length() -> None:
+def test_home_bottleneck_fraction_buys_clearance_with_length(entries: dict[str, dict]) -> None:
     """On Home the widest route (r* ≈ 21.7) goes round the house; the default floor (0.8) keeps the doorways (18.2)."""
-    entry = ENTRIES["Home"]
-    planner = _planner("Home", 128)
+    entry = entries["Home"]
+    planner = Planner(env_scene(entry, 128))
     meshes = world_meshes(planner)
     h = planner.grid.pitch
     default = planner.plan(entry["start"], entry["goal"])
