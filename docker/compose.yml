@@ -21,14 +21,24 @@ services:
       RFVOL_UPDATE_BAND: ${RFVOL_UPDATE_BAND:-4.0}              # moved obstacles queried exactly within this band (0: everywhere)
       RFVOL_MAX_VOXELS: ${RFVOL_MAX_VOXELS:-4000000}            # largest grid a scene may ask for
       RFVOL_SYNC_BUILD_VOXELS: ${RFVOL_SYNC_BUILD_VOXELS:-300000}  # up to this, POST /scenes waits and answers 201
-      RFVOL_MAX_UPLOAD_BYTES: ${RFVOL_MAX_UPLOAD_BYTES:-67108864}  # largest request body
+      RFVOL_MAX_UPLOAD_BYTES: ${RFVOL_MAX_UPLOAD_BYTES:-67108864}  # largest mesh upload (multipart body)
+      RFVOL_MAX_JSON_BYTES: ${RFVOL_MAX_JSON_BYTES:-4194304}       # largest JSON (non-multipart) body: 413 beyond
+      RFVOL_MAX_JSON_DEPTH: ${RFVOL_MAX_JSON_DEPTH:-32}            # deepest nesting in a JSON body: 422 beyond
+      RFVOL_MAX_TEXT_BYTES: ${RFVOL_MAX_TEXT_BYTES:-65536}         # largest free-form value kept with a scene
       RFVOL_MAX_TRIANGLES: ${RFVOL_MAX_TRIANGLES:-2000000}        # most triangles in one upload and in one scene
       RFVOL_MAX_OBSTACLES: ${RFVOL_MAX_OBSTACLES:-64}             # most obstacles in one scene
       RFVOL_MAX_VIA: ${RFVOL_MAX_VIA:-32}                         # most via sites in one plan
       RFVOL_MAX_BUILDS: ${RFVOL_MAX_BUILDS:-1}                    # scene builds running at once
       RFVOL_MAX_QUEUED_BUILDS: ${RFVOL_MAX_QUEUED_BUILDS:-8}      # builds waiting before 503
       RFVOL_PLAN_WORKERS: ${RFVOL_PLAN_WORKERS:-2}                # threads for plans, roadmaps, slices
+      RFVOL_SMALL_BUILD_WORKERS: ${RFVOL_SMALL_BUILD_WORKERS:-1}  # threads for builds up to RFVOL_SYNC_BUILD_VOXELS
+      RFVOL_RENDER_WORKERS: ${RFVOL_RENDER_WORKERS:-2}            # threads drawing PNG snapshots and slices
+      RFVOL_MAX_QUEUED_RENDERS: ${RFVOL_MAX_QUEUED_RENDERS:-8}    # drawings waiting before 503
       RFVOL_LOADED_SCENES: ${RFVOL_LOADED_SCENES:-8}              # built scenes kept in memory
+      RFVOL_LOADED_BYTES: ${RFVOL_LOADED_BYTES:-4294967296}       # bytes of built scenes kept in memory
+      RFVOL_MESH_CACHE_BYTES: ${RFVOL_MESH_CACHE_BYTES:-268435456}    # bytes of parsed meshes kept in memory
+      RFVOL_SCENE_CACHE_BYTES: ${RFVOL_SCENE_CACHE_BYTES:-536870912}  # bytes of validated scenes kept in memory
+      RFVOL_PLANS_KEPT: ${RFVOL_PLANS_KEPT:-1000}                 # plans stored per scene; the oldest dropped beyond
       RFVOL_API_KEY: ${RFVOL_API_KEY:-}                           # set to require header X-API-Key
       RFVOL_CORS_ORIGINS: ${RFVOL_CORS_ORIGINS:-[]}               # JSON list of allowed origins
     restart: unless-stopped

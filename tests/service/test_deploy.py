@@ -23,9 +23,16 @@ def _joined(text: str) -> str:
 
 
 def _apt_packages(text: str) -> set[str]:
+    """Packages of the ``apt-get install -y`` steps (the Dockerfile) and ``apt_install`` calls (.ci/setup), arrays expanded."""
+    arrays = {m.group(1): shlex.split(m.group(2)) for m in re.finditer(r"^([A-Z_]+)=\(([^)]*)\)$", text, flags=re.M)}
+    code = re.sub(r"^\s*#.*$", "", _joined(text), flags=re.M)
     found = set()
-    for match in re.finditer(r"apt-get install (-y [^\n&;|\"]*)", _joined(text)):
-        found |= {w for w in shlex.split(match.group(1)) if not w.startswith("-") and "$" not in w}
+    for match in re.finditer(r"(?:apt-get install -y|\bapt_install) ([^\n&;|]*)", code):
+        for word in shlex.split(match.group(1)):
+            if array := re.fullmatch(r"\$\{([A-Z_]+)\[@\]\}", word):
+                found |= set(arrays[array.group(1)])
+            elif not word.startswith("-") and "$" not in word:
+                found.add(word)
     return found
 
 
@@ -55,9 +62,11 @@ def test_compose_documents_every_setting_and_they_parse(monkeypatch: pytest.Monk
     settings = Settings()
     assert settings.api_key is None and settings.cors_origins == []
     assert settings.host == "0.0.0.0" and settings.port == 8000 and settings.meshes_dir == Path("/app/meshes")
-    defaults = Settings.model_fields
-    for name in ("max_voxels", "sync_build_voxels", "max_upload_bytes", "max_triangles", "max_obstacles", "max_builds", "max_queued_builds", "plan_workers", "loaded_scenes", "backend", "update_band", "max_via"):
-        assert getattr(settings, name) == defaults[name].default, name
+    # every ${VAR:-default} the file shows is the setting's own default
+    for key, value in environment.items():
+        if str(value).startswith("${"):
+            name = key.removeprefix("RFVOL_").lower()
+            assert getattr(settings, name) == Settings.model_fields[name].get_default(call_default_factory=True), key
 
 
 def test_dockerfile_is_slim_non_root_with_healthcheck() -> None:
@@ -74,7 +83,8 @@ def test_dockerfile_is_slim_non_root_with_healthcheck() -> None:
 
 
 def test_ci_setup_mirrors_the_dockerfile() -> None:
-    assert _apt_packages(DOCKERFILE) == {"libusb-1.0-0", "libgomp1"}
+    # the image's only apt step: open3d's system libraries (test_system_libraries.py checks them against the wheel)
+    assert "libusb-1.0-0" in _apt_packages(DOCKERFILE)
     # the set-up adds npm where it is missing (the image's viewer stage has it) and the test browser
     assert _apt_packages(SETUP) == _apt_packages(DOCKERFILE) | {"nodejs", "npm", "chromium", "chromium-driver"}
     (image,) = _pip_targets(DOCKERFILE)
@@ -113,3 +123,25 @@ def test_viewer_scripts_come_from_the_lock_file_in_both() -> None:
     from service.routes.viewer import THREE_DIR
 
     assert THREE_DIR.relative_to(ROOT).as_posix() == "service/viewer/node_modules/three"
+
+
+def test_numba_cache_is_written_by_the_user_that_runs_the_service() -> None:
+    # numba caches a kernel beside its source only where that folder is writable, else under the
+    # user's home: compiled as root beside the root-owned /app package, the cache is unusable to
+    # rfvol and every container compiles again. So the cache is a folder of its own
+    # (NUMBA_CACHE_DIR, set for the build and the service alike), created and handed to rfvol, who
+    # then compiles the kernels into it.
+    steps = [line for line in _joined(DOCKERFILE).splitlines() if re.match(r"(ENV|RUN|USER) ", line)]
+
+    def step(pattern: str) -> int:
+        found = [i for i, line in enumerate(steps) if re.search(pattern, line)]
+        assert found, f"no Dockerfile step matches {pattern}"
+        return found[0]
+
+    (cache_dir,) = re.findall(r"^ENV NUMBA_CACHE_DIR=(\S+)$", DOCKERFILE, flags=re.M)
+    assert not cache_dir.startswith(("/app/", "/data/")), "outside the root-owned package and the volume that would hide it"
+    owned = step(r'^RUN mkdir -p [^&]*"\$NUMBA_CACHE_DIR".*&& chown rfvol:rfvol [^&]*"\$NUMBA_CACHE_DIR"')
+    user = step(r"^USER rfvol$")
+    compiled = step(r"^RUN python -c .*compile_kernels\(\)")
+    assert step(r"^ENV NUMBA_CACHE_DIR=") < owned < user < compiled, "set, created and owned, then USER rfvol, then compiled"
+    assert [line for line in steps[user:] if line.startswith("USER ")] == ["USER rfvol"], "and the service runs as rfvol"
