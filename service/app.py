@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
@@ -18,8 +19,9 @@ import rfvol
 from rfvol.kernels import warm_up
 from service.config import Settings
 from service.deps import require_api_key
+from service.gate import KeyGate
 from service.limits import BodyLimit
-from service.problems import install_problem_handlers
+from service.problems import error_responses, install_problem_handlers
 from service.registry import Registry
 from service.routes import drawing, health, inspect, meshes, obstacles, plans, scenes, viewer
 from service.store import Store
@@ -27,7 +29,7 @@ from service.store import Store
 __all__ = ["create_app"]
 
 _DESCRIPTION = """Collision-free paths that keep their distance from triangle-mesh obstacles:
-R-function fields over a voxel grid, medial zones, Dijkstra through ordered via sites,
+R-function fields over a voxel grid, medial zones, A* through ordered via sites,
 live obstacle changes. Errors are RFC 9457 problem details (`GET /problems`)."""
 
 
@@ -43,7 +45,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        store = Store(settings.database)
+        store = Store(settings.database, plans_kept=settings.plans_kept)
         registry = Registry(settings, store)
         app.state.store, app.state.registry = store, registry
         await asyncio.to_thread(registry.resume)  # parses stored specs: not on the event loop
@@ -62,8 +64,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     viewer.mount_assets(app)
     secured = [Depends(require_api_key)]
     for module in (meshes, scenes, obstacles, plans, inspect, drawing):
-        app.include_router(module.router, dependencies=secured)
-    if settings.cors_origins:
+        app.include_router(module.router, dependencies=secured, responses=error_responses(401, 422))
+    app.add_middleware(BodyLimit, max_bytes=settings.max_json_bytes, max_upload_bytes=settings.max_upload_bytes)
+    if settings.api_key is not None:  # outside the body limit: a request without the key learns no limit
+        app.add_middleware(KeyGate, api_key=settings.api_key)
+    _link_scene_operations(app)
+    if settings.cors_origins:  # outermost: a preflight carries no key
         app.add_middleware(
             CORSMiddleware,
             allow_origins=settings.cors_origins,
@@ -71,5 +77,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_headers=["Content-Type", "X-API-Key"],
             expose_headers=["Location", "Retry-After"],
         )
-    app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes)
     return app
+
+
+def _link_scene_operations(app: FastAPI) -> None:
+    """OpenAPI links from a created scene to every operation on it, so that clients and fuzzers can follow them."""
+    plain = app.openapi
+
+    def with_links() -> dict[str, Any]:
+        if app.openapi_schema is not None:
+            return app.openapi_schema
+        schema = plain()
+        links = {}
+        for path, operations in schema["paths"].items():
+            if path.startswith("/scenes/{scene_id}") and "{obstacle_id}" not in path and "{plan_id}" not in path:
+                for method, operation in operations.items():
+                    links[operation["operationId"]] = {
+                        "operationId": operation["operationId"],
+                        "parameters": {"scene_id": "$response.body#/id"},
+                        "description": f"{method.upper()} {path} on the scene just created",
+                    }
+        created = schema["paths"]["/scenes"]["post"]["responses"]
+        for status in ("201", "202"):
+            created[status]["links"] = links
+        return schema
+
+    app.openapi = with_links  # type: ignore[method-assign]

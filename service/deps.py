@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import secrets
 from typing import Annotated
 
 from fastapi import Depends, Header, Path, Request
 
 from service.config import Settings
-from service.problems import NotFound, Unauthorized
+from service.gate import key_matches, key_problem
+from service.problems import NotFound
 from service.registry import Registry
 from service.store import SceneRecord, Store
 
@@ -42,11 +42,8 @@ def require_api_key(
     """Refuse the request unless ``X-API-Key`` matches the configured key (when one is set)."""
     if settings.api_key is None:
         return
-    if x_api_key is None or not secrets.compare_digest(x_api_key.encode(), settings.api_key.encode()):
-        raise Unauthorized(
-            "this service needs header X-API-Key" + (" (the key given is wrong)" if x_api_key is not None else ""),
-            headers={"WWW-Authenticate": "ApiKey"},
-        )
+    if not key_matches(x_api_key, settings.api_key):  # service.gate refused it already, before the body
+        raise key_problem(x_api_key)
 
 
 def _scene(store: StoreDep, scene_id: Annotated[str, Path(max_length=100)]) -> SceneRecord:

@@ -1,8 +1,10 @@
-"""The request-body limit, enforced before the body is read into memory.
+"""The request-body limits, enforced before the body is read into memory.
 
-A request whose ``Content-Length`` is over the limit is refused at once; a
-streamed body is counted as it arrives and refused as soon as it passes the
-limit. Both answers are ``413`` problem details.
+A mesh upload (``multipart/form-data``) may have ``max_upload_bytes``; any other
+body — JSON above all, which is parsed whole — ``max_bytes``. A request whose
+``Content-Length`` is over its limit is refused at once; a streamed body is
+counted as it arrives and refused as soon as it passes the limit. Both answers
+are ``413`` problem details.
 """
 
 from __future__ import annotations
@@ -25,25 +27,40 @@ class BodyTooLarge(HTTPException):
 
 
 class BodyLimit:
-    """ASGI middleware refusing request bodies over ``max_bytes`` with 413."""
+    """ASGI middleware refusing request bodies over their limit with 413.
 
-    def __init__(self, app: ASGIApp, *, max_bytes: int) -> None:
+    Parameters
+    ----------
+    app : ASGI app
+    max_bytes : int
+        Limit of every body but a multipart upload.
+    max_upload_bytes : int, optional
+        Limit of a ``multipart/form-data`` body (default ``max_bytes``).
+    """
+
+    def __init__(self, app: ASGIApp, *, max_bytes: int, max_upload_bytes: int | None = None) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        self.max_upload_bytes = max_bytes if max_upload_bytes is None else max_upload_bytes
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
         headers = dict(scope.get("headers") or [])
+        upload = headers.get(b"content-type", b"").split(b";", 1)[0].strip().lower() == b"multipart/form-data"
+        limit = self.max_upload_bytes if upload else self.max_bytes
+        await self._limited(scope, receive, send, headers, limit)
+
+    async def _limited(self, scope: Scope, receive: Receive, send: Send, headers: dict[bytes, bytes], limit: int) -> None:
         declared = headers.get(b"content-length")
         if declared is not None:
             try:
                 length = int(declared)
             except ValueError:
                 length = -1
-            if length > self.max_bytes:
-                await self._refuse(scope, receive, send, f"the request body has {length} bytes, over the limit of {self.max_bytes}")
+            if length > limit:
+                await self._refuse(scope, receive, send, f"the request body has {length} bytes, over the limit of {limit}", limit)
                 return
         received = 0
         started = False
@@ -53,8 +70,8 @@ class BodyLimit:
             message = await receive()
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
-                if received > self.max_bytes:
-                    raise BodyTooLarge(self.max_bytes)
+                if received > limit:
+                    raise BodyTooLarge(limit)
             return message
 
         async def tracked(message: Message) -> None:
@@ -67,16 +84,16 @@ class BodyLimit:
             await self.app(scope, counted, tracked)
         except BodyTooLarge as exc:
             if not started:
-                await self._refuse(scope, receive, send, str(exc.detail))
+                await self._refuse(scope, receive, send, str(exc.detail), limit)
 
-    async def _refuse(self, scope: Scope, receive: Receive, send: Send, detail: str) -> None:
+    async def _refuse(self, scope: Scope, receive: Receive, send: Send, detail: str, limit: int) -> None:
         body = problem_body(
             status=PayloadTooLarge.status,
             kind=PayloadTooLarge.kind,
             title=PayloadTooLarge.title,
             detail=detail,
             instance=scope.get("path", ""),
-            extra={"limit": self.max_bytes},
+            extra={"limit": limit},
         )
         response = JSONResponse(body, status_code=413, media_type=PROBLEM_JSON, headers={"Connection": "close"})
         await response(scope, receive, send)

@@ -13,17 +13,20 @@ handler in one loop. A body always carries ``type``, ``title``, ``status``,
 from __future__ import annotations
 
 import logging
+import re
 from collections.abc import Mapping
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
+from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from rfvol.errors import (
     GridTooLargeError,
     InvalidParameterError,
+    LimitExceededError,
     MeshError,
     NoPathError,
     PointBlockedError,
@@ -48,6 +51,9 @@ __all__ = [
     "problem_response",
     "install_problem_handlers",
     "problem_types",
+    "Problem",
+    "error_responses",
+    "allowed_methods",
 ]
 
 PROBLEM_JSON = "application/problem+json"
@@ -58,6 +64,7 @@ LIBRARY_PROBLEMS: dict[type[RfvolError], tuple[int, str]] = {
     NoPathError: (422, "No collision-free path"),
     PointOutsideBoundsError: (422, "A site lies outside the bounds"),
     GridTooLargeError: (422, "The grid is too large"),
+    LimitExceededError: (422, "Over a configured limit"),
     SceneFileError: (422, "The scene description is invalid"),
     MeshError: (422, "The mesh cannot be used"),
     InvalidParameterError: (422, "A parameter is invalid"),
@@ -115,9 +122,9 @@ class SceneNotReady(ServiceError):
 
 
 class Busy(ServiceError):
-    """The build queue is full."""
+    """The build queue or the drawing queue is full."""
 
-    status, kind, title = 503, "busy", "Too many builds queued"
+    status, kind, title = 503, "busy", "Too much work queued"
 
 
 class Conflict(ServiceError):
@@ -132,6 +139,49 @@ class LimitExceeded(ServiceError):
     status, kind, title = 422, "limit_exceeded", "Over a configured limit"
 
 
+class Problem(BaseModel):
+    """An RFC 9457 problem: the standard members, ``kind``, and the error's own fields."""
+
+    model_config = ConfigDict(extra="allow")
+
+    type: str = Field(description="/problems/{kind}: where the kind is documented")
+    title: str
+    status: int = Field(ge=400, le=599)
+    detail: str = Field(description="What is wrong, naming the parameter and its value")
+    instance: str = Field(description="The request's path")
+    kind: str = Field(description="One of GET /problems")
+
+
+_WHEN = {
+    400: "The body cannot be read as JSON text (not UTF-8)",
+    401: "X-API-Key missing or wrong (when the service sets RFVOL_API_KEY)",
+    404: "No such scene, obstacle, mesh or plan",
+    409: "The scene is building or failed (scene_not_ready), or changed meanwhile (conflict)",
+    413: "The request body is over the limit (RFVOL_MAX_JSON_BYTES, RFVOL_MAX_UPLOAD_BYTES for uploads)",
+    422: "The request does not match the schema, or the library refuses a value (the problem names it)",
+    503: "Too many builds or drawings queued (busy): retry after Retry-After seconds",
+}
+
+
+def error_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI ``responses`` for these error statuses, each an ``application/problem+json`` :class:`Problem`."""
+    schema = Problem.model_json_schema()
+    return {status: {"description": _WHEN[status], "content": {PROBLEM_JSON: {"schema": schema}}} for status in statuses}
+
+
+def allowed_methods(app: Any, path: str) -> list[str]:
+    """Every method the app's OpenAPI document lists for ``path`` (``HEAD`` with ``GET``, and ``OPTIONS``)."""
+    methods: set[str] = set()
+    for template, operations in app.openapi()["paths"].items():
+        if re.fullmatch(re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template)), path):
+            methods |= {method.upper() for method in operations}
+    if methods:
+        methods.add("OPTIONS")
+        if "GET" in methods:
+            methods.add("HEAD")
+    return sorted(methods)
+
+
 _SERVICE_ERRORS: tuple[type[ServiceError], ...] = (NotFound, PayloadTooLarge, Unauthorized, SceneNotReady, Busy, Conflict, LimitExceeded)
 
 
@@ -143,6 +193,7 @@ def problem_types() -> dict[str, dict[str, Any]]:
     for err in _SERVICE_ERRORS:
         kinds[err.kind] = {"status": err.status, "title": err.title}
     kinds["validation_error"] = {"status": 422, "title": "The request does not match the schema"}
+    kinds["bad_request"] = {"status": 400, "title": "Bad request"}
     kinds["http_error"] = {"status": 404, "title": "Unknown route (404) or method not allowed (405)"}
     kinds["internal_error"] = {"status": 500, "title": "Internal error"}
     return kinds
@@ -205,6 +256,8 @@ def _library_fields(exc: RfvolError) -> dict[str, Any]:
         fields.update(clearance=exc.clearance, radius=exc.radius, obstacle=exc.obstacle)
     if isinstance(exc, NoPathError):
         fields.update(leg=exc.leg, separated=exc.separated)
+    if isinstance(exc, LimitExceededError):
+        fields.update(limit=exc.limit)
     return fields
 
 
@@ -244,12 +297,30 @@ def install_problem_handlers(app: FastAPI) -> None:
             extra={"errors": errors},
         )
 
-    async def http(request: Request, exc: Exception) -> JSONResponse:
+    async def http(request: Request, exc: Exception) -> Response:
         assert isinstance(exc, StarletteHTTPException)
         if exc.status_code == 413:
             return problem_response(
                 request, status=413, kind=PayloadTooLarge.kind, title=PayloadTooLarge.title, detail=str(exc.detail)
             )
+        if exc.status_code == 405:  # the router names one route's methods; a path may have several routes
+            allow = ", ".join(allowed_methods(request.app, request.url.path))
+            if request.method == "OPTIONS":
+                return Response(status_code=204, headers={"Allow": allow})
+            return problem_response(
+                request,
+                status=405,
+                kind="http_error",
+                title="Method Not Allowed",
+                detail=f"{request.method} is not allowed on {request.url.path}; allowed: {allow}",
+                headers={"Allow": allow},
+            )
+        kind = getattr(exc, "kind", None)
+        if isinstance(kind, str):  # a body refused while it was parsed (service.bodies)
+            title = "The request does not match the schema" if exc.status_code == 422 else "Bad request"
+            return problem_response(request, status=exc.status_code, kind=kind, title=title, detail=str(exc.detail))
+        if exc.status_code == 400:
+            return problem_response(request, status=400, kind="bad_request", title="Bad request", detail=str(exc.detail))
         return problem_response(
             request,
             status=exc.status_code,

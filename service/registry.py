@@ -5,16 +5,21 @@ it costs to plan on one — the :class:`rfvol.Planner` with its fields — and r
 every numeric step off the event loop:
 
 * builds run on ``max_builds`` worker threads behind a queue of at most
-  ``max_queued_builds`` waiting builds. A request reserves its place in the
+  ``max_queued_builds`` waiting builds; scenes up to ``sync_build_voxels`` build
+  on ``small_build_workers`` threads of their own, so they never wait behind a
+  large build. A request reserves its place in the
   queue *before* it writes a new scene or version, so a refusal
   (:class:`~service.problems.Busy`) leaves nothing half-done. Each build reports
   progress and stops at its next progress report once cancelled (the scene was
   deleted or changed again);
 * plans, roadmaps and slices run on ``plan_workers`` threads; mesh parsing and
   scene validation on two threads of their own, so uploads never wait behind
-  long plans;
-* at most ``loaded_scenes`` planners stay in memory; an evicted or restarted
-  scene is rebuilt from its stored spec when a request needs it;
+  long plans; drawings on ``render_workers`` threads behind at most
+  ``max_queued_renders`` waiting ones (:class:`~service.problems.Busy` beyond);
+* at most ``loaded_scenes`` planners, and ``loaded_bytes`` of them, stay in
+  memory; an evicted or restarted scene is rebuilt from its stored spec when a
+  request needs it. Parsed meshes and validated scenes are cached within
+  ``mesh_cache_bytes`` and ``scene_cache_bytes`` (:class:`service.caches.ByteCache`);
 * a new version of a loaded scene is built from the previous planner: only the
   obstacles that changed geometry or place are queried again (see
   :class:`rfvol.Planner`'s ``previous``).
@@ -22,6 +27,7 @@ every numeric step off the event loop:
 
 from __future__ import annotations
 
+import json
 import logging
 import threading
 from collections import OrderedDict
@@ -37,16 +43,25 @@ import trimesh
 from rfvol import Planner, Scene, scene_from_dict
 from rfvol.errors import RfvolError, SceneFileError
 from rfvol.scene import MESH_FORMATS, load_mesh
+from service.caches import ByteCache, array_bytes
 from service.config import Settings
 from service.problems import Busy, LimitExceeded, NotFound, SceneNotReady, ServiceError
 from service.store import SceneRecord, Store
 
-__all__ = ["Registry", "BuildState", "BuildCancelled", "Slot"]
+__all__ = ["Registry", "BuildState", "BuildCancelled", "Slot", "unknown_mesh"]
 
 T = TypeVar("T")
 _log = logging.getLogger("rfvol.service")
-_MESH_CACHE = 4
-_SCENE_CACHE = 64
+_INFO_CACHE_BYTES = 4 * 2**20
+"""Budget of the small facts cache (bundled meshes' statistics): a few hundred bytes an entry."""
+
+
+def _mesh_bytes(mesh: trimesh.Trimesh) -> int:
+    return int(mesh.vertices.nbytes + mesh.faces.nbytes)
+
+
+def _scene_bytes(scene: Scene) -> int:
+    return sum(int(o.vertices.nbytes + o.faces.nbytes) for o in scene.obstacles)
 
 
 class BuildCancelled(Exception):
@@ -70,6 +85,8 @@ class BuildState:
     cache: dict[Any, Any] = field(default_factory=dict)
     previous: Planner | None = None
     """The planner of an earlier version: its unchanged fields are reused (dropped once built)."""
+    nbytes: int = 0
+    """The planner's bytes as last measured (:func:`service.caches.array_bytes`)."""
 
     def report(self, fraction: float, label: str) -> None:
         """Progress callback of the build; stops it when cancelled."""
@@ -102,14 +119,17 @@ class Registry:
         self._states: OrderedDict[str, BuildState] = OrderedDict()
         self._pending = 0
         self._running = 0
-        self._meshes: OrderedDict[tuple[str, float], trimesh.Trimesh] = OrderedDict()
-        self._scenes: OrderedDict[tuple[str, int], Scene] = OrderedDict()
+        self._meshes: ByteCache[tuple[str, float], trimesh.Trimesh] = ByteCache(settings.mesh_cache_bytes, _mesh_bytes)
+        self._scenes: ByteCache[tuple[str, int], Scene] = ByteCache(settings.scene_cache_bytes, _scene_bytes)
         self._deleted: OrderedDict[str, None] = OrderedDict()
-        self.info_cache: dict[Any, Any] = {}
+        self.info_cache: ByteCache[Any, Any] = ByteCache(_INFO_CACHE_BYTES)
         """Small facts derived from immutable inputs (bundled mesh statistics)."""
         self._builds = ThreadPoolExecutor(max_workers=settings.max_builds, thread_name_prefix="rfvol-build")
+        self._small_builds = ThreadPoolExecutor(max_workers=settings.small_build_workers, thread_name_prefix="rfvol-small-build")
         self._plans = ThreadPoolExecutor(max_workers=settings.plan_workers, thread_name_prefix="rfvol-plan")
         self._checks = ThreadPoolExecutor(max_workers=2, thread_name_prefix="rfvol-check")
+        self._renders = ThreadPoolExecutor(max_workers=settings.render_workers, thread_name_prefix="rfvol-render")
+        self._rendering = 0
 
     # ------------------------------------------------------------- lifecycle
     def resume(self) -> None:
@@ -126,14 +146,24 @@ class Registry:
         with self._lock:
             for state in self._states.values():
                 self._cancel(state)
-        for pool in (self._builds, self._plans, self._checks):
+        for pool in (self._builds, self._small_builds, self._plans, self._checks, self._renders):
             pool.shutdown(wait=True, cancel_futures=True)
 
     def load(self) -> dict[str, int]:
-        """Loaded scenes and builds running / waiting."""
+        """Loaded scenes, builds running / waiting, drawings under way."""
         with self._lock:
             loaded = sum(1 for s in self._states.values() if s.planner is not None)
-            return {"loaded": loaded, "running": self._running, "queued": self._pending - self._running}
+            return {"loaded": loaded, "running": self._running, "queued": self._pending - self._running, "rendering": self._rendering}
+
+    def caches(self) -> dict[str, dict[str, int]]:
+        """What each in-memory cache holds: entries, bytes and its budget."""
+        with self._lock:
+            planners = {
+                "entries": sum(1 for s in self._states.values() if s.planner is not None),
+                "bytes": sum(s.nbytes for s in self._states.values() if s.planner is not None),
+                "max_bytes": self.settings.loaded_bytes,
+            }
+        return {"planners": planners, "meshes": self._meshes.stats(), "scenes": self._scenes.stats(), "facts": self.info_cache.stats()}
 
     # ------------------------------------------------------------------ work
     def run(self, work: Callable[[], T]) -> T:
@@ -143,6 +173,33 @@ class Registry:
     def check(self, work: Callable[[], T]) -> T:
         """Run parsing or validation ``work`` on its own pool and wait for it (call from a worker thread)."""
         return self._checks.submit(work).result()
+
+    def render(self, work: Callable[[], T]) -> Future[T]:
+        """Queue drawing ``work`` on the render pool; the caller awaits the future.
+
+        Raises
+        ------
+        Busy
+            When ``render_workers + max_queued_renders`` drawings are under way.
+        """
+        limit = self.settings.render_workers + self.settings.max_queued_renders
+        with self._lock:
+            if self._rendering >= limit:
+                raise Busy(f"{self._rendering} drawings are under way (limit {limit}); retry later", headers={"Retry-After": "2"})
+            self._rendering += 1
+        try:
+            future = self._renders.submit(work)
+        except RuntimeError:
+            with self._lock:
+                self._rendering -= 1
+            raise Busy("the service is shutting down; retry on the next start", headers={"Retry-After": "10"}) from None
+
+        def done(_: Future[T]) -> None:
+            with self._lock:
+                self._rendering -= 1
+
+        future.add_done_callback(done)
+        return future
 
     # ---------------------------------------------------------------- meshes
     def bundled_meshes(self) -> list[Path]:
@@ -156,27 +213,29 @@ class Registry:
         """A scene's ``mesh`` reference: an uploaded mesh id, else a bundled file name (a copy, cached)."""
         bundled = {p.name: p for p in self.bundled_meshes()}
         key = (ref, bundled[ref].stat().st_mtime if ref in bundled else 0.0)
-        with self._lock:
-            cached = self._meshes.get(key)
-            if cached is not None:
-                self._meshes.move_to_end(key)
-                return cached.copy()
+        cached = self._meshes.get(key)
+        if cached is not None:
+            return cached.copy()
         stored = self.store.mesh_data(ref)
         if stored is not None:
             mesh = load_mesh(stored[0], file_type=stored[1], name=ref)
         elif ref in bundled:
             mesh = load_mesh(bundled[ref], name=ref)
         else:
-            raise SceneFileError(
-                f"mesh {ref!r} is neither an uploaded mesh id nor a bundled mesh; GET /meshes lists them",
-                parameter="mesh",
-                value=ref,
-            )
-        with self._lock:
-            self._meshes[key] = mesh
-            while len(self._meshes) > _MESH_CACHE:
-                self._meshes.popitem(last=False)
+            raise unknown_mesh(ref)
+        self._meshes.put(key, mesh)
         return mesh.copy()
+
+    def missing_meshes(self, spec: dict[str, Any]) -> list[str]:
+        """The mesh references of ``spec`` that name neither an uploaded nor a bundled mesh (reads no mesh)."""
+        bundled = {p.name for p in self.bundled_meshes()}
+        refs = [o["mesh"] for o in spec.get("obstacles", []) if isinstance(o, dict) and isinstance(o.get("mesh"), str)]
+        return [ref for ref in refs if ref not in bundled and self.store.mesh(ref) is None]
+
+    def _known_triangles(self, ref: str) -> int:
+        """An uploaded mesh's stored triangle count (0 for a bundled or unknown one: counted once read)."""
+        record = self.store.mesh(ref)
+        return record.triangles if record is not None else 0
 
     # ---------------------------------------------------------------- scenes
     def scene_from_spec(self, spec: dict[str, Any]) -> Scene:
@@ -187,15 +246,32 @@ class Registry:
         RfvolError
             What the library finds wrong (names the key and the value).
         LimitExceeded
-            More obstacles than ``max_obstacles`` or more triangles than ``max_triangles``.
+            More obstacles than ``max_obstacles``, more triangles than ``max_triangles``,
+            or a ``query`` or ``trajectories`` over ``max_text_bytes``.
         """
         limits = self.settings
+        for key in ("query", "trajectories"):  # free-form values are kept and echoed: cap their size
+            if spec.get(key) is not None:
+                size = len(json.dumps(spec[key]))
+                if size > limits.max_text_bytes:
+                    raise LimitExceeded(
+                        f"the scene's {key} is {size} bytes of JSON, over the limit of {limits.max_text_bytes}",
+                        extra={"parameter": key, "limit": limits.max_text_bytes},
+                    )
         obstacles = spec.get("obstacles", [])
         if isinstance(obstacles, list) and len(obstacles) > limits.max_obstacles:
             raise LimitExceeded(
                 f"a scene may have at most {limits.max_obstacles} obstacles, got {len(obstacles)}",
                 extra={"parameter": "obstacles", "limit": limits.max_obstacles},
             )
+        if isinstance(obstacles, list):  # the stored counts of uploads, before any mesh is read
+            refs = [o["mesh"] for o in obstacles if isinstance(o, dict) and isinstance(o.get("mesh"), str)]
+            known = sum(self._known_triangles(ref) for ref in refs)
+            if known > limits.max_triangles:
+                raise LimitExceeded(
+                    f"the scene's meshes have {known} triangles in all, over the limit of {limits.max_triangles}",
+                    extra={"parameter": "obstacles", "limit": limits.max_triangles},
+                )
         triangles = 0
 
         def counted(ref: str) -> trimesh.Trimesh:
@@ -209,14 +285,8 @@ class Registry:
                 )
             return mesh
 
-        scene = scene_from_dict(spec, resolve_mesh=counted)
-        if len(scene.obstacles) > limits.max_obstacles:
-            raise LimitExceeded(
-                f"a scene may have at most {limits.max_obstacles} obstacles; split gives {len(scene.obstacles)}",
-                extra={"parameter": "obstacles", "limit": limits.max_obstacles},
-            )
-        scene.grid(max_voxels=limits.max_voxels)  # GridTooLargeError before any allocation
-        return scene
+        # the grid's size before any mesh, the parts of a split mesh before it is split
+        return scene_from_dict(spec, resolve_mesh=counted, max_voxels=limits.max_voxels, max_obstacles=limits.max_obstacles)
 
     def scene_of(self, record: SceneRecord) -> Scene:
         """The Scene of a stored version (cached). Limits are not applied again: they guard new input.
@@ -230,14 +300,11 @@ class Registry:
         if state is not None and state.version == record.version:
             return state.scene
         key = (record.id, record.version)
-        with self._lock:
-            if key in self._scenes:
-                return self._scenes[key]
+        cached = self._scenes.get(key)
+        if cached is not None:
+            return cached
         scene = scene_from_dict(record.spec, resolve_mesh=self.resolve_mesh)
-        with self._lock:
-            self._scenes[key] = scene
-            while len(self._scenes) > _SCENE_CACHE:
-                self._scenes.popitem(last=False)
+        self._scenes.put(key, scene)
         return scene
 
     def is_small(self, scene: Scene) -> bool:
@@ -294,8 +361,9 @@ class Registry:
             state = BuildState(scene_id=record.id, version=record.version, scene=scene)
             if old is not None:
                 state.previous = old.planner if old.planner is not None else old.previous
+            pool = self._small_builds if self.is_small(scene) else self._builds
             try:
-                state.future = self._builds.submit(self._build, state)
+                state.future = pool.submit(self._build, state)
             except RuntimeError:  # the pool is shut down
                 raise Busy("the service is shutting down; retry on the next start", headers={"Retry-After": "10"}) from None
             slot.used = True
@@ -349,7 +417,10 @@ class Registry:
             if state.cancel.is_set():
                 raise BuildCancelled(state.scene_id)
             self.store.set_status(state.scene_id, state.version, "ready")
-            state.planner, state.progress, state.stage, state.status = planner, 1.0, "ready", "ready"
+            nbytes = array_bytes(planner)
+            with self._lock:
+                state.nbytes = nbytes
+                state.planner, state.progress, state.stage, state.status = planner, 1.0, "ready", "ready"
             self._evict()
         except BuildCancelled:
             state.stage = "cancelled"
@@ -368,12 +439,32 @@ class Registry:
                 self._pending -= 1
         return planner
 
+    def settle(self, state: BuildState) -> None:
+        """Measure ``state``'s planner again (its caches grow with plans) and evict beyond the budgets."""
+        planner = state.planner
+        if planner is None:
+            return
+        nbytes = array_bytes(planner)
+        with self._lock:
+            if state.planner is planner:
+                state.nbytes = nbytes
+        self._evict()
+
     def _evict(self) -> None:
-        """Free the least recently used planners beyond ``loaded_scenes``; forget idle states beyond 4×."""
+        """Free the least recently used planners beyond ``loaded_scenes`` or ``loaded_bytes``; forget idle states beyond 4×.
+
+        The most recently used planner stays even when it alone is over ``loaded_bytes``
+        (its grid passed ``max_voxels``): a budget below one scene would rebuild it on every request.
+        """
         with self._lock:
             loaded = [s for s in self._states.values() if s.planner is not None]
-            for state in loaded[: max(0, len(loaded) - self.settings.loaded_scenes)]:
-                state.planner = None
+            total = sum(s.nbytes for s in loaded)
+            for index, state in enumerate(loaded[:-1]):
+                over_count = len(loaded) - index > self.settings.loaded_scenes
+                if not over_count and total <= self.settings.loaded_bytes:
+                    break
+                total -= state.nbytes
+                state.planner, state.nbytes = None, 0
                 state.cache.clear()
             idle = [k for k, s in self._states.items() if s.planner is None and s.status != "building"]
             for key in idle[: max(0, len(self._states) - 4 * self.settings.loaded_scenes)]:
@@ -437,6 +528,13 @@ class Registry:
             if state.status == "ready" and state.planner is None:
                 return None
             return state
+
+
+def unknown_mesh(ref: str) -> SceneFileError:
+    """The error of a scene naming a mesh that is neither uploaded nor bundled."""
+    return SceneFileError(
+        f"mesh {ref!r} is neither an uploaded mesh id nor a bundled mesh; GET /meshes lists them", parameter="mesh", value=ref
+    )
 
 
 def _not_ready(scene_id: str, status: str, progress: float, error: str | None) -> SceneNotReady:

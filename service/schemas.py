@@ -14,6 +14,8 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from rfvol.scene import WEIGHT_RANGE
+
 __all__ = [
     "json_safe",
     "Point",
@@ -26,6 +28,7 @@ __all__ = [
     "MeshOut",
     "SceneOut",
     "PlanOut",
+    "CacheStats",
     "Health",
 ]
 
@@ -36,7 +39,7 @@ def json_safe(value: Any, *, depth: int = 0) -> Any:
     JSON has no NaN or infinity; a problem body that echoes a client's ``NaN``
     says ``"nan"``. Anything else unknown becomes its (truncated) ``repr``.
     """
-    if depth > 20:
+    if depth > 256:  # bodies are refused past max_json_depth (at most 200) levels at input; this guards the rest
         return "..."
     if value is None or isinstance(value, bool | str | int):
         return value
@@ -62,12 +65,20 @@ Matrix = Annotated[
 ]
 
 
+_WEIGHT_RANGE: dict[str, Any] = {"minimum": WEIGHT_RANGE[0], "maximum": WEIGHT_RANGE[1]}
+_ANGLE_RANGE: dict[str, Any] = {"exclusiveMinimum": 0, "exclusiveMaximum": 90}
+# The library checks these values and names them in its problems; the schema states the same rules.
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
 ObstacleId = Annotated[
-    str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.:-]{0,99}$", description="Letters, digits and _ . : - (it appears in URLs)")
+    str,
+    Field(
+        pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.:-]{0,99}$", description="Letters, digits and _ . : - (it appears in URLs)"
+    ),
 ]
 
 
@@ -75,26 +86,50 @@ class ObstacleSpec(_Strict):
     """One obstacle of a scene: a mesh (uploaded id or bundled file name) or a primitive."""
 
     id: ObstacleId | None = None
-    mesh: Annotated[str, Field(min_length=1, max_length=200, description="Uploaded mesh id or bundled mesh name")] | None = None
-    primitive: dict[str, Any] | None = Field(None, description='{"type": "box", "extents": [...]} | sphere radius | cylinder radius, height')
+    mesh: (
+        Annotated[str, Field(min_length=1, max_length=200, description="Uploaded mesh id or bundled mesh name")] | None
+    ) = None
+    primitive: dict[str, Any] | None = Field(
+        None, description='{"type": "box", "extents": [...]} | sphere radius | cylinder radius, height'
+    )
     transform: Matrix | None = None
-    weight: float | None = Field(None, description="λ > 0: above 1 attracts the skeleton, below 1 repels it")
-    angle: float | None = Field(None, description="θ in degrees, λ = tan θ (instead of weight)")
+    weight: float | None = Field(
+        None, description="λ > 0: above 1 attracts the skeleton, below 1 repels it", json_schema_extra=_WEIGHT_RANGE
+    )
+    angle: float | None = Field(
+        None, description="θ in degrees, λ = tan θ (instead of weight)", json_schema_extra=_ANGLE_RANGE
+    )
     split: bool | None = Field(None, description="Make each connected part its own obstacle (ids id.0, id.1, ...)")
 
 
 class SceneSpec(_Strict):
     """The scene file of the library: bounds, grid, defaults and obstacles."""
 
-    bounds: Annotated[list[Point], Field(min_length=2, max_length=2, description="[[xmin, ymin, zmin], [xmax, ymax, zmax]]")]
-    resolution: int | None = Field(None, description="Voxels along the longest side (default 64)")
-    pitch: float | None = Field(None, description="Voxel size (instead of resolution)")
-    alpha: float | None = Field(None, description="R-function parameter of the medial zone, 0 < α ≤ 1 (default 0.9)")
-    tau: float | None = Field(None, description="Zone threshold on −ΔF·F (default 0.5)")
-    boundary_weight: float | None = None
+    bounds: Annotated[
+        list[Point], Field(min_length=2, max_length=2, description="[[xmin, ymin, zmin], [xmax, ymax, zmax]]")
+    ]
+    resolution: int | None = Field(
+        None,
+        description="Voxels along the longest side (default 64)",
+        json_schema_extra={"minimum": 2, "maximum": 100_000},
+    )
+    pitch: float | None = Field(
+        None, description="Voxel size (instead of resolution)", json_schema_extra={"exclusiveMinimum": 0}
+    )
+    alpha: float | None = Field(
+        None,
+        description="R-function parameter of the medial zone, 0 ≤ α ≤ 1 (default 0.9)",
+        json_schema_extra={"minimum": 0, "maximum": 1},
+    )
+    tau: float | None = Field(
+        None, description="Zone threshold on −ΔF·F (default 0.5)", json_schema_extra={"minimum": 0}
+    )
+    boundary_weight: float | None = Field(None, description="λ of the domain boundary", json_schema_extra=_WEIGHT_RANGE)
     name: Annotated[str, Field(max_length=200)] | None = None
     obstacles: Annotated[list[ObstacleSpec], Field(max_length=10_000)] = []
-    query: dict[str, Any] | None = Field(None, description="A sample query kept with the scene (start, goal, via, radius)")
+    query: dict[str, Any] | None = Field(
+        None, description="A sample query kept with the scene (start, goal, via, radius)"
+    )
     trajectories: Annotated[list[dict[str, Any]], Field(max_length=1000)] | None = Field(
         None, description="Obstacle motions for `rfvol simulate`, kept with the scene"
     )
@@ -107,9 +142,13 @@ class SceneSpec(_Strict):
 class ObstaclePatch(_Strict):
     """A change to one obstacle: move it, re-weight it, or both."""
 
+    model_config = ConfigDict(
+        extra="forbid", json_schema_extra={"minProperties": 1, "not": {"required": ["weight", "angle"]}}
+    )
+
     transform: Matrix | None = None
-    weight: float | None = None
-    angle: float | None = None
+    weight: float | None = Field(None, json_schema_extra=_WEIGHT_RANGE)
+    angle: float | None = Field(None, json_schema_extra=_ANGLE_RANGE)
 
     @model_validator(mode="after")
     def _one_change(self) -> ObstaclePatch:
@@ -126,17 +165,31 @@ class PlanRequest(_Strict):
     start: Point
     goal: Point
     via: Annotated[list[Point], Field(max_length=256)] = []
-    radius: float = Field(0.0, description="Ball radius r ≥ 0 (0: a point robot)")
+    radius: float = Field(0.0, description="Ball radius r ≥ 0 (0: a point robot)", json_schema_extra={"minimum": 0})
     mode: Literal["zone", "skeleton", "shortest"] = "zone"
-    alpha: float | None = Field(None, description="Default: the scene's α (skeleton mode uses 1)")
-    tau: float | None = None
+    alpha: float | None = Field(
+        None,
+        description="Default: the scene's α (skeleton mode uses 1)",
+        json_schema_extra={"minimum": 0, "maximum": 1},
+    )
+    tau: float | None = Field(None, json_schema_extra={"minimum": 0})
     weights: dict[str, float] = Field(default_factory=dict, description="Per-obstacle λ overrides by obstacle id")
-    outside_penalty: float = 30.0
-    clearance_weight: float = 1.0
-    bottleneck_fraction: float = Field(0.8, description="Keep this share (0–1) of the widest clearance a path can keep; 0: no floor")
-    suboptimality: float = Field(0.0, description="≥ 0: each leg's voxel path may cost up to 1 + this times the least cost, for a faster search")
+    outside_penalty: float = Field(30.0, json_schema_extra={"minimum": 1})
+    clearance_weight: float = Field(1.0, json_schema_extra={"minimum": 0})
+    bottleneck_fraction: float = Field(
+        0.8,
+        description="Keep this share (0–1) of the widest clearance a path can keep; 0: no floor",
+        json_schema_extra={"minimum": 0, "maximum": 1},
+    )
+    suboptimality: float = Field(
+        0.0,
+        description="≥ 0: each leg's voxel path may cost up to 1 + this times the least cost, for a faster search",
+        json_schema_extra={"minimum": 0},
+    )
     clearance_cap: float = Field(
-        1.25, description="≥ 1 (zone, skeleton): keep the voxel path's clearance up to this many times the leg's bottleneck; wider, cut corners"
+        1.25,
+        description="≥ 1 (zone, skeleton): keep the voxel path's clearance up to this many times the leg's bottleneck; wider, cut corners",
+        json_schema_extra={"minimum": 1},
     )
     smooth: bool = True
 
@@ -148,9 +201,11 @@ class MeshOut(BaseModel):
     kind: Literal["bundled", "uploaded"]
     name: str
     file_type: str
-    triangles: int
-    bounds: list[list[float]]
-    watertight: bool
+    triangles: int | None = Field(None, description="null when the file does not load")
+    bounds: list[list[float]] | None = Field(None, description="null when the file does not load")
+    watertight: bool | None = Field(None, description="null when the file does not load")
+    readable: bool = Field(True, description="false for a bundled file that does not load (error says why)")
+    error: str | None = None
 
 
 class ObstacleOut(BaseModel):
@@ -214,6 +269,14 @@ class PlanOut(BaseModel):
     settings: dict[str, Any]
 
 
+class CacheStats(BaseModel):
+    """One in-memory cache: its entries, their bytes and its budget."""
+
+    entries: int
+    bytes: int
+    max_bytes: int
+
+
 class Health(BaseModel):
     """Liveness and load."""
 
@@ -222,3 +285,7 @@ class Health(BaseModel):
     scenes_loaded: int
     builds_running: int
     builds_queued: int
+    drawings: int = Field(description="Snapshots being drawn or waiting for a render thread")
+    caches: dict[str, CacheStats] = Field(
+        description="What each in-memory cache holds: planners (built scenes), meshes (parsed), scenes (validated), facts"
+    )

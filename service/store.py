@@ -5,12 +5,19 @@ in WAL mode, so a write that returned has reached the disk and a crash in the
 middle of one leaves the previous state. Fields are not stored: they are caches
 that :mod:`service.registry` rebuilds from a version's scene spec on demand.
 
+A version's spec is stored by its top-level keys, each as JSON under its hash
+(``spec_parts``): a change to one obstacle writes the new ``obstacles`` list and
+nothing else, so a large ``query`` is stored once however many versions keep it.
+Each version also keeps its ``summary`` (grid shape, obstacles as the planner
+sees them), so listing scenes reads no mesh. Listing meshes reads no file.
+
 The store is one class behind a small interface (no SQL leaves this module), so
 another database can replace SQLite when several replicas share scenes.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sqlite3
 import threading
@@ -39,12 +46,26 @@ CREATE TABLE IF NOT EXISTS plans (
     id TEXT PRIMARY KEY, scene_id TEXT NOT NULL REFERENCES scenes(id) ON DELETE CASCADE,
     version INTEGER NOT NULL, request TEXT NOT NULL, result TEXT NOT NULL, created REAL NOT NULL);
 CREATE INDEX IF NOT EXISTS plans_by_scene ON plans (scene_id, created);
+CREATE TABLE IF NOT EXISTS spec_parts (hash TEXT PRIMARY KEY, body TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS version_parts (
+    scene_id TEXT NOT NULL, version INTEGER NOT NULL, position INTEGER NOT NULL, key TEXT NOT NULL,
+    hash TEXT NOT NULL REFERENCES spec_parts(hash),
+    PRIMARY KEY (scene_id, version, position),
+    FOREIGN KEY (scene_id, version) REFERENCES versions(scene_id, version) ON DELETE CASCADE);
+CREATE INDEX IF NOT EXISTS version_parts_by_hash ON version_parts (hash);
 """
 
+_COLUMNS_ADDED = {"versions": {"summary": "TEXT"}}
+"""Columns later releases added to tables an older database already has."""
+
 _CURRENT = (
-    "SELECT s.*, v.spec, v.status, v.error FROM scenes s JOIN versions v ON v.scene_id = s.id AND v.version = s.version"
+    "SELECT s.*, v.spec, v.status, v.error, v.summary FROM scenes s "
+    "JOIN versions v ON v.scene_id = s.id AND v.version = s.version"
 )
 """Scenes joined with their current version."""
+
+_MESH_FACTS = "id, name, file_type, triangles, bounds, watertight, created"
+"""A mesh's columns without its file."""
 
 
 class VersionConflict(Exception):
@@ -76,6 +97,8 @@ class SceneRecord:
     error: str | None
     created: float
     updated: float
+    summary: dict[str, Any] | None = None
+    """What listing shows without loading meshes (None for a version stored before summaries)."""
 
 
 @dataclass(frozen=True)
@@ -103,9 +126,12 @@ class Store:
     path : path
         The database file (created with its parent directory if missing);
         ``":memory:"`` for a throw-away store.
+    plans_kept : int, optional
+        Plans kept per scene; adding one beyond drops the oldest (default: all).
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, plans_kept: int | None = None) -> None:
+        self.plans_kept = plans_kept
         self.path = str(path)
         if self.path != ":memory:":
             Path(self.path).parent.mkdir(parents=True, exist_ok=True)
@@ -116,6 +142,11 @@ class Store:
         self._db.execute("PRAGMA journal_mode = WAL")
         self._db.execute("PRAGMA synchronous = FULL")
         self._db.executescript(_SCHEMA)
+        for table, columns in _COLUMNS_ADDED.items():
+            have = {row["name"] for row in self._db.execute(f"PRAGMA table_info({table})")}
+            for name, kind in columns.items():
+                if name not in have:
+                    self._db.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
 
     def close(self) -> None:
         """Close the connection (the store is unusable afterwards)."""
@@ -138,10 +169,6 @@ class Store:
         with self._lock:
             return list(self._db.execute(sql, args))
 
-    def ping(self) -> bool:
-        """True when the database answers a trivial query."""
-        return self._read("SELECT 1")[0][0] == 1
-
     # ------------------------------------------------------------------ meshes
     def add_mesh(self, *, name: str, file_type: str, data: bytes, triangles: int, bounds: list[list[float]], watertight: bool) -> MeshRecord:
         """Store an uploaded mesh; returns its record with a new id."""
@@ -155,7 +182,7 @@ class Store:
 
     def mesh(self, mesh_id: str) -> MeshRecord | None:
         """The uploaded mesh with this id, or None."""
-        rows = self._read("SELECT * FROM meshes WHERE id = ?", (mesh_id,))
+        rows = self._read(f"SELECT {_MESH_FACTS} FROM meshes WHERE id = ?", (mesh_id,))
         return _mesh(rows[0]) if rows else None
 
     def mesh_data(self, mesh_id: str) -> tuple[bytes, str] | None:
@@ -164,39 +191,47 @@ class Store:
         return (bytes(rows[0]["data"]), rows[0]["file_type"]) if rows else None
 
     def meshes(self) -> list[MeshRecord]:
-        """Every uploaded mesh, oldest first."""
-        return [_mesh(r) for r in self._read("SELECT * FROM meshes ORDER BY created, id")]
+        """Every uploaded mesh, oldest first (their files are not read)."""
+        return [_mesh(r) for r in self._read(f"SELECT {_MESH_FACTS} FROM meshes ORDER BY created, id")]
 
     # ------------------------------------------------------------------ scenes
-    def add_scene(self, spec: dict[str, Any]) -> SceneRecord:
-        """Store a new scene at version 1 (status ``building``)."""
+    def add_scene(self, spec: dict[str, Any], *, summary: dict[str, Any] | None = None) -> SceneRecord:
+        """Store a new scene at version 1 (status ``building``), with the summary listing shows."""
         now = time.time()
         scene_id = new_id("scene")
         name = str(spec.get("name", ""))
         with self._write() as db:
             db.execute("INSERT INTO scenes VALUES (?, ?, 1, ?, ?)", (scene_id, name, now, now))
-            db.execute(
-                "INSERT INTO versions (scene_id, version, spec, change, created) VALUES (?, 1, ?, ?, ?)",
-                (scene_id, json.dumps(spec), json.dumps({"op": "create"}), now),
-            )
-        return SceneRecord(scene_id, name, 1, spec, "building", None, now, now)
+            _insert_version(db, scene_id, 1, spec, {"op": "create"}, now, summary)
+        return SceneRecord(scene_id, name, 1, spec, "building", None, now, now, summary)
+
+    def set_summary(self, scene_id: str, version: int, summary: dict[str, Any]) -> None:
+        """Keep the summary of a version stored before summaries were (a no-op if it is gone)."""
+        with self._write() as db:
+            db.execute("UPDATE versions SET summary = ? WHERE scene_id = ? AND version = ?", (json.dumps(summary), scene_id, version))
 
     def scene(self, scene_id: str) -> SceneRecord | None:
         """The scene at its current version, or None."""
-        rows = self._read(_CURRENT + " WHERE s.id = ?", (scene_id,))
-        return _scene(rows[0]) if rows else None
+        with self._lock:
+            rows = list(self._db.execute(_CURRENT + " WHERE s.id = ?", (scene_id,)))
+            return _scene(self._db, rows[0]) if rows else None
 
     def scenes(self) -> list[SceneRecord]:
         """Every scene at its current version, oldest first."""
-        return [_scene(r) for r in self._read(_CURRENT + " ORDER BY s.created, s.id")]
+        with self._lock:
+            return [_scene(self._db, r) for r in self._db.execute(_CURRENT + " ORDER BY s.created, s.id").fetchall()]
 
     def versions(self, scene_id: str) -> list[dict[str, Any]]:
         """The history of a scene: version, change and time, oldest first."""
         rows = self._read("SELECT version, change, created FROM versions WHERE scene_id = ? ORDER BY version", (scene_id,))
         return [{"version": r["version"], "change": json.loads(r["change"]), "created": r["created"]} for r in rows]
 
-    def add_version(self, scene_id: str, *, after: int, spec: dict[str, Any], change: dict[str, Any]) -> SceneRecord:
+    def add_version(
+        self, scene_id: str, *, after: int, spec: dict[str, Any], change: dict[str, Any], summary: dict[str, Any] | None = None
+    ) -> SceneRecord:
         """Make version ``after + 1`` current, if ``after`` is still the current version.
+
+        Only the top-level keys of ``spec`` whose value is new are written.
 
         Raises
         ------
@@ -209,12 +244,9 @@ class Store:
             if row is None or row["version"] != after:
                 raise VersionConflict(scene_id)
             db.execute("UPDATE scenes SET version = ?, updated = ? WHERE id = ?", (after + 1, now, scene_id))
-            db.execute(
-                "INSERT INTO versions (scene_id, version, spec, change, created) VALUES (?, ?, ?, ?, ?)",
-                (scene_id, after + 1, json.dumps(spec), json.dumps(change), now),
-            )
+            _insert_version(db, scene_id, after + 1, spec, change, now, summary)
         # the record of exactly the version written (a later change may already be current)
-        return SceneRecord(scene_id, row["name"], after + 1, spec, "building", None, row["created"], now)
+        return SceneRecord(scene_id, row["name"], after + 1, spec, "building", None, row["created"], now, summary)
 
     def set_status(self, scene_id: str, version: int, status: str, error: str | None = None) -> None:
         """Record the build outcome of one version (a no-op if the scene is gone)."""
@@ -227,7 +259,9 @@ class Store:
     def delete_scene(self, scene_id: str) -> bool:
         """Delete a scene with its versions and plans; False if there was none."""
         with self._write() as db:
-            return db.execute("DELETE FROM scenes WHERE id = ?", (scene_id,)).rowcount > 0
+            deleted = db.execute("DELETE FROM scenes WHERE id = ?", (scene_id,)).rowcount > 0
+            db.execute("DELETE FROM spec_parts WHERE hash NOT IN (SELECT hash FROM version_parts)")
+            return deleted
 
     # ------------------------------------------------------------------- plans
     def add_plan(self, scene_id: str, version: int, request: dict[str, Any], result: dict[str, Any]) -> PlanRecord | None:
@@ -239,6 +273,12 @@ class Store:
                     "INSERT INTO plans VALUES (?, ?, ?, ?, ?, ?)",
                     (record.id, scene_id, version, json.dumps(request), json.dumps(result), record.created),
                 )
+                if self.plans_kept is not None:  # the newest are kept
+                    db.execute(
+                        "DELETE FROM plans WHERE scene_id = ? AND id NOT IN "
+                        "(SELECT id FROM plans WHERE scene_id = ? ORDER BY created DESC, id DESC LIMIT ?)",
+                        (scene_id, scene_id, self.plans_kept),
+                    )
         except sqlite3.IntegrityError:  # the scene row is gone (foreign key)
             return None
         return record
@@ -267,9 +307,44 @@ def _mesh(row: sqlite3.Row) -> MeshRecord:
     )
 
 
-def _scene(row: sqlite3.Row) -> SceneRecord:
+def _insert_version(
+    db: sqlite3.Connection,
+    scene_id: str,
+    version: int,
+    spec: dict[str, Any],
+    change: dict[str, Any],
+    created: float,
+    summary: dict[str, Any] | None,
+) -> None:
+    """Write one version: its spec's top-level values by hash (each new one once), its row and summary."""
+    db.execute(
+        "INSERT INTO versions (scene_id, version, spec, change, created, summary) VALUES (?, ?, '', ?, ?, ?)",
+        (scene_id, version, json.dumps(change), created, None if summary is None else json.dumps(summary)),
+    )
+    for position, (key, value) in enumerate(spec.items()):
+        body = json.dumps(value)
+        digest = hashlib.sha256(body.encode()).hexdigest()
+        db.execute("INSERT OR IGNORE INTO spec_parts VALUES (?, ?)", (digest, body))
+        db.execute("INSERT INTO version_parts VALUES (?, ?, ?, ?, ?)", (scene_id, version, position, key, digest))
+
+
+def _spec(db: sqlite3.Connection, row: sqlite3.Row) -> dict[str, Any]:
+    """A version's spec: from its parts, or from the whole spec a version stored before parts holds."""
+    if row["spec"]:
+        spec: dict[str, Any] = json.loads(row["spec"])
+        return spec
+    parts = db.execute(
+        "SELECT p.key, b.body FROM version_parts p JOIN spec_parts b ON b.hash = p.hash "
+        "WHERE p.scene_id = ? AND p.version = ? ORDER BY p.position",
+        (row["id"], row["version"]),
+    )
+    return {key: json.loads(body) for key, body in parts}
+
+
+def _scene(db: sqlite3.Connection, row: sqlite3.Row) -> SceneRecord:
+    summary = json.loads(row["summary"]) if row["summary"] else None
     return SceneRecord(
-        row["id"], row["name"], row["version"], json.loads(row["spec"]), row["status"], row["error"], row["created"], row["updated"]
+        row["id"], row["name"], row["version"], _spec(db, row), row["status"], row["error"], row["created"], row["updated"], summary
     )
 
 

@@ -7,6 +7,7 @@ plan on the server (:func:`rfvol.render.render_scene`) for reports.
 
 from __future__ import annotations
 
+import asyncio
 import io
 from typing import Annotated, Any
 
@@ -19,12 +20,13 @@ from rfvol.grid import Grid
 from rfvol.render import obstacle_colour, render_scene
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import check_tau
+from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, StoreDep
-from service.problems import Conflict, LimitExceeded, NotFound
+from service.problems import Conflict, LimitExceeded, NotFound, error_responses
 from service.schemas import json_safe
 from service.store import PlanRecord, SceneRecord, Store
 
-router = APIRouter(prefix="/scenes/{scene_id}", tags=["inspection"])
+router = APIRouter(prefix="/scenes/{scene_id}", tags=["inspection"], route_class=JsonRoute)
 
 MAX_GEOMETRY_TRIANGLES = 500_000
 """Most triangles ``/geometry`` sends (about 30 MB of JSON)."""
@@ -38,7 +40,7 @@ def _grid_body(grid: Grid) -> dict[str, Any]:
     return {"origin": grid.origin.tolist(), "pitch": grid.pitch, "shape": list(grid.shape)}
 
 
-@router.get("/geometry", summary="The obstacles' triangles in world coordinates, the bounds and the grid (for drawing)")
+@router.get("/geometry", responses=error_responses(404, 422), summary="The obstacles' triangles in world coordinates, the bounds and the grid (for drawing)")
 def geometry(record: SceneDep, registry: RegistryDep) -> Any:
     scene = registry.run(lambda: registry.scene_of(record))
     triangles = sum(len(o.faces) for o in scene.obstacles)
@@ -78,7 +80,7 @@ def geometry(record: SceneDep, registry: RegistryDep) -> Any:
     return JSONResponse(registry.run(body))
 
 
-@router.get("/zone", summary="The medial zone's voxels as flat indices into the grid (sampled evenly when many)")
+@router.get("/zone", responses=error_responses(404, 409, 422, 503), summary="The medial zone's voxels as flat indices into the grid (sampled evenly when many)")
 def zone(
     record: SceneDep,
     registry: RegistryDep,
@@ -129,9 +131,9 @@ def _plan_to_draw(store: Store, record: SceneRecord, plan_id: str | None) -> Pla
 @router.get(
     "/snapshot.png",
     summary="A picture of the scene with a plan (the newest of the current version unless one is named)",
-    responses={200: {"content": {"image/png": {}}}},
+    responses={200: {"content": {"image/png": {}}}, **error_responses(404, 409, 422, 503)},
 )
-def snapshot(
+async def snapshot(
     record: SceneDep,
     registry: RegistryDep,
     store: StoreDep,
@@ -144,20 +146,23 @@ def snapshot(
     elevation: Annotated[float, Query(ge=-90, le=90, description="Degrees above the x–y plane")] = 30.0,
     voxel_path: Annotated[bool, Query(description="Also draw the raw voxel path")] = False,
 ) -> Response:
-    drawn = _plan_to_draw(store, record, plan)
-    scene = registry.run(lambda: registry.scene_of(record))
-    options: dict[str, Any] = {}
-    if drawn is not None:
-        request, result = drawn.request, drawn.result
-        options = {"path": result["path"], "start": request["start"], "goal": request["goal"], "via": request.get("via", [])}
-        if voxel_path:
-            options["voxel_path"] = result["voxel_path"]
+    # Every step runs on the bounded render pool (503 busy when it is full): waiting
+    # drawings hold no thread of the pool that cheap requests are answered on.
 
-    def draw() -> bytes:
+    def draw() -> tuple[bytes, PlanRecord | None]:
+        drawn = _plan_to_draw(store, record, plan)
+        scene = registry.scene_of(record)
+        options: dict[str, Any] = {}
+        if drawn is not None:
+            request, result = drawn.request, drawn.result
+            options = {"path": result["path"], "start": request["start"], "goal": request["goal"], "via": request.get("via", [])}
+            if voxel_path:
+                options["voxel_path"] = result["voxel_path"]
         pixels = render_scene(scene, width=width, height=height, azimuth=azimuth, elevation=elevation, **options)
         buffer = io.BytesIO()
         Image.fromarray(pixels, mode="RGB").save(buffer, format="PNG")
-        return buffer.getvalue()
+        return buffer.getvalue(), drawn
 
+    png, drawn = await asyncio.wrap_future(registry.render(draw))
     headers = {"X-Rfvol-Version": str(record.version), "X-Rfvol-Plan": drawn.id if drawn is not None else ""}
-    return Response(registry.run(draw), media_type="image/png", headers=headers)
+    return Response(png, media_type="image/png", headers=headers)

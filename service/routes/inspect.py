@@ -10,11 +10,12 @@ from fastapi.responses import JSONResponse, Response
 from PIL import Image
 
 from rfvol.slices import colourise
+from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep
-from service.problems import LimitExceeded
+from service.problems import LimitExceeded, error_responses
 from service.schemas import json_safe
 
-router = APIRouter(prefix="/scenes/{scene_id}", tags=["inspection"])
+router = APIRouter(prefix="/scenes/{scene_id}", tags=["inspection"], route_class=JsonRoute)
 
 MAX_PICTURE_SIDE = 4096
 """Largest side of a slice picture, in pixels."""
@@ -22,7 +23,7 @@ MAX_JSON_VALUES = 1_000_000
 """Most values in a JSON slice."""
 
 
-@router.get("/roadmap", summary="The skeleton graph as node-link JSON (networkx)")
+@router.get("/roadmap", responses=error_responses(404, 409, 422, 503), summary="The skeleton graph as node-link JSON (networkx)")
 def roadmap(
     record: SceneDep, registry: RegistryDep, tau: Annotated[float | None, Query(description="Zone threshold (default the scene's)")] = None
 ) -> dict[str, Any]:
@@ -40,13 +41,15 @@ def roadmap(
 @router.get(
     "/slices",
     summary="One layer of the field, clearance or zone, as a PNG picture or JSON",
-    responses={200: {"content": {"image/png": {}, "application/json": {}}}},
+    responses={200: {"content": {"image/png": {}, "application/json": {}}}, **error_responses(404, 409, 422, 503)},
 )
 def slices(
     record: SceneDep,
     registry: RegistryDep,
     axis: Literal["x", "y", "z"] = "z",
-    index: Annotated[int | None, Query(description="Layer along the axis (default the middle)")] = None,
+    index: Annotated[
+        int | None, Query(description="Layer along the axis, 0 to the grid's size there − 1 (default the middle)", json_schema_extra={"minimum": 0})
+    ] = None,
     quantity: Literal["field", "clearance", "zone"] = "field",
     format: Literal["png", "json"] = "png",
     alpha: float | None = None,

@@ -2,27 +2,34 @@
 
 from __future__ import annotations
 
-import copy
 from typing import Annotated, Any
 
 from fastapi import APIRouter
 from fastapi import Path as PathParam
 from fastapi.responses import Response
 
+from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, StoreDep
-from service.problems import Conflict, NotFound
+from service.problems import Conflict, NotFound, error_responses
 from service.registry import Registry
-from service.routes.scenes import built_response, scene_view, with_ids
+from service.routes.scenes import built_response, scene_summary, scene_view, with_ids
 from service.schemas import ObstaclePatch, ObstacleSpec, SceneOut
 from service.store import SceneRecord, Store, VersionConflict
 
-router = APIRouter(prefix="/scenes/{scene_id}/obstacles", tags=["obstacles"])
+router = APIRouter(prefix="/scenes/{scene_id}/obstacles", tags=["obstacles"], route_class=JsonRoute)
 
 ObstacleId = Annotated[str, PathParam(max_length=200)]
 _CHANGED: dict[int | str, dict[str, Any]] = {
     200: {"model": SceneOut, "description": "Changed and rebuilt (small scene)"},
     202: {"model": SceneOut, "description": "Changed; the new version builds in the background"},
+    **error_responses(404, 409, 422, 503),
 }
+_CHANGED_WITH_BODY = {**_CHANGED, **error_responses(400, 413)}
+
+
+def _edited(spec: dict[str, Any]) -> dict[str, Any]:
+    """A copy of ``spec`` whose obstacle list and entries may be changed: nothing else is copied (user JSON is never deep-copied)."""
+    return {**spec, "obstacles": [dict(o) for o in spec.get("obstacles", [])]}
 
 
 def _index(record: SceneRecord, obstacle_id: str) -> int:
@@ -42,7 +49,7 @@ def _change(
     scene = registry.check(lambda: registry.scene_from_spec(spec))
     with registry.reserved() as slot:
         try:
-            new = store.add_version(record.id, after=record.version, spec=spec, change=change)
+            new = store.add_version(record.id, after=record.version, spec=spec, change=change, summary=scene_summary(scene, spec))
         except VersionConflict:
             raise Conflict(
                 f"scene {record.id!r} changed (or was deleted) while this change was made; read it again and retry",
@@ -52,14 +59,14 @@ def _change(
     return built_response(store, registry, new, state, scene, ok=ok, location=location)
 
 
-@router.get("", summary="The obstacles of a scene's current version")
+@router.get("", responses=error_responses(404, 422), summary="The obstacles of a scene's current version")
 def list_obstacles(record: SceneDep, registry: RegistryDep) -> list[dict[str, Any]]:
     return [o.model_dump() for o in scene_view(record, registry).obstacles]
 
 
-@router.post("", status_code=201, response_model=SceneOut, responses=_CHANGED, summary="Add an obstacle (new version)")
+@router.post("", status_code=201, response_model=SceneOut, responses=_CHANGED_WITH_BODY, summary="Add an obstacle (new version)")
 def add_obstacle(body: ObstacleSpec, record: SceneDep, store: StoreDep, registry: RegistryDep) -> Response:
-    spec = copy.deepcopy(record.spec)
+    spec = _edited(record.spec)
     obstacles = spec.setdefault("obstacles", [])
     entry = body.model_dump(exclude_none=True)
     obstacles.append(entry)
@@ -68,11 +75,11 @@ def add_obstacle(body: ObstacleSpec, record: SceneDep, store: StoreDep, registry
     return _change(record, store, registry, spec, change, ok=201, location=f"/scenes/{record.id}/obstacles/{entry['id']}")
 
 
-@router.patch("/{obstacle_id}", response_model=SceneOut, responses=_CHANGED, summary="Move and/or re-weight an obstacle (new version)")
+@router.patch("/{obstacle_id}", response_model=SceneOut, responses=_CHANGED_WITH_BODY, summary="Move and/or re-weight an obstacle (new version)")
 def patch_obstacle(
     obstacle_id: ObstacleId, body: ObstaclePatch, record: SceneDep, store: StoreDep, registry: RegistryDep
 ) -> Response:
-    spec = copy.deepcopy(record.spec)
+    spec = _edited(record.spec)
     entry = spec["obstacles"][_index(record, obstacle_id)]
     change: dict[str, Any] = {"op": "patch", "obstacle": obstacle_id}
     if body.transform is not None:
@@ -88,7 +95,7 @@ def patch_obstacle(
 
 @router.delete("/{obstacle_id}", response_model=SceneOut, responses=_CHANGED, summary="Remove an obstacle (new version)")
 def delete_obstacle(obstacle_id: ObstacleId, record: SceneDep, store: StoreDep, registry: RegistryDep) -> Response:
-    spec = copy.deepcopy(record.spec)
+    spec = _edited(record.spec)
     del spec["obstacles"][_index(record, obstacle_id)]
     change = {"op": "remove", "obstacle": obstacle_id}
     return _change(record, store, registry, spec, change, ok=200, location=f"/scenes/{record.id}")

@@ -8,19 +8,20 @@ from fastapi import APIRouter, Query
 from fastapi import Path as PathParam
 from fastapi.responses import JSONResponse
 
+from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, SettingsDep, StoreDep
-from service.problems import LimitExceeded, NotFound
+from service.problems import LimitExceeded, NotFound, error_responses
 from service.schemas import PlanOut, PlanRequest, json_safe
 from service.store import PlanRecord
 
-router = APIRouter(prefix="/scenes/{scene_id}/plans", tags=["plans"])
+router = APIRouter(prefix="/scenes/{scene_id}/plans", tags=["plans"], route_class=JsonRoute)
 
 
 def _view(plan: PlanRecord) -> dict[str, Any]:
     return {"id": plan.id, "scene_id": plan.scene_id, "version": plan.version, "created": plan.created, **plan.result}
 
 
-@router.post("", status_code=201, response_model=PlanOut, summary="Plan a path (start, goal, ordered via sites, radius, mode, α, weights)")
+@router.post("", status_code=201, response_model=PlanOut, responses=error_responses(400, 404, 409, 413, 422, 503), summary="Plan a path (start, goal, ordered via sites, radius, mode, α, weights)")
 def create_plan(body: PlanRequest, record: SceneDep, store: StoreDep, registry: RegistryDep, settings: SettingsDep) -> JSONResponse:
     if len(body.via) > settings.max_via:
         raise LimitExceeded(
@@ -30,13 +31,14 @@ def create_plan(body: PlanRequest, record: SceneDep, store: StoreDep, registry: 
     planner, state = registry.planner(record)
     options = body.model_dump(exclude={"start", "goal"})  # the fields are Planner.plan's keywords
     result = registry.run(lambda: planner.plan(body.start, body.goal, **options))
+    registry.settle(state)  # the planner's caches grew: measure it again against loaded_bytes
     plan = store.add_plan(record.id, state.version, json_safe(body.model_dump()), json_safe(result.as_dict()))
     if plan is None:
         raise NotFound(f"scene {record.id!r} was deleted while the plan was computed", extra={"scene_id": record.id})
     return JSONResponse(_view(plan), status_code=201, headers={"Location": f"/scenes/{record.id}/plans/{plan.id}"})
 
 
-@router.get("", summary="The latest plans of a scene, newest first (without their paths)")
+@router.get("", responses=error_responses(404, 422), summary="The latest plans of a scene, newest first (without their paths)")
 def list_plans(
     record: SceneDep, store: StoreDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100
 ) -> list[dict[str, Any]]:
@@ -47,7 +49,7 @@ def list_plans(
     ]
 
 
-@router.get("/{plan_id}", response_model=PlanOut, summary="One stored plan")
+@router.get("/{plan_id}", response_model=PlanOut, responses=error_responses(404, 422), summary="One stored plan")
 def get_plan(record: SceneDep, store: StoreDep, plan_id: Annotated[str, PathParam(max_length=100)]) -> dict[str, Any]:
     plan = store.plan(record.id, plan_id)
     if plan is None:

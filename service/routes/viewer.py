@@ -18,6 +18,9 @@ from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 
+from service.bodies import JsonRoute
+from service.problems import error_responses
+
 __all__ = ["VIEWER_DIR", "THREE_DIR", "router", "mount_assets", "assets_missing"]
 
 VIEWER_DIR = Path(__file__).resolve().parent.parent / "viewer"
@@ -30,7 +33,7 @@ _NEEDED = (
     THREE_DIR / "examples" / "jsm" / "controls" / "OrbitControls.js",
 )
 
-router = APIRouter(tags=["viewer"])
+router = APIRouter(tags=["viewer"], route_class=JsonRoute)
 
 _MISSING_PAGE = """<!doctype html><html lang="en"><meta charset="utf-8"><title>rfvol viewer: scripts missing</title>
 <body style="font: 15px system-ui, sans-serif; margin: 2em; max-width: 46em">
@@ -47,7 +50,12 @@ def assets_missing() -> list[Path]:
     return [path for path in _NEEDED if not path.is_file()]
 
 
-@router.get("/viewer", response_class=HTMLResponse, summary="The 3-D viewer page (?scene=ID opens a scene)")
+@router.get(
+    "/viewer",
+    response_class=HTMLResponse,
+    responses={503: {"description": "The page's assets are not installed (the page says which)", "content": {"text/html": {}}}},
+    summary="The 3-D viewer page (?scene=ID opens a scene)",
+)
 def viewer_page() -> Response:
     missing = assets_missing()
     if missing:
@@ -56,7 +64,13 @@ def viewer_page() -> Response:
     return FileResponse(VIEWER_DIR / "static" / "index.html", media_type="text/html")
 
 
-@router.get("/scenes/{scene_id}/view", summary="Open a scene in the viewer (redirects to /viewer?scene=ID)")
+@router.get(
+    "/scenes/{scene_id}/view",
+    status_code=307,
+    response_class=RedirectResponse,
+    responses=error_responses(422),
+    summary="Open a scene in the viewer (redirects to /viewer?scene=ID)",
+)
 def view_scene(scene_id: Annotated[str, PathParam(max_length=100)]) -> RedirectResponse:
     return RedirectResponse(f"/viewer?scene={quote(scene_id, safe='')}", status_code=307)
 

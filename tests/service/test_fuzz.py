@@ -1,4 +1,4 @@
-"""Bounded fuzzing over the OpenAPI schema: nothing a client sends gives a 5xx.
+"""Bounded fuzzing over the OpenAPI schema: nothing a client sends gives a 5xx or an undocumented answer.
 
 Schemathesis generates requests for every operation from the app's own schema
 (valid and invalid bodies, queries and paths); each is sent to a live app that
@@ -15,6 +15,7 @@ import pytest
 import schemathesis
 from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, settings
+from schemathesis.checks import content_type_conformance, response_schema_conformance, status_code_conformance
 from service_helpers import PROBLEM, SLOT_SPEC, make_settings
 
 from service.app import create_app
@@ -50,8 +51,14 @@ def test_no_request_gives_a_server_error(case: schemathesis.Case, live: tuple[Te
     kwargs.pop("cookies", None)  # the schema declares none; the client deprecates the argument
     if isinstance(kwargs.get("data"), bytes | str):
         kwargs["content"] = kwargs.pop("data")
-    response = client.request(**kwargs)
+    response = client.request(**kwargs, follow_redirects=False)  # a redirect is the answer documented
     assert response.status_code < 500, f"{case.method} {case.formatted_path}: {response.status_code} {response.text[:500]}"
+    # every status and content type an operation answers is in its documentation
+    try:
+        response.request.read()  # a streamed (multipart) request body, for the checks' report
+    except (AttributeError, TypeError):  # a fuzzed "file" that is no file: the report keeps no body
+        response.request._content = b""
+    case.validate_response(response, checks=[status_code_conformance, content_type_conformance, response_schema_conformance])
     if response.status_code >= 400:
         assert response.headers["content-type"] == PROBLEM, response.text[:300]
         body = response.json()

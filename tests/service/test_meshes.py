@@ -92,7 +92,7 @@ def test_missing_file_field(client: TestClient) -> None:
 
 
 def test_over_the_upload_limit_is_413(tmp_path) -> None:
-    with TestClient(create_app(make_settings(tmp_path, max_upload_bytes=500))) as client:
+    with TestClient(create_app(make_settings(tmp_path, max_upload_bytes=500, max_json_bytes=700))) as client:
         body = assert_problem(client.post("/meshes", files={"file": ("c.stl", cube_stl())}), 413, "payload_too_large")
         assert body["limit"] == 500 and "over the limit of 500" in body["detail"]
 
@@ -101,7 +101,7 @@ def test_over_the_upload_limit_is_413(tmp_path) -> None:
                 yield b"x" * 500
 
         streamed = client.post("/scenes", content=chunks(), headers={"content-type": "application/json"})
-        assert_problem(streamed, 413, "payload_too_large", detail="over the limit of 500")
+        assert_problem(streamed, 413, "payload_too_large", detail="over the limit of 700")  # JSON has its own limit
         assert client.get("/meshes").json()[-1]["kind"] == "bundled"
 
 

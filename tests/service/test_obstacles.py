@@ -133,9 +133,9 @@ def test_a_change_that_loses_the_race_is_409(client: TestClient, slot_scene: dic
     store = client.app.state.store
     real = store.add_version
 
-    def racing(scene_id: str, *, after: int, spec: dict, change: dict):  # noqa: ANN202
-        real(scene_id, after=after, spec=spec, change={"op": "patch", "obstacle": "other writer"})
-        return real(scene_id, after=after, spec=spec, change=change)
+    def racing(scene_id: str, *, after: int, spec: dict, change: dict, summary: dict):  # noqa: ANN202
+        real(scene_id, after=after, spec=spec, change={"op": "patch", "obstacle": "other writer"}, summary=summary)
+        return real(scene_id, after=after, spec=spec, change=change, summary=summary)
 
     monkeypatch.setattr(store, "add_version", racing)
     sid = slot_scene["id"]

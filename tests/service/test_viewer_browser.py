@@ -257,7 +257,7 @@ def test_a_keyed_service_asks_for_the_key_and_then_draws(browser: WebDriver, tmp
         status, scene = keyed.call("POST", "/scenes", slot_spec())
         assert status == 201, scene
         browser.get(f"{keyed.base}/viewer?scene={scene['id']}")
-        browser.execute_script("localStorage.clear()")  # no key from an earlier page on this origin
+        browser.execute_script("localStorage.clear(); sessionStorage.clear()")  # no key from an earlier page on this origin
         browser.refresh()
         _wait(browser, lambda b: b.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "true")
         message = browser.find_element(By.ID, "message")
@@ -268,5 +268,14 @@ def test_a_keyed_service_asks_for_the_key_and_then_draws(browser: WebDriver, tmp
         assert "error" not in (browser.find_element(By.ID, "message").get_attribute("class") or "")
         options = [o.text for o in browser.find_elements(By.CSS_SELECTOR, "#scene-select option")]
         assert options == ["(choose a scene)", "slot (ready)"]
+        # unticked "remember": the key lives in this tab's sessionStorage only, never in localStorage
+        stored = browser.execute_script('return [sessionStorage.getItem("rfvol-api-key"), localStorage.getItem("rfvol-api-key")]')
+        assert stored == ["sesame", None]
+        browser.find_element(By.ID, "remember-key").click()  # ticked: kept across sessions instead
+        stored = browser.execute_script('return [sessionStorage.getItem("rfvol-api-key"), localStorage.getItem("rfvol-api-key")]')
+        assert stored == [None, "sesame"]
+        browser.find_element(By.ID, "remember-key").click()
+        stored = browser.execute_script('return [sessionStorage.getItem("rfvol-api-key"), localStorage.getItem("rfvol-api-key")]')
+        assert stored == ["sesame", None]
     finally:
         keyed.stop()

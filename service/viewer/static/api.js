@@ -12,13 +12,19 @@ export class ServiceProblem extends Error {
   }
 }
 
+// The key lives for this tab (sessionStorage) unless the user ticks "remember" (localStorage).
 export function apiKey() {
-  return localStorage.getItem(KEY_STORAGE) || "";
+  return sessionStorage.getItem(KEY_STORAGE) || localStorage.getItem(KEY_STORAGE) || "";
 }
 
-export function setApiKey(value) {
-  if (value) localStorage.setItem(KEY_STORAGE, value);
-  else localStorage.removeItem(KEY_STORAGE);
+export function keyRemembered() {
+  return localStorage.getItem(KEY_STORAGE) !== null;
+}
+
+export function setApiKey(value, remember) {
+  sessionStorage.removeItem(KEY_STORAGE);
+  localStorage.removeItem(KEY_STORAGE);
+  if (value) (remember ? localStorage : sessionStorage).setItem(KEY_STORAGE, value);
 }
 
 async function request(method, path, body) {

@@ -1,6 +1,6 @@
 // The viewer page: pick a scene, draw it, plan from the controls, show the answer or the service's error.
 
-import { apiKey, getBlob, getJson, postJson, setApiKey } from "./api.js";
+import { apiKey, getBlob, getJson, keyRemembered, postJson, setApiKey } from "./api.js";
 import { SceneView } from "./scene3d.js";
 import { SlicePanel } from "./slice.js";
 
@@ -260,7 +260,10 @@ function guard(work) {
 }
 
 $("api-key").value = apiKey();
-$("api-key").addEventListener("change", guard(async () => { setApiKey($("api-key").value); await listScenes(); await loadScene(); }));
+$("remember-key").checked = keyRemembered();
+const storeKey = () => setApiKey($("api-key").value, $("remember-key").checked);
+$("api-key").addEventListener("change", guard(async () => { storeKey(); await listScenes(); await loadScene(); }));
+$("remember-key").addEventListener("change", storeKey);
 $("scene-select").addEventListener("change", guard(async () => {
   state.sceneId = $("scene-select").value || null;
   state.scene = null;
