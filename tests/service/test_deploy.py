@@ -1,4 +1,4 @@
-"""Deployment files, checked without a Docker engine: compose keys, Dockerfile steps, documented settings."""
+"""Deployment files, checked without a Docker engine: compose keys, Dockerfile steps, settings documented in docs/service.md."""
 
 from __future__ import annotations
 
@@ -94,10 +94,12 @@ def test_ci_setup_mirrors_the_dockerfile() -> None:
     assert extras, "the test extra must include the service extra the image installs"
 
 
-def test_readme_documents_every_setting() -> None:
-    readme = (ROOT / "README.md").read_text()
-    for var in sorted(SETTING_VARS):
-        assert f"`{var}`" in readme, var
+def test_service_doc_documents_every_setting() -> None:
+    # the settings table of docs/service.md, one row per variable, and the README points to it
+    doc = (ROOT / "docs" / "service.md").read_text()
+    rows = re.findall(r"^\| `(RFVOL_[A-Z_]+)` \| ", doc, flags=re.M)
+    assert sorted(rows) == sorted(SETTING_VARS), "one row per setting, none undocumented, none stale"
+    assert "](docs/service.md)" in (ROOT / "README.md").read_text()
 
 
 @pytest.mark.parametrize(("value", "ok"), [("0", True), ("1", True), ("4.5", True), ("0.5", False), ("-1", False)])
