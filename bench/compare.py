@@ -73,8 +73,9 @@ def _run_scene(entry: dict[str, Any], resolution: int, repeat: int) -> dict[str,
     from checker import check_path, sampled_min_clearance
 
     from rfvol.errors import NoPathError, PointBlockedError
+    from rfvol.mesh_io import load_mesh
     from rfvol.planner import Planner
-    from rfvol.scene import Obstacle, Scene, load_mesh
+    from rfvol.scene import Obstacle, Scene
 
     mesh = load_mesh(entry["mesh_path"])
     import trimesh
@@ -178,7 +179,7 @@ def _run_ompl(entry: dict[str, Any], seconds: float, seeds: int) -> dict[str, di
     from ompl import util as ou
 
     from rfvol.distance import MeshDistance
-    from rfvol.scene import load_mesh
+    from rfvol.mesh_io import load_mesh
 
     ou.setLogLevel(ou.LOG_ERROR)
     ou.RNG.setSeed(1)  # once, before any sampling (OMPL refuses later seeds); the trials then follow on

@@ -161,9 +161,9 @@ def read_world(path: Path) -> trimesh.Trimesh:
 
 def _estimates(mesh: trimesh.Trimesh, problem: CfgProblem, resolution: int) -> dict[str, float]:
     """Exact start and goal clearance, and the grid estimate of the bottleneck radius r* (mesh only)."""
+    from rfvol.bottleneck import widest_path_value
     from rfvol.distance import MeshDistance
     from rfvol.grid import Grid
-    from rfvol.search import widest_path_value
 
     distance = MeshDistance(np.asarray(mesh.vertices), np.asarray(mesh.faces), watertight=False)
     grid = Grid.from_bounds(problem.bounds, resolution=resolution)

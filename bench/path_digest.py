@@ -26,7 +26,7 @@ from ompl_scenes import env_scene, load_scenes, missing_reason, scenes_dir  # no
 
 from rfvol.errors import RfvolError  # noqa: E402
 from rfvol.planner import Planner  # noqa: E402
-from rfvol.scene import load_scene  # noqa: E402
+from rfvol.scene_file import load_scene  # noqa: E402
 
 GENERATED = ("rooms", "bug_trap", "twisty_passage", "office", "demo")
 

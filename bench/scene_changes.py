@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rfvol.mesh_io import load_mesh, primitive_mesh
 from rfvol.planner import Planner
-from rfvol.scene import Obstacle, Scene, load_mesh, primitive_mesh
+from rfvol.scene import Obstacle, Scene
 
 ROOT = Path(__file__).resolve().parent.parent
 START, GOAL = [1.0, 1.0, 5.0], [19.0, 19.0, 5.0]

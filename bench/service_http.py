@@ -30,7 +30,7 @@ from fastapi.testclient import TestClient
 from scene_changes import GOAL, PLACES, START  # the ten-obstacle scene (bench/ is the script's folder)
 
 from rfvol.planner import Planner
-from rfvol.scene import scene_from_dict
+from rfvol.scene_file import scene_from_dict
 from service.app import create_app
 from service.config import Settings
 

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from rfvol.planner import Planner
-from rfvol.scene import load_scene
+from rfvol.scene_file import load_scene
 from rfvol.simulation import simulate, trajectories_from_spec
 
 ROOT = Path(__file__).resolve().parent.parent

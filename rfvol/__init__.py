@@ -24,11 +24,13 @@ from rfvol.errors import (
 )
 from rfvol.field import SceneFields
 from rfvol.grid import Grid
+from rfvol.mesh_io import load_mesh
 from rfvol.planner import MODES, Leg, Planner, PlanResult
 from rfvol.render import render_scene
 from rfvol.rfunctions import fold_and, r_and, r_not, r_or, r_sub
 from rfvol.roadmap import Roadmap, build_roadmap
-from rfvol.scene import Obstacle, Scene, load_mesh, load_scene, scene_from_dict
+from rfvol.scene import Obstacle, Scene
+from rfvol.scene_file import load_scene, scene_from_dict
 from rfvol.zones import laplacian, medial_zone
 
 __version__ = "0.1.0"

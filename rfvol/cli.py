@@ -17,20 +17,14 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from PIL import Image
 from tqdm import tqdm
 
 from rfvol.errors import InvalidParameterError, RfvolError
-from rfvol.planner import (
-    DEFAULT_BOTTLENECK_FRACTION,
-    DEFAULT_CLEARANCE_CAP,
-    DEFAULT_CLEARANCE_WEIGHT,
-    DEFAULT_OUTSIDE_PENALTY,
-    MODES,
-    Planner,
-)
+from rfvol.options import MODES, OPTION_FIELDS, OptionField, PlanOptions
+from rfvol.planner import Planner
+from rfvol.png import encode_png
 from rfvol.render import check_view, render_scene
-from rfvol.scene import load_scene
+from rfvol.scene_file import load_scene
 from rfvol.simulation import simulate, trajectories_from_spec
 
 __all__ = ["main", "demo_scene_path"]
@@ -68,22 +62,16 @@ def _planner(scene_path: str, args: argparse.Namespace) -> Planner:
         bar.close()
 
 
+_CLI_OPTIONS = tuple(f for f in OPTION_FIELDS if f.name != "weights")
+"""The plan options the command line takes (per-obstacle weights belong in the scene file)."""
+
+
+def _options(args: argparse.Namespace) -> PlanOptions:
+    return PlanOptions(**{f.name: getattr(args, f.name) for f in _CLI_OPTIONS})
+
+
 def _plan(planner: Planner, args: argparse.Namespace) -> dict[str, Any]:
-    result = planner.plan(
-        args.start,
-        args.goal,
-        via=args.via or [],
-        radius=args.radius,
-        mode=args.mode,
-        alpha=args.alpha,
-        tau=args.tau,
-        outside_penalty=args.outside_penalty,
-        clearance_weight=args.clearance_weight,
-        bottleneck_fraction=args.bottleneck_fraction,
-        suboptimality=args.suboptimality,
-        clearance_cap=args.clearance_cap,
-        smooth=not args.no_smooth,
-    )
+    result = planner.plan(args.start, args.goal, via=args.via or [], options=_options(args))
     out = result.as_dict()
     out["timings"] = {"build": planner.build_seconds, **out["timings"]}
     return out
@@ -106,7 +94,7 @@ def _write_png(planner: Planner, plan: dict[str, Any], args: argparse.Namespace)
         elevation=elevation,
     )
     try:
-        Image.fromarray(picture).save(args.png, format="PNG")
+        Path(args.png).write_bytes(encode_png(picture))
     except OSError as exc:
         raise InvalidParameterError(
             f"cannot write the PNG snapshot to {args.png!r}: {exc.strerror or exc}", parameter="png", value=args.png
@@ -118,25 +106,21 @@ def _add_query_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "Z"), required=True)
     parser.add_argument("--via", nargs=3, type=float, metavar=("X", "Y", "Z"), action="append",
                         help="a site to visit on the way; repeat for several, in order")
-    parser.add_argument("--radius", type=float, default=0.0, help="robot (ball) radius; 0 is a point (default 0)")
-    _add_search_options(parser)
+    for option in _CLI_OPTIONS:
+        _add_option(parser, option)
 
 
-def _add_search_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--mode", choices=MODES, default="zone", help="default: zone")
-    parser.add_argument("--alpha", type=float, default=None, help="R-function alpha (default: the scene's)")
-    parser.add_argument("--tau", type=float, default=None, help="zone threshold on -ΔF·F (default: the scene's)")
-    parser.add_argument("--outside-penalty", type=float, default=DEFAULT_OUTSIDE_PENALTY,
-                        help=f"cost factor outside the zone (default {DEFAULT_OUTSIDE_PENALTY:g})")
-    parser.add_argument("--clearance-weight", type=float, default=DEFAULT_CLEARANCE_WEIGHT,
-                        help=f"weight of the clearance term (default {DEFAULT_CLEARANCE_WEIGHT:g}; 0 turns it off)")
-    parser.add_argument("--bottleneck-fraction", type=float, default=DEFAULT_BOTTLENECK_FRACTION,
-                        help=f"keep this share of the widest clearance possible (default {DEFAULT_BOTTLENECK_FRACTION:g}; 0: no floor)")
-    parser.add_argument("--suboptimality", type=float, default=0.0,
-                        help="let each leg's voxel path cost up to 1 + this times the least (a faster search; default 0)")
-    parser.add_argument("--clearance-cap", type=float, default=DEFAULT_CLEARANCE_CAP,
-                        help=f"keep the voxel path's clearance up to this many times the leg's bottleneck (default {DEFAULT_CLEARANCE_CAP:g})")
-    parser.add_argument("--no-smooth", action="store_true", help="return the voxel path unshortened")
+def _add_option(parser: argparse.ArgumentParser, option: OptionField) -> None:
+    """One flag of :class:`PlanOptions`: its name with dashes, its default and its rule in the help."""
+    if isinstance(option.default, bool):  # a switch that is on: the flag turns it off
+        parser.add_argument(f"--no-{option.name.replace('_', '-')}", dest=option.name, action="store_false", help=f"do not: {option.description}")
+        return
+    shown = "" if option.default is None else f" (default {option.default:g})" if isinstance(option.default, float) else f" (default {option.default})"
+    flag = f"--{option.name.replace('_', '-')}"
+    if option.choices is not None:
+        parser.add_argument(flag, choices=option.choices, default=option.default, help=option.description + shown)
+    else:
+        parser.add_argument(flag, type=float, default=option.default, help=option.description + shown)
 
 
 def _add_build_options(parser: argparse.ArgumentParser) -> None:
@@ -249,12 +233,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             spec = json.loads(path.read_text(encoding="utf-8"))
             query = spec.get("query", {})
             args.scene = str(path)
+            defaults = {f.name: f.default for f in _CLI_OPTIONS}
             demo_args = argparse.Namespace(
                 **vars(args),
+                **{**defaults, "radius": query.get("radius", 0.0)},
                 start=query.get("start"), goal=query.get("goal"), via=query.get("via"),
-                radius=query.get("radius", 0.0), mode="zone", alpha=None, tau=None,
-                outside_penalty=DEFAULT_OUTSIDE_PENALTY, clearance_weight=DEFAULT_CLEARANCE_WEIGHT,
-                bottleneck_fraction=DEFAULT_BOTTLENECK_FRACTION, suboptimality=0.0, clearance_cap=DEFAULT_CLEARANCE_CAP, no_smooth=False,
             )
             print(_summary(_plan(_planner(str(path), demo_args), demo_args), path.name))
     except RfvolError as exc:

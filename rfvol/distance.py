@@ -225,7 +225,7 @@ class MeshDistance:
     ----------
     vertices : (v, 3) array_like
     faces : (f, 3) array_like of int
-        Triangles of non-zero area (see :func:`rfvol.scene.clean_mesh`).
+        Triangles of non-zero area (see :func:`rfvol.mesh_io.clean_mesh`).
     watertight : bool
         Signed (negative inside) when True, unsigned otherwise.
     backend : {'auto', 'open3d', 'reference'}

@@ -115,21 +115,9 @@ class SceneFields:
         Distance implementation (see :mod:`rfvol.distance`).
     progress : callable, optional
         Called with (fraction, label) while the distance fields are computed.
-    previous : SceneFields, optional
-        Fields of an earlier version of the scene on the same grid: an obstacle
-        with the same id and geometry keeps its acceleration structure (its
-        distances are re-queried in its own frame when it moved) and, when it
-        did not move, its distance array; weights never touch distances.
-    band : float, optional
-        ``>= 1``. With ``previous``: query a moved obstacle exactly only where it can
-        matter, the voxels whose distance to its bounding box is below
-        ``band × (c + h)`` with ``c`` the clearance of everything else; elsewhere
-        its old field, carried along by the motion (trilinear), stands in. Where a
-        move or removal raises the clearance, other carried fields are made exact
-        again. The clearance stays exact; ``F_alpha`` differs from a full build by
-        at most about ``(1 − α) / (2·band) · λ_max / λ_i`` of the clearance per
-        carried obstacle i (DESIGN §1.1), and the α = 1 field not at all while
-        ``λ_max / λ_i ≤ band``.
+
+    The fields of a later version of the scene are made from these by
+    :meth:`updated`, which reuses what did not change.
 
     Attributes
     ----------
@@ -145,9 +133,62 @@ class SceneFields:
         *,
         backend: Backend = "auto",
         progress: Progress | None = None,
-        previous: SceneFields | None = None,
-        band: float | None = None,
     ) -> None:
+        self._build(grid, obstacles, backend=backend, progress=progress, previous=None, band=None)
+
+    def updated(
+        self,
+        grid: Grid,
+        obstacles: tuple[Obstacle, ...] | list[Obstacle],
+        *,
+        backend: Backend = "auto",
+        progress: Progress | None = None,
+        band: float | None = None,
+    ) -> SceneFields:
+        """The fields of a later version of the scene, reusing these where nothing changed.
+
+        On the same grid and backend, an obstacle with the same id and geometry keeps
+        its acceleration structure (its distances are re-queried in its own frame when
+        it moved) and, when it did not move, its distance array; weights never touch
+        distances. On another grid everything is computed anew. The result equals a
+        fresh build (with ``band``, within the bound below).
+
+        Parameters
+        ----------
+        grid : Grid
+        obstacles : sequence of Obstacle
+        backend : {'auto', 'open3d', 'reference'}
+        progress : callable, optional
+        band : float, optional
+            ``>= 1``: query a moved obstacle exactly only where it can matter, the
+            voxels whose distance to its bounding box is below ``band × (c + h)`` with
+            ``c`` the clearance of everything else; elsewhere its old field, carried
+            along by the motion (trilinear), stands in. Where a move or removal raises
+            the clearance, other carried fields are made exact again. The clearance
+            stays exact; ``F_alpha`` differs from a full build by at most about
+            ``(1 − α) / (2·band) · λ_max / λ_i`` of the clearance per carried obstacle
+            i (docs/design.md §1.1), and the α = 1 field not at all while
+            ``λ_max / λ_i ≤ band``.
+
+        Returns
+        -------
+        SceneFields
+        """
+        fields = SceneFields.__new__(SceneFields)
+        fields._build(grid, obstacles, backend=backend, progress=progress, previous=self, band=band)
+        return fields
+
+    def _build(
+        self,
+        grid: Grid,
+        obstacles: tuple[Obstacle, ...] | list[Obstacle],
+        *,
+        backend: Backend,
+        progress: Progress | None,
+        previous: SceneFields | None,
+        band: float | None,
+    ) -> None:
+        """Compute (or, from ``previous``, carry) every obstacle's field: the one body of a fresh build and an update."""
         if band is not None and (isinstance(band, bool) or not (isinstance(band, int | float) and math.isfinite(band) and band >= 1)):
             # below 1 a carried field could be the nearest and the clearance would no longer be exact
             raise InvalidParameterError(f"band must be a finite number >= 1, got {band!r}", parameter="band", value=band)
@@ -166,7 +207,6 @@ class SceneFields:
         self._clearance: NDArray[np.float32] | None = None
         self._distance_scale: float | None = None
         self._box_corners: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-        self._owner: NDArray[np.int16] | None = None
         total = max(1, len(self.obstacles))
         for n, obstacle in enumerate(self.obstacles.values()):
             def report(fraction: float, n: int = n, oid: str = obstacle.id) -> None:
@@ -363,14 +403,6 @@ class SceneFields:
         return self._clearance
 
     @property
-    def owner(self) -> NDArray[np.int16]:
-        """Index of the nearest obstacle at every voxel (−1: the boundary is nearest)."""
-        if self._owner is None:
-            stack = np.stack([self.boundary, *self.distances.values()])
-            self._owner = (np.argmin(stack, axis=0) - 1).astype(np.int16)
-        return self._owner
-
-    @property
     def distance_scale(self) -> float:
         """The length the backends' agreement (``TOL.backend_agreement``) is relative to.
 
@@ -463,12 +495,6 @@ class SceneFields:
             [boundary_weight, *[float(weights.get(oid, o.weight)) for oid, o in self.obstacles.items()]]
         )
 
-    def weighted_clearance(
-        self, weights: Mapping[str, float] | None = None, *, boundary_weight: float = 1.0
-    ) -> NDArray[np.float32]:
-        """``min(λ_B d_B, λ_1 d_1, …)`` on the grid: F at α = 1, the clearance the weights shape."""
-        return self.combined(alpha=1.0, weights=weights, boundary_weight=boundary_weight)
-
     def exact_weighted_clearance(
         self, points: ArrayLike, lam: NDArray[np.float64]
     ) -> NDArray[np.float64]:
@@ -478,13 +504,3 @@ class SceneFields:
     def obstacle_name(self, index: int) -> str | None:
         """Id for an index from :meth:`exact_clearance` (``None`` for the boundary)."""
         return None if index < 0 else self.ids[index]
-
-    def describe(self) -> dict[str, Any]:
-        """Plain summary for reports: grid and obstacles."""
-        return {
-            "shape": list(self.grid.shape),
-            "pitch": self.grid.pitch,
-            "voxels": self.grid.size,
-            "obstacles": {oid: len(o.faces) for oid, o in self.obstacles.items()},
-            "backend": next(iter(self.meshes.values())).backend if self.meshes else "none",
-        }

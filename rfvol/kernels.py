@@ -1,17 +1,18 @@
 """Compile every numba kernel now (or load it from numba's disk cache), not on first use.
 
 The service calls :func:`warm_up` at start-up and the Docker image
-:func:`compile_kernels` at build time, so no request waits for the compiler: the culled distance queries
-of a scene build (:mod:`rfvol.lattice`), the search and the bottleneck tree
-(:mod:`rfvol.search`), the grid's bounds of the clearance for segment checks (:mod:`rfvol.grid`) and the
-snapshot renderer (:mod:`rfvol.render`).
+:func:`compile_kernels` at build time, so no request waits for the compiler: the culled distance
+queries of a scene build (:mod:`rfvol.lattice`), the search (:mod:`rfvol.search`) and the
+bottleneck tree (:mod:`rfvol.bottleneck`) with the heap and neighbour steps they share
+(:mod:`rfvol.heap`, :mod:`rfvol.implicit_graph`), the grid's bounds of the clearance for segment
+checks (:mod:`rfvol.grid`) and the snapshot renderer (:mod:`rfvol.render`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from rfvol import grid, lattice, render, search
+from rfvol import bottleneck, grid, lattice, render, search
 from rfvol.distance import open3d_module
 from rfvol.scene import Obstacle, Scene
 
@@ -21,6 +22,7 @@ __all__ = ["compile_kernels", "warm_up"]
 def compile_kernels() -> None:
     """Run each kernel once on a tiny input."""
     search.compile_kernels()
+    bottleneck.compile_kernels()
     lattice.compile_kernel()
     grid.compile_kernel()
     triangle = Obstacle(id="t", vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]))

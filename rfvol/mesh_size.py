@@ -5,7 +5,7 @@ tens of seconds and gigabytes in trimesh. :func:`least_triangles` reads only
 what a format says of its size — STL's face count, PLY's ``element face``,
 OFF's counts, glTF's accessors, COLLADA's ``count`` attributes — or, for OBJ
 and ASCII STL, counts face records in fixed-size chunks. The answer is a lower
-bound on the triangles :func:`rfvol.scene.load_mesh` would give (a polygon of
+bound on the triangles :func:`rfvol.mesh_io.load_mesh` would give (a polygon of
 n corners is n − 2 triangles; a glTF mesh drawn by several nodes counts once),
 so a file it puts over a limit is over that limit.
 """
@@ -37,7 +37,7 @@ def least_triangles(stream: IO[bytes], file_type: str) -> int:
     stream : binary file object
         Positioned anywhere; read from its start and left at its start.
     file_type : str
-        One of :data:`rfvol.scene.MESH_FORMATS`.
+        One of :data:`rfvol.mesh_io.MESH_FORMATS`.
 
     Returns
     -------

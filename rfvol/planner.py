@@ -13,7 +13,7 @@ query-independent part). ``Planner.plan(start, goal, ...)`` then:
    ``m = F₁ − r`` is the voxel's margin in the weighted clearance
    ``F₁ = min(λ_B d_B, λ_i d_i)`` (the exact clearance when every λ = 1) and
    ``m*`` the leg's bottleneck margin (the widest margin any path can keep) —
-   the clearance term keeps the path off the rims of medial sheets (DESIGN §3)
+   the clearance term keeps the path off the rims of medial sheets (docs/design.md §3)
    and, through λ, towards attracting and away from repelling obstacles;
 5. shortcuts the voxel path only along segments certified free for the ball
    (exact distances, covering balls) that also keep the weighted clearance
@@ -35,204 +35,93 @@ import math
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import partial
-from typing import Any, Literal, cast
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rfvol.bottleneck import BottleneckTree, bottleneck_tree
+from rfvol.certify import Certifier
 from rfvol.distance import Backend
 from rfvol.errors import InvalidParameterError, NoPathError, PointBlockedError
 from rfvol.field import Progress, SceneFields
 from rfvol.graph import same_component
 from rfvol.grid import DEFAULT_MAX_VOXELS, Grid, index_box
+from rfvol.options import MODES, Mode, PlanOptions, Weights, weights_key
+from rfvol.results import Leg, PlanResult
 from rfvol.rfunctions import check_alpha
 from rfvol.roadmap import Roadmap, build_roadmap
 from rfvol.scene import Scene, check_tau
-from rfvol.search import BottleneckTree, bottleneck_tree, least_cost_path
-from rfvol.segments import polyline_length, sample_polyline, segments_are_free
+from rfvol.search import SearchWorkspaces, least_cost_path
+from rfvol.segments import polyline_length, sample_polyline
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
-from rfvol.tighten import farthest_jumps, tighten
-from rfvol.tolerance import TOL
+from rfvol.smoothing import PathSimplifier, join_legs
 from rfvol.zones import medial_zone, medial_zone_in
 
-__all__ = [
-    "Planner",
-    "PlanResult",
-    "Leg",
-    "Mode",
-    "MODES",
-    "DEFAULT_OUTSIDE_PENALTY",
-    "DEFAULT_CLEARANCE_WEIGHT",
-    "DEFAULT_BOTTLENECK_FRACTION",
-    "DEFAULT_CLEARANCE_CAP",
-]
-
-Mode = Literal["zone", "skeleton", "shortest"]
-MODES: tuple[str, ...] = ("zone", "skeleton", "shortest")
-
-DEFAULT_OUTSIDE_PENALTY = 30.0
-"""Cost factor of a voxel outside the medial zone (DESIGN §3 prototype)."""
-
-DEFAULT_CLEARANCE_WEIGHT = 1.0
-"""Weight ``w`` of the clearance term ``(m*/m)²`` (DESIGN §3: ``1 + (r*/d)²``)."""
-
-DEFAULT_BOTTLENECK_FRACTION = 0.8
-"""Share of a leg's bottleneck clearance the search keeps by default: a path never gives up more than a fifth of the widest clearance possible."""
-
-DEFAULT_CLEARANCE_CAP = 1.25
-"""The shortcuts keep a zone path's clearance up to this many times its leg's bottleneck, not more.
-
-Clearance beyond the bottleneck raises no path's minimum, only its length. On OMPL.app's scenes at
-64 and 128 voxels, 1.25 in the shortcuts alone shortened the default paths by 0.3–4% (Abstract
-1.22–1.24 → 1.19–1.20 of OMPL's ball length; with the pulling of :data:`_ZONE_SWEEPS`, 1.16) and
-lowered no path's minimum clearance; 1 lowered it by up to 9% (a plateau at the cap is certified
-only less ``h/8``), and 1.1 by up to 3%."""
+__all__ = ["Planner", "PlannerCaches", "PlanResult", "Leg", "PlanOptions", "Mode", "MODES"]
 
 _ATTACH_WINDOW = (1, 2, 4, 8)
 """Half-widths (voxels) of the windows searched, in turn, to attach a site to the region."""
 
 _CACHE_SIZE = 4
 
-_TIGHTEN_PIECE = 4.0
-"""Longest piece (voxels) of a ``shortest`` path before it is pulled taut. On OMPL's scenes, pieces of
-8 voxels left the paths 0.3–1% longer than 4, and 2 gained under 0.3% more for up to twice the time."""
+K = TypeVar("K", bound=Hashable)
+V = TypeVar("V")
 
-_EXACT_BAND = 0.25
-"""Segment checks query exact distances where the grid's lower bound of the clearance is less than this many
-voxels above the ball's radius. Nearer the radius the grid's balls are small and their bisection costs more than
-the queries; above it they cover the segment cheaply. On OMPL.app's scenes at 128 voxels a quarter voxel smoothed
-the default paths 4–10% faster than a whole one, and 0 slower again; the paths came out the same."""
-
-_ZONE_SWEEPS = 2
-"""Sweeps of one round (:func:`rfvol.tighten.tighten`) that pull zone and skeleton paths taut where they run
-wider than the clearance cap. On OMPL.app's scenes at 128 voxels they shortened the default paths by up to 4%
-(Abstract 1.19 → 1.16 of OMPL's ball length, cubicles 1.08 → 1.04; Twistycooler's runs are narrower than its
-cap) for 10–50 ms, and lowered no path's minimum clearance; four sweeps gained under 0.3% more for up to
-twice the time."""
-
-_WeightsKey = tuple[tuple[str, float], ...]
+FieldKey = tuple[float, Weights]
+"""``(α, weights)`` of an ``F_alpha``."""
+ZoneKey = tuple[float, float, Weights]
+"""``(α, τ, weights)`` of a zone."""
+CostKey = tuple[float, str, float, float, Weights, float, bool]
+"""``(radius, mode, α, τ, weights, outside_penalty, clearance term on)`` of the search's cost parts."""
+SumKey = tuple[CostKey, float, float]
+"""A cost key with the clearance weight and the leg's bottleneck margin: one leg's cost factor."""
+TreeKey = tuple[float, Weights]
+"""``(radius, weights)`` of a bottleneck tree."""
 
 
-@dataclass(frozen=True, eq=False)
-class Leg:
-    """One leg of a plan, between consecutive sites.
+class Lru(Generic[K, V]):
+    """A small thread-safe least-recently-used cache.
 
-    Attributes
+    Parameters
     ----------
-    start, end : (3,) float64 ndarray
-        The leg's sites.
-    first, last : int
-        Indices of the leg's ends in :attr:`PlanResult.path`.
-    length : float
-    bottleneck : float
-        Widest weighted clearance any voxel path along this leg can keep (its bottleneck, on the grid).
-        Without the clearance term (``shortest`` mode, ``clearance_weight=0``) the search does not
-        look for it: then it is the voxel path's own narrowest weighted clearance.
+    size : int
+        Entries kept.
     """
-
-    start: NDArray[np.float64]
-    end: NDArray[np.float64]
-    first: int
-    last: int
-    length: float
-    bottleneck: float
-
-
-@dataclass(frozen=True, eq=False)
-class PlanResult:
-    """The answer to a path query (immutable).
-
-    Attributes
-    ----------
-    path : (k, 3) float64 ndarray
-        Smoothed path from start to goal through the via sites.
-    voxel_path : (m, 3) float64 ndarray
-        The raw search path: the sites and the voxel centres between them.
-    length : float
-        Length of ``path``.
-    min_clearance : float
-        Minimum exact clearance along ``path``, sampled at ≤ h/4 on every segment.
-    zone_fraction : float
-        Fraction of those samples inside the medial zone.
-    legs : tuple of Leg
-    timings : mapping of str to float
-        Seconds per stage.
-    mode, alpha, tau, radius : the settings used.
-    pitch : float
-    shape : tuple of int
-    """
-
-    path: NDArray[np.float64]
-    voxel_path: NDArray[np.float64]
-    length: float
-    min_clearance: float
-    zone_fraction: float
-    legs: tuple[Leg, ...]
-    timings: Mapping[str, float]
-    mode: str
-    alpha: float
-    tau: float
-    radius: float
-    pitch: float
-    shape: tuple[int, int, int]
-    settings: Mapping[str, Any] = field(default_factory=dict)
-
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (lists and floats only)."""
-        return {
-            "path": self.path.tolist(),
-            "voxel_path": self.voxel_path.tolist(),
-            "length": self.length,
-            "min_clearance": self.min_clearance,
-            "zone_fraction": self.zone_fraction,
-            "legs": [
-                {
-                    "start": leg.start.tolist(),
-                    "end": leg.end.tolist(),
-                    "first": leg.first,
-                    "last": leg.last,
-                    "length": leg.length,
-                    "bottleneck": leg.bottleneck,
-                }
-                for leg in self.legs
-            ],
-            "timings": dict(self.timings),
-            "mode": self.mode,
-            "alpha": self.alpha,
-            "tau": self.tau,
-            "radius": self.radius,
-            "pitch": self.pitch,
-            "shape": list(self.shape),
-            "settings": dict(self.settings),
-        }
-
-
-class _Lru:
-    """A small thread-safe least-recently-used cache."""
 
     def __init__(self, size: int) -> None:
         self.size = size
-        self.items: OrderedDict[Hashable, Any] = OrderedDict()
-        self.lock = threading.Lock()
+        self._items: OrderedDict[K, V] = OrderedDict()
+        self._lock = threading.Lock()
 
-    def get(self, key: Hashable, make: Any) -> Any:
-        with self.lock:
-            if key in self.items:
-                self.items.move_to_end(key)
-                return self.items[key]
+    def get(self, key: K, make: Callable[[], V]) -> V:
+        """The value under ``key``, made by ``make()`` and kept if absent."""
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
         value = make()
-        with self.lock:
-            self.items[key] = value
-            while len(self.items) > self.size:
-                self.items.popitem(last=False)
+        self.put(key, value)
         return value
+
+    def put(self, key: K, value: V) -> None:
+        """Keep ``value`` under ``key`` (the oldest entries beyond ``size`` go)."""
+        with self._lock:
+            self._items[key] = value
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+
+    def items(self) -> list[tuple[K, V]]:
+        """A snapshot of the entries, oldest first."""
+        with self._lock:
+            return list(self._items.items())
 
 
 @dataclass(frozen=True, eq=False)
-class _SearchCosts:
+class SearchCosts:
     """Per-voxel cost factors of the search, in two parts: ``c = base + w·m*² · clearance_part``.
 
     ``floors`` are the parts' minima over the region, so ``floors[0] + w·m*²·floors[1]``
@@ -254,8 +143,94 @@ class _SearchCosts:
         return cost, min(self.floors[0] + scale * self.floors[1], float(cost.min()))
 
 
+@dataclass(eq=False)
+class PlannerCaches:
+    """What a planner keeps between plans, by typed key (every entry depends only on its key and the fields).
+
+    Attributes
+    ----------
+    fields : Lru of FieldKey to (grid) float32 ndarray
+        ``F_alpha``.
+    zones : Lru of ZoneKey to (grid) bool ndarray
+    costs : Lru of CostKey to SearchCosts
+    sums : Lru of SumKey to (cost factor, its floor)
+        The last leg's cost factor: a new 8 MB array at 2M voxels for every plan cost more
+        than making it, as the search reads it at random and fresh pages made its time vary
+        by a third from plan to plan.
+    trees : Lru of TreeKey to BottleneckTree
+    changed_box : tuple of 3 slice, optional
+        The index box recomputed when an earlier version's caches were carried over (None: nothing was).
+    """
+
+    fields: Lru[FieldKey, NDArray[np.float32]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
+    zones: Lru[ZoneKey, NDArray[np.bool_]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
+    costs: Lru[CostKey, SearchCosts] = field(default_factory=lambda: Lru(2))
+    sums: Lru[SumKey, tuple[NDArray[np.float32], float]] = field(default_factory=lambda: Lru(1))
+    trees: Lru[TreeKey, BottleneckTree] = field(default_factory=lambda: Lru(2))
+    changed_box: tuple[slice, ...] | None = None
+
+    def carried(self, old: SceneFields, new: SceneFields, *, boundary_weight: tuple[float, float], pitch: float) -> PlannerCaches:
+        """These caches (of fields ``old``) for fields ``new`` of the next version on the same grid, recomputed only where they can differ.
+
+        ``F_alpha`` folds the same terms in the same order at every voxel, so where
+        no obstacle's distance changed it is the previous value bit for bit; the
+        zone's stencil reaches one voxel further. With the same obstacles and
+        weights, both are recomputed over the index box of the voxels whose
+        distances changed (for a move with a band, the box the obstacle's old and
+        new places reach; for the zone, that box grown by one voxel) and copied
+        elsewhere: identical to computing them anew.
+        Adding or removing an obstacle, or a new weight, changes ``F_alpha``
+        everywhere (a little), so nothing is carried then.
+
+        Parameters
+        ----------
+        old, new : SceneFields
+        boundary_weight : (float, float)
+            λ of the bounds in the old and the new version.
+        pitch : float
+            The grid's voxel size.
+        """
+        caches = PlannerCaches()
+        if old.ids != new.ids or boundary_weight[0] != boundary_weight[1]:
+            return caches
+        if any(old.obstacles[oid].weight != new.obstacles[oid].weight for oid in new.ids):
+            return caches
+        changed = np.zeros(new.grid.shape, dtype=bool)
+        for oid in new.ids:
+            before, after = old.distances[oid], new.distances[oid]
+            if before is not after:  # unchanged obstacles share their array
+                changed |= before != after
+        box = index_box(changed, margin=0)
+        # a zone voxel reads F at its six neighbours: one voxel more of the zone can change
+        zone_box = index_box(changed, margin=1)
+        caches.changed_box = box
+        carried: dict[FieldKey, NDArray[np.float32]] = {}
+        for key, value in self.fields.items():
+            alpha, weights = key
+            if box is not None:
+                value = value.copy()
+                value[box] = new.combined(alpha=alpha, weights=dict(weights), boundary_weight=boundary_weight[1], box=box)
+            carried[key] = value
+        for key, value in carried.items():
+            caches.fields.put(key, value)
+        for zkey, mask in self.zones.items():
+            alpha, tau, weights = zkey
+            if (alpha, weights) not in carried:
+                continue
+            if zone_box is not None:
+                mask = mask.copy()
+                mask[zone_box] = medial_zone_in(carried[(alpha, weights)], zone_box, pitch=pitch, tau=tau)
+            caches.zones.put(zkey, mask)
+        return caches
+
+
 class Planner:
-    """A scene prepared for planning: grid and cached per-obstacle fields.
+    """A scene prepared for planning: grid, per-obstacle fields and the caches of its plans.
+
+    ``Planner`` composes the steps, each of its own module: the fields
+    (:class:`~rfvol.field.SceneFields`), the zone (:mod:`rfvol.zones`), the search
+    (:mod:`rfvol.search`, :mod:`rfvol.bottleneck`), certification
+    (:class:`~rfvol.certify.Certifier`) and smoothing (:class:`~rfvol.smoothing.PathSimplifier`).
 
     Parameters
     ----------
@@ -267,16 +242,27 @@ class Planner:
     progress : callable, optional
         ``progress(fraction, label)`` while the distance fields are computed.
     previous : Planner, optional
-        A planner of an earlier version of the scene (same bounds and grid):
+        A planner of an earlier version of the scene: on the same grid,
         unchanged obstacles keep their distance fields, moved ones keep their
-        acceleration structure and are re-queried in their own frame, and a
-        change of weight recomputes no distance (see :attr:`SceneFields.provenance`).
+        acceleration structure and are re-queried in their own frame, a change
+        of weight recomputes no distance (see :meth:`SceneFields.updated`), and
+        the cached fields and zones are carried over (:meth:`PlannerCaches.carried`).
         The result equals a planner built from scratch.
     band : float, optional
         With ``previous``: query moved obstacles exactly only near where they
         matter (see :class:`SceneFields`); the clearance stays exact and
         ``F_alpha`` is within about ``(1 − α) / (2·band) · λ_max / λ_i`` of the
         clearance per carried obstacle i.
+
+    Attributes
+    ----------
+    fields : SceneFields
+        The per-obstacle distance fields.
+    certifier : Certifier
+    simplifier : PathSimplifier
+    caches : PlannerCaches
+    workspaces : SearchWorkspaces
+        The search's per-voxel arrays, kept between plans.
     """
 
     def __init__(
@@ -292,93 +278,35 @@ class Planner:
         started = time.perf_counter()
         self.scene = scene
         self.grid: Grid = scene.grid(max_voxels=max_voxels)
-        self.fields: SceneFields = SceneFields(
-            self.grid,
-            scene.obstacles,
-            backend=backend,
-            progress=progress,
-            previous=previous.fields if previous is not None else None,
-            band=band,
-        )
+        self.fields: SceneFields
+        if previous is not None:
+            self.fields = previous.fields.updated(self.grid, scene.obstacles, backend=backend, progress=progress, band=band)
+        else:
+            self.fields = SceneFields(self.grid, scene.obstacles, backend=backend, progress=progress)
         self.build_seconds = time.perf_counter() - started
-        self._fields = _Lru(_CACHE_SIZE)
-        self._zones = _Lru(_CACHE_SIZE)
-        self._costs = _Lru(2)
-        # the last leg's cost factor: a new 8 MB array at 2M voxels for every plan cost more than making it,
-        # as the search reads it at random and fresh pages made its time vary by a third from plan to plan
-        self._sums = _Lru(1)
-        self._trees = _Lru(2)
-        # the index box recomputed when the previous version's caches were carried over (None: nothing was)
-        self.changed_box: tuple[slice, ...] | None = None
+        self.certifier = Certifier(self.fields, self.grid)
+        self.simplifier = PathSimplifier(self.certifier)
+        self.workspaces = SearchWorkspaces()
+        self.caches = PlannerCaches()
         if previous is not None and previous.grid.same_as(self.grid):
-            self._inherit(previous)
+            self.caches = previous.caches.carried(
+                previous.fields, self.fields, boundary_weight=(previous.scene.boundary_weight, scene.boundary_weight), pitch=self.grid.pitch
+            )
 
-    # ----------------------------------------------------------------- caches
-    def _inherit(self, previous: Planner) -> None:
-        """Carry the previous version's cached fields and zones over, recomputed only where they can differ.
-
-        ``F_alpha`` folds the same terms in the same order at every voxel, so where
-        no obstacle's distance changed it is the previous value bit for bit; the
-        zone's stencil reaches one voxel further. With the same obstacles and
-        weights, both are recomputed over the index box of the voxels whose
-        distances changed (for a move with a band, the box the obstacle's old and
-        new places reach; for the zone, that box grown by one voxel) and copied
-        elsewhere: identical to computing them anew.
-        Adding or removing an obstacle, or a new weight, changes ``F_alpha``
-        everywhere (a little), so nothing is carried then.
-        """
-        old, new = previous.fields, self.fields
-        if old.ids != new.ids or previous.scene.boundary_weight != self.scene.boundary_weight:
-            return
-        if any(old.obstacles[oid].weight != new.obstacles[oid].weight for oid in new.ids):
-            return
-        changed = np.zeros(self.grid.shape, dtype=bool)
-        for oid in new.ids:
-            before, after = old.distances[oid], new.distances[oid]
-            if before is not after:  # unchanged obstacles share their array
-                changed |= before != after
-        box = index_box(changed, margin=0)
-        # a zone voxel reads F at its six neighbours: one voxel more of the zone can change
-        zone_box = index_box(changed, margin=1)
-        self.changed_box = box
-        with previous._fields.lock:
-            fields = dict(previous._fields.items)
-        with previous._zones.lock:
-            zones = dict(previous._zones.items)
-        carried: dict[Any, NDArray[np.float32]] = {}
-        for key, value in fields.items():
-            alpha, weights = cast(tuple[float, _WeightsKey], key)  # the keys of field()
-            if box is not None:
-                value = value.copy()
-                value[box] = new.combined(alpha=alpha, weights=dict(weights), boundary_weight=self.scene.boundary_weight, box=box)
-            carried[key] = value
-        for key, value in carried.items():
-            self._fields.items[key] = value
-        for key, mask in zones.items():
-            alpha, tau, weights = cast(tuple[float, float, _WeightsKey], key)  # the keys of zone()
-            if (alpha, weights) not in carried:
-                continue
-            if zone_box is not None:
-                mask = mask.copy()
-                mask[zone_box] = medial_zone_in(carried[(alpha, weights)], zone_box, pitch=self.grid.pitch, tau=tau)
-            self._zones.items[key] = mask
-
-    def _weights_key(self, weights: Mapping[str, float] | None) -> _WeightsKey:
-        return tuple(sorted((str(k), float(v)) for k, v in (weights or {}).items()))
-
-    def field(self, *, alpha: float, weights: Mapping[str, float] | None = None) -> NDArray[np.float32]:
+    # ----------------------------------------------------------------- fields
+    def combined_field(self, *, alpha: float, weights: Mapping[str, float] | Weights | None = None) -> NDArray[np.float32]:
         """``F_alpha`` for these settings (cached)."""
-        key = (alpha, self._weights_key(weights))
-        return self._fields.get(
-            key,
-            lambda: self.fields.combined(alpha=alpha, weights=weights, boundary_weight=self.scene.boundary_weight),
+        key = weights_key(weights)
+        return self.caches.fields.get(
+            (alpha, key),
+            lambda: self.fields.combined(alpha=alpha, weights=dict(key), boundary_weight=self.scene.boundary_weight),
         )
 
-    def zone(self, *, alpha: float, tau: float, weights: Mapping[str, float] | None = None) -> NDArray[np.bool_]:
+    def zone(self, *, alpha: float, tau: float, weights: Mapping[str, float] | Weights | None = None) -> NDArray[np.bool_]:
         """Medial-zone mask for these settings (cached)."""
-        key = (alpha, tau, self._weights_key(weights))
-        return self._zones.get(
-            key, lambda: medial_zone(self.field(alpha=alpha, weights=weights), pitch=self.grid.pitch, tau=tau)
+        key = weights_key(weights)
+        return self.caches.zones.get(
+            (alpha, tau, key), lambda: medial_zone(self.combined_field(alpha=alpha, weights=key), pitch=self.grid.pitch, tau=tau)
         )
 
     def region(self, radius: float) -> NDArray[np.bool_]:
@@ -426,7 +354,7 @@ class Planner:
         layer = self.grid.shape[check_axis(axis)] // 2 if index is None else index
         volume: NDArray[Any]
         if quantity == "field":
-            volume = self.field(alpha=alpha)
+            volume = self.combined_field(alpha=alpha)
         elif quantity == "clearance":
             volume = self.fields.clearance
         else:
@@ -440,55 +368,20 @@ class Planner:
         goal: ArrayLike,
         *,
         via: Sequence[ArrayLike] = (),
-        radius: float = 0.0,
-        mode: str = "zone",
-        alpha: float | None = None,
-        tau: float | None = None,
-        weights: Mapping[str, float] | None = None,
-        outside_penalty: float = DEFAULT_OUTSIDE_PENALTY,
-        clearance_weight: float = DEFAULT_CLEARANCE_WEIGHT,
-        bottleneck_fraction: float = DEFAULT_BOTTLENECK_FRACTION,
-        suboptimality: float = 0.0,
-        clearance_cap: float = DEFAULT_CLEARANCE_CAP,
-        smooth: bool = True,
+        options: PlanOptions | None = None,
+        **keywords: Any,
     ) -> PlanResult:
-        """Plan a collision-free path for a ball of ``radius`` from ``start`` to ``goal``.
+        """Plan a collision-free path for a ball from ``start`` to ``goal`` through the ``via`` sites.
 
         Parameters
         ----------
         start, goal : (3,) array_like
         via : sequence of (3,) array_like
             Sites to visit, in order.
-        radius : float
-            Ball radius ``r >= 0`` (0: a point robot).
-        mode : {'zone', 'skeleton', 'shortest'}
-        alpha : float, optional
-            R-function parameter (zone mode; default the scene's). Skeleton mode uses 1.
-        tau : float, optional
-            Zone threshold (default the scene's).
-        weights : mapping of obstacle id to λ, optional
-            Per-obstacle weight overrides.
-        outside_penalty : float
-            Cost factor outside the zone (``>= 1``).
-        clearance_weight : float
-            Weight of the clearance term (``>= 0``; 0 turns it off).
-        bottleneck_fraction : float
-            With the clearance term, search only the voxels whose weighted clearance
-            keeps this fraction of the leg's bottleneck (the widest clearance a voxel
-            path between its ends can keep; ``0 <= f <= 1``; 0: all of the clearance
-            region). The ends are joined at ``f = 1`` already, so the search always
-            succeeds inside; the shortcuts may give up ``h/8`` of it.
-        suboptimality : float
-            ``>= 0``: each leg's voxel path may cost up to ``1 + suboptimality``
-            times the least cost (weighted A*), for a search of far fewer voxels.
-        clearance_cap : float
-            ``>= 1`` (zone and skeleton modes): the shortcuts keep the weighted clearance
-            the voxel path had, up to ``clearance_cap`` times the leg's bottleneck. Where
-            the path runs wider than that, it is pulled taut down to the cap. (Without the
-            clearance term the bottleneck is the voxel path's narrowest clearance.)
-        smooth : bool
-            Shortcut the voxel path and pull it taut (in zone and skeleton modes, only
-            where it runs wider than the clearance cap).
+        options : PlanOptions, optional
+            Every other setting (radius, mode, α, τ, weights, ...); see :class:`PlanOptions`.
+        **keywords
+            Instead of ``options``: its fields by name (``radius=0.2, mode="shortest"``).
 
         Returns
         -------
@@ -508,50 +401,37 @@ class Planner:
             clock = now
 
         begun = clock
-        if mode not in MODES:
-            raise InvalidParameterError(f"mode must be one of {list(MODES)}, got {mode!r}", parameter="mode", value=mode)
-        radius = _check_nonnegative(radius, "radius")
-        outside_penalty = _check_nonnegative(outside_penalty, "outside_penalty")
-        if outside_penalty < 1:
+        if options is not None and keywords:
             raise InvalidParameterError(
-                f"outside_penalty must be >= 1, got {outside_penalty!r}", parameter="outside_penalty", value=outside_penalty
+                f"give options or keywords, not both (got {sorted(keywords)})", parameter="options", value=sorted(keywords)
             )
-        clearance_weight = _check_nonnegative(clearance_weight, "clearance_weight")
-        bottleneck_fraction = _check_nonnegative(bottleneck_fraction, "bottleneck_fraction")
-        suboptimality = _check_nonnegative(suboptimality, "suboptimality")
-        clearance_cap = _check_nonnegative(clearance_cap, "clearance_cap", low=1.0)
-        if bottleneck_fraction > 1:
-            raise InvalidParameterError(
-                f"bottleneck_fraction must be <= 1, got {bottleneck_fraction!r}", parameter="bottleneck_fraction", value=bottleneck_fraction
-            )
-        alpha = 1.0 if mode == "skeleton" else check_alpha(self.scene.alpha if alpha is None else alpha)
-        tau = check_tau(self.scene.tau if tau is None else tau)
-        if weights is not None and not isinstance(weights, Mapping):
-            raise InvalidParameterError(f"weights must map obstacle ids to λ, got {weights!r}", parameter="weights", value=weights)
+        opts = options if options is not None else PlanOptions(**keywords)
+        mode, radius, weights = opts.mode, opts.radius, opts.weights
+        alpha = 1.0 if mode == "skeleton" else check_alpha(self.scene.alpha if opts.alpha is None else opts.alpha)
+        tau = check_tau(self.scene.tau if opts.tau is None else opts.tau)
         if not isinstance(via, Sequence) or isinstance(via, str):
             raise InvalidParameterError(f"via must be a list of points, got {via!r}", parameter="via", value=via)
         names = ["start", *[f"via[{k}]" for k in range(len(via))], "goal"]
         sites = [self.grid.require_inside(p, parameter=n) for p, n in zip([start, *via, goal], names, strict=True)]
-        site_clearance = self._check_sites(sites, names, radius)
+        site_clearance = self.certifier.check_sites(sites, names, radius)
         lap("validate")
 
         zone = None if mode == "shortest" else self.zone(alpha=alpha, tau=tau, weights=weights)
         lap("zone")
         region = self.region(radius)
-        use_clearance = mode != "shortest" and clearance_weight > 0
+        use_clearance = mode != "shortest" and opts.clearance_weight > 0
         weighted = self._weighted(weights)
-        key = (radius, mode, alpha, tau, self._weights_key(weights), outside_penalty, use_clearance)
-        costs = self._costs.get(
-            key, lambda: self._search_costs(region, zone, weighted if use_clearance else None, radius, outside_penalty)
+        key: CostKey = (radius, mode, alpha, tau, weights, opts.outside_penalty, use_clearance)
+        costs = self.caches.costs.get(
+            key, lambda: self._search_costs(region, zone, weighted if use_clearance else None, radius, opts.outside_penalty)
         )
         lap("costs")
 
         attach = [self._attach(site, name, clr, radius, region) for site, name, clr in zip(sites, names, site_clearance, strict=True)]
         lap("attach")
 
-        lam = self.fields.weights_of(weights, self.scene.boundary_weight)
-        clearance_fn = self._clearance_fn()
-        keep_fn = self._keep_fn(lam)
+        lam = self.fields.weights_of(dict(weights), self.scene.boundary_weight)
+        keep_level = self.certifier.kept_level(lam)
         raw_legs: list[NDArray[np.float64]] = []
         raw_clearance: list[NDArray[np.float64]] = []
         bottlenecks: list[float] = []
@@ -562,47 +442,51 @@ class Planner:
                 bottleneck = max(self._bottlenecks(radius, weights, weighted, region)(a_ijk, b_ijk), radius)
                 margin = bottleneck - radius
             lap("bottleneck")
-            cost, floor = self._sums.get((key, clearance_weight, margin), partial(costs.with_reference, clearance_weight, margin))
+            cost, floor = self.caches.sums.get(
+                (key, opts.clearance_weight, margin), partial(costs.with_reference, opts.clearance_weight, margin)
+            )
+            search = partial(
+                least_cost_path,
+                cost=cost,
+                source=a_ijk,
+                target=b_ijk,
+                pitch=self.grid.pitch,
+                cost_floor=floor,
+                suboptimality=opts.suboptimality,
+                workspaces=self.workspaces,
+            )
             found = None
-            if margin > 0 and bottleneck_fraction > 0:
+            if margin > 0 and opts.bottleneck_fraction > 0:
                 # the voxels that keep the fraction of the bottleneck still join the ends
-                wide = region & (weighted >= np.float32(bottleneck_fraction * bottleneck))
+                wide = region & (weighted >= np.float32(opts.bottleneck_fraction * bottleneck))
                 wide[a_ijk] = wide[b_ijk] = True
-                found = least_cost_path(wide, cost, a_ijk, b_ijk, pitch=self.grid.pitch, cost_floor=floor, suboptimality=suboptimality)
+                found = search(wide)
             if found is None:
-                found = least_cost_path(region, cost, a_ijk, b_ijk, pitch=self.grid.pitch, cost_floor=floor, suboptimality=suboptimality)
+                found = search(region)
             lap("search")
             if found is None:
                 raise self._no_path(leg, names, region, a_ijk, b_ijk, radius)
             centres = self.grid.centres(found.ijk)
             voxel_clear = weighted[tuple(found.ijk.T)].astype(np.float64)
             raw_legs.append(np.vstack([sites[leg], centres, sites[leg + 1]]))
-            site_keep = keep_fn(np.array([sites[leg], sites[leg + 1]])) * lam.max()
+            site_keep = keep_level(np.array([sites[leg], sites[leg + 1]])) * lam.max()
             raw_clearance.append(np.concatenate([[site_keep[0]], voxel_clear, [site_keep[1]]]))
             if not use_clearance:
                 bottleneck = float(voxel_clear.min()) if len(voxel_clear) else radius
             bottlenecks.append(float(bottleneck))
 
         smoothed = raw_legs
-        if smooth and mode != "shortest":
-            keeps = self._keeps_fn(radius, keep_fn, float(lam.max()), bool(np.all(lam == 1)))
-            slack = self.grid.pitch / 8
-            smoothed = [
-                self._pull_wide(self._shortcut(p, np.minimum(c, clearance_cap * b), keeps), clearance_cap * b - slack, keeps)
-                for p, c, b in zip(raw_legs, raw_clearance, bottlenecks, strict=True)
-            ]
-        elif smooth:
-
-            def free(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:
-                return self._segments_are_free(p, q, np.full(len(p), radius))
-
-            smoothed = [tighten(p, free, piece=_TIGHTEN_PIECE * self.grid.pitch) for p in raw_legs]  # it shortcuts first
+        if opts.smooth and mode != "shortest":
+            keeps = self.certifier.keeps(radius, lam)
+            smoothed = self.simplifier.zone_legs(raw_legs, raw_clearance, bottlenecks, clearance_cap=opts.clearance_cap, keeps=keeps)
+        elif opts.smooth:
+            smoothed = self.simplifier.shortest_legs(raw_legs, radius)
         lap("smooth")
 
-        path, legs = _join_legs(smoothed, bottlenecks)
-        voxel_path = _join_legs(raw_legs, bottlenecks)[0]
+        path, legs = join_legs(smoothed, bottlenecks)
+        voxel_path = join_legs(raw_legs, bottlenecks)[0]
         samples = sample_polyline(path, self.grid.pitch / 4)
-        min_clearance = float(clearance_fn(samples).min())
+        min_clearance = float(self.certifier.clearance(samples).min())
         report_zone = zone if zone is not None else self.zone(alpha=self.scene.alpha, tau=tau, weights=weights)
         in_zone = report_zone[tuple(self.grid.index_of(samples).T)]
         lap("report")
@@ -621,116 +505,17 @@ class Planner:
             radius=radius,
             pitch=self.grid.pitch,
             shape=self.grid.shape,
-            settings={
-                "outside_penalty": outside_penalty,
-                "clearance_weight": clearance_weight,
-                "bottleneck_fraction": bottleneck_fraction,
-                "suboptimality": suboptimality,
-                "clearance_cap": clearance_cap,
-                "smooth": smooth,
-                "weights": dict(self._weights_key(weights)),
-            },
+            settings=opts.settings(),
         )
 
     # --------------------------------------------------------------- helpers
-    def _clearance_fn(self) -> Any:
-        return lambda pts: self.fields.exact_clearance(pts)[0]
-
-    @property
-    def _distance_error(self) -> float:
-        """How far an exact distance may be off: the backends' agreement, at the meshes' own scale (open3d is float32)."""
-        return TOL.backend_agreement * self.fields.distance_scale
-
-    def _grid_bounds_fn(self) -> Any:
-        """Lower and upper bounds of the clearance at points from the grid alone: no distance query.
-
-        The grid clearance is exact at voxel centres and the clearance is
-        1-Lipschitz, so ``d(c) − |p − c| ≤ d(p) ≤ d(c) + |p − c|`` for the nearest
-        centre ``c``, widened by a slack for float32 rounding and the backends' agreement.
-        """
-        slack = TOL.clearance * self.grid.scale + self._distance_error
-        clearance = self.fields.clearance
-
-        def bounds(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-            centre, away = self.grid.nearest_values(clearance, points)
-            away += slack
-            return centre - away, centre + away
-
-        return bounds
-
-    def _segment_is_free(self, p: NDArray[np.float64], q: NDArray[np.float64], radius: float) -> bool:
-        """One segment of :meth:`_segments_are_free`."""
-        return bool(self._segments_are_free(p[None], q[None], np.array([radius]))[0])
-
-    def _segments_are_free(self, p: NDArray[np.float64], q: NDArray[np.float64], radius: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """:func:`segments_are_free` with exact distances queried only where the grid cannot decide.
-
-        The check runs on the grid's lower bound of the clearance wherever that is at
-        least ``radius + _EXACT_BAND·h`` and on exact distances less their error bound elsewhere:
-        both are below the clearance, so a cover by their balls proves the segment
-        free (balls that merely touch, as on either side of a sheet crossed square on,
-        do not cover), and a sample is called blocked only on an exact value or on a
-        grid upper bound already below ``radius`` (no query). (A piece of ``h/2``
-        between two samples the grid answers for is covered by them, up to rounding,
-        so where the grid answers both ends it costs no bisection.)
-        """
-        bounds = self._grid_bounds_fn()
-        exact = self._clearance_fn()
-        # an exact query less its error is a lower bound. Without it, balls that only touch — a segment
-        # crossing a sheet square on — would count as a cover.
-        error = self._distance_error
-        pitch = self.grid.pitch
-
-        def clearance(points: NDArray[np.float64], ball: NDArray[np.float64]) -> NDArray[np.float64]:
-            lower, upper = bounds(points)
-            values = lower
-            blocked = upper < ball
-            values[blocked] = upper[blocked]  # below the radius, as the clearance is
-            near = (lower < ball + _EXACT_BAND * pitch) & ~blocked
-            if near.any():
-                values[near] = exact(points[near]) - error
-            return values
-
-        # the grid alone rejects the segments with a first sample inside the ball, before any query
-        return segments_are_free(
-            p, q, radius, clearance, spacing=pitch / 2, give_up=self._give_up(), upper=lambda points: bounds(points)[1]
-        )
-
-    def _keep_fn(self, lam: NDArray[np.float64]) -> Any:
-        """``F₁ / max λ`` at points: 1-Lipschitz, so covering balls certify it."""
-        top = float(lam.max())
-        return lambda pts: self.fields.exact_weighted_clearance(pts, lam) / top
-
-    def _bottlenecks(
-        self, radius: float, weights: Mapping[str, float] | None, weighted: NDArray[np.float32], region: NDArray[np.bool_]
-    ) -> BottleneckTree:
+    def _bottlenecks(self, radius: float, weights: Weights, weighted: NDArray[np.float32], region: NDArray[np.bool_]) -> BottleneckTree:
         """The widest-path answers of ``F₁`` over the ball's region (cached: one pass answers every leg and query)."""
-        return self._trees.get((radius, self._weights_key(weights)), lambda: bottleneck_tree(weighted, region))  # type: ignore[no-any-return]
+        return self.caches.trees.get((radius, weights), lambda: bottleneck_tree(weighted, region))
 
-    def _weighted(self, weights: Mapping[str, float] | None) -> NDArray[np.float32]:
+    def _weighted(self, weights: Weights) -> NDArray[np.float32]:
         """``F₁ = min(λ_B d_B, λ_i d_i)`` on the grid (cached with the fields)."""
-        return self.field(alpha=1.0, weights=weights)
-
-    def _check_sites(self, sites: list[NDArray[np.float64]], names: list[str], radius: float) -> list[float]:
-        clearance, nearest = self.fields.exact_clearance(np.array(sites))
-        # the segment checks take an exact value as good only to its error: a site closer than that is blocked too
-        error = self._distance_error
-        for site, name, value, owner in zip(sites, names, clearance, nearest, strict=True):
-            if value - error < radius:
-                obstacle = self.fields.obstacle_name(int(owner))
-                where = f"obstacle {obstacle!r}" if obstacle is not None else "the bounds"
-                inside = " (it lies inside the obstacle)" if value < 0 else ""
-                within = f", less the distances' error {error:.2g}," if value >= radius else ""
-                raise PointBlockedError(
-                    f"{name} {site.tolist()} is blocked: its clearance {value:.6g} to {where}{within} is less than "
-                    f"the robot radius {radius:.6g}{inside}",
-                    parameter=name,
-                    value=site.tolist(),
-                    clearance=float(value),
-                    radius=radius,
-                    obstacle=obstacle,
-                )
-        return [float(v) for v in clearance]
+        return self.combined_field(alpha=1.0, weights=weights)
 
     def _attach(
         self,
@@ -755,7 +540,7 @@ class Planner:
             order = np.argsort(np.linalg.norm(points - site, axis=1))
             for k in order[:64]:
                 tried += 1
-                if self._segment_is_free(site, points[k], radius):
+                if self.certifier.segment_is_free(site, points[k], radius):
                     x, y, z = ijk[k]
                     return int(x), int(y), int(z)
         raise PointBlockedError(
@@ -769,9 +554,6 @@ class Planner:
             obstacle=None,
         )
 
-    def _give_up(self) -> float:
-        return TOL.segment * self.grid.scale
-
     def _search_costs(
         self,
         region: NDArray[np.bool_],
@@ -779,12 +561,12 @@ class Planner:
         weighted: NDArray[np.float32] | None,
         radius: float,
         outside_penalty: float,
-    ) -> _SearchCosts:
+    ) -> SearchCosts:
         # float32, as the fields: the search reads them as they are (4 bytes a voxel each)
         one, penalty = np.float32(1.0), np.float32(outside_penalty)
         base = np.ones(self.grid.shape, dtype=np.float32) if zone is None else np.where(zone, one, penalty)
         if not region.any():
-            return _SearchCosts(base=base, clearance_part=None, floors=(1.0, 0.0))
+            return SearchCosts(base=base, clearance_part=None, floors=(1.0, 0.0))
         part = None
         floors = (float(base[region].min()), 0.0)
         if weighted is not None:
@@ -792,7 +574,7 @@ class Planner:
             margin = np.maximum(weighted - np.float32(radius), np.float32(self.grid.pitch / 4))
             part = base / (margin * margin)
             floors = (floors[0], float(part[region].min()))
-        return _SearchCosts(base=base, clearance_part=part, floors=floors)
+        return SearchCosts(base=base, clearance_part=part, floors=floors)
 
     def _no_path(
         self,
@@ -815,116 +597,3 @@ class Planner:
             leg=leg,
             separated=separated,
         )
-
-    def _keeps_fn(self, radius: float, keep_fn: Any, top: float, unweighted: bool) -> Any:
-        """``keeps(p, q, level)``: which segments are free for a ball of ``radius`` and keep ``F₁ ≥ level`` (one level per segment).
-
-        The level is certified on the 1-Lipschitz ``F₁ / top``. With every λ = 1, ``F₁`` is
-        the clearance and one check does both.
-        """
-        give_up = self._give_up()
-        spacing = self.grid.pitch / 2
-
-        def keeps(p: NDArray[np.float64], q: NDArray[np.float64], level: NDArray[np.float64]) -> NDArray[np.bool_]:
-            ball = np.full(len(p), radius)
-            if unweighted:
-                return self._segments_are_free(p, q, np.maximum(ball, level))
-            ok = self._segments_are_free(p, q, ball)
-            if ok.any():
-                ok[ok] = segments_are_free(p[ok], q[ok], level[ok] / top, lambda pts, _: keep_fn(pts), spacing=spacing, give_up=give_up)
-            return ok
-
-        return keeps
-
-    def _shortcut(self, points: NDArray[np.float64], clearance: NDArray[np.float64], keeps: Any) -> NDArray[np.float64]:
-        """Greedy string pulling through certified segments.
-
-        The jumps are :func:`rfvol.tighten.farthest_jumps`'s.
-        The segment ``i → j`` must be free for the robot's ball and must keep
-        ``F₁ ≥ min(clearance[i..j]) − h/8`` (``keeps``): not lower the weighted
-        clearance the search achieved there (as capped by the caller) by more than
-        an eighth of a voxel, the grid's own resolution of it. The slack matters:
-        where the path runs along a plateau of clearance (midway between parallel
-        walls) a segment that must keep the plateau's own value is certified only
-        by bisecting it to the float32 rounding.
-        """
-        slack = self.grid.pitch / 8
-
-        def free(i: int, ends: NDArray[np.intp]) -> NDArray[np.bool_]:
-            """Which of the segments ``i → j`` (``j ≥ i + 2`` in ``ends``) may replace the path between."""
-            p = np.repeat(points[i][None], len(ends), axis=0)
-            level = np.minimum.accumulate(clearance[i:])[ends - i] - slack
-            return keeps(p, points[ends], level)  # type: ignore[no-any-return]
-
-        return points[farthest_jumps(len(points), free)]
-
-    def _pull_wide(self, points: NDArray[np.float64], level: float, keeps: Any) -> NDArray[np.float64]:
-        """Pull taut (:func:`rfvol.tighten.tighten`) each run of two or more segments that keep ``F₁ ≥ level``, and leave the rest.
-
-        In zone and skeleton modes ``level`` is the clearance cap less ``h/8``: inside
-        a run every segment keeps at least what the shortcuts asked of it, so the
-        slides may not take the path below the cap. Segments narrower than the cap
-        stay as the shortcuts left them.
-        """
-        if len(points) < 3:
-            return points
-        wide = keeps(points[:-1], points[1:], np.full(len(points) - 1, level))
-
-        def free(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:
-            return keeps(p, q, np.full(len(p), level))  # type: ignore[no-any-return]
-
-        out = [points[:1]]
-        k = 0
-        while k < len(wide):
-            end = k
-            while end < len(wide) and wide[end]:
-                end += 1
-            if end - k >= 2:  # segments k .. end-1: their inner vertices may slide
-                run = points[k : end + 1]
-                # the shortcuts have just pulled the run through segments at least as loose as these
-                out.append(tighten(run, free, piece=_TIGHTEN_PIECE * self.grid.pitch, rounds=1, sweeps=_ZONE_SWEEPS, shortcut_first=False)[1:])
-                k = end
-            else:
-                out.append(points[k + 1 : k + 2])
-                k += 1
-        return np.concatenate(out)
-
-
-def _check_nonnegative(value: Any, name: str, *, low: float = 0.0) -> float:
-    """``value`` as a float, if it is a finite number ``>= low`` (not a bool); else an error naming ``name``."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        number = math.nan
-    if isinstance(value, bool) or not math.isfinite(number) or number < low:
-        raise InvalidParameterError(f"{name} must be a finite number >= {low:g}, got {value!r}", parameter=name, value=value)
-    return number
-
-
-def _join_legs(pieces: list[NDArray[np.float64]], bottlenecks: list[float]) -> tuple[NDArray[np.float64], tuple[Leg, ...]]:
-    """Concatenate per-leg polylines (each leg's first point is the previous leg's last)."""
-    pieces = [_drop_repeats(p) for p in pieces]
-    parts = [pieces[0]]
-    legs = []
-    first = 0
-    for k, piece in enumerate(pieces):
-        if k > 0:
-            parts.append(piece[1:])
-        last = first + len(piece) - 1
-        legs.append(
-            Leg(start=piece[0], end=piece[-1], first=first, last=last, length=polyline_length(piece), bottleneck=bottlenecks[k])
-        )
-        first = last
-    return np.vstack(parts), tuple(legs)
-
-
-def _drop_repeats(points: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Remove consecutive duplicate vertices (a site on a voxel centre), keeping both ends."""
-    if len(points) < 2:
-        return points
-    keep = np.concatenate([[True], np.any(np.diff(points, axis=0) != 0, axis=1)])
-    keep[-1] = True
-    out = points[keep]
-    if len(out) >= 2 and np.array_equal(out[-1], out[-2]):
-        out = out[:-1]
-    return out

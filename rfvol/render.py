@@ -4,15 +4,17 @@
 (flat-shaded triangles behind a z-buffer), the edges of the planning bounds,
 the smoothed path, the raw voxel path and the sites into an RGB array, seen
 through an orthographic camera placed by an azimuth and an elevation. It needs
-no GPU and no display; encoding the picture (PNG) is the caller's business.
+no GPU and no display; :func:`rfvol.png.encode_png` makes a PNG file of it.
 :func:`project` maps world points to the picture's pixel coordinates with the
 same camera, so callers can find where things land.
 
 Obstacle ``i`` of ``scene.obstacles`` (sorted by id) is painted in
-``OBSTACLE_COLOURS[i % len(OBSTACLE_COLOURS)]``, the palette of the browser
-viewer. Lines and discs are depth-tested against the triangles, so an obstacle
-in front of the path hides it; they do not hide one another (later ones are
-drawn over earlier ones: bounds, voxel path, path, sites).
+``OBSTACLE_COLOURS[i % len(OBSTACLE_COLOURS)]``. The colours here are the only
+definition of them: the browser viewer draws with the same ones, which the
+service sends it (:func:`palette`). Lines and discs are depth-tested against
+the triangles, so an obstacle in front of the path hides it; they do not hide
+one another (later ones are drawn over earlier ones: bounds, voxel path, path,
+sites).
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ __all__ = [
     "MAX_SIZE",
     "check_view",
     "obstacle_colour",
+    "palette",
     "project",
     "render_scene",
 ]
@@ -59,7 +62,7 @@ OBSTACLE_COLOURS: tuple[str, ...] = (
     "#ff9da7",
     "#86bcb6",
 )
-"""Obstacle ``i`` gets ``OBSTACLE_COLOURS[i % len(OBSTACLE_COLOURS)]`` (the browser viewer's palette)."""
+"""Obstacle ``i`` gets ``OBSTACLE_COLOURS[i % len(OBSTACLE_COLOURS)]`` (in the browser viewer too)."""
 
 
 def obstacle_colour(index: int) -> str:
@@ -74,6 +77,20 @@ GOAL_COLOUR = "#d62728"
 VIA_COLOUR = "#1f77b4"
 BOUNDS_COLOUR = "#555555"
 BACKGROUND = "#ffffff"
+
+
+def palette() -> dict[str, str | list[str]]:
+    """The colours above by what they paint, as JSON for another drawer (the browser viewer): ``"#rrggbb"`` strings."""
+    return {
+        "obstacles": list(OBSTACLE_COLOURS),
+        "path": PATH_COLOUR,
+        "voxel_path": VOXEL_PATH_COLOUR,
+        "start": START_COLOUR,
+        "goal": GOAL_COLOUR,
+        "via": VIA_COLOUR,
+        "bounds": BOUNDS_COLOUR,
+        "background": BACKGROUND,
+    }
 
 MIN_SIZE = 16
 """Smallest picture width or height, in pixels."""

@@ -42,7 +42,7 @@ import trimesh
 
 from rfvol import Planner, Scene, scene_from_dict
 from rfvol.errors import RfvolError, SceneFileError
-from rfvol.scene import MESH_FORMATS, load_mesh
+from rfvol.mesh_io import MESH_FORMATS, load_mesh
 from service.caches import ByteCache, array_bytes
 from service.config import Settings
 from service.problems import Busy, LimitExceeded, NotFound, SceneNotReady, ServiceError

@@ -1,6 +1,6 @@
 """Request and response bodies, and the one place numpy values become JSON.
 
-The scene body is the library's scene file (see :mod:`rfvol.scene`); these
+The scene body is the library's scene file (see :mod:`rfvol.scene_file`); these
 models give it a documented schema and reject unknown keys, and the library
 then checks every value (ranges, shapes, meshes) and names what is wrong.
 """

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from rfvol.planner import Planner
-from rfvol.scene import Scene, scene_from_dict
+from rfvol.scene import Scene
+from rfvol.scene_file import scene_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
 MESHES = ROOT / "meshes"
@@ -56,6 +57,6 @@ def slot_planner() -> Planner:
 
 @pytest.fixture(scope="session")
 def demo_planner() -> Planner:
-    from rfvol.scene import load_scene
+    from rfvol.scene_file import load_scene
 
     return Planner(load_scene(MESHES / "demo.json"))

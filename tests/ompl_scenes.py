@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from rfvol.scene import Obstacle, Scene, load_mesh
+from rfvol.mesh_io import load_mesh
+from rfvol.scene import Obstacle, Scene
 
 ENV_VAR = "RFVOL_OMPL_SCENES"
 ROOT = Path(__file__).resolve().parent.parent

@@ -8,15 +8,14 @@ plan on the server (:func:`rfvol.render.render_scene`) for reports.
 from __future__ import annotations
 
 import asyncio
-import io
 from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse, Response
-from PIL import Image
 
 from rfvol.grid import Grid
+from rfvol.png import encode_png
 from rfvol.render import obstacle_colour, render_scene
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import check_tau
@@ -159,9 +158,7 @@ async def snapshot(
             if voxel_path:
                 options["voxel_path"] = result["voxel_path"]
         pixels = render_scene(scene, width=width, height=height, azimuth=azimuth, elevation=elevation, **options)
-        buffer = io.BytesIO()
-        Image.fromarray(pixels, mode="RGB").save(buffer, format="PNG")
-        return buffer.getvalue(), drawn
+        return encode_png(pixels), drawn
 
     png, drawn = await asyncio.wrap_future(registry.render(draw))
     headers = {"X-Rfvol-Version": str(record.version), "X-Rfvol-Plan": drawn.id if drawn is not None else ""}

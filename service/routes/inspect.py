@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import io
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse, Response
-from PIL import Image
 
+from rfvol.png import encode_png
 from rfvol.slices import colourise
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep
@@ -87,10 +86,6 @@ def slices(
             "values": layer.values,
         }
         return JSONResponse(json_safe(body))
-    picture = Image.fromarray(colourise(layer), mode="RGB")
-    if scale > 1:
-        picture = picture.resize((picture.width * scale, picture.height * scale), Image.Resampling.NEAREST)
-    buffer = io.BytesIO()
-    picture.save(buffer, format="PNG")
+    pixels = colourise(layer).repeat(scale, axis=0).repeat(scale, axis=1)  # each voxel a scale × scale block
     headers = {"X-Rfvol-Version": str(record.version), "X-Rfvol-Coordinate": repr(layer.coordinate)}
-    return Response(buffer.getvalue(), media_type="image/png", headers=headers)
+    return Response(encode_png(pixels), media_type="image/png", headers=headers)

@@ -10,8 +10,8 @@ from fastapi import Path as PathParam
 from fastapi.responses import JSONResponse
 
 from rfvol.errors import MeshError
+from rfvol.mesh_io import MESH_FORMATS, load_mesh
 from rfvol.mesh_size import least_triangles
-from rfvol.scene import MESH_FORMATS, load_mesh
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SettingsDep, StoreDep
 from service.problems import LimitExceeded, NotFound, error_responses

@@ -5,12 +5,14 @@ the npm package ``three`` that the set-up installs under
 ``service/viewer/node_modules`` (``npm ci --prefix service/viewer``), served
 from here so the page needs no internet access. The page itself holds no data:
 it calls the API with the key the user types in, so it is not behind the key.
+Nor is ``/viewer/palette.json``, the colours it draws with
+(:func:`rfvol.render.palette`, so a snapshot and the page agree).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 from urllib.parse import quote
 
 from fastapi import APIRouter, FastAPI
@@ -18,6 +20,7 @@ from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 
+from rfvol.render import palette
 from service.bodies import JsonRoute
 from service.problems import error_responses
 
@@ -62,6 +65,11 @@ def viewer_page() -> Response:
         names = ", ".join(str(p.relative_to(VIEWER_DIR.parent.parent)) for p in missing)
         return HTMLResponse(_MISSING_PAGE.format(missing=names), status_code=503)
     return FileResponse(VIEWER_DIR / "static" / "index.html", media_type="text/html")
+
+
+@router.get("/viewer/palette.json", summary="The colours the viewer draws with: those of the server's snapshots")
+def viewer_palette() -> dict[str, Any]:
+    return palette()
 
 
 @router.get(

@@ -14,7 +14,7 @@ from conftest import MESHES
 
 from rfvol import cli
 from rfvol.cli import main
-from rfvol.scene import load_scene
+from rfvol.scene_file import load_scene
 
 
 def _run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, dict]:

@@ -10,7 +10,8 @@ from conftest import MESHES
 from rfvol import distance as distance_module
 from rfvol.distance import MeshDistance, point_triangle_distance, resolve_backend, winding_number
 from rfvol.errors import InvalidParameterError, MeshError
-from rfvol.scene import Obstacle, load_mesh
+from rfvol.mesh_io import load_mesh
+from rfvol.scene import Obstacle
 
 
 def _canopy() -> trimesh.Trimesh:

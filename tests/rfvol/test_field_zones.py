@@ -16,7 +16,8 @@ from rfvol.field import SceneFields, boundary_distance
 from rfvol.grid import Grid
 from rfvol.planner import Planner
 from rfvol.rfunctions import r_and
-from rfvol.scene import Obstacle, load_scene
+from rfvol.scene import Obstacle
+from rfvol.scene_file import load_scene
 from rfvol.zones import laplacian, medial_zone
 
 
@@ -133,7 +134,7 @@ def test_zone_errors() -> None:
 
 
 def test_zone_threshold_beyond_float32_selects_nothing(slot_planner: Planner) -> None:
-    field = slot_planner.field(alpha=0.9)
+    field = slot_planner.combined_field(alpha=0.9)
     assert not medial_zone(field, pitch=slot_planner.grid.pitch, tau=1e300).any()
     crest = -laplacian(field, pitch=slot_planner.grid.pitch) * field
     assert np.array_equal(medial_zone(field, pitch=slot_planner.grid.pitch, tau=0.0), (field > 0) & (crest >= 0))

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from rfvol.errors import NoPathError
 from rfvol.planner import Planner, PlanResult
-from rfvol.scene import load_scene
+from rfvol.scene_file import load_scene
 
 make_meshes = import_script(MESHES / "make_meshes.py")
 

@@ -13,10 +13,10 @@ _SCRIPT = textwrap.dedent(
     """
     import json, sys
     import numba
-    from rfvol import Planner, grid, lattice, load_scene, render, search
+    from rfvol import Planner, bottleneck, grid, heap, implicit_graph, lattice, load_scene, render, search
     from rfvol.kernels import warm_up
 
-    modules = (search, lattice, render, grid)
+    modules = (search, bottleneck, heap, implicit_graph, lattice, render, grid)
 
     def compiled():
         return {

@@ -16,7 +16,8 @@ from rfvol.distance import MeshDistance, open3d_module, point_triangle_distance,
 from rfvol.errors import InvalidParameterError
 from rfvol.field import SceneFields
 from rfvol.lattice import grouped_distance, lattice_distance
-from rfvol.scene import load_mesh, scene_from_dict
+from rfvol.mesh_io import load_mesh
+from rfvol.scene_file import scene_from_dict
 
 BACKENDS = ["reference"] + (["open3d"] if open3d_module() is not None else [])
 

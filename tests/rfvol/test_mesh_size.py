@@ -12,8 +12,9 @@ from hypothesis import strategies as st
 
 import rfvol.mesh_size
 from rfvol.errors import InvalidParameterError, LimitExceededError, MeshError, SceneFileError
+from rfvol.mesh_io import MESH_FORMATS, count_parts, load_mesh
 from rfvol.mesh_size import least_triangles
-from rfvol.scene import MESH_FORMATS, count_parts, load_mesh, scene_from_dict
+from rfvol.scene_file import scene_from_dict
 
 BOUNDS = [[0, 0, 0], [10, 10, 10]]
 

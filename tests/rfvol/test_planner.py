@@ -17,7 +17,8 @@ from rfvol.errors import (
     PointOutsideBoundsError,
 )
 from rfvol.planner import Planner
-from rfvol.scene import scene_from_dict
+from rfvol.smoothing import PathSimplifier
+from rfvol.scene_file import scene_from_dict
 
 START, GOAL = [1.0, 0.8, 0.5], [9.0, 3.2, 1.5]
 
@@ -162,7 +163,7 @@ def test_clearance_cap_keeps_each_segment_at_the_capped_voxel_clearance() -> Non
 def test_the_shortcuts_alone_honour_the_cap(monkeypatch: pytest.MonkeyPatch) -> None:
     """Without the pulling, the capped shortcuts still jump further round the pillar than the uncapped ones."""
     planner = _slot_then_pillar()
-    monkeypatch.setattr(Planner, "_pull_wide", lambda self, points, level, keeps: points)
+    monkeypatch.setattr(PathSimplifier, "pull_wide", lambda self, points, level, keeps: points)
     start, goal = [1.0, 4.0, 1.0], [10.0, 6.5, 1.0]
     capped, kept_all = planner.plan(start, goal), planner.plan(start, goal, clearance_cap=1e6)
     assert capped.length < kept_all.length - 0.1
@@ -209,14 +210,14 @@ def test_clearance_cap_holds_leg_by_leg_with_weights() -> None:
 def test_a_repeated_plan_reads_the_cost_array_it_made() -> None:
     planner = Planner(slot_scene())
     first = planner.plan(START, GOAL, radius=0.1)
-    ((_, (made, floor)),) = planner._sums.items.items()
+    ((_, (made, floor)),) = planner.caches.sums.items()
     again = planner.plan(START, GOAL, radius=0.1)
-    ((_, (reread, _)),) = planner._sums.items.items()
+    ((_, (reread, _)),) = planner.caches.sums.items()
     assert reread is made  # the same array, not a new one
     np.testing.assert_array_equal(again.path, first.path)
     assert floor <= float(made.min())  # the heuristic's bound, compared in float64
     planner.plan(START, GOAL, radius=0.2)  # another ball: its own sum, and only it kept
-    ((_, (other, _)),) = planner._sums.items.items()
+    ((_, (other, _)),) = planner.caches.sums.items()
     assert other is not made
 
 
@@ -391,9 +392,9 @@ def test_a_segment_through_an_open_surface_is_never_certified(y: float) -> None:
     """
     planner = _sheet_planner()
     for p, q in (([4.0, y, 2.0], [6.0, y, 2.0]), ([2.0, y, 2.0], [8.0, y, 2.0]), ([4.1, y, 1.7], [5.9, y, 1.7])):
-        assert not planner._segment_is_free(np.array(p), np.array(q), 0.0)
+        assert not planner.certifier.segment_is_free(np.array(p), np.array(q), 0.0)
     # around the sheet's edge is free
-    assert planner._segment_is_free(np.array([4.0, 2.0, 3.9]), np.array([6.0, 2.0, 3.9]), 0.0)
+    assert planner.certifier.segment_is_free(np.array([4.0, 2.0, 3.9]), np.array([6.0, 2.0, 3.9]), 0.0)
 
 
 @pytest.mark.parametrize("low_y", [0.5, -1000.0])
@@ -406,7 +407,7 @@ def test_shortest_point_path_goes_round_an_open_sheet(low_y: float) -> None:
     if low_y < 0:
         assert planner.fields.distance_scale > 1000 > planner.grid.scale
         for z in np.linspace(0.6, 3.4, 15):  # square-on crossings all over the sheet
-            assert not planner._segment_is_free(np.array([4.0, 2.0, z]), np.array([6.0, 2.0, z]), 0.0)
+            assert not planner.certifier.segment_is_free(np.array([4.0, 2.0, z]), np.array([6.0, 2.0, z]), 0.0)
 
 
 def test_a_site_within_the_distance_error_of_the_radius_is_blocked() -> None:
@@ -424,7 +425,7 @@ def test_segments_are_judged_in_one_batch_and_the_grid_alone_rejects_a_crossing(
     p = np.array([[2.0, 0.75, 1.0], [2.0, 2.0, 1.0], [2.0, 2.0, 1.0]])
     q = np.array([[8.0, 0.75, 1.0], [8.0, 2.0, 1.0], [8.0, 2.0, 1.0]])
     radius = np.array([0.0, 0.4, 0.6])
-    alone = [slot_planner._segment_is_free(a, b, float(r)) for a, b, r in zip(p, q, radius, strict=True)]
+    alone = [slot_planner.certifier.segment_is_free(a, b, float(r)) for a, b, r in zip(p, q, radius, strict=True)]
     queried: list[np.ndarray] = []
     exact = slot_planner.fields.exact_clearance
 
@@ -433,7 +434,7 @@ def test_segments_are_judged_in_one_batch_and_the_grid_alone_rejects_a_crossing(
         return exact(points)
 
     monkeypatch.setattr(slot_planner.fields, "exact_clearance", counted)
-    assert slot_planner._segments_are_free(p, q, radius).tolist() == alone == [False, True, False]
+    assert slot_planner.certifier.segments_are_free(p, q, radius).tolist() == alone == [False, True, False]
     assert queried  # the slot's mid-line for the ball of 0.4 (on the grid alone, 0.41 − 0.4 is too little)
     asked = np.concatenate(queried)
     assert np.any(np.isclose(asked[:, 1], 2.0) & np.isclose(asked[:, 2], 1.0))

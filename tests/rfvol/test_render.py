@@ -24,7 +24,8 @@ from rfvol.render import (
     project,
     render_scene,
 )
-from rfvol.scene import Obstacle, Scene, scene_from_dict
+from rfvol.scene import Obstacle, Scene
+from rfvol.scene_file import scene_from_dict
 
 CUBE = [[-2.0, -2.0, -2.0], [2.0, 2.0, 2.0]]
 SIZE = {"width": 120, "height": 90}

@@ -13,8 +13,9 @@ import pytest
 from checker import check_path, world_meshes
 from conftest import slot_scene, translate
 
+from rfvol.mesh_io import primitive_mesh
 from rfvol.planner import Planner
-from rfvol.scene import Obstacle, Scene, primitive_mesh
+from rfvol.scene import Obstacle, Scene
 
 START, GOAL = [1.0, 1.0, 1.0], [9.0, 3.0, 1.0]
 
@@ -70,12 +71,12 @@ def test_derived_planner_equals_a_fresh_build(base_planner: Planner, change: str
         assert np.array_equal(derived.fields.distances[oid], fresh.fields.distances[oid]), oid
     assert np.array_equal(derived.fields.clearance, fresh.fields.clearance)
     for alpha in (0.9, 1.0):
-        assert np.array_equal(derived.field(alpha=alpha), fresh.field(alpha=alpha))
+        assert np.array_equal(derived.combined_field(alpha=alpha), fresh.combined_field(alpha=alpha))
         assert np.array_equal(derived.zone(alpha=alpha, tau=0.5), fresh.zone(alpha=alpha, tau=0.5))
     a, b = derived.plan(START, GOAL, radius=0.1), fresh.plan(START, GOAL, radius=0.1)
     assert np.array_equal(a.path, b.path) and a.length == b.length and a.min_clearance == b.min_clearance
-    (derived_costs,) = derived._costs.items.values()  # the search's per-voxel costs: the graph, implicitly
-    (fresh_costs,) = fresh._costs.items.values()
+    ((_, derived_costs),) = derived.caches.costs.items()  # the search's per-voxel costs: the graph, implicitly
+    ((_, fresh_costs),) = fresh.caches.costs.items()
     assert np.array_equal(derived_costs.base, fresh_costs.base)
     assert np.array_equal(derived_costs.clearance_part, fresh_costs.clearance_part)
 
@@ -91,19 +92,19 @@ def test_carried_fields_and_zones_are_recomputed_in_the_changed_box(base_planner
         base_planner.zone(alpha=base.alpha, tau=tau)
     scene = base.with_obstacles([o for o in base.obstacles if o.id != "ball"] + [base.obstacle("ball").moved(translate(2.7, 2.0, 1.0))])
     derived = Planner(scene, previous=base_planner, band=4.0)
-    box = derived.changed_box
+    box = derived.caches.changed_box
     assert box is not None
     inside = np.zeros(derived.grid.shape, dtype=bool)
     inside[box] = True
     assert 0 < inside.mean() < 1  # a proper part of the grid
     assert (derived.fields.distances["ball"] == base_planner.fields.distances["ball"])[~inside].all()
     alpha = scene.alpha
-    assert (alpha, ()) in derived._fields.items and all((alpha, tau, ()) in derived._zones.items for tau in taus)  # carried
-    field = derived.field(alpha=alpha)
+    assert (alpha, ()) in dict(derived.caches.fields.items()) and all((alpha, tau, ()) in dict(derived.caches.zones.items()) for tau in taus)  # carried
+    field = derived.combined_field(alpha=alpha)
     assert np.array_equal(field, derived.fields.combined(alpha=alpha, boundary_weight=scene.boundary_weight))
     for tau in taus:
         assert np.array_equal(derived.zone(alpha=alpha, tau=tau), medial_zone(field, pitch=derived.grid.pitch, tau=tau)), tau
-    assert not np.array_equal(field, base_planner.field(alpha=alpha))  # and the change did reach them
+    assert not np.array_equal(field, base_planner.combined_field(alpha=alpha))  # and the change did reach them
 
 
 @pytest.mark.parametrize("band", [0.5, 0.0, -1.0, float("nan"), True])
@@ -149,10 +150,10 @@ def _compare_within_band(derived: Planner, fresh: Planner, band: float) -> None:
     assert np.array_equal(derived.fields.clearance, fresh.fields.clearance)
     carried = sum(1 for mask in derived.fields.exact.values() if mask is not None)
     for alpha in (0.8, 0.9):
-        error = np.abs(derived.field(alpha=alpha).astype(np.float64) - fresh.field(alpha=alpha))
+        error = np.abs(derived.combined_field(alpha=alpha).astype(np.float64) - fresh.combined_field(alpha=alpha))
         bound = carried * (1 - alpha) / (2 * band) * np.abs(fresh.fields.clearance) + 1e-5
         assert np.all(error <= bound), float((error - bound).max())
-    assert np.array_equal(derived.field(alpha=1.0), fresh.field(alpha=1.0))  # the min needs no exact far field
+    assert np.array_equal(derived.combined_field(alpha=1.0), fresh.combined_field(alpha=1.0))  # the min needs no exact far field
 
 
 @pytest.mark.parametrize("change", ["move", "merge", "remove", "add", "reweight"])
@@ -176,9 +177,9 @@ def test_band_bound_with_weights(base_planner: Planner) -> None:
     scene = scene.with_obstacles([o.reweighted(0.25) if o.id == "ball" else o for o in scene.obstacles])
     derived, fresh = Planner(scene, previous=base_planner, band=4.0), Planner(scene)
     assert np.array_equal(derived.fields.clearance, fresh.fields.clearance)
-    error = np.abs(derived.field(alpha=0.9).astype(np.float64) - fresh.field(alpha=0.9))
+    error = np.abs(derived.combined_field(alpha=0.9).astype(np.float64) - fresh.combined_field(alpha=0.9))
     assert np.all(error <= (1 - 0.9) / (2 * 4.0) * (1 / 0.25) * np.abs(fresh.fields.clearance) + 1e-5)
-    assert np.array_equal(derived.field(alpha=1.0), fresh.field(alpha=1.0))
+    assert np.array_equal(derived.combined_field(alpha=1.0), fresh.combined_field(alpha=1.0))
 
 
 def test_stale_carried_values_never_survive_a_later_change(base_planner: Planner) -> None:

@@ -11,10 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse import csgraph
 
-from rfvol import search
 from rfvol.errors import InvalidParameterError
 from rfvol.graph import OFFSETS, build_voxel_graph
-from rfvol.search import bottleneck_tree, least_cost_path, widest_path_value
+from rfvol.search import SearchWorkspaces, least_cost_path
 
 
 def _reference_cost(region: np.ndarray, cost: np.ndarray, source: tuple[int, ...], target: tuple[int, ...], pitch: float) -> float:
@@ -116,73 +115,6 @@ def test_bad_arguments_are_named() -> None:
         least_cost_path(region, cost, (0, 0, 0), (3, 0, 0), pitch=1.0)
 
 
-def _brute_widest(values: np.ndarray, region: np.ndarray, source: tuple[int, ...], target: tuple[int, ...]) -> float:
-    """The largest voxel value t with source and target 26-connected through region voxels of value ≥ t."""
-    from rfvol.graph import same_component
-
-    best = -np.inf
-    for t in np.unique(values[region]):
-        if same_component(region & (values >= t), source, target):  # type: ignore[arg-type]
-            best = max(best, float(t))
-    return best
-
-
-@settings(max_examples=60, deadline=None, derandomize=True)
-@given(
-    seed=st.integers(0, 2**32 - 1),
-    shape=st.tuples(st.integers(1, 8), st.integers(1, 8), st.integers(1, 8)),
-    density=st.floats(0.3, 1.0),
-)
-def test_widest_path_value_is_the_brute_force_bottleneck(seed: int, shape: tuple[int, int, int], density: float) -> None:
-    rng = np.random.default_rng(seed)
-    region = rng.random(shape) < density
-    voxels = np.argwhere(region)
-    if len(voxels) == 0:
-        return
-    values = rng.uniform(-1.0, 5.0, size=shape).round(1)  # ties on purpose
-    source = tuple(int(v) for v in voxels[rng.integers(len(voxels))])
-    target = tuple(int(v) for v in voxels[rng.integers(len(voxels))])
-    assert widest_path_value(values, region, source, target) == _brute_widest(values, region, source, target)  # type: ignore[arg-type]
-
-
-def test_widest_path_value_of_separated_ends_is_minus_infinity() -> None:
-    region = np.ones((5, 3, 3), dtype=bool)
-    region[2] = False
-    assert widest_path_value(np.ones(region.shape), region, (0, 0, 0), (4, 0, 0)) == -np.inf
-    with pytest.raises(InvalidParameterError, match=r"target \(2, 0, 0\) is not a voxel of the region"):
-        widest_path_value(np.ones(region.shape), region, (0, 0, 0), (2, 0, 0))
-
-
-@settings(max_examples=60, deadline=None, derandomize=True)
-@given(
-    seed=st.integers(0, 2**32 - 1),
-    shape=st.tuples(st.integers(1, 8), st.integers(1, 8), st.integers(1, 8)),
-    density=st.floats(0.2, 1.0),
-)
-def test_bottleneck_tree_answers_every_pair_as_the_widest_path_search(seed: int, shape: tuple[int, int, int], density: float) -> None:
-    rng = np.random.default_rng(seed)
-    region = rng.random(shape) < density
-    voxels = [tuple(int(c) for c in v) for v in np.argwhere(region)]
-    if not voxels:
-        return
-    values = rng.uniform(-1.0, 5.0, size=shape).round(1)  # ties on purpose
-    tree = bottleneck_tree(values, region)
-    for _ in range(8):
-        source = voxels[rng.integers(len(voxels))]
-        target = voxels[rng.integers(len(voxels))]
-        assert tree(source, target) == widest_path_value(values, region, source, target)  # type: ignore[arg-type]
-
-
-def test_bottleneck_tree_names_a_voxel_it_does_not_hold() -> None:
-    region = np.ones((3, 3, 3), dtype=bool)
-    region[1, 1, 1] = False
-    tree = bottleneck_tree(np.ones((3, 3, 3)), region)
-    with pytest.raises(InvalidParameterError, match=r"source \(1, 1, 1\) is not a voxel of the region"):
-        tree((1, 1, 1), (0, 0, 0))
-    with pytest.raises(InvalidParameterError, match=r"target \(-1, 0, 0\) is not a voxel of the region"):
-        tree((0, 0, 0), (-1, 0, 0))  # a negative index must not wrap round
-
-
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1), suboptimality=st.floats(0.0, 3.0))
 def test_weighted_astar_stays_within_its_bound(seed: int, suboptimality: float) -> None:
@@ -231,22 +163,20 @@ def test_searches_that_reuse_a_workspace_answer_as_fresh_ones() -> None:
     # each search leaves its marks, costs and heap in the kept workspace; the next one, on other
     # voxels and costs, must not see them: same path and cost as a search with a new workspace
     problems = _problems((9, 8, 7), 12, seed=5)
-    fresh = []
-    for region, cost, source, target in problems:
-        search._idle.clear()
-        fresh.append(least_cost_path(region, cost, source, target, pitch=0.5))
+    fresh = [least_cost_path(region, cost, source, target, pitch=0.5) for region, cost, source, target in problems]  # one-off workspaces
+    workspaces = SearchWorkspaces()
     for (region, cost, source, target), alone in zip(problems * 2, fresh * 2, strict=True):
-        reused = least_cost_path(region, cost, source, target, pitch=0.5)
+        reused = least_cost_path(region, cost, source, target, pitch=0.5, workspaces=workspaces)
         if alone is None:
             assert reused is None and not np.isfinite(_reference_cost(region, cost, source, target, 0.5))
             continue
         assert reused is not None and reused.ijk.tolist() == alone.ijk.tolist() and reused.cost == alone.cost
         assert reused.cost == pytest.approx(_reference_cost(region, cost, source, target, 0.5), rel=1e-9)
-    assert len(search._idle) == 1 and search._idle[0].stamp >= 2 * 24  # one workspace served every search
+    kept = workspaces.idle()
+    assert len(kept) == 1 and kept[0].stamp == 2 * 24  # one workspace served every search
 
 
-@pytest.mark.parametrize("kernel", ["astar", "widest"])
-def test_searches_whose_heap_grows_answer_as_the_reference(kernel: str) -> None:
+def test_a_search_whose_heap_grows_answers_as_the_reference() -> None:
     """A frontier of thousands of voxels: the heap outgrows its first 1024 slots mid-search."""
     rng = np.random.default_rng(11)
     shape = (32, 32, 32)
@@ -254,45 +184,45 @@ def test_searches_whose_heap_grows_answer_as_the_reference(kernel: str) -> None:
     region[0, 0, 0] = region[-1, -1, -1] = True
     values = rng.uniform(1.0, 3.0, size=shape)
     source, target = (0, 0, 0), (31, 31, 31)
-    search._idle.clear()  # a new workspace, with the first heap
-    if kernel == "astar":
-        found = least_cost_path(region, values, source, target, pitch=0.5, cost_floor=1e-3)  # a weak bound: Dijkstra's frontier
-        assert found is not None
-        _assert_is_a_path_of_cost(found, region, values, source, target, 0.5)
-        assert found.cost == pytest.approx(_reference_cost(region, values, source, target, 0.5), rel=1e-12)
-        assert len(search._idle[0].keys) >= 4096  # it doubled twice
-    else:
-        assert widest_path_value(values, region, source, target) == bottleneck_tree(values, region)(source, target)
+    workspaces = SearchWorkspaces()  # a new workspace, with the first heap
+    found = least_cost_path(region, values, source, target, pitch=0.5, cost_floor=1e-3, workspaces=workspaces)  # a weak bound: Dijkstra's frontier
+    assert found is not None
+    _assert_is_a_path_of_cost(found, region, values, source, target, 0.5)
+    assert found.cost == pytest.approx(_reference_cost(region, values, source, target, 0.5), rel=1e-12)
+    assert len(workspaces.idle()[0].keys) >= 4096  # it doubled twice
 
 
 def test_a_workspace_whose_stamps_wrap_forgets_its_marks() -> None:
     problems = _problems((6, 6, 6), 4, seed=9)
-    least_cost_path(*problems[0][:2], problems[0][2], problems[0][3], pitch=1.0)
-    space = next(s for s in search._idle if len(s.mark) == 6**3)
+    workspaces = SearchWorkspaces()
+    least_cost_path(*problems[0][:2], problems[0][2], problems[0][3], pitch=1.0, workspaces=workspaces)
+    (space,) = workspaces.idle()
     space.stamp = int(np.iinfo(np.uint16).max) - 5  # two searches from the wrap
     # marks left from long ago, with the values the first stamps after the wrap take (2: reached, 3: settled)
     space.mark[:] = np.arange(space.mark.size) % 2 + 2
     for region, cost, source, target in problems:
-        found = least_cost_path(region, cost, source, target, pitch=1.0)
+        found = least_cost_path(region, cost, source, target, pitch=1.0, workspaces=workspaces)
         expected = _reference_cost(region, cost, source, target, 1.0)
         assert (found is None) == (not np.isfinite(expected))
         assert found is None or found.cost == pytest.approx(expected, rel=1e-9)
-    assert space.stamp < 16
+    assert workspaces.idle() == (space,) and space.stamp < 16
 
 
 def test_concurrent_searches_get_their_own_workspaces() -> None:
     problems = _problems((16, 16, 16), 6, seed=2)
     expected = [_reference_cost(region, cost, source, target, 1.0) for region, cost, source, target in problems]
+    workspaces = SearchWorkspaces()
 
     def run(k: int) -> float:
         region, cost, source, target = problems[k % len(problems)]
-        found = least_cost_path(region, cost, source, target, pitch=1.0)
+        found = least_cost_path(region, cost, source, target, pitch=1.0, workspaces=workspaces)
         return np.inf if found is None else found.cost
 
     with ThreadPoolExecutor(max_workers=4) as pool:
         costs = list(pool.map(run, range(96)))
     assert costs == pytest.approx([expected[k % len(problems)] for k in range(96)], rel=1e-9)
-    assert len({id(space) for space in search._idle}) == len(search._idle)  # no workspace kept twice
+    kept = workspaces.idle()
+    assert 1 <= len(kept) <= workspaces.kept and len({id(space) for space in kept}) == len(kept)  # no workspace kept twice
 
 
 def test_costs_that_add_nothing_or_block_are_told_apart() -> None:
@@ -304,3 +234,9 @@ def test_costs_that_add_nothing_or_block_are_told_apart() -> None:
     assert least_cost_path(region, np.array([[[1.0, np.inf, 1.0, 1.0]]]), (0, 0, 0), (0, 0, 3), pitch=1.0, cost_floor=1.0) is None
     found = least_cost_path(region, np.array([[[1.0, 1.0, np.inf, 1.0]]]), (0, 0, 0), (0, 0, 1), pitch=1.0, cost_floor=1.0)
     assert found is not None and found.cost == 1.0
+
+
+@pytest.mark.parametrize("kept", [-1, 1.5, True, "2"])
+def test_a_pool_keeps_a_whole_number_of_workspaces(kept: object) -> None:
+    with pytest.raises(InvalidParameterError, match=r"kept must be an integer >= 0, got"):
+        SearchWorkspaces(kept=kept)  # type: ignore[arg-type]

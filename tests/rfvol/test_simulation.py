@@ -13,7 +13,7 @@ from conftest import MESHES
 from rfvol.cli import main
 from rfvol.errors import InvalidParameterError, SceneFileError
 from rfvol.planner import Planner
-from rfvol.scene import load_scene
+from rfvol.scene_file import load_scene
 from rfvol.simulation import Trajectory, point_along, simulate, trajectories_from_spec
 
 SPEC = json.loads((MESHES / "moving.json").read_text())

@@ -27,7 +27,7 @@ def test_slice_is_the_layer_of_the_volume(slot_planner: Planner, axis: str, dim:
 def test_planner_slice_defaults_to_the_middle_layer_of_the_field(slot_planner: Planner) -> None:
     layer = slot_planner.slice()
     assert layer.axis == "z" and layer.index == slot_planner.grid.shape[2] // 2
-    assert np.array_equal(layer.values, slot_planner.field(alpha=slot_planner.scene.alpha)[:, :, layer.index])
+    assert np.array_equal(layer.values, slot_planner.combined_field(alpha=slot_planner.scene.alpha)[:, :, layer.index])
     zone = slot_planner.slice("zone", axis="x", index=3, alpha=1.0)
     expected = slot_planner.zone(alpha=1.0, tau=slot_planner.scene.tau) & slot_planner.region(0.0)
     assert np.array_equal(zone.values, expected[3].astype(float))

@@ -10,7 +10,7 @@ from checker import check_path, sampled_min_clearance, world_meshes
 from conftest import translate
 
 from rfvol.planner import Planner
-from rfvol.scene import scene_from_dict
+from rfvol.scene_file import scene_from_dict
 from rfvol.segments import segments_are_free
 from rfvol.tighten import _STEPS, _towards_chords, tighten
 

@@ -303,7 +303,7 @@ def test_every_operation_documents_its_errors_as_problems(client: TestClient) ->
     for path, operations in schema["paths"].items():
         for method, operation in operations.items():
             errors = {code: answer for code, answer in operation["responses"].items() if code.startswith(("4", "5"))}
-            assert "422" in errors or path in ("/health", "/problems", "/viewer"), (method, path)
+            assert "422" in errors or path in ("/health", "/problems", "/viewer", "/viewer/palette.json"), (method, path)  # no parameters
             for code, answer in errors.items():
                 if (path, code) == ("/viewer", "503"):  # the page says in HTML which assets to install
                     assert list(answer["content"]) == ["text/html"]

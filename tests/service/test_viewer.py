@@ -18,7 +18,7 @@ from PIL import Image
 from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, make_settings, spec_meshes
 
 from rfvol import Planner
-from rfvol.render import GOAL_COLOUR, OBSTACLE_COLOURS, PATH_COLOUR, project
+from rfvol.render import GOAL_COLOUR, OBSTACLE_COLOURS, PATH_COLOUR, palette, project
 from service.app import create_app
 from service.routes import drawing, viewer
 
@@ -78,6 +78,18 @@ def test_page_says_how_to_install_missing_scripts(client: TestClient, monkeypatc
     assert "npm ci --prefix service/viewer" in page.text and "no-such-file.js" in page.text
 
 
+def test_the_page_draws_with_the_snapshots_colours_and_holds_no_copy_of_them(client: TestClient) -> None:
+    served = client.get("/viewer/palette.json")
+    assert served.status_code == 200 and served.json() == palette()
+    assert served.json()["obstacles"] == list(OBSTACLE_COLOURS) and served.json()["path"] == PATH_COLOUR
+    # no script spells a shared colour itself (as "#rrggbb" or 0xrrggbb); the background's white is
+    # left out, as the lights are white too
+    shared = {c.lower() for c in [*palette()["obstacles"], *(v for k, v in palette().items() if k not in ("obstacles", "background"))]}
+    for module in STATIC.glob("*.js"):
+        spelled = {m.lower() for m in re.findall(r"(?:#|0x)([0-9a-fA-F]{6})\b", module.read_text())}
+        assert not {"#" + m for m in spelled} & shared, module.name
+
+
 def test_scene_view_redirects_to_the_viewer(client: TestClient, slot_scene: dict) -> None:
     response = client.get(f"/scenes/{slot_scene['id']}/view", follow_redirects=False)
     assert response.status_code == 307
@@ -91,6 +103,7 @@ def test_the_page_needs_no_key_but_its_data_does(tmp_path: Path) -> None:
     with TestClient(create_app(make_settings(tmp_path, api_key="sesame"))) as client:
         assert client.get("/viewer").status_code in (200, 503)  # 503 only when three.js is not installed
         assert client.get("/viewer/static/viewer.js").status_code == 200
+        assert client.get("/viewer/palette.json").status_code == 200
         created = client.post("/scenes", json=SLOT_SPEC, headers={"X-API-Key": "sesame"})
         assert created.status_code == 201
         for path in ("geometry", "zone", "snapshot.png"):

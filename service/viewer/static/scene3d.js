@@ -2,9 +2,14 @@
 
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
+import { PALETTE } from "./palette.js";
 
-export const BACKGROUND = 0xffffff;
-const COLOURS = { path: 0xd62728, voxelPath: 0x7f7f7f, start: 0x2ca02c, goal: 0xd62728, via: 0x1f77b4, zone: 0x2148a8, bounds: 0x555555, plane: 0xf2c14e };
+const BACKGROUND = PALETTE.background;
+// the zone's voxels and the slice plane are the viewer's own (snapshots draw neither)
+const COLOURS = {
+  path: PALETTE.path, voxelPath: PALETTE.voxel_path, start: PALETTE.start, goal: PALETTE.goal, via: PALETTE.via, bounds: PALETTE.bounds,
+  zone: 0x2148a8, plane: 0xf2c14e,
+};
 
 function disposeGroup(group) {
   for (const child of [...group.children]) {

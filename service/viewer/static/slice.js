@@ -1,6 +1,7 @@
 // The slice panel: one layer of the field, clearance or zone (GET /scenes/{id}/slices) with the path's crossings marked.
 
 import { getBlob } from "./api.js";
+import { PALETTE } from "./palette.js";
 
 const AXES = ["x", "y", "z"];
 const PANEL_PIXELS = 300;
@@ -102,7 +103,7 @@ export class SlicePanel {
     context.clearRect(0, 0, canvas.width, canvas.height);
     const points = crossings(this.path, this.axis(), this.coordinate());
     const [u, v] = this.inPlane, [, nv] = this.size, h = this.grid.pitch, s = this.scale;
-    context.strokeStyle = "#d62728";
+    context.strokeStyle = PALETTE.path;
     context.lineWidth = Math.max(2, canvas.width / 150);
     for (const p of points) {
       const x = ((p[u] - this.grid.origin[u]) / h + 0.5) * s;

@@ -1,0 +1,87 @@
+"""The implicit 26-connected voxel graph the compiled searches walk, and the checks on what they read.
+
+The graph is never stored: its nodes are the flat (C-order) indices of a grid's
+voxels, and a voxel's neighbours are found by stepping from its index. The
+searches over it (:mod:`rfvol.search`, :mod:`rfvol.bottleneck`) take their
+steps from :func:`neighbour_steps`, in the order of :data:`rfvol.graph.OFFSETS`
+(the stored reference graph's slots), and check their arrays here first.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from rfvol.errors import InvalidParameterError
+
+__all__ = ["MAX_NODES", "check_ends", "check_node_count", "float_values", "neighbour_steps"]
+
+MAX_NODES = 2**31 - 1
+"""The kernels index voxels with int32."""
+
+
+@numba.njit(cache=True, nogil=True)
+def neighbour_steps(ny, nz, pitch):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The 26 neighbour offsets in the order of :data:`rfvol.graph.OFFSETS`: (di, dj, dk, flat step, half length)."""
+    di = np.empty(26, dtype=np.int64)
+    dj = np.empty(26, dtype=np.int64)
+    dk = np.empty(26, dtype=np.int64)
+    half = np.empty(26, dtype=np.float64)
+    m = 0
+    for a in range(-1, 2):
+        for b in range(-1, 2):
+            for c in range(-1, 2):
+                if a == 0 and b == 0 and c == 0:
+                    continue
+                di[m], dj[m], dk[m] = a, b, c
+                half[m] = 0.5 * (pitch * np.sqrt(a * a + b * b + c * c))
+                m += 1
+    return di, dj, dk, di * (ny * nz) + dj * nz + dk, half
+
+
+def check_node_count(region: NDArray[np.bool_]) -> None:
+    """Refuse a grid of more voxels than the kernels index (:data:`MAX_NODES`)."""
+    if region.size > MAX_NODES:
+        raise InvalidParameterError(
+            f"the search handles grids of at most {MAX_NODES} voxels, got {region.size}", parameter="region", value=region.shape
+        )
+
+
+def float_values(values: NDArray[np.floating]) -> NDArray[np.floating]:
+    """``values`` as a contiguous float32 or float64 array (no copy when it is one already)."""
+    array = np.ascontiguousarray(values)
+    return array if array.dtype in (np.float32, np.float64) else array.astype(np.float64)
+
+
+def check_ends(
+    region: NDArray[np.bool_], values: NDArray[np.floating], source: tuple[int, int, int], target: tuple[int, int, int]
+) -> tuple[NDArray[np.bool_], NDArray[np.floating]]:
+    """Contiguous region and float values, after checking shapes and that the ends are region voxels.
+
+    Parameters
+    ----------
+    region : (nx, ny, nz) bool ndarray
+    values : (nx, ny, nz) float ndarray
+        The search's cost factors (or values).
+    source, target : tuple of 3 int
+
+    Returns
+    -------
+    region : (nx, ny, nz) bool ndarray, C-contiguous
+    values : (nx, ny, nz) float32 or float64 ndarray, C-contiguous
+    """
+    region = np.ascontiguousarray(region, dtype=np.bool_)
+    checked = float_values(values)
+    if region.ndim != 3 or checked.shape != region.shape:
+        raise InvalidParameterError(
+            f"region and cost must be 3-D arrays of one shape, got {region.shape} and {checked.shape}",
+            parameter="cost",
+            value=checked.shape,
+        )
+    check_node_count(region)
+    for name, voxel in (("source", source), ("target", target)):
+        inside = len(voxel) == 3 and all(0 <= int(v) < n for v, n in zip(voxel, region.shape, strict=True))
+        if not inside or not region[tuple(voxel)]:
+            raise InvalidParameterError(f"{name} {tuple(voxel)} is not a voxel of the region", parameter=name, value=tuple(voxel))
+    return region, checked

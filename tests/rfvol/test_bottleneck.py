@@ -1,0 +1,88 @@
+"""The widest-path search against brute force, and the bottleneck tree against the search."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rfvol.bottleneck import bottleneck_tree, widest_path_value
+from rfvol.errors import InvalidParameterError
+from rfvol.graph import same_component
+
+
+def _brute_widest(values: np.ndarray, region: np.ndarray, source: tuple[int, ...], target: tuple[int, ...]) -> float:
+    """The largest voxel value t with source and target 26-connected through region voxels of value ≥ t."""
+    best = -np.inf
+    for t in np.unique(values[region]):
+        if same_component(region & (values >= t), source, target):  # type: ignore[arg-type]
+            best = max(best, float(t))
+    return best
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    shape=st.tuples(st.integers(1, 8), st.integers(1, 8), st.integers(1, 8)),
+    density=st.floats(0.3, 1.0),
+)
+def test_widest_path_value_is_the_brute_force_bottleneck(seed: int, shape: tuple[int, int, int], density: float) -> None:
+    rng = np.random.default_rng(seed)
+    region = rng.random(shape) < density
+    voxels = np.argwhere(region)
+    if len(voxels) == 0:
+        return
+    values = rng.uniform(-1.0, 5.0, size=shape).round(1)  # ties on purpose
+    source = tuple(int(v) for v in voxels[rng.integers(len(voxels))])
+    target = tuple(int(v) for v in voxels[rng.integers(len(voxels))])
+    assert widest_path_value(values, region, source, target) == _brute_widest(values, region, source, target)  # type: ignore[arg-type]
+
+
+def test_widest_path_value_of_separated_ends_is_minus_infinity() -> None:
+    region = np.ones((5, 3, 3), dtype=bool)
+    region[2] = False
+    assert widest_path_value(np.ones(region.shape), region, (0, 0, 0), (4, 0, 0)) == -np.inf
+    with pytest.raises(InvalidParameterError, match=r"target \(2, 0, 0\) is not a voxel of the region"):
+        widest_path_value(np.ones(region.shape), region, (0, 0, 0), (2, 0, 0))
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    shape=st.tuples(st.integers(1, 8), st.integers(1, 8), st.integers(1, 8)),
+    density=st.floats(0.2, 1.0),
+)
+def test_bottleneck_tree_answers_every_pair_as_the_widest_path_search(seed: int, shape: tuple[int, int, int], density: float) -> None:
+    rng = np.random.default_rng(seed)
+    region = rng.random(shape) < density
+    voxels = [tuple(int(c) for c in v) for v in np.argwhere(region)]
+    if not voxels:
+        return
+    values = rng.uniform(-1.0, 5.0, size=shape).round(1)  # ties on purpose
+    tree = bottleneck_tree(values, region)
+    for _ in range(8):
+        source = voxels[rng.integers(len(voxels))]
+        target = voxels[rng.integers(len(voxels))]
+        assert tree(source, target) == widest_path_value(values, region, source, target)  # type: ignore[arg-type]
+
+
+def test_bottleneck_tree_names_a_voxel_it_does_not_hold() -> None:
+    region = np.ones((3, 3, 3), dtype=bool)
+    region[1, 1, 1] = False
+    tree = bottleneck_tree(np.ones((3, 3, 3)), region)
+    with pytest.raises(InvalidParameterError, match=r"source \(1, 1, 1\) is not a voxel of the region"):
+        tree((1, 1, 1), (0, 0, 0))
+    with pytest.raises(InvalidParameterError, match=r"target \(-1, 0, 0\) is not a voxel of the region"):
+        tree((0, 0, 0), (-1, 0, 0))  # a negative index must not wrap round
+
+
+def test_a_widest_path_search_whose_heap_grows_answers_as_the_tree() -> None:
+    """A frontier of thousands of voxels: the heap outgrows its first 1024 slots mid-search."""
+    rng = np.random.default_rng(11)
+    shape = (32, 32, 32)
+    region = rng.random(shape) < 0.9
+    region[0, 0, 0] = region[-1, -1, -1] = True
+    values = rng.uniform(1.0, 3.0, size=shape)
+    source, target = (0, 0, 0), (31, 31, 31)
+    assert widest_path_value(values, region, source, target) == bottleneck_tree(values, region)(source, target)
