@@ -2,20 +2,27 @@
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
+PATHS  := rfvol service tests bench meshes
 
-.PHONY: setup check lint test demo serve
+.PHONY: setup check lint test test-all demo serve
 
 setup:
 	bash .ci/setup
 
 lint: setup
-	$(BIN)/ruff check rfvol service tests bench meshes
+	$(BIN)/ruff check $(PATHS)
+	$(BIN)/ruff format --check $(PATHS)
 	$(BIN)/mypy
 
+# the fast loop: everything but the end-to-end runs on OMPL.app's scenes (marked slow)
 test: setup
+	$(BIN)/python -m pytest -q -m "not slow"
+
+test-all: setup
 	$(BIN)/python -m pytest -q
 
-check: lint test
+# what CI runs (.ci/run): the lint and every test, slow ones included
+check: lint test-all
 
 demo: setup
 	$(BIN)/rfvol demo

@@ -103,13 +103,23 @@ def _run_scene(entry: dict[str, Any], resolution: int, repeat: int) -> dict[str,
     rows = []
     cold = None
     for robot, radius in (("point", 0.0), ("ball", float(entry["ball_radius"]))):
-        found = [r["median_min_clearance_simplified"] for r in entry[f"ompl_5s_{robot}"].values() if r.get("median_min_clearance_simplified")]
+        found = [
+            r["median_min_clearance_simplified"]
+            for r in entry[f"ompl_5s_{robot}"].values()
+            if r.get("median_min_clearance_simplified")
+        ]
         rows_settings = dict(SETTINGS)
         if found:  # the dominance setting: the shortest path that keeps OMPL's largest clearance
             rows_settings["shortest at OMPL's clearance"] = {"mode": "shortest", "radius": max(radius, *found)}
         for mode, options in rows_settings.items():
             settings = {"radius": radius, **options}
-            row: dict[str, Any] = {"scene": entry["name"], "robot": robot, "radius": radius, "mode": mode, "resolution": resolution}
+            row: dict[str, Any] = {
+                "scene": entry["name"],
+                "robot": robot,
+                "radius": radius,
+                "mode": mode,
+                "resolution": resolution,
+            }
             try:
                 started = time.perf_counter()
                 result = planner.plan(start, goal, **settings)
@@ -144,7 +154,7 @@ def _run_scene(entry: dict[str, Any], resolution: int, repeat: int) -> dict[str,
         "resolution": resolution,
         "shape": list(planner.grid.shape),
         "voxels": planner.grid.size,
-        "triangles": int(len(mesh.faces)),
+        "triangles": len(mesh.faces),
         "build": build,
         "cold": cold if cold is not None else math.nan,
         "bytes_per_voxel": peak / planner.grid.size,
@@ -270,7 +280,9 @@ def _tables(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> t
         for row in run["rows"]:
             name = f"rfvol {row['mode']}" if row["mode"] != "grid A*" else "grid A*"
             if not row["found"]:
-                full.append(f"| {run['scene']} | {shape} | {row['robot']} | {name} | no path ({row['reason']}) | | | | | |")
+                full.append(
+                    f"| {run['scene']} | {shape} | {row['robot']} | {name} | no path ({row['reason']}) | | | | | |"
+                )
                 continue
             ratio = row["length"] / best[1] if best else None
             cold = run["build"] + row["first"]
@@ -283,7 +295,9 @@ def _tables(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> t
             for planner, result in entry[f"ompl_5s_{robot}"].items():
                 length = result.get("median_length_simplified")
                 if length is None:
-                    full.append(f"| {name} | — | {robot} | OMPL {planner} | none in the budget ({result['success']}) | | | | | |")
+                    full.append(
+                        f"| {name} | — | {robot} | OMPL {planner} | none in the budget ({result['success']}) | | | | | |"
+                    )
                     continue
                 clearance = result["median_min_clearance_simplified"]
                 best = _best_ball(entry)
@@ -317,8 +331,21 @@ def _tables(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> t
             f"{_fmt(vs_ompl('ball', 'shortest'))} | {_fmt(run['cold'])} | {_fmt(value('point', 'zone', 'warm'), 3)} | "
             f"{_fmt(value('point', 'zone ε=0.5', 'warm'), 3)} | {run['bytes_per_voxel']:.0f} |"
         )
-    summary += ["", "Dominance: for each OMPL result, an rfvol path (same robot) no longer and with no less clearance:", ""]
-    summary += ["| scene | robot | OMPL planner | OMPL length, clearance | rfvol path that dominates it |", "|---|---|---|---|---|"]
+    summary += _dominance(entries, runs)
+    return "\n".join(full), "\n".join(summary)
+
+
+def _dominance(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> list[str]:
+    """The summary's closing table: for each OMPL result, the rfvol path that dominates it, if any."""
+    summary = [
+        "",
+        "Dominance: for each OMPL result, an rfvol path (same robot) no longer and with no less clearance:",
+        "",
+    ]
+    summary += [
+        "| scene | robot | OMPL planner | OMPL length, clearance | rfvol path that dominates it |",
+        "|---|---|---|---|---|",
+    ]
     for name, entry in entries.items():
         for robot in ("point", "ball"):
             for planner, result in entry[f"ompl_5s_{robot}"].items():
@@ -331,8 +358,11 @@ def _tables(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> t
                     for run in runs
                     if run["scene"] == name
                     for row in run["rows"]
-                    if row["robot"] == robot and row["found"] and row["mode"] != "grid A*"
-                    and row["length"] <= length and row["clearance"] >= clearance
+                    if row["robot"] == robot
+                    and row["found"]
+                    and row["mode"] != "grid A*"
+                    and row["length"] <= length
+                    and row["clearance"] >= clearance
                 ]
                 if beating:
                     _, run, row = min(beating, key=lambda item: item[0])
@@ -340,7 +370,7 @@ def _tables(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]]) -> t
                 else:
                     found = "none"
                 summary.append(f"| {name} | {robot} | {planner} | {length:.1f}, {clearance:.3g} | {found} |")
-    return "\n".join(full), "\n".join(summary)
+    return summary
 
 
 def _figures(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]], out: Path) -> list[str]:
@@ -359,14 +389,29 @@ def _figures(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]], out
         for robot, marker in (("point", "o"), ("ball", "s")):
             for planner, result in entry[f"ompl_5s_{robot}"].items():
                 if result.get("median_length_simplified") is not None:
-                    ax.scatter(result["median_min_clearance_simplified"], result["median_length_simplified"], marker=marker, color="grey")
-                    ax.annotate(planner, (result["median_min_clearance_simplified"], result["median_length_simplified"]), fontsize=6, color="grey")
+                    ax.scatter(
+                        result["median_min_clearance_simplified"],
+                        result["median_length_simplified"],
+                        marker=marker,
+                        color="grey",
+                    )
+                    ax.annotate(
+                        planner,
+                        (result["median_min_clearance_simplified"], result["median_length_simplified"]),
+                        fontsize=6,
+                        color="grey",
+                    )
             for run in runs:
                 if run["scene"] != name:
                     continue
                 for row in run["rows"]:
                     if row["robot"] == robot and row["found"]:
-                        ax.scatter(row["clearance"], row["length"], marker=marker, color="C0" if row["mode"] != "grid A*" else "C3")
+                        ax.scatter(
+                            row["clearance"],
+                            row["length"],
+                            marker=marker,
+                            color="C0" if row["mode"] != "grid A*" else "C3",
+                        )
                         ax.annotate(f"{row['mode']} {run['resolution']}", (row["clearance"], row["length"]), fontsize=6)
         ax.axvline(entry["bottleneck_radius_estimate"], color="green", linestyle=":", linewidth=1)
         ax.set_title(f"{name} (r* = {entry['bottleneck_radius_estimate']:g}; ○ point, □ ball)")
@@ -382,7 +427,10 @@ def _figures(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]], out
     figure, ax = plt.subplots(figsize=(6, 4))
     voxels = [run["voxels"] for run in runs]
     ax.scatter(voxels, [run["build"] for run in runs], label="build")
-    warm = [statistics.median([r["warm"] for r in run["rows"] if r["found"] and r["mode"] == "zone"] or [math.nan]) for run in runs]
+    warm = [
+        statistics.median([r["warm"] for r in run["rows"] if r["found"] and r["mode"] == "zone"] or [math.nan])
+        for run in runs
+    ]
     ax.scatter(voxels, warm, label="warm plan (zone)")
     for run in runs:
         ax.annotate(run["scene"], (run["voxels"], run["build"]), fontsize=6)
@@ -400,12 +448,19 @@ def _figures(entries: dict[str, dict[str, Any]], runs: list[dict[str, Any]], out
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--resolutions", nargs="+", type=int, default=[64, 128])
-    parser.add_argument("--scenes", nargs="+", default=None, help="scene names (default: those with stored OMPL results)")
     parser.add_argument(
-        "--refine", nargs="*", default=["bugtrap:192", "Home:192", "Abstract:192"], help="extra SCENE:RESOLUTION runs (narrow gaps)"
+        "--scenes", nargs="+", default=None, help="scene names (default: those with stored OMPL results)"
+    )
+    parser.add_argument(
+        "--refine",
+        nargs="*",
+        default=["bugtrap:192", "Home:192", "Abstract:192"],
+        help="extra SCENE:RESOLUTION runs (narrow gaps)",
     )
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--ompl", type=float, default=0.0, help="run OMPL live with this budget in seconds (0: its stored figures)")
+    parser.add_argument(
+        "--ompl", type=float, default=0.0, help="run OMPL live with this budget in seconds (0: its stored figures)"
+    )
     parser.add_argument("--ompl-seeds", type=int, default=1)
     parser.add_argument("--no-figures", action="store_true")
     parser.add_argument("--out", type=Path, default=OUT, help="folder for the tables and figures")

@@ -44,7 +44,7 @@ import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["CfgProblem", "parse_cfg", "assimp_frame", "read_world", "convert"]
+__all__ = ["CfgProblem", "assimp_frame", "convert", "parse_cfg", "read_world"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -269,7 +269,9 @@ def main() -> None:
     parser.add_argument("out", type=Path, help="the scenes folder to write (scenes.json and PLYs)")
     parser.add_argument("--scenes", nargs="+", default=None, help="scene names (cfg 'name'; default: every usable cfg)")
     parser.add_argument("--resolution", type=int, default=128, help="voxels along the longest side for r*")
-    parser.add_argument("--no-estimate", action="store_true", help="leave out the clearances and r* (bench/compare.py needs r*)")
+    parser.add_argument(
+        "--no-estimate", action="store_true", help="leave out the clearances and r* (bench/compare.py needs r*)"
+    )
     args = parser.parse_args()
     resources = args.checkout / "resources" / "3D"
     if not resources.is_dir():
@@ -277,7 +279,9 @@ def main() -> None:
     if not any(resources.glob("*.cfg")):
         parser.error(f"no *.cfg in {resources}: give an OMPL.app checkout or its resources/3D folder")
     try:
-        entries, skipped = convert(resources, args.out, names=args.scenes, resolution=args.resolution, estimate=not args.no_estimate)
+        entries, skipped = convert(
+            resources, args.out, names=args.scenes, resolution=args.resolution, estimate=not args.no_estimate
+        )
     except ValueError as exc:
         parser.error(str(exc))
     for line in skipped:

@@ -49,8 +49,10 @@ class Child:
         folder.mkdir(parents=True, exist_ok=True)
         self.port = 18000 + os.getpid() % 1000 + len(list(folder.glob("*.log")))
         env = {**os.environ, "RFVOL_DATABASE": str(folder / "rfvol.sqlite3"), "RFVOL_PORT": str(self.port), **settings}
-        self.log = open(folder / f"service{self.port}.log", "w")  # noqa: SIM115 - closed in stop()
-        self.process = subprocess.Popen([str(ROOT / ".venv/bin/rfvol-service")], env=env, stdout=self.log, stderr=subprocess.STDOUT)
+        self.log = open(folder / f"service{self.port}.log", "w")
+        self.process = subprocess.Popen(
+            [str(ROOT / ".venv/bin/rfvol-service")], env=env, stdout=self.log, stderr=subprocess.STDOUT
+        )
         self.key = settings.get("RFVOL_API_KEY")
         deadline = time.monotonic() + 120
         while True:
@@ -63,7 +65,9 @@ class Child:
                 raise SystemExit(f"the service did not start; see {self.log.name}")
             time.sleep(0.2)
 
-    def call(self, method: str, path: str, body: bytes | None = None, headers: dict[str, str] | None = None) -> tuple[int, bytes]:
+    def call(
+        self, method: str, path: str, body: bytes | None = None, headers: dict[str, str] | None = None
+    ) -> tuple[int, bytes]:
         connection = http.client.HTTPConnection("127.0.0.1", self.port, timeout=600)
         sent = {"X-API-Key": self.key} if self.key else {}
         connection.request(method, path, body=body, headers={**sent, **(headers or {})})
@@ -95,7 +99,9 @@ class Child:
             + data
             + f"\r\n--{boundary}--\r\n".encode()
         )
-        status, answer = self.call("POST", "/meshes", body, {"Content-Type": f"multipart/form-data; boundary={boundary}"})
+        status, answer = self.call(
+            "POST", "/meshes", body, {"Content-Type": f"multipart/form-data; boundary={boundary}"}
+        )
         return status, json.loads(answer)
 
     def cpu_seconds(self) -> float:
@@ -173,12 +179,16 @@ def refused(folder: Path) -> None:
         assert status == 201, mesh
         spec = slot("split", 40, obstacles=[{"id": "dust", "mesh": mesh["id"], "split": True}])
         (status, body), seconds, cpu, worst = while_health(child, lambda: child.json("POST", "/scenes", spec))
-        print(f"| split of 20,000 loose triangles, limit 64 obstacles | {status} `{body['kind']}` | {seconds:.3f} | {cpu:.2f} | {worst:.3f} |")
+        print(
+            f"| split of 20,000 loose triangles, limit 64 obstacles | {status} `{body['kind']}` | {seconds:.3f} | {cpu:.2f} | {worst:.3f} |"
+        )
         obj = b"v 0 0 0\nv 1 0 0\nv 0 1 0\n" + b"f 1 2 3\n" * 7_800_000
         before_peak = child.memory_mib("VmHWM")
         (status, body), seconds, cpu, worst = while_health(child, lambda: child.upload("huge.obj", obj))
         peak = child.memory_mib("VmHWM")
-        print(f"| OBJ of 7.8M faces ({len(obj) / 2**20:.0f} MiB), limit 2M triangles | {status} `{body['kind']}` | {seconds:.3f} | {cpu:.2f} | {worst:.3f} |")
+        print(
+            f"| OBJ of 7.8M faces ({len(obj) / 2**20:.0f} MiB), limit 2M triangles | {status} `{body['kind']}` | {seconds:.3f} | {cpu:.2f} | {worst:.3f} |"
+        )
         memory = f"service memory: idle {idle:.0f} MiB; peak before the OBJ {before_peak:.0f} MiB, after it {peak:.0f} MiB (+{peak - before_peak:.0f})"
     finally:
         child.stop()
@@ -206,7 +216,9 @@ def behind(folder: Path, repeat: int) -> None:
                     status, big = child.json("POST", "/scenes", slot(f"big{run}", 250))  # 250 × 100 × 50 voxels
                     assert status == 202, big
                 started = time.perf_counter()
-                status, small = child.json("POST", "/scenes", slot(f"small{run}{label}", 62))  # 62 × 25 × 12 = 18,600 voxels
+                status, small = child.json(
+                    "POST", "/scenes", slot(f"small{run}{label}", 62)
+                )  # 62 × 25 × 12 = 18,600 voxels
                 status, plan = child.json("POST", f"/scenes/{small['id']}/plans", query)
                 assert status == 201, plan
                 plan_times[label].append(time.perf_counter() - started)
@@ -215,7 +227,9 @@ def behind(folder: Path, repeat: int) -> None:
                 threads = []
                 if label != "alone":
                     threads = [
-                        threading.Thread(target=child.call, args=("GET", f"/scenes/{scene['id']}/snapshot.png?width=1024&height=768"))
+                        threading.Thread(
+                            target=child.call, args=("GET", f"/scenes/{scene['id']}/snapshot.png?width=1024&height=768")
+                        )
                         for _ in range(48)
                     ]
                     for thread in threads:
@@ -227,8 +241,10 @@ def behind(folder: Path, repeat: int) -> None:
                 for thread in threads:
                     thread.join()
         for name, times in (("create + plan, 18,600 voxels", plan_times), ("GET /versions", version_times)):
-            (a, alone), (b, loaded) = times.items()
-            print(f"| {name} | {statistics.median(alone):.3f} | {b}: {statistics.median(loaded):.3f} | {statistics.median(loaded) / statistics.median(alone):.1f} |")
+            (_, alone), (b, loaded) = times.items()
+            print(
+                f"| {name} | {statistics.median(alone):.3f} | {b}: {statistics.median(loaded):.3f} | {statistics.median(loaded) / statistics.median(alone):.1f} |"
+            )
     finally:
         child.stop()
 
@@ -248,7 +264,12 @@ def restart(folder: Path) -> None:
         status, mesh = child.upload("dust.stl", loose_triangles(1_000_000, seed=2))
         assert status == 201, mesh
         for k in range(8):
-            spec = {"name": f"dust{k}", "bounds": [[-1, -1, -1], [11, 11, 11]], "resolution": 8, "obstacles": [{"id": "dust", "mesh": mesh["id"]}]}
+            spec = {
+                "name": f"dust{k}",
+                "bounds": [[-1, -1, -1], [11, 11, 11]],
+                "resolution": 8,
+                "obstacles": [{"id": "dust", "mesh": mesh["id"]}],
+            }
             status, body = child.json("POST", "/scenes", spec)
             assert status == 202, body
         _wait_idle(child)
@@ -260,7 +281,9 @@ def restart(folder: Path) -> None:
         started = time.perf_counter()
         status, scenes = child.json("GET", "/scenes")
         seconds = time.perf_counter() - started
-        print(f"| first GET /scenes after a restart, 8 scenes on a 1M-triangle upload | {status} ({len(scenes)} scenes) | {seconds:.3f} | memory {idle:.0f} → {child.memory_mib():.0f} MiB |")
+        print(
+            f"| first GET /scenes after a restart, 8 scenes on a 1M-triangle upload | {status} ({len(scenes)} scenes) | {seconds:.3f} | memory {idle:.0f} → {child.memory_mib():.0f} MiB |"
+        )
     finally:
         child.stop()
 
@@ -270,9 +293,13 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5, help="alternating runs of each latency comparison")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        print("| refused request | answer | seconds | service CPU s | worst /health s meanwhile |\n|---|---|---|---|---|")
+        print(
+            "| refused request | answer | seconds | service CPU s | worst /health s meanwhile |\n|---|---|---|---|---|"
+        )
         refused(Path(folder) / "refused")
-        print(f"\n| small request | alone s | loaded s | ratio |  (medians of {args.repeat}, alternating)\n|---|---|---|---|")
+        print(
+            f"\n| small request | alone s | loaded s | ratio |  (medians of {args.repeat}, alternating)\n|---|---|---|---|"
+        )
         behind(Path(folder) / "behind", args.repeat)
         print("\n| restart | answer | seconds | memory |\n|---|---|---|---|")
         restart(Path(folder) / "restart")

@@ -44,7 +44,12 @@ def _sphere(triangles: int, radius: float, centre: Any, oid: str) -> Obstacle:
     transform = np.eye(4)
     transform[:3, 3] = centre
     return Obstacle(
-        id=oid, vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces), transform=transform, watertight=True, source="icosphere"
+        id=oid,
+        vertices=np.asarray(mesh.vertices),
+        faces=np.asarray(mesh.faces),
+        transform=transform,
+        watertight=True,
+        source="icosphere",
     )
 
 
@@ -103,7 +108,9 @@ def main() -> None:
     for sweep, rows in sweeps.items():
         for value, row in rows:
             shown = f"{value}³" if sweep == "voxels" else str(value)
-            lines.append(f"| {sweep} | {shown} | {row['voxels']} | {row['build']:.2f} | {row['first']:.2f} | {row['warm']:.3f} |")
+            lines.append(
+                f"| {sweep} | {shown} | {row['voxels']} | {row['build']:.2f} | {row['first']:.2f} | {row['warm']:.3f} |"
+            )
     table = "\n".join(lines)
     print(table)
     OUT.mkdir(parents=True, exist_ok=True)
@@ -121,14 +128,23 @@ def _figure(sweeps: dict[str, list[tuple[int, dict[str, float]]]]) -> None:
     import matplotlib.pyplot as plt
 
     figure, axes = plt.subplots(1, 3, figsize=(15, 4))
-    labels = {"voxels": "voxels", "triangles": "triangles (one sphere, 64³)", "obstacles": "obstacles (320 triangles each, 64³)"}
+    labels = {
+        "voxels": "voxels",
+        "triangles": "triangles (one sphere, 64³)",
+        "obstacles": "obstacles (320 triangles each, 64³)",
+    }
     for ax, (sweep, rows) in zip(axes, sweeps.items(), strict=True):
         if not rows:
             ax.axis("off")
             continue
         xs = [row["voxels"] if sweep == "voxels" else value for value, row in rows]
         for key in ("build", "first", "warm"):
-            ax.plot(xs, [row[key] for _, row in rows], marker="o", label={"first": "first plan", "warm": "warm plan"}.get(key, key))
+            ax.plot(
+                xs,
+                [row[key] for _, row in rows],
+                marker="o",
+                label={"first": "first plan", "warm": "warm plan"}.get(key, key),
+            )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(labels[sweep])

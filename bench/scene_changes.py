@@ -23,7 +23,18 @@ from rfvol.scene import Obstacle, Scene
 
 ROOT = Path(__file__).resolve().parent.parent
 START, GOAL = [1.0, 1.0, 5.0], [19.0, 19.0, 5.0]
-PLACES = [(4, 4, 5), (10, 4, 3), (16, 4, 5), (4, 10, 5), (10, 10, 7), (16, 10, 5), (4, 16, 5), (10, 16, 3), (16, 16, 5), (13, 7, 5)]
+PLACES = [
+    (4, 4, 5),
+    (10, 4, 3),
+    (16, 4, 5),
+    (4, 10, 5),
+    (10, 10, 7),
+    (16, 10, 5),
+    (4, 16, 5),
+    (10, 16, 3),
+    (16, 16, 5),
+    (13, 7, 5),
+]
 """Centres of the ten obstacles."""
 
 
@@ -61,9 +72,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("resolution", nargs="?", type=int, default=160)
     parser.add_argument("--moves", type=int, default=5)
-    parser.add_argument("--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: everywhere)")
+    parser.add_argument(
+        "--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: everywhere)"
+    )
     args = parser.parse_args()
-    scene = Scene(bounds=np.array([[0, 0, 0], [20, 20, 10]], dtype=float), resolution=args.resolution, obstacles=tuple(obstacles()))
+    scene = Scene(
+        bounds=np.array([[0, 0, 0], [20, 20, 10]], dtype=float),
+        resolution=args.resolution,
+        obstacles=tuple(obstacles()),
+    )
 
     started = time.perf_counter()
     planner = Planner(scene)
@@ -88,7 +105,9 @@ def main() -> None:
         stages.append(result.timings)
     update, replan = statistics.median(updates), statistics.median(replans)
     faces = sum(len(o.faces) for o in scene.obstacles)
-    print(f"{len(scene.obstacles)} obstacles, {faces} triangles, {'×'.join(map(str, planner.grid.shape))} = {planner.grid.size} voxels")
+    print(
+        f"{len(scene.obstacles)} obstacles, {faces} triangles, {'×'.join(map(str, planner.grid.shape))} = {planner.grid.size} voxels"
+    )
     print(f"band {args.band:g}" if args.band else "no band: moved obstacles queried at every voxel")
     print("| step | seconds (median) |")
     print("|---|---|")
@@ -98,7 +117,10 @@ def main() -> None:
     print(f"| replan after the move | {replan:.2f} |")
     print(f"| (move + replan) ÷ (full build + plan) | {(update + replan) / full:.3f} |")
     names = [k for k in stages[0] if k != "total"]
-    print("replan stages (median s): " + ", ".join(f"{k} {statistics.median(t.get(k, 0.0) for t in stages):.3f}" for k in names))
+    print(
+        "replan stages (median s): "
+        + ", ".join(f"{k} {statistics.median(t.get(k, 0.0) for t in stages):.3f}" for k in names)
+    )
 
 
 if __name__ == "__main__":

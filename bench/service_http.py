@@ -37,7 +37,7 @@ from service.config import Settings
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def median_seconds(work, repeat: int) -> float:  # noqa: ANN001 - any callable
+def median_seconds(work, repeat: int) -> float:
     times = []
     for _ in range(repeat):
         started = time.perf_counter()
@@ -122,8 +122,12 @@ def main() -> None:
     print("|---|---|---|---|")
     print(f"| build (POST /scenes, 201) | {library_build:.2f} | {http_build:.2f} | {http_build / library_build:.2f} |")
     print(f"| warm plan (POST /plans) | {library_plan:.3f} | {http_plan:.3f} | {http_plan / library_plan:.2f} |")
-    print(f"| HTTP's own share of a warm plan (request time − the plan's own `timings.total`) | | {statistics.median(overheads):.3f} | |")
-    print(f"| move obstacle + plan (PATCH, POST /plans) vs new Planner + first plan | {library_cold:.2f} | {http_change:.2f} | {http_change / library_cold:.2f} |")
+    print(
+        f"| HTTP's own share of a warm plan (request time − the plan's own `timings.total`) | | {statistics.median(overheads):.3f} | |"
+    )
+    print(
+        f"| move obstacle + plan (PATCH, POST /plans) vs new Planner + first plan | {library_cold:.2f} | {http_change:.2f} | {http_change / library_cold:.2f} |"
+    )
     anew, patch_and_plan = statistics.median(created), statistics.median(patched)
     print()
     print(f"Ten obstacles at {args.changes} voxels along x, medians of {args.repeat} moves, through HTTP:")
@@ -165,10 +169,19 @@ def _ten_obstacles(resolution: int) -> dict:
         {"primitive": {"type": "cylinder", "radius": 1.0, "height": 8.0}},
     ]
     obstacles = [
-        {"id": f"o{k}", **shapes[k % len(shapes)], "transform": [[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, z], [0, 0, 0, 1]]}
+        {
+            "id": f"o{k}",
+            **shapes[k % len(shapes)],
+            "transform": [[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, z], [0, 0, 0, 1]],
+        }
         for k, (x, y, z) in enumerate(PLACES)
     ]
-    return {"name": "ten obstacles", "bounds": [[0, 0, 0], [20, 20, 10]], "resolution": resolution, "obstacles": obstacles}
+    return {
+        "name": "ten obstacles",
+        "bounds": [[0, 0, 0], [20, 20, 10]],
+        "resolution": resolution,
+        "obstacles": obstacles,
+    }
 
 
 if __name__ == "__main__":

@@ -25,7 +25,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("resolution", nargs="?", type=int, default=96)
     parser.add_argument("--steps", type=int, default=10)
-    parser.add_argument("--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: everywhere)")
+    parser.add_argument(
+        "--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: everywhere)"
+    )
     args = parser.parse_args()
     path = ROOT / "meshes" / "moving.json"
     spec = json.loads(path.read_text())
@@ -38,12 +40,23 @@ def main() -> None:
     print("| step | update s | full build s | plan s | length | clearance |")
     print("|---|---|---|---|---|---|")
     updates, builds, plans = [], [], []
-    for step in simulate(planner, trajectories, start=query["start"], goal=query["goal"], steps=args.steps, speed=speed, radius=query["radius"], band=args.band or None):
+    for step in simulate(
+        planner,
+        trajectories,
+        start=query["start"],
+        goal=query["goal"],
+        steps=args.steps,
+        speed=speed,
+        radius=query["radius"],
+        band=args.band or None,
+    ):
         began = time.perf_counter()
         Planner(step.planner.scene)
         build = time.perf_counter() - began
         result = step.result
-        figures = f"{result.length:.2f} | {result.min_clearance:.3f}" if result is not None else f"{step.error.kind} | –"  # type: ignore[union-attr]
+        figures = (
+            f"{result.length:.2f} | {result.min_clearance:.3f}" if result is not None else f"{step.error.kind} | –"
+        )  # type: ignore[union-attr]
         print(f"| {step.index} | {step.update_seconds:.3f} | {build:.3f} | {step.plan_seconds:.3f} | {figures} |")
         if step.index > 0:
             updates.append(step.update_seconds)

@@ -60,7 +60,18 @@ TWISTY_BOUNDS = ((0.0, 0.0, 0.0), (12.0, 6.0, 6.0))
 """Two halls either side of a solid wall x 4–8 that fills the volume's cross-section."""
 TWISTY_ORIGIN, TWISTY_CELL = (4.0, 0.0, 0.0), 1.0
 """The wall is made of 4 × 6 × 6 unit cells from this corner."""
-TWISTY_CHANNEL = ((0, 1, 1), (1, 1, 1), (1, 2, 1), (1, 3, 1), (1, 4, 1), (2, 4, 1), (2, 4, 2), (2, 4, 3), (2, 4, 4), (3, 4, 4))
+TWISTY_CHANNEL = (
+    (0, 1, 1),
+    (1, 1, 1),
+    (1, 2, 1),
+    (1, 3, 1),
+    (1, 4, 1),
+    (2, 4, 1),
+    (2, 4, 2),
+    (2, 4, 3),
+    (2, 4, 4),
+    (3, 4, 4),
+)
 """The empty cells of the channel, in order: in along x, along y, along x, up z, out along x."""
 TWISTY_HALF_WIDTH = 0.5
 """Half the channel's square cross-section: r*."""
@@ -287,7 +298,9 @@ def main(out: Path = HERE) -> None:
         mesh, spec = make()
         mesh.export(out / f"{name}.ply", file_type="ply", encoding="binary")
         # one line per key, as the hand-written scene files are
-        (out / f"{name}.json").write_text("{\n" + ",\n".join(f" {json.dumps(k)}: {json.dumps(v)}" for k, v in spec.items()) + "\n}\n")
+        (out / f"{name}.json").write_text(
+            "{\n" + ",\n".join(f" {json.dumps(k)}: {json.dumps(v)}" for k, v in spec.items()) + "\n}\n"
+        )
 
 
 if __name__ == "__main__":

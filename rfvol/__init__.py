@@ -36,11 +36,11 @@ from rfvol.zones import laplacian, medial_zone
 __version__ = "0.1.0"
 
 __all__ = [
-    "GridTooLargeError",
+    "MODES",
     "Grid",
+    "GridTooLargeError",
     "InvalidParameterError",
     "Leg",
-    "MODES",
     "MeshError",
     "NoPathError",
     "Obstacle",
@@ -48,8 +48,8 @@ __all__ = [
     "Planner",
     "PointBlockedError",
     "PointOutsideBoundsError",
-    "Roadmap",
     "RfvolError",
+    "Roadmap",
     "Scene",
     "SceneFields",
     "SceneFileError",

@@ -86,8 +86,10 @@ def widest_path_value(
     source: tuple[int, int, int],
     target: tuple[int, int, int],
 ) -> float:
-    """The bottleneck of the widest path: the largest ``t`` such that ``source`` and ``target``
-    are 26-connected through region voxels with ``values ≥ t`` (exact on the grid).
+    """The bottleneck of the widest path from ``source`` to ``target``.
+
+    The largest ``t`` such that ``source`` and ``target`` are 26-connected
+    through region voxels with ``values ≥ t`` (exact on the grid).
 
     Parameters
     ----------
@@ -215,7 +217,9 @@ class BottleneckTree:
         for name, voxel in (("source", source), ("target", target)):
             inside = len(voxel) == 3 and all(0 <= int(v) < n for v, n in zip(voxel, self.leaf.shape, strict=True))
             if not inside or self.leaf[tuple(voxel)] < 0:
-                raise InvalidParameterError(f"{name} {tuple(voxel)} is not a voxel of the region", parameter=name, value=tuple(voxel))
+                raise InvalidParameterError(
+                    f"{name} {tuple(voxel)} is not a voxel of the region", parameter=name, value=tuple(voxel)
+                )
         x, y = int(self.leaf[source]), int(self.leaf[target])
         while x != y:  # the lower id cannot be the ancestor: climb from it
             if x < y:
@@ -239,7 +243,9 @@ def bottleneck_tree(values: NDArray[np.floating], region: NDArray[np.bool_]) -> 
     checked = float_values(values)
     if region.ndim != 3 or checked.shape != region.shape:
         raise InvalidParameterError(
-            f"region and values must be 3-D arrays of one shape, got {region.shape} and {checked.shape}", parameter="values", value=checked.shape
+            f"region and values must be 3-D arrays of one shape, got {region.shape} and {checked.shape}",
+            parameter="values",
+            value=checked.shape,
         )
     check_node_count(region)
     flat = checked.reshape(-1)

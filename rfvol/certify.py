@@ -21,7 +21,7 @@ from rfvol.grid import Grid
 from rfvol.segments import segments_are_free
 from rfvol.tolerance import TOL
 
-__all__ = ["Certifier", "KeepsFn", "EXACT_BAND"]
+__all__ = ["EXACT_BAND", "Certifier", "KeepsFn"]
 
 KeepsFn = Callable[[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]], NDArray[np.bool_]]
 """``keeps(p, q, level)``: which of the segments ``p[k] → q[k]`` ((n, 3) each) are free for the ball and keep ``F₁ ≥ level[k]``."""
@@ -77,7 +77,9 @@ class Certifier:
         """Whether the (3,) segment ``p → q`` is free for a ball of ``radius`` (one segment of :meth:`segments_are_free`)."""
         return bool(self.segments_are_free(p[None], q[None], np.array([radius]))[0])
 
-    def segments_are_free(self, p: NDArray[np.float64], q: NDArray[np.float64], radius: NDArray[np.float64]) -> NDArray[np.bool_]:
+    def segments_are_free(
+        self, p: NDArray[np.float64], q: NDArray[np.float64], radius: NDArray[np.float64]
+    ) -> NDArray[np.bool_]:
         """Which (n, 3) segments ``p → q`` are free for balls of (n,) ``radius``, exact distances queried only where the grid cannot decide.
 
         The check runs on the grid's lower bound of the clearance wherever that is at
@@ -106,7 +108,13 @@ class Certifier:
 
         # the grid alone rejects the segments with a first sample inside the ball, before any query
         return segments_are_free(
-            p, q, radius, clearance, spacing=pitch / 2, give_up=self.give_up, upper=lambda points: self.grid_bounds(points)[1]
+            p,
+            q,
+            radius,
+            clearance,
+            spacing=pitch / 2,
+            give_up=self.give_up,
+            upper=lambda points: self.grid_bounds(points)[1],
         )
 
     def kept_level(self, lam: NDArray[np.float64]) -> Callable[[NDArray[np.float64]], NDArray[np.float64]]:
@@ -165,4 +173,3 @@ class Certifier:
                     obstacle=obstacle,
                 )
         return [float(v) for v in clearance]
-

@@ -27,13 +27,16 @@ from rfvol.render import check_view, render_scene
 from rfvol.scene_file import load_scene
 from rfvol.simulation import simulate, trajectories_from_spec
 
-__all__ = ["main", "demo_scene_path"]
+__all__ = ["demo_scene_path", "main"]
 
 
 def demo_scene_path() -> Path:
     """Path of the bundled demo scene (``meshes/demo.json``)."""
     here = Path(__file__).resolve().parent
-    for candidate in (here.parent / "meshes" / "demo.json", Path(str(resources.files("rfvol"))) / "meshes" / "demo.json"):
+    for candidate in (
+        here.parent / "meshes" / "demo.json",
+        Path(str(resources.files("rfvol"))) / "meshes" / "demo.json",
+    ):
         if candidate.is_file():
             return candidate
     raise RfvolError("the bundled demo scene meshes/demo.json is missing from this install", parameter="scene")
@@ -104,8 +107,14 @@ def _write_png(planner: Planner, plan: dict[str, Any], args: argparse.Namespace)
 def _add_query_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "Z"), required=True)
     parser.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "Z"), required=True)
-    parser.add_argument("--via", nargs=3, type=float, metavar=("X", "Y", "Z"), action="append",
-                        help="a site to visit on the way; repeat for several, in order")
+    parser.add_argument(
+        "--via",
+        nargs=3,
+        type=float,
+        metavar=("X", "Y", "Z"),
+        action="append",
+        help="a site to visit on the way; repeat for several, in order",
+    )
     for option in _CLI_OPTIONS:
         _add_option(parser, option)
 
@@ -113,9 +122,20 @@ def _add_query_options(parser: argparse.ArgumentParser) -> None:
 def _add_option(parser: argparse.ArgumentParser, option: OptionField) -> None:
     """One flag of :class:`PlanOptions`: its name with dashes, its default and its rule in the help."""
     if isinstance(option.default, bool):  # a switch that is on: the flag turns it off
-        parser.add_argument(f"--no-{option.name.replace('_', '-')}", dest=option.name, action="store_false", help=f"do not: {option.description}")
+        parser.add_argument(
+            f"--no-{option.name.replace('_', '-')}",
+            dest=option.name,
+            action="store_false",
+            help=f"do not: {option.description}",
+        )
         return
-    shown = "" if option.default is None else f" (default {option.default:g})" if isinstance(option.default, float) else f" (default {option.default})"
+    shown = (
+        ""
+        if option.default is None
+        else f" (default {option.default:g})"
+        if isinstance(option.default, float)
+        else f" (default {option.default})"
+    )
     flag = f"--{option.name.replace('_', '-')}"
     if option.choices is not None:
         parser.add_argument(flag, choices=option.choices, default=option.default, help=option.description + shown)
@@ -136,11 +156,23 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("scene", help="scene JSON file")
     _add_query_options(plan)
     plan.add_argument("--png", metavar="OUT.png", help="also write a snapshot of the scene and the path as PNG")
-    plan.add_argument("--png-size", nargs=2, type=int, metavar=("W", "H"), default=[960, 720],
-                      help="snapshot size in pixels, each in [16, 4096] (default 960 720)")
-    plan.add_argument("--view", nargs=2, type=float, metavar=("AZIMUTH", "ELEVATION"), default=[-60.0, 30.0],
-                      help="snapshot camera direction in degrees: azimuth from +x in the x-y plane, "
-                           "elevation above it (default -60 30)")
+    plan.add_argument(
+        "--png-size",
+        nargs=2,
+        type=int,
+        metavar=("W", "H"),
+        default=[960, 720],
+        help="snapshot size in pixels, each in [16, 4096] (default 960 720)",
+    )
+    plan.add_argument(
+        "--view",
+        nargs=2,
+        type=float,
+        metavar=("AZIMUTH", "ELEVATION"),
+        default=[-60.0, 30.0],
+        help="snapshot camera direction in degrees: azimuth from +x in the x-y plane, "
+        "elevation above it (default -60 30)",
+    )
     _add_build_options(plan)
     roadmap = sub.add_parser("roadmap", help="print the skeleton roadmap of a scene as node-link JSON")
     roadmap.add_argument("scene", help="scene JSON file")
@@ -151,9 +183,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("scene", help="scene JSON file with 'trajectories' and a 'query' (start, goal, radius)")
     sim.add_argument("--steps", type=int, default=20, help="steps of the run (default 20)")
-    sim.add_argument("--speed", type=float, default=None, help="robot travel per step (default: 1/steps of the first path)")
+    sim.add_argument(
+        "--speed", type=float, default=None, help="robot travel per step (default: 1/steps of the first path)"
+    )
     sim.add_argument("--mode", choices=MODES, default="zone")
-    sim.add_argument("--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: at every voxel)")
+    sim.add_argument(
+        "--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: at every voxel)"
+    )
     _add_build_options(sim)
     demo = sub.add_parser("demo", help="plan on the bundled demo scene and print a summary")
     _add_build_options(demo)
@@ -174,7 +210,17 @@ def _simulate(args: argparse.Namespace) -> None:
         first = planner.plan(query["start"], query["goal"], radius=radius, mode=args.mode)
         speed = max(first.length / max(args.steps, 1), planner.grid.pitch)
     updates, plans = [], []
-    for step in simulate(planner, trajectories, start=query["start"], goal=query["goal"], steps=args.steps, speed=speed, radius=radius, mode=args.mode, band=args.band or None):
+    for step in simulate(
+        planner,
+        trajectories,
+        start=query["start"],
+        goal=query["goal"],
+        steps=args.steps,
+        speed=speed,
+        radius=radius,
+        mode=args.mode,
+        band=args.band or None,
+    ):
         line: dict[str, Any] = {
             "step": step.index,
             "position": step.position.tolist(),
@@ -183,7 +229,9 @@ def _simulate(args: argparse.Namespace) -> None:
             "recomputed": sorted(k for k, v in step.planner.fields.provenance.items() if v != "reused"),
         }
         if step.result is not None:
-            line.update(length=step.result.length, min_clearance=step.result.min_clearance, path=step.result.path.tolist())
+            line.update(
+                length=step.result.length, min_clearance=step.result.min_clearance, path=step.result.path.tolist()
+            )
         else:
             assert step.error is not None
             line.update(error=step.error.kind, detail=step.error.message)
@@ -193,7 +241,10 @@ def _simulate(args: argparse.Namespace) -> None:
         plans.append(step.plan_seconds)
     if not args.quiet:
         median = lambda xs: sorted(xs)[len(xs) // 2] if xs else 0.0  # noqa: E731
-        print(f"{len(plans)} steps: update {median(updates) * 1000:.0f} ms, plan {median(plans) * 1000:.0f} ms (medians)", file=sys.stderr)
+        print(
+            f"{len(plans)} steps: update {median(updates) * 1000:.0f} ms, plan {median(plans) * 1000:.0f} ms (medians)",
+            file=sys.stderr,
+        )
 
 
 def _summary(data: dict[str, Any], scene: str) -> str:
@@ -237,7 +288,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             demo_args = argparse.Namespace(
                 **vars(args),
                 **{**defaults, "radius": query.get("radius", 0.0)},
-                start=query.get("start"), goal=query.get("goal"), via=query.get("via"),
+                start=query.get("start"),
+                goal=query.get("goal"),
+                via=query.get("via"),
             )
             print(_summary(_plan(_planner(str(path), demo_args), demo_args), path.name))
     except RfvolError as exc:

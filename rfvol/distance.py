@@ -14,7 +14,7 @@ Two implementations must agree to ``TOL.backend_agreement * scale``:
   generalised winding number;
 * the fast path — ``open3d.t.geometry.RaycastingScene`` (an Embree BVH).
 
-open3d computes in float32 (DESIGN §6.5), so both the mesh and the queries
+open3d computes in float32 (docs/design.md §6.5), so both the mesh and the queries
 are recentred on the mesh's bounding-box centre before they reach it.
 """
 
@@ -37,8 +37,8 @@ __all__ = [
     "MeshDistance",
     "open3d_module",
     "point_triangle_distance",
-    "winding_number",
     "resolve_backend",
+    "winding_number",
 ]
 
 Backend = Literal["auto", "open3d", "reference"]
@@ -64,8 +64,7 @@ def open3d_module() -> Any | None:
         elif ".so" in text:
             hint = f" A system library is missing ({text.split(':')[0]})."
         warnings.warn(
-            f"open3d could not be imported ({text}); rfvol falls back to the slower numpy "
-            f"reference distance.{hint}",
+            f"open3d could not be imported ({text}); rfvol falls back to the slower numpy reference distance.{hint}",
             RuntimeWarning,
             stacklevel=2,
         )
@@ -93,9 +92,7 @@ def resolve_backend(backend: str) -> Literal["open3d", "reference"]:
     return "open3d"
 
 
-def point_triangle_distance(
-    points: ArrayLike, triangles: ArrayLike
-) -> NDArray[np.float64]:
+def point_triangle_distance(points: ArrayLike, triangles: ArrayLike) -> NDArray[np.float64]:
     """Exact unsigned distance from each point to the nearest of the triangles.
 
     Parameters

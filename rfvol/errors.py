@@ -12,15 +12,15 @@ from __future__ import annotations
 from typing import Any
 
 __all__ = [
-    "RfvolError",
-    "InvalidParameterError",
     "GridTooLargeError",
+    "InvalidParameterError",
     "LimitExceededError",
     "MeshError",
-    "SceneFileError",
-    "PointOutsideBoundsError",
-    "PointBlockedError",
     "NoPathError",
+    "PointBlockedError",
+    "PointOutsideBoundsError",
+    "RfvolError",
+    "SceneFileError",
 ]
 
 

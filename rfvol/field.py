@@ -5,7 +5,7 @@ so :class:`SceneFields` computes each once and keeps it; a new α or weight
 only re-folds the cached arrays. Fields are float32 (4 bytes per voxel each).
 
 * ``d_B`` — distance to the faces of the bounds box, positive inside.
-* ``d_i`` — distance to obstacle i (positive in free space, DESIGN §1.2).
+* ``d_i`` — distance to obstacle i (positive in free space, docs/design.md §1.2).
 * ``F_alpha = r_and(λ_B d_B, λ_1 d_1, …, λ_n d_n; α)`` folded boundary first,
   then obstacles by id (the canonical order; ``r_and`` is not associative).
 * clearance ``d = min(d_B, d_1, …, d_n)`` — exact, unweighted, α = 1.
@@ -29,7 +29,7 @@ from rfvol.rfunctions import check_alpha, fold_and
 from rfvol.scene import Obstacle, check_weight
 from rfvol.tolerance import TOL
 
-__all__ = ["SceneFields", "boundary_distance", "Progress"]
+__all__ = ["Progress", "SceneFields", "boundary_distance"]
 
 Progress = Callable[[float, str], None]
 """Progress callback: fraction done in [0, 1] and a short label of the stage."""
@@ -189,9 +189,13 @@ class SceneFields:
         band: float | None,
     ) -> None:
         """Compute (or, from ``previous``, carry) every obstacle's field: the one body of a fresh build and an update."""
-        if band is not None and (isinstance(band, bool) or not (isinstance(band, int | float) and math.isfinite(band) and band >= 1)):
+        if band is not None and (
+            isinstance(band, bool) or not (isinstance(band, int | float) and math.isfinite(band) and band >= 1)
+        ):
             # below 1 a carried field could be the nearest and the clearance would no longer be exact
-            raise InvalidParameterError(f"band must be a finite number >= 1, got {band!r}", parameter="band", value=band)
+            raise InvalidParameterError(
+                f"band must be a finite number >= 1, got {band!r}", parameter="band", value=band
+            )
         self.grid = grid
         self.backend = backend
         self.obstacles: dict[str, Obstacle] = {o.id: o for o in sorted(obstacles, key=lambda o: o.id)}
@@ -203,12 +207,15 @@ class SceneFields:
         self.exact: dict[str, NDArray[np.bool_] | None] = {}
         """Per obstacle: mask of the voxels holding its exact distance (None: all of them)."""
         same_grid = previous is not None and previous.grid.same_as(grid) and previous.backend == backend
-        self.boundary: NDArray[np.float32] = previous.boundary if same_grid and previous is not None else _boundary_grid(grid)
+        self.boundary: NDArray[np.float32] = (
+            previous.boundary if same_grid and previous is not None else _boundary_grid(grid)
+        )
         self._clearance: NDArray[np.float32] | None = None
         self._distance_scale: float | None = None
         self._box_corners: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         total = max(1, len(self.obstacles))
         for n, obstacle in enumerate(self.obstacles.values()):
+
             def report(fraction: float, n: int = n, oid: str = obstacle.id) -> None:
                 if progress is not None:
                     progress((n + fraction) / total, f"distance to {oid}")
@@ -382,7 +389,10 @@ class SceneFields:
                 f"weights name unknown obstacles {unknown}; ids are {self.ids}", parameter="weights", value=unknown
             )
         lam_b = np.float32(check_weight(boundary_weight, parameter="boundary_weight"))
-        lams = [np.float32(check_weight(weights.get(oid, o.weight), parameter=f"weights[{oid!r}]")) for oid, o in self.obstacles.items()]
+        lams = [
+            np.float32(check_weight(weights.get(oid, o.weight), parameter=f"weights[{oid!r}]"))
+            for oid, o in self.obstacles.items()
+        ]
         if box is None:
             box = tuple(slice(0, n) for n in self.grid.shape)
         out = np.empty(tuple(b.stop - b.start for b in box), dtype=np.float32)
@@ -391,7 +401,9 @@ class SceneFields:
         for start in range(0, out.shape[0], step):
             stop = min(out.shape[0], start + step)
             where = (slice(box[0].start + start, box[0].start + stop), *box[1:])
-            terms = [lam_b * self.boundary[where]] + [lam * self.distances[oid][where] for lam, oid in zip(lams, self.obstacles, strict=True)]
+            terms = [lam_b * self.boundary[where]] + [
+                lam * self.distances[oid][where] for lam, oid in zip(lams, self.obstacles, strict=True)
+            ]
             out[start:stop] = fold_and(terms, alpha=alpha)
         return out
 
@@ -474,7 +486,9 @@ class SceneFields:
         self._ask(pts, lam, asked, stack)
         return stack
 
-    def _ask(self, pts: NDArray[np.float64], lam: NDArray[np.float64], asked: NDArray[np.bool_], stack: NDArray[np.float64]) -> None:
+    def _ask(
+        self, pts: NDArray[np.float64], lam: NDArray[np.float64], asked: NDArray[np.bool_], stack: NDArray[np.float64]
+    ) -> None:
         """Fill ``stack[1 + k]`` with ``λ_k d_k`` where ``asked[k]``: one query per obstacle."""
         for k, (oid, obstacle) in enumerate(self.obstacles.items()):
             where = np.flatnonzero(asked[k])
@@ -491,13 +505,9 @@ class SceneFields:
     def weights_of(self, weights: Mapping[str, float] | None, boundary_weight: float) -> NDArray[np.float64]:
         """λ of the boundary then of each obstacle (in :attr:`ids` order), overrides applied."""
         weights = dict(weights or {})
-        return np.array(
-            [boundary_weight, *[float(weights.get(oid, o.weight)) for oid, o in self.obstacles.items()]]
-        )
+        return np.array([boundary_weight, *[float(weights.get(oid, o.weight)) for oid, o in self.obstacles.items()]])
 
-    def exact_weighted_clearance(
-        self, points: ArrayLike, lam: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
+    def exact_weighted_clearance(self, points: ArrayLike, lam: NDArray[np.float64]) -> NDArray[np.float64]:
         """``min_k λ_k d_k`` at arbitrary points, ``lam`` from :meth:`weights_of`."""
         return self._exact_distances(points, np.asarray(lam, dtype=np.float64)).min(axis=0)
 

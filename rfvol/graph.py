@@ -2,7 +2,7 @@
 
 :func:`build_voxel_graph` writes the graph the planner searches into a fixed CSR
 layout of the grid: every voxel is a node with 26 slots, priced by box slicing
-(no COO, no sort, no gathers; DESIGN §2). Edge ``(u, v)`` costs
+(no COO, no sort, no gathers; docs/design.md §2). Edge ``(u, v)`` costs
 ``|x_u − x_v| · (c_u + c_v) / 2`` for per-voxel cost factors ``c`` (1 in the
 medial zone, a penalty outside, times a clearance term), and ``inf`` where
 either end is outside the region. The planner itself searches the same graph
@@ -57,13 +57,11 @@ class VoxelGraph:
         """Node ids from ``source`` to ``target`` on a least-cost path, or None.
 
         Dijkstra from ``source`` (scipy, Fibonacci heap) over the whole graph;
-        a predecessor of −9999 means the target was not reached (DESIGN §6.8).
+        a predecessor of −9999 means the target was not reached (docs/design.md §6.8).
         """
         if source == target:
             return np.array([source], dtype=np.int64)
-        dist, pred = csgraph.dijkstra(
-            self.matrix, directed=True, indices=source, return_predecessors=True
-        )
+        dist, pred = csgraph.dijkstra(self.matrix, directed=True, indices=source, return_predecessors=True)
         if not np.isfinite(dist[target]):
             return None
         nodes = [target]

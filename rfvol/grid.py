@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.errors import GridTooLargeError, InvalidParameterError, PointOutsideBoundsError
 
-__all__ = ["Grid", "DEFAULT_MAX_VOXELS", "check_bounds", "check_points", "index_box"]
+__all__ = ["DEFAULT_MAX_VOXELS", "Grid", "check_bounds", "check_points", "index_box"]
 
 DEFAULT_MAX_VOXELS = 16_000_000
 """Default voxel limit: 16M voxels is ~64 MB per float32 field."""
@@ -64,9 +64,7 @@ def check_bounds(bounds: ArrayLike) -> NDArray[np.float64]:
             f"bounds must have shape (2, 3), got shape {arr.shape}", parameter="bounds", value=bounds
         )
     if not np.all(np.isfinite(arr)):
-        raise InvalidParameterError(
-            f"bounds must be finite, got {arr.tolist()}", parameter="bounds", value=bounds
-        )
+        raise InvalidParameterError(f"bounds must be finite, got {arr.tolist()}", parameter="bounds", value=bounds)
     if not np.all(arr[1] > arr[0]):
         raise InvalidParameterError(
             f"bounds must have max > min on every axis, got {arr.tolist()}",
@@ -130,7 +128,7 @@ class Grid:
         cls,
         bounds: ArrayLike,
         *,
-        resolution: int | None = None,
+        resolution: int | np.integer | None = None,
         pitch: float | None = None,
         max_voxels: int = DEFAULT_MAX_VOXELS,
     ) -> Grid:
@@ -158,8 +156,7 @@ class Grid:
         extent = box[1] - box[0]
         if (resolution is None) == (pitch is None):
             raise InvalidParameterError(
-                f"give exactly one of resolution and pitch, got resolution={resolution!r}, "
-                f"pitch={pitch!r}",
+                f"give exactly one of resolution and pitch, got resolution={resolution!r}, pitch={pitch!r}",
                 parameter="resolution",
                 value=resolution,
             )
@@ -212,7 +209,9 @@ class Grid:
 
     def same_as(self, other: Grid) -> bool:
         """Whether ``other`` has the same bounds, pitch and shape (voxel for voxel the same grid)."""
-        return self.shape == other.shape and self.pitch == other.pitch and bool(np.array_equal(self.bounds, other.bounds))
+        return (
+            self.shape == other.shape and self.pitch == other.pitch and bool(np.array_equal(self.bounds, other.bounds))
+        )
 
     @property
     def origin(self) -> NDArray[np.float64]:
@@ -232,7 +231,7 @@ class Grid:
     def axes(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Voxel-centre coordinates along x, y and z: arrays of length ``shape[a]``."""
         o = self.origin
-        return tuple(o[a] + self.pitch * np.arange(self.shape[a]) for a in range(3))  # type: ignore[return-value]
+        return tuple(o[a] + self.pitch * np.arange(self.shape[a]) for a in range(3))
 
     def slab_points(self, start: int, stop: int) -> NDArray[np.float64]:
         """Centres of the voxels with ``start <= i < stop``, C-ordered.
@@ -263,7 +262,9 @@ class Grid:
         ijk = np.rint((pts - self.origin) / self.pitch).astype(np.intp)
         return np.clip(ijk, 0, np.asarray(self.shape) - 1)
 
-    def nearest_values(self, values: NDArray[np.floating], points: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def nearest_values(
+        self, values: NDArray[np.floating], points: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The value at the voxel :meth:`index_of` picks for each point, and the point's distance from that voxel's centre.
 
         Parameters
@@ -288,8 +289,12 @@ class Grid:
         pts = np.ascontiguousarray(check_points(points))
         field = np.ascontiguousarray(values)
         if field.shape != self.shape:
-            raise InvalidParameterError(f"values must have the grid's shape {self.shape}, got {field.shape}", parameter="values", value=field.shape)
-        return _nearest_values(pts, self.origin, float(self.pitch), field)  # type: ignore[no-any-return]
+            raise InvalidParameterError(
+                f"values must have the grid's shape {self.shape}, got {field.shape}",
+                parameter="values",
+                value=field.shape,
+            )
+        return _nearest_values(pts, self.origin, float(self.pitch), field)
 
     def centres(self, ijk: ArrayLike) -> NDArray[np.float64]:
         """(n, 3) world coordinates of voxel centres for integer indices ``ijk`` (n, 3)."""

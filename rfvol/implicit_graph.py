@@ -44,7 +44,9 @@ def check_node_count(region: NDArray[np.bool_]) -> None:
     """Refuse a grid of more voxels than the kernels index (:data:`MAX_NODES`)."""
     if region.size > MAX_NODES:
         raise InvalidParameterError(
-            f"the search handles grids of at most {MAX_NODES} voxels, got {region.size}", parameter="region", value=region.shape
+            f"the search handles grids of at most {MAX_NODES} voxels, got {region.size}",
+            parameter="region",
+            value=region.shape,
         )
 
 
@@ -83,5 +85,7 @@ def check_ends(
     for name, voxel in (("source", source), ("target", target)):
         inside = len(voxel) == 3 and all(0 <= int(v) < n for v, n in zip(voxel, region.shape, strict=True))
         if not inside or not region[tuple(voxel)]:
-            raise InvalidParameterError(f"{name} {tuple(voxel)} is not a voxel of the region", parameter=name, value=tuple(voxel))
+            raise InvalidParameterError(
+                f"{name} {tuple(voxel)} is not a voxel of the region", parameter=name, value=tuple(voxel)
+            )
     return region, checked

@@ -2,7 +2,7 @@
 
 A distance field over a grid asks one mesh for the distance at millions of
 points. Most of them are far from the surface, where a BVH query is slowest
-(DESIGN §2), and neighbouring points share their few nearest triangles. Here
+(docs/design.md §2), and neighbouring points share their few nearest triangles. Here
 the points are grouped into blocks (``4 × 4 × 4`` voxels) and the blocks into
 parents (``4 × 4 × 4`` blocks), and every point is answered exactly:
 
@@ -46,7 +46,15 @@ from numpy.typing import NDArray
 from rfvol.distance import MeshDistance
 from rfvol.errors import InvalidParameterError
 
-__all__ = ["BLOCK", "GROUP", "CROWDED_PARENT", "CROWDED_BLOCK", "lattice_distance", "grouped_distance", "compile_kernel"]
+__all__ = [
+    "BLOCK",
+    "CROWDED_BLOCK",
+    "CROWDED_PARENT",
+    "GROUP",
+    "compile_kernel",
+    "grouped_distance",
+    "lattice_distance",
+]
 
 BLOCK = 4
 """Voxels along each side of a block."""
@@ -61,7 +69,9 @@ _MARGIN = 1e-5
 """Margin on every reach, as a share of the scale (the centres' query is open3d's, in float32)."""
 
 
-def lattice_distance(mesh: MeshDistance, points: NDArray[np.float64], *, counts: dict[str, int] | None = None) -> NDArray[np.float64]:
+def lattice_distance(
+    mesh: MeshDistance, points: NDArray[np.float64], *, counts: dict[str, int] | None = None
+) -> NDArray[np.float64]:
     """Exact distance from each point of a lattice to ``mesh``, negative inside a watertight mesh.
 
     Parameters
@@ -80,7 +90,9 @@ def lattice_distance(mesh: MeshDistance, points: NDArray[np.float64], *, counts:
     """
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 4 or pts.shape[-1] != 3:
-        raise InvalidParameterError(f"points must have shape (nx, ny, nz, 3), got {pts.shape}", parameter="points", value=pts.shape)
+        raise InvalidParameterError(
+            f"points must have shape (nx, ny, nz, 3), got {pts.shape}", parameter="points", value=pts.shape
+        )
     shape = pts.shape[:3]
     ijk = np.indices(shape).reshape(3, -1).T
     return grouped_distance(mesh, pts.reshape(-1, 3), ijk, counts=counts).reshape(shape)
@@ -114,12 +126,18 @@ def grouped_distance(
     """
     pts = np.ascontiguousarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
-        raise InvalidParameterError(f"points must have shape (n, 3), got {pts.shape}", parameter="points", value=pts.shape)
+        raise InvalidParameterError(
+            f"points must have shape (n, 3), got {pts.shape}", parameter="points", value=pts.shape
+        )
     if not np.isfinite(pts).all():
         raise InvalidParameterError("points must be finite", parameter="points", value=None)
     cell = np.asarray(cells)
     if cell.shape != pts.shape or not np.issubdtype(cell.dtype, np.integer):
-        raise InvalidParameterError(f"cells must be (n, 3) integers beside the points, got {cell.shape} {cell.dtype}", parameter="cells", value=cell.shape)
+        raise InvalidParameterError(
+            f"cells must be (n, 3) integers beside the points, got {cell.shape} {cell.dtype}",
+            parameter="cells",
+            value=cell.shape,
+        )
     if len(pts) == 0:
         if counts is not None:
             counts.setdefault("points", 0)
@@ -154,8 +172,20 @@ def grouped_distance(
 
     def run(part: NDArray[np.int64]) -> None:
         _nearest(
-            sorted_pts, block_start, centres, reach, parent_start, block_order, triangles, tri_centres, tri_radii, part, slack,
-            CROWDED_PARENT, CROWDED_BLOCK, unsigned,
+            sorted_pts,
+            block_start,
+            centres,
+            reach,
+            parent_start,
+            block_order,
+            triangles,
+            tri_centres,
+            tri_radii,
+            part,
+            slack,
+            CROWDED_PARENT,
+            CROWDED_BLOCK,
+            unsigned,
         )
 
     parts = [p for p in np.array_split(np.arange(len(parent_keys), dtype=np.int64), _THREADS) if len(p)]
@@ -234,9 +264,21 @@ def _squared_distance(px, py, pz, tri, t):  # type: ignore[no-untyped-def]  # pr
 
 
 @numba.njit(cache=True, nogil=True)
-def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    pts, block_start, centres, reach, parent_start, block_order, tri, tri_centres, tri_radii, part, slack,
-    crowded_parent, crowded_block, out
+def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # noqa: C901 - a compiled loop is kept flat on purpose
+    pts,
+    block_start,
+    centres,
+    reach,
+    parent_start,
+    block_order,
+    tri,
+    tri_centres,
+    tri_radii,
+    part,
+    slack,
+    crowded_parent,
+    crowded_block,
+    out,
 ):
     """Unsigned distance of every point (sorted by block) of the parents in ``part`` into ``out``.
 
@@ -264,7 +306,9 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
             radius = max(radius, reach[q] + offset)
         m = 0
         for t in range(len(tri)):
-            spread = math.sqrt((tri_centres[t, 0] - cx) ** 2 + (tri_centres[t, 1] - cy) ** 2 + (tri_centres[t, 2] - cz) ** 2)
+            spread = math.sqrt(
+                (tri_centres[t, 0] - cx) ** 2 + (tri_centres[t, 1] - cy) ** 2 + (tri_centres[t, 2] - cz) ** 2
+            )
             if spread - tri_radii[t] <= radius and math.sqrt(_squared_distance(cx, cy, cz, tri, t)) <= radius:
                 superset[m] = t
                 m += 1
@@ -305,6 +349,8 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
 
 def compile_kernel() -> NDArray[np.float64]:
     """Compile (or load from numba's cache) the kernel on a tiny lattice."""
-    mesh = MeshDistance(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]), watertight=False, backend="reference")
+    mesh = MeshDistance(
+        np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]), watertight=False, backend="reference"
+    )
     axis = np.linspace(3.0, 4.0, 4)
     return lattice_distance(mesh, np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1))

@@ -130,7 +130,9 @@ def primitive_mesh(spec: Mapping[str, Any], *, name: str = "primitive") -> trime
         or ``{"type": "cylinder", "radius": r, "height": h}`` (axis z).
     """
     if not isinstance(spec, Mapping):
-        raise SceneFileError(f"primitive of {name!r} must be an object, got {spec!r}", parameter="primitive", value=spec)
+        raise SceneFileError(
+            f"primitive of {name!r} must be an object, got {spec!r}", parameter="primitive", value=spec
+        )
     kind = spec.get("type")
 
     def positive(key: str) -> float:
@@ -141,7 +143,9 @@ def primitive_mesh(spec: Mapping[str, Any], *, name: str = "primitive") -> trime
             number = math.nan
         if isinstance(value, bool) or not math.isfinite(number) or not 0 < number <= COORDINATE_LIMIT:
             raise SceneFileError(
-                f"primitive {kind!r} of {name!r} needs 0 < {key} <= {COORDINATE_LIMIT:g}, got {value!r}", parameter=key, value=value
+                f"primitive {kind!r} of {name!r} needs 0 < {key} <= {COORDINATE_LIMIT:g}, got {value!r}",
+                parameter=key,
+                value=value,
             )
         return number
 
@@ -154,7 +158,9 @@ def primitive_mesh(spec: Mapping[str, Any], *, name: str = "primitive") -> trime
         )
     unknown = sorted(set(spec) - allowed[kind])
     if unknown:
-        raise SceneFileError(f"primitive {kind!r} of {name!r} has unknown keys {unknown}", parameter="primitive", value=unknown)
+        raise SceneFileError(
+            f"primitive {kind!r} of {name!r} has unknown keys {unknown}", parameter="primitive", value=unknown
+        )
     if kind == "box":
         extents = spec.get("extents")
         try:
@@ -189,6 +195,8 @@ def count_parts(mesh: trimesh.Trimesh) -> int:
     # Strategy: faces are nodes, trimesh's face adjacency (pairs of faces sharing an edge)
     # the edges; scipy labels the components in one pass.
     pairs = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
-    graph = scipy.sparse.coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(faces, faces))
+    graph = scipy.sparse.coo_matrix(
+        (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(faces, faces)
+    )
     count, _ = connected_components(graph, directed=False)
     return int(count)

@@ -22,17 +22,17 @@ from rfvol.rfunctions import check_alpha
 from rfvol.scene import check_tau, check_weight
 
 __all__ = [
-    "PlanOptions",
-    "OptionField",
-    "OPTION_FIELDS",
-    "Mode",
-    "MODES",
-    "Weights",
-    "weights_key",
-    "DEFAULT_OUTSIDE_PENALTY",
-    "DEFAULT_CLEARANCE_WEIGHT",
     "DEFAULT_BOTTLENECK_FRACTION",
     "DEFAULT_CLEARANCE_CAP",
+    "DEFAULT_CLEARANCE_WEIGHT",
+    "DEFAULT_OUTSIDE_PENALTY",
+    "MODES",
+    "OPTION_FIELDS",
+    "Mode",
+    "OptionField",
+    "PlanOptions",
+    "Weights",
+    "weights_key",
 ]
 
 Mode = Literal["zone", "skeleton", "shortest"]
@@ -102,7 +102,9 @@ def weights_key(weights: Mapping[str, float] | Weights | None) -> Weights:
     elif isinstance(weights, tuple) and all(isinstance(p, tuple) and len(p) == 2 for p in weights):
         pairs = list(weights)
     else:
-        raise InvalidParameterError(f"weights must map obstacle ids to λ, got {weights!r}", parameter="weights", value=weights)
+        raise InvalidParameterError(
+            f"weights must map obstacle ids to λ, got {weights!r}", parameter="weights", value=weights
+        )
     return tuple(sorted((str(k), check_weight(v, parameter=f"weights[{str(k)!r}]")) for k, v in pairs))
 
 
@@ -151,13 +153,22 @@ class PlanOptions:
 
     radius: float = _field(0.0, "Ball radius r ≥ 0 (0: a point robot)", minimum=0.0)
     mode: str = _field("zone", "zone (α < 1), skeleton (α = 1) or shortest (the clearance region only)", choices=MODES)
-    alpha: float | None = _field(None, "R-function α of the zone (default: the scene's; skeleton mode uses 1)", minimum=0.0, maximum=1.0)
+    alpha: float | None = _field(
+        None, "R-function α of the zone (default: the scene's; skeleton mode uses 1)", minimum=0.0, maximum=1.0
+    )
     tau: float | None = _field(None, "Zone threshold on −ΔF·F (default: the scene's)", minimum=0.0)
-    weights: Weights = _field((), "Per-obstacle λ overrides by obstacle id")
-    outside_penalty: float = _field(DEFAULT_OUTSIDE_PENALTY, "Cost factor of a voxel outside the zone (≥ 1)", minimum=1.0)
-    clearance_weight: float = _field(DEFAULT_CLEARANCE_WEIGHT, "Weight of the clearance term (≥ 0; 0 turns it off)", minimum=0.0)
+    weights: Weights = _field((), "Per-obstacle λ overrides by obstacle id")  # noqa: RUF009 - _field is dataclasses.field, the default () immutable
+    outside_penalty: float = _field(
+        DEFAULT_OUTSIDE_PENALTY, "Cost factor of a voxel outside the zone (≥ 1)", minimum=1.0
+    )
+    clearance_weight: float = _field(
+        DEFAULT_CLEARANCE_WEIGHT, "Weight of the clearance term (≥ 0; 0 turns it off)", minimum=0.0
+    )
     bottleneck_fraction: float = _field(
-        DEFAULT_BOTTLENECK_FRACTION, "Keep this share (0–1) of the widest clearance a path can keep; 0: no floor", minimum=0.0, maximum=1.0
+        DEFAULT_BOTTLENECK_FRACTION,
+        "Keep this share (0–1) of the widest clearance a path can keep; 0: no floor",
+        minimum=0.0,
+        maximum=1.0,
     )
     suboptimality: float = _field(
         0.0, "≥ 0: each leg's voxel path may cost up to 1 + this times the least cost, for a faster search", minimum=0.0
@@ -170,13 +181,18 @@ class PlanOptions:
     smooth: bool = _field(True, "Shortcut the voxel path and pull it taut")
 
     def __post_init__(self) -> None:
+        """Check every setting (each error names its parameter) and keep its canonical value."""
         # checked in this order, each naming its parameter, as the planner always has
         if self.mode not in MODES:
-            raise InvalidParameterError(f"mode must be one of {list(MODES)}, got {self.mode!r}", parameter="mode", value=self.mode)
+            raise InvalidParameterError(
+                f"mode must be one of {list(MODES)}, got {self.mode!r}", parameter="mode", value=self.mode
+            )
         object.__setattr__(self, "radius", _number(self.radius, "radius"))
         penalty = _number(self.outside_penalty, "outside_penalty")
         if penalty < 1:
-            raise InvalidParameterError(f"outside_penalty must be >= 1, got {penalty!r}", parameter="outside_penalty", value=penalty)
+            raise InvalidParameterError(
+                f"outside_penalty must be >= 1, got {penalty!r}", parameter="outside_penalty", value=penalty
+            )
         object.__setattr__(self, "outside_penalty", penalty)
         object.__setattr__(self, "clearance_weight", _number(self.clearance_weight, "clearance_weight"))
         fraction = _number(self.bottleneck_fraction, "bottleneck_fraction")
@@ -193,7 +209,9 @@ class PlanOptions:
             object.__setattr__(self, "tau", check_tau(self.tau))
         object.__setattr__(self, "weights", weights_key(self.weights))
         if not isinstance(self.smooth, bool):
-            raise InvalidParameterError(f"smooth must be true or false, got {self.smooth!r}", parameter="smooth", value=self.smooth)
+            raise InvalidParameterError(
+                f"smooth must be true or false, got {self.smooth!r}", parameter="smooth", value=self.smooth
+            )
 
     def settings(self) -> dict[str, Any]:
         """The search and smoothing settings a result reports (the rest it reports on its own)."""
@@ -215,7 +233,9 @@ def _number(value: Any, name: str, *, low: float = 0.0) -> float:
     except (TypeError, ValueError):
         number = math.nan
     if isinstance(value, bool) or not math.isfinite(number) or number < low:
-        raise InvalidParameterError(f"{name} must be a finite number >= {low:g}, got {value!r}", parameter=name, value=value)
+        raise InvalidParameterError(
+            f"{name} must be a finite number >= {low:g}, got {value!r}", parameter=name, value=value
+        )
     return number
 
 

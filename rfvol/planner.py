@@ -61,7 +61,7 @@ from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.smoothing import PathSimplifier, join_legs
 from rfvol.zones import medial_zone, medial_zone_in
 
-__all__ = ["Planner", "PlannerCaches", "PlanResult", "Leg", "PlanOptions", "Mode", "MODES"]
+__all__ = ["MODES", "Leg", "Mode", "PlanOptions", "PlanResult", "Planner", "PlannerCaches"]
 
 _ATTACH_WINDOW = (1, 2, 4, 8)
 """Half-widths (voxels) of the windows searched, in turn, to attach a site to the region."""
@@ -169,7 +169,9 @@ class PlannerCaches:
     trees: Lru[TreeKey, BottleneckTree] = field(default_factory=lambda: Lru(2))
     changed_box: tuple[slice, ...] | None = None
 
-    def carried(self, old: SceneFields, new: SceneFields, *, boundary_weight: tuple[float, float], pitch: float) -> PlannerCaches:
+    def carried(
+        self, old: SceneFields, new: SceneFields, *, boundary_weight: tuple[float, float], pitch: float
+    ) -> PlannerCaches:
         """These caches (of fields ``old``) for fields ``new`` of the next version on the same grid, recomputed only where they can differ.
 
         ``F_alpha`` folds the same terms in the same order at every voxel, so where
@@ -209,7 +211,9 @@ class PlannerCaches:
             alpha, weights = key
             if box is not None:
                 value = value.copy()
-                value[box] = new.combined(alpha=alpha, weights=dict(weights), boundary_weight=boundary_weight[1], box=box)
+                value[box] = new.combined(
+                    alpha=alpha, weights=dict(weights), boundary_weight=boundary_weight[1], box=box
+                )
             carried[key] = value
         for key, value in carried.items():
             caches.fields.put(key, value)
@@ -280,7 +284,9 @@ class Planner:
         self.grid: Grid = scene.grid(max_voxels=max_voxels)
         self.fields: SceneFields
         if previous is not None:
-            self.fields = previous.fields.updated(self.grid, scene.obstacles, backend=backend, progress=progress, band=band)
+            self.fields = previous.fields.updated(
+                self.grid, scene.obstacles, backend=backend, progress=progress, band=band
+            )
         else:
             self.fields = SceneFields(self.grid, scene.obstacles, backend=backend, progress=progress)
         self.build_seconds = time.perf_counter() - started
@@ -290,11 +296,16 @@ class Planner:
         self.caches = PlannerCaches()
         if previous is not None and previous.grid.same_as(self.grid):
             self.caches = previous.caches.carried(
-                previous.fields, self.fields, boundary_weight=(previous.scene.boundary_weight, scene.boundary_weight), pitch=self.grid.pitch
+                previous.fields,
+                self.fields,
+                boundary_weight=(previous.scene.boundary_weight, scene.boundary_weight),
+                pitch=self.grid.pitch,
             )
 
     # ----------------------------------------------------------------- fields
-    def combined_field(self, *, alpha: float, weights: Mapping[str, float] | Weights | None = None) -> NDArray[np.float32]:
+    def combined_field(
+        self, *, alpha: float, weights: Mapping[str, float] | Weights | None = None
+    ) -> NDArray[np.float32]:
         """``F_alpha`` for these settings (cached)."""
         key = weights_key(weights)
         return self.caches.fields.get(
@@ -302,11 +313,14 @@ class Planner:
             lambda: self.fields.combined(alpha=alpha, weights=dict(key), boundary_weight=self.scene.boundary_weight),
         )
 
-    def zone(self, *, alpha: float, tau: float, weights: Mapping[str, float] | Weights | None = None) -> NDArray[np.bool_]:
+    def zone(
+        self, *, alpha: float, tau: float, weights: Mapping[str, float] | Weights | None = None
+    ) -> NDArray[np.bool_]:
         """Medial-zone mask for these settings (cached)."""
         key = weights_key(weights)
         return self.caches.zones.get(
-            (alpha, tau, key), lambda: medial_zone(self.combined_field(alpha=alpha, weights=key), pitch=self.grid.pitch, tau=tau)
+            (alpha, tau, key),
+            lambda: medial_zone(self.combined_field(alpha=alpha, weights=key), pitch=self.grid.pitch, tau=tau),
         )
 
     def region(self, radius: float) -> NDArray[np.bool_]:
@@ -403,7 +417,9 @@ class Planner:
         begun = clock
         if options is not None and keywords:
             raise InvalidParameterError(
-                f"give options or keywords, not both (got {sorted(keywords)})", parameter="options", value=sorted(keywords)
+                f"give options or keywords, not both (got {sorted(keywords)})",
+                parameter="options",
+                value=sorted(keywords),
             )
         opts = options if options is not None else PlanOptions(**keywords)
         mode, radius, weights = opts.mode, opts.radius, opts.weights
@@ -423,11 +439,15 @@ class Planner:
         weighted = self._weighted(weights)
         key: CostKey = (radius, mode, alpha, tau, weights, opts.outside_penalty, use_clearance)
         costs = self.caches.costs.get(
-            key, lambda: self._search_costs(region, zone, weighted if use_clearance else None, radius, opts.outside_penalty)
+            key,
+            lambda: self._search_costs(region, zone, weighted if use_clearance else None, radius, opts.outside_penalty),
         )
         lap("costs")
 
-        attach = [self._attach(site, name, clr, radius, region) for site, name, clr in zip(sites, names, site_clearance, strict=True)]
+        attach = [
+            self._attach(site, name, clr, radius, region)
+            for site, name, clr in zip(sites, names, site_clearance, strict=True)
+        ]
         lap("attach")
 
         lam = self.fields.weights_of(dict(weights), self.scene.boundary_weight)
@@ -478,7 +498,9 @@ class Planner:
         smoothed = raw_legs
         if opts.smooth and mode != "shortest":
             keeps = self.certifier.keeps(radius, lam)
-            smoothed = self.simplifier.zone_legs(raw_legs, raw_clearance, bottlenecks, clearance_cap=opts.clearance_cap, keeps=keeps)
+            smoothed = self.simplifier.zone_legs(
+                raw_legs, raw_clearance, bottlenecks, clearance_cap=opts.clearance_cap, keeps=keeps
+            )
         elif opts.smooth:
             smoothed = self.simplifier.shortest_legs(raw_legs, radius)
         lap("smooth")
@@ -509,7 +531,9 @@ class Planner:
         )
 
     # --------------------------------------------------------------- helpers
-    def _bottlenecks(self, radius: float, weights: Weights, weighted: NDArray[np.float32], region: NDArray[np.bool_]) -> BottleneckTree:
+    def _bottlenecks(
+        self, radius: float, weights: Weights, weighted: NDArray[np.float32], region: NDArray[np.bool_]
+    ) -> BottleneckTree:
         """The widest-path answers of ``F₁`` over the ball's region (cached: one pass answers every leg and query)."""
         return self.caches.trees.get((radius, weights), lambda: bottleneck_tree(weighted, region))
 

@@ -33,16 +33,16 @@ from rfvol.grid import check_bounds, check_points
 from rfvol.scene import Scene
 
 __all__ = [
+    "BACKGROUND",
+    "BOUNDS_COLOUR",
+    "GOAL_COLOUR",
+    "MAX_SIZE",
+    "MIN_SIZE",
     "OBSTACLE_COLOURS",
     "PATH_COLOUR",
-    "VOXEL_PATH_COLOUR",
     "START_COLOUR",
-    "GOAL_COLOUR",
     "VIA_COLOUR",
-    "BOUNDS_COLOUR",
-    "BACKGROUND",
-    "MIN_SIZE",
-    "MAX_SIZE",
+    "VOXEL_PATH_COLOUR",
     "check_view",
     "obstacle_colour",
     "palette",
@@ -91,6 +91,7 @@ def palette() -> dict[str, str | list[str]]:
         "bounds": BOUNDS_COLOUR,
         "background": BACKGROUND,
     }
+
 
 MIN_SIZE = 16
 """Smallest picture width or height, in pixels."""
@@ -185,7 +186,9 @@ def _check_size(value: object, parameter: str) -> int:
         size = None
     if size is None or isinstance(value, bool) or not MIN_SIZE <= size <= MAX_SIZE:
         raise InvalidParameterError(
-            f"{parameter} must be an integer in [{MIN_SIZE}, {MAX_SIZE}], got {value!r}", parameter=parameter, value=value
+            f"{parameter} must be an integer in [{MIN_SIZE}, {MAX_SIZE}], got {value!r}",
+            parameter=parameter,
+            value=value,
         )
     return size
 
@@ -216,7 +219,12 @@ def check_view(width: object, height: object, azimuth: object, elevation: object
     InvalidParameterError
         A size outside [MIN_SIZE, MAX_SIZE] or an angle that is not finite.
     """
-    return _check_size(width, "width"), _check_size(height, "height"), _check_angle(azimuth, "azimuth"), _check_angle(elevation, "elevation")
+    return (
+        _check_size(width, "width"),
+        _check_size(height, "height"),
+        _check_angle(azimuth, "azimuth"),
+        _check_angle(elevation, "elevation"),
+    )
 
 
 def _check_polyline(points: ArrayLike, parameter: str) -> NDArray[np.float64]:
@@ -229,11 +237,15 @@ def _check_polyline(points: ArrayLike, parameter: str) -> NDArray[np.float64]:
         ) from None
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InvalidParameterError(
-            f"{parameter} must be a (k, 3) array of finite numbers, got shape {arr.shape}", parameter=parameter, value=points
+            f"{parameter} must be a (k, 3) array of finite numbers, got shape {arr.shape}",
+            parameter=parameter,
+            value=points,
         )
     if not np.all(np.isfinite(arr)):
         raise InvalidParameterError(
-            f"{parameter} must be a (k, 3) array of finite numbers, got non-finite values", parameter=parameter, value=points
+            f"{parameter} must be a (k, 3) array of finite numbers, got non-finite values",
+            parameter=parameter,
+            value=points,
         )
     return arr
 
@@ -408,7 +420,10 @@ def _shaded_triangles(
     offsets = np.cumsum([0, *(len(v) for v in vertices)])
     world = np.concatenate([np.empty((0, 3)), *vertices])
     faces = np.concatenate(
-        [np.empty((0, 3), dtype=np.int64), *(o.faces.astype(np.int64) + k for o, k in zip(scene.obstacles, offsets[:-1], strict=True))]
+        [
+            np.empty((0, 3), dtype=np.int64),
+            *(o.faces.astype(np.int64) + k for o, k in zip(scene.obstacles, offsets[:-1], strict=True)),
+        ]
     )
     base = np.concatenate(
         [
@@ -443,7 +458,13 @@ def _stroke(
 ) -> None:
     """Draw segments ``ends_a[s]`` → ``ends_b[s]`` (screen space, (k, 3)) with round caps, in place."""
     _draw_segments(
-        np.ascontiguousarray(ends_a), np.ascontiguousarray(ends_b), float(half_width), _rgb(colour), float(bias), depth, image
+        np.ascontiguousarray(ends_a),
+        np.ascontiguousarray(ends_b),
+        float(half_width),
+        _rgb(colour),
+        float(bias),
+        depth,
+        image,
     )
 
 
@@ -465,10 +486,10 @@ def _fill_triangles(screen, faces, face_rgb, depth, image):  # type: ignore[no-u
         if area == 0.0:
             continue  # seen edge-on
         # pixels whose centres lie in the triangle's bounding box
-        j0 = max(int(math.ceil(min(ax, bx, cx) - 0.5)), 0)
-        j1 = min(int(math.floor(max(ax, bx, cx) - 0.5)), width - 1)
-        i0 = max(int(math.ceil(min(ay, by, cy) - 0.5)), 0)
-        i1 = min(int(math.floor(max(ay, by, cy) - 0.5)), height - 1)
+        j0 = max(math.ceil(min(ax, bx, cx) - 0.5), 0)
+        j1 = min(math.floor(max(ax, bx, cx) - 0.5), width - 1)
+        i0 = max(math.ceil(min(ay, by, cy) - 0.5), 0)
+        i1 = min(math.floor(max(ay, by, cy) - 0.5), height - 1)
         for i in range(i0, i1 + 1):
             py = i + 0.5
             for j in range(j0, j1 + 1):
@@ -502,10 +523,10 @@ def _draw_segments(ends_a, ends_b, half_width, rgb, bias, depth, image):  # type
         bx, by, bz = ends_b[s, 0], ends_b[s, 1], ends_b[s, 2]
         dx, dy = bx - ax, by - ay
         length2 = dx * dx + dy * dy
-        j0 = max(int(math.ceil(min(ax, bx) - half_width - 0.5)), 0)
-        j1 = min(int(math.floor(max(ax, bx) + half_width - 0.5)), width - 1)
-        i0 = max(int(math.ceil(min(ay, by) - half_width - 0.5)), 0)
-        i1 = min(int(math.floor(max(ay, by) + half_width - 0.5)), height - 1)
+        j0 = max(math.ceil(min(ax, bx) - half_width - 0.5), 0)
+        j1 = min(math.floor(max(ax, bx) + half_width - 0.5), width - 1)
+        i0 = max(math.ceil(min(ay, by) - half_width - 0.5), 0)
+        i1 = min(math.floor(max(ay, by) + half_width - 0.5), height - 1)
         for i in range(i0, i1 + 1):
             py = i + 0.5
             for j in range(j0, j1 + 1):

@@ -11,7 +11,7 @@ text calls the "−" form *R-disjunction*; the standard literature (Shapiro
 2007) calls it R-conjunction, which is what it computes, so the code names the
 functions by behaviour.
 
-Numerics (DESIGN §6.4): the radicand is computed as ``(a − b)² + 2(1 − α)ab``
+Numerics (docs/design.md §6.4): the radicand is computed as ``(a − b)² + 2(1 − α)ab``
 and clamped at zero, and the root is taken in the cancellation-free form
 ``2ab / (a + b + s)`` on the side where ``a + b`` and the root add up
 (``(a + b)² − s² = 2(1 + α)ab``). ``r_and(a, +inf) == a``: an obstacle
@@ -29,10 +29,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.errors import InvalidParameterError
 
-__all__ = ["r_and", "r_or", "r_not", "r_sub", "fold_and", "check_alpha"]
+__all__ = ["check_alpha", "fold_and", "r_and", "r_not", "r_or", "r_sub"]
 
 
-def check_alpha(alpha: float) -> float:
+def check_alpha(alpha: float | np.floating) -> float:
     """Return ``alpha`` as a float after checking ``0 <= alpha <= 1``."""
     try:
         if isinstance(alpha, (bool, str, bytes)):
@@ -43,9 +43,7 @@ def check_alpha(alpha: float) -> float:
             f"alpha must be a number in [0, 1], got {alpha!r}", parameter="alpha", value=alpha
         ) from None
     if not 0.0 <= value <= 1.0:
-        raise InvalidParameterError(
-            f"alpha must lie in [0, 1], got {alpha!r}", parameter="alpha", value=alpha
-        )
+        raise InvalidParameterError(f"alpha must lie in [0, 1], got {alpha!r}", parameter="alpha", value=alpha)
     return value
 
 
@@ -143,9 +141,7 @@ def fold_and(fields: Iterable[ArrayLike], *, alpha: float = 1.0) -> NDArray[np.f
         first = np.asarray(next(iterator))
         result = first.astype(np.result_type(first, np.float32), copy=False)
     except StopIteration:
-        raise InvalidParameterError(
-            "fold_and needs at least one field", parameter="fields", value=[]
-        ) from None
+        raise InvalidParameterError("fold_and needs at least one field", parameter="fields", value=[]) from None
     for field in iterator:
         result = r_and(result, field, alpha=alpha)
     return result

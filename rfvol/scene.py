@@ -41,10 +41,10 @@ COORDINATE_LIMIT = BOUNDS_RANGE[1]
 limit, so that nothing that enters the geometry can overflow what a scene with valid bounds computes."""
 
 DEFAULT_ALPHA = 0.9
-"""Default R-function parameter for the medial zone (DESIGN §1.6)."""
+"""Default R-function parameter for the medial zone (docs/design.md §1.6)."""
 
 DEFAULT_TAU = 0.5
-"""Default zone threshold on ``−ΔF·F`` (DESIGN §1.6)."""
+"""Default zone threshold on ``−ΔF·F`` (docs/design.md §1.6)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,6 +131,7 @@ class Scene:
     name: str = ""
 
     def __post_init__(self) -> None:
+        """Check the bounds, the ids, α, τ and the boundary weight; sort the obstacles by id."""
         object.__setattr__(self, "bounds", check_bounds(self.bounds))
         ids = [o.id for o in self.obstacles]
         duplicates = sorted({i for i in ids if ids.count(i) > 1})
@@ -145,9 +146,7 @@ class Scene:
 
     def grid(self, *, max_voxels: int = DEFAULT_MAX_VOXELS) -> Grid:
         """The voxel grid of this scene (checked against ``max_voxels`` before allocation)."""
-        return Grid.from_bounds(
-            self.bounds, resolution=self.resolution, pitch=self.pitch, max_voxels=max_voxels
-        )
+        return Grid.from_bounds(self.bounds, resolution=self.resolution, pitch=self.pitch, max_voxels=max_voxels)
 
     def obstacle(self, obstacle_id: str) -> Obstacle:
         """The obstacle with this id."""
@@ -189,7 +188,9 @@ def check_weight(weight: Any, *, parameter: str = "weight") -> float:
     low, high = WEIGHT_RANGE
     if isinstance(weight, bool) or not low <= value <= high:
         raise InvalidParameterError(
-            f"{parameter} must be a number > 0 (from {low:g} to {high:g}), got {weight!r}", parameter=parameter, value=weight
+            f"{parameter} must be a number > 0 (from {low:g} to {high:g}), got {weight!r}",
+            parameter=parameter,
+            value=weight,
         )
     return value
 

@@ -44,7 +44,18 @@ from rfvol.scene import (
 
 __all__ = ["MeshResolver", "load_scene", "scene_from_dict"]
 
-_SCENE_KEYS = {"bounds", "resolution", "pitch", "alpha", "tau", "boundary_weight", "obstacles", "name", "query", "trajectories"}
+_SCENE_KEYS = {
+    "bounds",
+    "resolution",
+    "pitch",
+    "alpha",
+    "tau",
+    "boundary_weight",
+    "obstacles",
+    "name",
+    "query",
+    "trajectories",
+}
 _OBSTACLE_KEYS = {"id", "mesh", "primitive", "transform", "weight", "angle", "split"}
 
 MeshResolver = Callable[[str], "trimesh.Trimesh | str | Path"]
@@ -56,10 +67,17 @@ def _is_closed(mesh: trimesh.Trimesh) -> bool:
 
 
 def _obstacles_from_spec(
-    spec: Mapping[str, Any], index: int, *, base_dir: Path | None, resolve_mesh: MeshResolver | None, max_parts: int | None = None
+    spec: Mapping[str, Any],
+    index: int,
+    *,
+    base_dir: Path | None,
+    resolve_mesh: MeshResolver | None,
+    max_parts: int | None = None,
 ) -> list[Obstacle]:
     if not isinstance(spec, Mapping):
-        raise SceneFileError(f"obstacles[{index}] must be an object, got {spec!r}", parameter=f"obstacles[{index}]", value=spec)
+        raise SceneFileError(
+            f"obstacles[{index}] must be an object, got {spec!r}", parameter=f"obstacles[{index}]", value=spec
+        )
     unknown = sorted(set(spec) - _OBSTACLE_KEYS)
     if unknown:
         raise SceneFileError(
@@ -69,7 +87,9 @@ def _obstacles_from_spec(
         )
     oid = spec.get("id", f"obstacle{index}")
     if not isinstance(oid, str) or not oid or len(oid) > 200:
-        raise SceneFileError(f"obstacles[{index}].id must be a non-empty string, got {oid!r}", parameter="id", value=oid)
+        raise SceneFileError(
+            f"obstacles[{index}].id must be a non-empty string, got {oid!r}", parameter="id", value=oid
+        )
     has_mesh, has_primitive = "mesh" in spec, "primitive" in spec
     if has_mesh == has_primitive:
         raise SceneFileError(
@@ -81,14 +101,18 @@ def _obstacles_from_spec(
     transform = check_transform(spec.get("transform", np.eye(4)), parameter=f"obstacle {oid!r} transform")
     split = spec.get("split", False)
     if not isinstance(split, bool):
-        raise SceneFileError(f"obstacle {oid!r}: split must be true or false, got {split!r}", parameter="split", value=split)
+        raise SceneFileError(
+            f"obstacle {oid!r}: split must be true or false, got {split!r}", parameter="split", value=split
+        )
     if has_primitive:
         mesh = primitive_mesh(spec["primitive"], name=oid)
         source = str(spec["primitive"].get("type"))
     else:
         ref = spec["mesh"]
         if not isinstance(ref, str) or not ref:
-            raise SceneFileError(f"obstacle {oid!r}: mesh must be a file name, got {ref!r}", parameter="mesh", value=ref)
+            raise SceneFileError(
+                f"obstacle {oid!r}: mesh must be a file name, got {ref!r}", parameter="mesh", value=ref
+            )
         mesh = _resolve(ref, base_dir=base_dir, resolve_mesh=resolve_mesh)
         source = ref
     parts = [mesh]
@@ -170,7 +194,9 @@ def scene_from_dict(
             f"scene has unknown keys {unknown}; allowed: {sorted(_SCENE_KEYS)}", parameter="scene", value=unknown
         )
     if "bounds" not in data:
-        raise SceneFileError("scene needs 'bounds': [[xmin, ymin, zmin], [xmax, ymax, zmax]]", parameter="bounds", value=None)
+        raise SceneFileError(
+            "scene needs 'bounds': [[xmin, ymin, zmin], [xmax, ymax, zmax]]", parameter="bounds", value=None
+        )
     resolution = data.get("resolution")
     pitch = data.get("pitch")
     if resolution is None and pitch is None:
@@ -213,7 +239,9 @@ def load_scene(path: str | Path, *, resolve_mesh: MeshResolver | None = None) ->
     try:
         text = file.read_text(encoding="utf-8")
     except OSError as exc:
-        raise SceneFileError(f"scene file {str(path)!r} cannot be read: {exc.strerror}", parameter="scene", value=str(path)) from None
+        raise SceneFileError(
+            f"scene file {str(path)!r} cannot be read: {exc.strerror}", parameter="scene", value=str(path)
+        ) from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

@@ -5,7 +5,7 @@ between 26-neighbours ``u`` and ``v`` costs ``|x_u − x_v| · (c_u + c_v) / 2``
 for a per-voxel cost factor ``c`` — the same edges :func:`rfvol.graph.build_voxel_graph`
 writes into CSR, which stays as the slow reference. Reading ``c`` and ``region``
 straight from the grid means a new version of the scene or new query settings
-change two arrays, not a graph of 26 slots per voxel (DESIGN §2: the CSR graph
+change two arrays, not a graph of 26 slots per voxel (docs/design.md §2: the CSR graph
 took ~1.8 s and ~1 GB at 2M voxels).
 
 The search is A* (Hart, Nilsson & Raphael 1968) with the heuristic
@@ -308,14 +308,18 @@ def least_cost_path(
     region, cost = check_ends(region, cost, source, target)
     if not (math.isfinite(suboptimality) and suboptimality >= 0):
         raise InvalidParameterError(
-            f"suboptimality must be a finite number >= 0, got {suboptimality!r}", parameter="suboptimality", value=suboptimality
+            f"suboptimality must be a finite number >= 0, got {suboptimality!r}",
+            parameter="suboptimality",
+            value=suboptimality,
         )
     floor = float(cost[region].min()) if cost_floor is None else float(cost_floor)
     floor *= 1.0 + suboptimality
     nx, ny, nz = region.shape
     flat_source = int(np.ravel_multi_index(source, region.shape))
     flat_target = int(np.ravel_multi_index(target, region.shape))
-    pool = SearchWorkspaces(kept=0) if workspaces is None else workspaces  # kept=0: a workspace of its own, dropped after
+    pool = (
+        SearchWorkspaces(kept=0) if workspaces is None else workspaces
+    )  # kept=0: a workspace of its own, dropped after
     with pool.lend(region.size) as (space, stamp):
         path, total, expanded, space.keys, space.nodes = _astar(
             cost.reshape(-1),

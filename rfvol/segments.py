@@ -1,7 +1,7 @@
 """Certified segment checks and clearance sampling along a polyline.
 
 A sampled segment check proves nothing by itself for a point robot — every
-sample has ``d ≥ 0`` (DESIGN §3). Here a segment is free for a ball of radius
+sample has ``d ≥ 0`` (docs/design.md §3). Here a segment is free for a ball of radius
 ``r`` only when the balls of its samples *cover* it: the ball of radius
 ``d_k − r`` around sample ``p_k`` holds only centres whose ball of radius ``r``
 is free, so consecutive samples cover the piece between them when
@@ -12,12 +12,13 @@ shorter than the give-up length (a gap too thin to certify: called blocked).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ClearanceFn", "BoundFn", "segment_is_free", "segments_are_free", "sample_polyline", "polyline_length"]
+__all__ = ["BoundFn", "ClearanceFn", "polyline_length", "sample_polyline", "segment_is_free", "segments_are_free"]
 
 ClearanceFn = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 """Exact clearance at (n, 3) points → (n,)."""
@@ -136,7 +137,15 @@ def segments_are_free(
         uncovered = (d0 - r) + (d1 - r) < gap
         if not uncovered.any():
             return free
-        t0, t1, d0, d1, own, gap, r = t0[uncovered], t1[uncovered], d0[uncovered], d1[uncovered], own[uncovered], gap[uncovered], r[uncovered]
+        t0, t1, d0, d1, own, gap, r = (
+            t0[uncovered],
+            t1[uncovered],
+            d0[uncovered],
+            d1[uncovered],
+            own[uncovered],
+            gap[uncovered],
+            r[uncovered],
+        )
         free[own[gap < give_up]] = False
         live = free[own]  # no midpoints for the segments just given up
         t0, t1, d0, d1, own, r = t0[live], t1[live], d0[live], d1[live], own[live], r[live]
@@ -189,7 +198,7 @@ def sample_polyline(path: NDArray[np.float64], spacing: float) -> NDArray[np.flo
         Includes every vertex of the path.
     """
     pieces = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
+    for a, b in itertools.pairwise(path):
         count = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
         t = np.arange(1, count + 1) / count
         pieces.append(a + t[:, None] * (b - a))

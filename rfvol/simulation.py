@@ -11,6 +11,7 @@ the new path.
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -23,7 +24,7 @@ from rfvol.errors import InvalidParameterError, NoPathError, PointBlockedError, 
 from rfvol.planner import Planner, PlanResult
 from rfvol.scene import Scene
 
-__all__ = ["Trajectory", "Step", "trajectories_from_spec", "simulate", "point_along"]
+__all__ = ["Step", "Trajectory", "point_along", "simulate", "trajectories_from_spec"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,7 +124,7 @@ def trajectories_from_spec(spec: Any, scene: Scene) -> tuple[Trajectory, ...]:
 def point_along(path: NDArray[np.float64], distance: float) -> NDArray[np.float64]:
     """The point ``distance`` along a polyline ``path`` (k, 3) from its start (its end if shorter)."""
     left = distance
-    for a, b in zip(path[:-1], path[1:], strict=True):
+    for a, b in itertools.pairwise(path):
         length = float(np.linalg.norm(b - a))
         if left <= length:
             return a + (b - a) * (left / length if length > 0 else 0.0)

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from rfvol.errors import InvalidParameterError
 from rfvol.grid import Grid
 
-__all__ = ["AXES", "QUANTITIES", "Slice", "check_axis", "check_quantity", "take_slice", "colourise"]
+__all__ = ["AXES", "QUANTITIES", "Slice", "check_axis", "check_quantity", "colourise", "take_slice"]
 
 AXES: tuple[str, ...] = ("x", "y", "z")
 QUANTITIES: tuple[str, ...] = ("field", "clearance", "zone")
@@ -96,7 +96,9 @@ def take_slice(volume: NDArray[np.generic], grid: Grid, *, quantity: str, axis: 
     try:
         k = operator.index(index)
     except TypeError:
-        raise InvalidParameterError(f"index must be an integer, got {index!r}", parameter="index", value=index) from None
+        raise InvalidParameterError(
+            f"index must be an integer, got {index!r}", parameter="index", value=index
+        ) from None
     if isinstance(index, bool) or not 0 <= k < size:
         raise InvalidParameterError(
             f"index along {axis} must be in [0, {size - 1}], got {index!r}", parameter="index", value=index

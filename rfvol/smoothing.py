@@ -19,7 +19,7 @@ from rfvol.results import Leg
 from rfvol.segments import polyline_length
 from rfvol.tighten import farthest_jumps, tighten
 
-__all__ = ["PathSimplifier", "join_legs", "drop_repeats", "TIGHTEN_PIECE", "ZONE_SWEEPS"]
+__all__ = ["TIGHTEN_PIECE", "ZONE_SWEEPS", "PathSimplifier", "drop_repeats", "join_legs"]
 
 TIGHTEN_PIECE = 4.0
 """Longest piece (voxels) of a ``shortest`` path before it is pulled taut. On OMPL's scenes, pieces of
@@ -81,7 +81,9 @@ class PathSimplifier:
 
         return [tighten(p, free, piece=TIGHTEN_PIECE * self.pitch) for p in legs]
 
-    def shortcut(self, points: NDArray[np.float64], clearance: NDArray[np.float64], keeps: KeepsFn) -> NDArray[np.float64]:
+    def shortcut(
+        self, points: NDArray[np.float64], clearance: NDArray[np.float64], keeps: KeepsFn
+    ) -> NDArray[np.float64]:
         """Greedy string pulling through certified segments.
 
         The jumps are :func:`rfvol.tighten.farthest_jumps`'s.
@@ -127,7 +129,11 @@ class PathSimplifier:
             if end - k >= 2:  # segments k .. end-1: their inner vertices may slide
                 run = points[k : end + 1]
                 # the shortcuts have just pulled the run through segments at least as loose as these
-                out.append(tighten(run, free, piece=TIGHTEN_PIECE * self.pitch, rounds=1, sweeps=ZONE_SWEEPS, shortcut_first=False)[1:])
+                out.append(
+                    tighten(
+                        run, free, piece=TIGHTEN_PIECE * self.pitch, rounds=1, sweeps=ZONE_SWEEPS, shortcut_first=False
+                    )[1:]
+                )
                 k = end
             else:
                 out.append(points[k + 1 : k + 2])
@@ -135,7 +141,9 @@ class PathSimplifier:
         return np.concatenate(out)
 
 
-def join_legs(pieces: list[NDArray[np.float64]], bottlenecks: list[float]) -> tuple[NDArray[np.float64], tuple[Leg, ...]]:
+def join_legs(
+    pieces: list[NDArray[np.float64]], bottlenecks: list[float]
+) -> tuple[NDArray[np.float64], tuple[Leg, ...]]:
     """Concatenate per-leg polylines (each leg's first point is the previous leg's last)."""
     pieces = [drop_repeats(p) for p in pieces]
     parts = [pieces[0]]
@@ -146,7 +154,14 @@ def join_legs(pieces: list[NDArray[np.float64]], bottlenecks: list[float]) -> tu
             parts.append(piece[1:])
         last = first + len(piece) - 1
         legs.append(
-            Leg(start=piece[0], end=piece[-1], first=first, last=last, length=polyline_length(piece), bottleneck=bottlenecks[k])
+            Leg(
+                start=piece[0],
+                end=piece[-1],
+                first=first,
+                last=last,
+                length=polyline_length(piece),
+                bottleneck=bottlenecks[k],
+            )
         )
         first = last
     return np.vstack(parts), tuple(legs)

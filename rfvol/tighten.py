@@ -122,10 +122,14 @@ def farthest_jumps(count: int, free_from: Callable[[int, NDArray[np.intp]], NDAr
 
 def _shortcut(points: NDArray[np.float64], free: SegmentsFreeFn) -> NDArray[np.float64]:
     """:func:`farthest_jumps` on coordinates."""
-    return points[farthest_jumps(len(points), lambda i, ends: free(np.repeat(points[i][None], len(ends), axis=0), points[ends]))]
+    return points[
+        farthest_jumps(len(points), lambda i, ends: free(np.repeat(points[i][None], len(ends), axis=0), points[ends]))
+    ]
 
 
-def _slide(points: NDArray[np.float64], free: SegmentsFreeFn, sweeps: int, gain: float) -> tuple[NDArray[np.float64], bool]:
+def _slide(
+    points: NDArray[np.float64], free: SegmentsFreeFn, sweeps: int, gain: float
+) -> tuple[NDArray[np.float64], bool]:
     """Slide the interior vertices towards their neighbours' chords, ``sweeps`` passes at most; whether a pass gained under ``gain``."""
     for _ in range(sweeps):
         before = polyline_length(points)
@@ -140,7 +144,9 @@ def _slide(points: NDArray[np.float64], free: SegmentsFreeFn, sweeps: int, gain:
     return points, False
 
 
-def _towards_chords(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], free: SegmentsFreeFn) -> NDArray[np.float64]:
+def _towards_chords(
+    a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], free: SegmentsFreeFn
+) -> NDArray[np.float64]:
     """Each vertex ``b`` (between ``a`` and ``c``) moved by the largest of :data:`_STEPS` towards the chord ``a → c`` that keeps both its segments free.
 
     Parameters
@@ -169,7 +175,12 @@ def _towards_chords(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[n
 
 
 def _certified_steps(
-    a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], foot: NDArray[np.float64], steps: NDArray[np.float64], free: SegmentsFreeFn
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    c: NDArray[np.float64],
+    foot: NDArray[np.float64],
+    steps: NDArray[np.float64],
+    free: SegmentsFreeFn,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Each vertex ``b`` (between ``a`` and ``c``) moved the largest of ``steps`` towards ``foot`` that keeps both its segments free.
 
@@ -191,7 +202,10 @@ def _certified_steps(
     flat = candidates.reshape(-1, 3)
     count = len(flat)
     # both new segments of every candidate in one batch: a query round serves them all
-    both = free(np.concatenate([np.repeat(a, len(steps), axis=0), flat]), np.concatenate([flat, np.repeat(c, len(steps), axis=0)]))
+    both = free(
+        np.concatenate([np.repeat(a, len(steps), axis=0), flat]),
+        np.concatenate([flat, np.repeat(c, len(steps), axis=0)]),
+    )
     ok = (both[:count] & both[count:]).reshape(len(b), len(steps))
     slid: NDArray[np.bool_] = np.any(ok, axis=1)
     moved = b.copy()

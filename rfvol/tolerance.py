@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Tolerance", "TOL"]
+__all__ = ["TOL", "Tolerance"]
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Laplacian of a field and the medial-zone masks (paper §3, DESIGN §1.6).
+"""Laplacian of a field and the medial-zone masks (paper §3, docs/design.md §1.6).
 
 The medial zone is the set of free voxels near the crest of ``F_alpha``::
 
@@ -6,7 +6,7 @@ The medial zone is the set of free voxels near the crest of ``F_alpha``::
 
 ``ΔF`` is the 7-point finite-difference Laplacian divided by ``h²``, so
 ``−ΔF · F`` is dimensionless and the zone does not thin out as the grid is
-refined (a threshold on ``−ΔF · h`` does, DESIGN §6.7). At ``alpha = 1`` the
+refined (a threshold on ``−ΔF · h`` does, docs/design.md §6.7). At ``alpha = 1`` the
 zone is the thin skeleton (the medial axis, where the distance function has a
 kink); as ``alpha`` falls it thickens.
 """
@@ -19,7 +19,7 @@ from scipy import ndimage
 
 from rfvol.errors import InvalidParameterError
 
-__all__ = ["laplacian", "medial_zone", "medial_zone_in", "crest_measure"]
+__all__ = ["crest_measure", "laplacian", "medial_zone", "medial_zone_in"]
 
 
 def laplacian(field: NDArray[np.floating], *, pitch: float) -> NDArray[np.float32]:
@@ -71,7 +71,9 @@ def medial_zone(field: NDArray[np.floating], *, pitch: float, tau: float) -> NDA
     return (field > 0) & (crest_measure(field, pitch=pitch) >= np.float64(tau))
 
 
-def medial_zone_in(field: NDArray[np.floating], box: tuple[slice, ...], *, pitch: float, tau: float) -> NDArray[np.bool_]:
+def medial_zone_in(
+    field: NDArray[np.floating], box: tuple[slice, ...], *, pitch: float, tau: float
+) -> NDArray[np.bool_]:
     """:func:`medial_zone` of ``field`` inside an index ``box`` only, equal to it there bit for bit.
 
     The 7-point stencil reaches one voxel out, so the box is grown by one voxel

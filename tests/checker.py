@@ -8,11 +8,16 @@ until ``(d_a − r) + (d_b − r) ≥ |b − a|`` holds for every piece).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:  # for the annotation only: the checker runs no rfvol code
+    from rfvol.planner import Planner
 
 
 def _clearance(
@@ -31,11 +36,9 @@ def _clearance(
     return np.min(np.stack(values), axis=0)
 
 
-def world_meshes(planner) -> list[trimesh.Trimesh]:  # noqa: ANN001 - any Planner
+def world_meshes(planner: Planner) -> list[trimesh.Trimesh]:
     """The planner's obstacles as trimesh meshes placed in the world (rebuilt from raw arrays)."""
-    return [
-        trimesh.Trimesh(vertices=o.world_vertices(), faces=o.faces, process=False) for o in planner.scene.obstacles
-    ]
+    return [trimesh.Trimesh(vertices=o.world_vertices(), faces=o.faces, process=False) for o in planner.scene.obstacles]
 
 
 def check_path(
@@ -58,13 +61,15 @@ def check_path(
         if mesh.is_watertight:
             assert not mesh.contains(pts[:1])[0], "the path starts inside a watertight obstacle"
     lowest = np.inf
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
+    for a, b in itertools.pairwise(pts):
         t0, t1 = np.array([0.0]), np.array([1.0])
         length = float(np.linalg.norm(b - a))
         d0, d1 = _clearance(a[None], meshes, box), _clearance(b[None], meshes, box)
         for _ in range(64):
             lowest = min(lowest, float(d0.min()), float(d1.min()))
-            assert d0.min() >= radius and d1.min() >= radius, f"segment {a} → {b} collides (clearance {lowest} < {radius})"
+            assert d0.min() >= radius and d1.min() >= radius, (
+                f"segment {a} → {b} collides (clearance {lowest} < {radius})"
+            )
             open_ = (d0 - radius) + (d1 - radius) < (t1 - t0) * length
             if not open_.any():
                 break
@@ -79,11 +84,13 @@ def check_path(
     return lowest
 
 
-def sampled_min_clearance(path: ArrayLike, meshes: Sequence[trimesh.Trimesh], bounds: ArrayLike, spacing: float) -> float:
+def sampled_min_clearance(
+    path: ArrayLike, meshes: Sequence[trimesh.Trimesh], bounds: ArrayLike, spacing: float
+) -> float:
     """Minimum clearance at samples every ``spacing`` along ``path`` (vertices included)."""
     pts = np.asarray(path, dtype=np.float64)
     samples = [pts[:1]]
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
+    for a, b in itertools.pairwise(pts):
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
         samples.append(a + (np.arange(1, n + 1) / n)[:, None] * (b - a))
     return float(_clearance(np.concatenate(samples), meshes, np.asarray(bounds, dtype=np.float64)).min())

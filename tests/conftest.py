@@ -3,19 +3,41 @@
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 from pathlib import Path
 from types import ModuleType
+from typing import TypedDict
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from rfvol.planner import Planner
 from rfvol.scene import Scene
 from rfvol.scene_file import scene_from_dict
 
+# Every property test is derandomised by default, so a run is repeatable (HYPOTHESIS_PROFILE=explore searches afresh).
+settings.register_profile("repeatable", derandomize=True, database=None, deadline=None, print_blob=True)
+settings.register_profile("explore", derandomize=False, deadline=None, max_examples=500)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
+
 ROOT = Path(__file__).resolve().parent.parent
 MESHES = ROOT / "meshes"
+
+
+class Size(TypedDict):
+    """A picture's size in pixels: keywords of ``render_scene`` and ``project``."""
+
+    width: int
+    height: int
+
+
+class View(Size):
+    """A picture's size and view angles (degrees): keywords of ``render_scene`` and ``project``."""
+
+    azimuth: float
+    elevation: float
 
 
 def import_script(path: Path) -> ModuleType:
@@ -42,8 +64,16 @@ def slot_scene(resolution: int = 48, **extra: object) -> Scene:
             "bounds": [[0, 0, 0], [10, 4, 2]],
             "resolution": resolution,
             "obstacles": [
-                {"id": "left", "primitive": {"type": "box", "extents": [0.4, 1.5, 2.2]}, "transform": translate(5, 0.75, 1)},
-                {"id": "right", "primitive": {"type": "box", "extents": [0.4, 1.5, 2.2]}, "transform": translate(5, 3.25, 1)},
+                {
+                    "id": "left",
+                    "primitive": {"type": "box", "extents": [0.4, 1.5, 2.2]},
+                    "transform": translate(5, 0.75, 1),
+                },
+                {
+                    "id": "right",
+                    "primitive": {"type": "box", "extents": [0.4, 1.5, 2.2]},
+                    "transform": translate(5, 3.25, 1),
+                },
             ],
             **extra,
         }

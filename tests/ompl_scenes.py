@@ -74,12 +74,16 @@ def load_scenes(directory: Path | None = None) -> dict[str, dict[str, Any]]:
 
 def load_results() -> dict[str, dict[str, Any]]:
     """Scene name → OMPL 2.0.1's stored results (``ball_radius``, ``ompl_5s_point``, ``ompl_5s_ball``)."""
-    return json.loads(RESULTS.read_text())  # type: ignore[no-any-return]
+    return json.loads(RESULTS.read_text())
 
 
 def best_ball_length(results: Mapping[str, Any]) -> float:
     """The shortest of OMPL's median ball-path lengths in one scene's results."""
-    return min(r["median_length_simplified"] for r in results["ompl_5s_ball"].values() if r.get("median_length_simplified") is not None)
+    return min(
+        r["median_length_simplified"]
+        for r in results["ompl_5s_ball"].values()
+        if r.get("median_length_simplified") is not None
+    )
 
 
 def env_scene(entry: Mapping[str, Any], resolution: int) -> Scene:
@@ -93,4 +97,9 @@ def env_scene(entry: Mapping[str, Any], resolution: int) -> Scene:
         watertight=bool(mesh.is_watertight),
         source=entry["mesh"],
     )
-    return Scene(bounds=np.asarray(entry["bounds"], dtype=float), resolution=resolution, obstacles=(obstacle,), name=entry["name"])
+    return Scene(
+        bounds=np.asarray(entry["bounds"], dtype=float),
+        resolution=resolution,
+        obstacles=(obstacle,),
+        name=entry["name"],
+    )

@@ -27,7 +27,9 @@ def _brute_widest(values: np.ndarray, region: np.ndarray, source: tuple[int, ...
     shape=st.tuples(st.integers(1, 8), st.integers(1, 8), st.integers(1, 8)),
     density=st.floats(0.3, 1.0),
 )
-def test_widest_path_value_is_the_brute_force_bottleneck(seed: int, shape: tuple[int, int, int], density: float) -> None:
+def test_widest_path_value_is_the_brute_force_bottleneck(
+    seed: int, shape: tuple[int, int, int], density: float
+) -> None:
     rng = np.random.default_rng(seed)
     region = rng.random(shape) < density
     voxels = np.argwhere(region)
@@ -53,7 +55,9 @@ def test_widest_path_value_of_separated_ends_is_minus_infinity() -> None:
     shape=st.tuples(st.integers(1, 8), st.integers(1, 8), st.integers(1, 8)),
     density=st.floats(0.2, 1.0),
 )
-def test_bottleneck_tree_answers_every_pair_as_the_widest_path_search(seed: int, shape: tuple[int, int, int], density: float) -> None:
+def test_bottleneck_tree_answers_every_pair_as_the_widest_path_search(
+    seed: int, shape: tuple[int, int, int], density: float
+) -> None:
     rng = np.random.default_rng(seed)
     region = rng.random(shape) < density
     voxels = [tuple(int(c) for c in v) for v in np.argwhere(region)]

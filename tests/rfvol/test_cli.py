@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from checker import check_path
-from conftest import MESHES
+from conftest import MESHES, View
 
 from rfvol import cli
 from rfvol.cli import main
@@ -23,8 +23,26 @@ def _run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, dict]:
 
 
 def test_plan_prints_the_result_as_json(capsys: pytest.CaptureFixture[str]) -> None:
-    code, data = _run(capsys, "plan", str(MESHES / "demo.json"), "--start", "1", "1", "1", "--goal", "9", "5", "3",
-                      "--via", "2.5", "5", "2", "--radius", "0.1", "--quiet")
+    code, data = _run(
+        capsys,
+        "plan",
+        str(MESHES / "demo.json"),
+        "--start",
+        "1",
+        "1",
+        "1",
+        "--goal",
+        "9",
+        "5",
+        "3",
+        "--via",
+        "2.5",
+        "5",
+        "2",
+        "--radius",
+        "0.1",
+        "--quiet",
+    )
     assert code == 0
     assert set(data) >= {"path", "length", "min_clearance", "zone_fraction", "timings", "voxel_path"}
     assert data["path"][0] == [1, 1, 1] and data["path"][-1] == [9, 5, 3]
@@ -37,21 +55,76 @@ def test_plan_prints_the_result_as_json(capsys: pytest.CaptureFixture[str]) -> N
 
 
 def test_plan_passes_the_search_options_to_the_planner(capsys: pytest.CaptureFixture[str]) -> None:
-    code, data = _run(capsys, "plan", str(MESHES / "demo.json"), "--start", "1", "1", "1", "--goal", "9", "5", "3", "--quiet",
-                      "--outside-penalty", "10", "--clearance-weight", "0.5", "--bottleneck-fraction", "0.6",
-                      "--suboptimality", "0.3", "--clearance-cap", "2", "--no-smooth")
+    code, data = _run(
+        capsys,
+        "plan",
+        str(MESHES / "demo.json"),
+        "--start",
+        "1",
+        "1",
+        "1",
+        "--goal",
+        "9",
+        "5",
+        "3",
+        "--quiet",
+        "--outside-penalty",
+        "10",
+        "--clearance-weight",
+        "0.5",
+        "--bottleneck-fraction",
+        "0.6",
+        "--suboptimality",
+        "0.3",
+        "--clearance-cap",
+        "2",
+        "--no-smooth",
+    )
     assert code == 0
-    assert {k: data["settings"][k] for k in ("outside_penalty", "clearance_weight", "bottleneck_fraction", "suboptimality", "clearance_cap", "smooth")} == {
-        "outside_penalty": 10.0, "clearance_weight": 0.5, "bottleneck_fraction": 0.6, "suboptimality": 0.3, "clearance_cap": 2.0, "smooth": False,
+    assert {
+        k: data["settings"][k]
+        for k in (
+            "outside_penalty",
+            "clearance_weight",
+            "bottleneck_fraction",
+            "suboptimality",
+            "clearance_cap",
+            "smooth",
+        )
+    } == {
+        "outside_penalty": 10.0,
+        "clearance_weight": 0.5,
+        "bottleneck_fraction": 0.6,
+        "suboptimality": 0.3,
+        "clearance_cap": 2.0,
+        "smooth": False,
     }
-    code, data = _run(capsys, "plan", str(MESHES / "demo.json"), "--start", "1", "1", "1", "--goal", "9", "5", "3", "--quiet",
-                      "--clearance-cap", "0.5")
+    code, data = _run(
+        capsys,
+        "plan",
+        str(MESHES / "demo.json"),
+        "--start",
+        "1",
+        "1",
+        "1",
+        "--goal",
+        "9",
+        "5",
+        "3",
+        "--quiet",
+        "--clearance-cap",
+        "0.5",
+    )
     assert code == 1
-    assert data["error"] == "invalid_parameter" and data["detail"] == "clearance_cap must be a finite number >= 1, got 0.5"
+    assert (
+        data["error"] == "invalid_parameter" and data["detail"] == "clearance_cap must be a finite number >= 1, got 0.5"
+    )
 
 
 def test_plan_failure_prints_an_error_object(capsys: pytest.CaptureFixture[str]) -> None:
-    code, data = _run(capsys, "plan", str(MESHES / "demo.json"), "--start", "-1", "1", "1", "--goal", "9", "5", "3", "--quiet")
+    code, data = _run(
+        capsys, "plan", str(MESHES / "demo.json"), "--start", "-1", "1", "1", "--goal", "9", "5", "3", "--quiet"
+    )
     assert code == 1
     assert data["error"] == "point_outside_bounds"
     assert "start [-1.0, 1.0, 1.0] lies outside the bounds" in data["detail"]
@@ -71,7 +144,9 @@ def test_roadmap_command(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_demo_prints_a_summary_and_progress_goes_to_stderr() -> None:
-    done = subprocess.run([sys.executable, "-m", "rfvol.cli", "demo"], capture_output=True, text=True, timeout=300, check=False)
+    done = subprocess.run(
+        [sys.executable, "-m", "rfvol.cli", "demo"], capture_output=True, text=True, timeout=300, check=False
+    )
     assert done.returncode == 0, done.stderr
     assert "clearance" in done.stdout and "length" in done.stdout
     assert "distance to" in done.stderr
@@ -92,8 +167,11 @@ def _tiny_scene(tmp_path: Path) -> Path:
         "bounds": [[0, 0, 0], [4, 2, 2]],
         "resolution": 24,
         "obstacles": [
-            {"id": "block", "primitive": {"type": "box", "extents": [0.6, 1.0, 2.4]},
-             "transform": [[1, 0, 0, 2], [0, 1, 0, 1], [0, 0, 1, 1], [0, 0, 0, 1]]},
+            {
+                "id": "block",
+                "primitive": {"type": "box", "extents": [0.6, 1.0, 2.4]},
+                "transform": [[1, 0, 0, 2], [0, 1, 0, 1], [0, 0, 1, 1], [0, 0, 0, 1]],
+            },
         ],
     }
     path = tmp_path / "tiny.json"
@@ -106,10 +184,17 @@ _QUERY = ("--start", "0.5", "1", "1", "--goal", "3.5", "1", "1", "--quiet")
 
 @pytest.mark.parametrize(
     ("options", "size", "view"),
-    [((), (960, 720), (-60.0, 30.0)), (("--png-size", "200", "150", "--view", "-100", "20"), (200, 150), (-100.0, 20.0))],
+    [
+        ((), (960, 720), (-60.0, 30.0)),
+        (("--png-size", "200", "150", "--view", "-100", "20"), (200, 150), (-100.0, 20.0)),
+    ],
 )
 def test_plan_writes_the_snapshot_as_png(
-    capsys: pytest.CaptureFixture[str], tmp_path: Path, options: tuple[str, ...], size: tuple[int, int], view: tuple[float, float]
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+    options: tuple[str, ...],
+    size: tuple[int, int],
+    view: tuple[float, float],
 ) -> None:
     from PIL import Image
 
@@ -125,8 +210,10 @@ def test_plan_writes_the_snapshot_as_png(
         picture = np.asarray(png)
     # the file holds exactly the renderer's picture of the scene, both paths and the sites
     scene = load_scene(scene_file)
-    camera = {"width": size[0], "height": size[1], "azimuth": view[0], "elevation": view[1]}
-    expected = render_scene(scene, path=data["path"], voxel_path=data["voxel_path"], start=[0.5, 1, 1], goal=[3.5, 1, 1], **camera)
+    camera: View = {"width": size[0], "height": size[1], "azimuth": view[0], "elevation": view[1]}
+    expected = render_scene(
+        scene, path=data["path"], voxel_path=data["voxel_path"], start=[0.5, 1, 1], goal=[3.5, 1, 1], **camera
+    )
     assert np.array_equal(picture, expected)
     red = np.all(picture == [int(PATH_COLOUR[k : k + 2], 16) for k in (1, 3, 5)], axis=-1)
     assert red.sum() > 3 * 0.1 * size[0]  # a stroke, not just the goal's disc
@@ -157,5 +244,9 @@ def test_plan_png_size_out_of_range_is_an_error_object(
     monkeypatch.setattr(cli, "Planner", no_build)
     code, data = _run(capsys, "plan", str(_tiny_scene(tmp_path)), *_QUERY, "--png", str(out), "--png-size", "8", "720")
     assert code == 1
-    assert data == {"error": "invalid_parameter", "detail": "width must be an integer in [16, 4096], got 8", "parameter": "width"}
+    assert data == {
+        "error": "invalid_parameter",
+        "detail": "width must be an integer in [16, 4096], got 8",
+        "parameter": "width",
+    }
     assert not out.exists()

@@ -119,8 +119,12 @@ def test_a_checkout_becomes_a_scenes_folder(tmp_path: Path) -> None:
     resources.mkdir(parents=True)
     world = _slot_world()
     raw = world.copy()
-    raw.vertices = np.column_stack([world.vertices[:, 0], -world.vertices[:, 2], world.vertices[:, 1]])  # Assimp's turn, undone
-    dae = trimesh.exchange.dae.export_collada(raw).decode().replace("<up_axis>Y_UP</up_axis>", "<up_axis>Z_UP</up_axis>")
+    raw.vertices = np.column_stack(
+        [world.vertices[:, 0], -world.vertices[:, 2], world.vertices[:, 1]]
+    )  # Assimp's turn, undone
+    dae = (
+        trimesh.exchange.dae.export_collada(raw).decode().replace("<up_axis>Y_UP</up_axis>", "<up_axis>Z_UP</up_axis>")
+    )
     (resources / "Slot_env.dae").write_text(dae)
     (resources / "Slot.cfg").write_text(CFG)
     (resources / "Apartment.cfg").write_text("[problem]\nname=apartment\nworld = Apartment_env.dae\nstart.x = 1\n")
@@ -130,18 +134,26 @@ def test_a_checkout_becomes_a_scenes_folder(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "out" / "scenes.json").read_text()) == entries
     entry = entries[0]
     assert entry["mesh"] == "Slot_env.ply" and entry["triangles"] == 24 and entry["watertight"] is True
-    assert entry["bounds"] == [[-4, -3, -2], [4, 3, 2]] and entry["start"] == [-3, 0.5, 0] and entry["goal"] == [3, 0.5, 0]
+    assert (
+        entry["bounds"] == [[-4, -3, -2], [4, 3, 2]] and entry["start"] == [-3, 0.5, 0] and entry["goal"] == [3, 0.5, 0]
+    )
     written = _load(tmp_path / "out" / "Slot_env.ply")
-    np.testing.assert_allclose(_triangles(written), _triangles(world), atol=1e-6)  # COLLADA keeps the triangles, not their order
+    np.testing.assert_allclose(
+        _triangles(written), _triangles(world), atol=1e-6
+    )  # COLLADA keeps the triangles, not their order
     h = 8.0 / 48
     assert entry["start_clearance"] == pytest.approx(2.9, abs=1e-4)  # to the wall's face x = -0.1
-    assert entry["bottleneck_radius_estimate"] == pytest.approx(1.0, abs=h)  # the slot's half-width (its ends are the bounds)
+    assert entry["bottleneck_radius_estimate"] == pytest.approx(
+        1.0, abs=h
+    )  # the slot's half-width (its ends are the bounds)
     assert entry["ball_radius"] == pytest.approx(entry["bottleneck_radius_estimate"] / 2, abs=1e-4)
 
 
 def test_only_the_named_scenes_and_each_must_exist(tmp_path: Path) -> None:
     (tmp_path / "Slot.cfg").write_text(CFG)
-    with pytest.raises(ValueError, match=r"defines \['Home', 'Slot'\]; skipped: \['Slot.cfg: world Slot_env.dae not found'\]"):
+    with pytest.raises(
+        ValueError, match=r"defines \['Home', 'Slot'\]; skipped: \['Slot.cfg: world Slot_env.dae not found'\]"
+    ):
         convert_ompl.convert(tmp_path, tmp_path / "out", names=["Home", "Slot"], estimate=False)
 
 
@@ -189,6 +201,8 @@ def test_the_shared_scenes_are_what_the_script_makes_of_their_raw_files(tmp_path
         np.testing.assert_array_equal(ours.faces, theirs.faces, err_msg=name)
     estimated, _ = convert_ompl.convert(RAW, tmp_path / "estimated", names=["bugtrap"], resolution=64)
     pitch = float(np.max(np.subtract(*shared["bugtrap"]["bounds"][::-1]))) / 64
-    assert estimated[0]["bottleneck_radius_estimate"] == pytest.approx(shared["bugtrap"]["bottleneck_radius_estimate"], abs=pitch)
+    assert estimated[0]["bottleneck_radius_estimate"] == pytest.approx(
+        shared["bugtrap"]["bottleneck_radius_estimate"], abs=pitch
+    )
     for key in ("start_clearance", "goal_clearance"):
         assert estimated[0][key] == pytest.approx(shared["bugtrap"][key], abs=1e-3)

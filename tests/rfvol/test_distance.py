@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import ModuleType
+
 import numpy as np
 import pytest
 import trimesh
@@ -43,8 +45,13 @@ def _grid_points(bounds: np.ndarray, n: int = 14) -> np.ndarray:
 @pytest.mark.parametrize("name", list(CASES))
 def test_fast_agrees_with_reference_to_1e_6_of_scale(name: str) -> None:
     mesh, transform = CASES[name]()
-    obstacle = Obstacle(id=name, vertices=mesh.vertices, faces=mesh.faces, transform=transform,
-                        watertight=bool(mesh.is_watertight and mesh.is_winding_consistent))
+    obstacle = Obstacle(
+        id=name,
+        vertices=mesh.vertices,
+        faces=mesh.faces,
+        transform=transform,
+        watertight=bool(mesh.is_watertight and mesh.is_winding_consistent),
+    )
     world = obstacle.world_bounds()
     points = _grid_points(world)
     scale = float(np.linalg.norm(world[1] - world[0] + 1.0))
@@ -82,7 +89,7 @@ def test_point_triangle_distance_regions() -> None:
 
 def test_winding_number_inside_and_outside() -> None:
     mesh = trimesh.creation.icosphere(subdivisions=2)
-    w = winding_number([[0, 0, 0], [0.5, 0.1, 0], [2, 0, 0]], mesh.triangles)
+    w = winding_number([[0.0, 0.0, 0.0], [0.5, 0.1, 0.0], [2.0, 0.0, 0.0]], mesh.triangles)
     np.testing.assert_allclose(w, [1, 1, 0], atol=1e-9)
 
 
@@ -90,7 +97,7 @@ def test_missing_open3d_falls_back_with_a_warning_naming_libusb(monkeypatch: pyt
     distance_module.open3d_module.cache_clear()
     real = distance_module.importlib.import_module
 
-    def fake(name: str):  # noqa: ANN202
+    def fake(name: str) -> ModuleType:
         if name == "open3d":
             raise ImportError("libusb-1.0.so.0: cannot open shared object file: No such file or directory")
         return real(name)
@@ -99,7 +106,9 @@ def test_missing_open3d_falls_back_with_a_warning_naming_libusb(monkeypatch: pyt
     try:
         with pytest.warns(RuntimeWarning, match=r"libusb-1\.0-0 \(Debian: apt-get install libusb-1\.0-0\)"):
             assert resolve_backend("auto") == "reference"
-        with pytest.raises(InvalidParameterError, match=r"backend='open3d' was asked for but open3d cannot be imported"):
+        with pytest.raises(
+            InvalidParameterError, match=r"backend='open3d' was asked for but open3d cannot be imported"
+        ):
             resolve_backend("open3d")
         box = trimesh.creation.box()
         assert MeshDistance(box.vertices, box.faces, watertight=True).backend == "reference"

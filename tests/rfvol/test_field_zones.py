@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ import trimesh
 from conftest import MESHES, translate
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import ArrayLike, NDArray
 
 from rfvol.errors import InvalidParameterError
 from rfvol.field import SceneFields, boundary_distance
@@ -23,10 +25,14 @@ from rfvol.zones import laplacian, medial_zone
 
 def test_combined_is_the_canonical_fold(slot_planner: Planner) -> None:
     fields: SceneFields = slot_planner.fields
-    expected = r_and(r_and(0.5 * fields.boundary, 2.0 * fields.distances["left"], alpha=0.8), fields.distances["right"], alpha=0.8)
+    expected = r_and(
+        r_and(0.5 * fields.boundary, 2.0 * fields.distances["left"], alpha=0.8), fields.distances["right"], alpha=0.8
+    )
     got = slot_planner.fields.combined(alpha=0.8, weights={"left": 2.0}, boundary_weight=0.5)
     np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-6)
-    np.testing.assert_array_equal(fields.clearance, np.minimum(np.minimum(fields.boundary, fields.distances["left"]), fields.distances["right"]))
+    np.testing.assert_array_equal(
+        fields.clearance, np.minimum(np.minimum(fields.boundary, fields.distances["left"]), fields.distances["right"])
+    )
 
 
 def test_boundary_field_is_the_box_distance(slot_planner: Planner) -> None:
@@ -50,11 +56,21 @@ def _crowd() -> SceneFields:
     for k in range(6):
         mesh = trimesh.creation.box(extents=rng.uniform(0.5, 1.5, 3))
         place = trimesh.transformations.random_rotation_matrix(rng.random(3))
-        place[:3, 3] = [1.5 + 3 * (k % 3), 2.5 + 5 * (k // 3), 5] if k != 5 else [1.6, 2.55, 5.05]  # box 5 overlaps box 0
+        place[:3, 3] = (
+            [1.5 + 3 * (k % 3), 2.5 + 5 * (k // 3), 5] if k != 5 else [1.6, 2.55, 5.05]
+        )  # box 5 overlaps box 0
         obstacles.append(Obstacle(f"box{k}", np.asarray(mesh.vertices), np.asarray(mesh.faces), place, watertight=True))
     for k, centre in enumerate([(3.0, 5.0, 2.0), (7.0, 5.0, 8.0)]):
         mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.8)
-        obstacles.append(Obstacle(f"sphere{k}", np.asarray(mesh.vertices), np.asarray(mesh.faces), np.array(translate(*centre)), watertight=True))
+        obstacles.append(
+            Obstacle(
+                f"sphere{k}",
+                np.asarray(mesh.vertices),
+                np.asarray(mesh.faces),
+                np.array(translate(*centre)),
+                watertight=True,
+            )
+        )
     sheet = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 3.0, 0.5], [0.0, 3.0, 0.5]])
     obstacles.append(Obstacle("sheet", sheet, np.array([[0, 1, 2], [0, 2, 3]]), np.array(translate(6.0, 6.0, 1.0))))
     return SceneFields(Grid.from_bounds([[0.0] * 3, [10.0] * 3], resolution=12), obstacles)
@@ -76,17 +92,22 @@ def test_exact_distances_ask_only_the_obstacles_that_can_be_nearest(seed: int, w
     lam = rng.uniform(0.3, 3.0, 1 + len(fields.ids)) if weighted else np.ones(1 + len(fields.ids))
     # the reference asks every obstacle at every point
     every = [lam[0] * boundary_distance(points, fields.grid.bounds)]
-    every += [lam[1 + k] * fields.meshes[oid].distance(fields.obstacles[oid].to_local(points)) for k, oid in enumerate(fields.ids)]
+    every += [
+        lam[1 + k] * fields.meshes[oid].distance(fields.obstacles[oid].to_local(points))
+        for k, oid in enumerate(fields.ids)
+    ]
     reference = np.stack(every)
-    asked = []
+    asked: list[int] = []
     for mesh in fields.meshes.values():
         original = mesh.distance
 
-        def counted(local, original=original):  # noqa: ANN001, ANN202
-            asked.append(len(local))
+        def counted(
+            local: ArrayLike, original: Callable[[ArrayLike], NDArray[np.float64]] = original
+        ) -> NDArray[np.float64]:
+            asked.append(len(np.asarray(local)))
             return original(local)
 
-        mesh.distance = counted  # type: ignore[method-assign]
+        mesh.distance = counted  # type: ignore[method-assign, assignment]  # the bound method swapped for a counting wrapper
     try:
         if weighted:
             np.testing.assert_array_equal(fields.exact_weighted_clearance(points, lam), reference.min(axis=0))
@@ -109,8 +130,10 @@ def test_laplacian_of_a_quadratic() -> None:
 
 
 def test_zone_thickens_as_alpha_falls_and_is_resolution_independent() -> None:
-    """DESIGN §1.6: the share of free voxels in the zone grows as α falls and, for
-    α < 1, stays within a few points across resolutions (demo scene, 40 and 56)."""
+    """docs/design.md §1.6: the share of free voxels in the zone grows as α falls.
+
+    For α < 1 it stays within a few points across resolutions (demo scene, 40 and 56).
+    """
     scene = load_scene(MESHES / "demo.json")
     shares = {}
     for res in (40, 56):

@@ -10,6 +10,7 @@ forces and above by a hand-made path that the checker certifies here.
 
 from __future__ import annotations
 
+import itertools
 import json
 from typing import Any
 
@@ -45,7 +46,7 @@ def certified(planner: Planner, result: PlanResult, radius: float, start: Any, g
 def samples(path: NDArray[np.float64], spacing: float) -> NDArray[np.float64]:
     """Points every ``spacing`` or less along ``path``, its vertices included."""
     pieces = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
+    for a, b in itertools.pairwise(path):
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
         pieces.append(a + (np.arange(1, n + 1) / n)[:, None] * (b - a))
     return np.concatenate(pieces)
@@ -114,8 +115,11 @@ def test_rooms_doorway_is_the_short_way_and_its_half_width_bounds_the_clearance(
 
 
 def _around_the_jambs() -> float:
-    """The shortest way round for a point, a lower bound for any: taut from the start over the outer corners of the
-    outer doors' inner jambs to the goal (the walls are full height, so a path is no shorter than its plan view)."""
+    """The shortest way round for a point, a lower bound for any.
+
+    Taut from the start over the outer corners of the outer doors' inner jambs to the goal (the walls are
+    full height, so a path is no shorter than its plan view).
+    """
     corners = [(6.5, 4.0, 1.5), (9.5, 4.0, 1.5)]
     return polyline_length([make_meshes.ROOMS_START, *corners, make_meshes.ROOMS_GOAL])
 
@@ -138,7 +142,9 @@ def test_rooms_default_plan_goes_round_for_the_clearance_the_doorway_lacks(plann
     assert _around_the_jambs() <= result.length <= 1.2 * reference_length(planner, _round_trip(), 0.9 * r_star)
 
 
-def test_rooms_ball_wider_than_the_doorway_goes_round_and_none_wider_than_the_outer_doors_passes(planners: dict[str, Planner]) -> None:
+def test_rooms_ball_wider_than_the_doorway_goes_round_and_none_wider_than_the_outer_doors_passes(
+    planners: dict[str, Planner],
+) -> None:
     planner = planners["rooms"]
     start, goal = make_meshes.ROOMS_START, make_meshes.ROOMS_GOAL
     radius = 0.6
@@ -166,7 +172,14 @@ def _leaves_through_the_exit(path: NDArray[np.float64]) -> None:
 
 def _out_and_round() -> list[tuple[float, float, float]]:
     """Out of the trap along the tube's axis, then round the +y side to the goal."""
-    return [make_meshes.TRAP_START, (0.6, 0.0, 0.0), (2.8, 0.0, 0.0), (3.1, 3.1, 0.0), (-3.1, 3.1, 0.0), make_meshes.TRAP_GOAL]
+    return [
+        make_meshes.TRAP_START,
+        (0.6, 0.0, 0.0),
+        (2.8, 0.0, 0.0),
+        (3.1, 3.1, 0.0),
+        (-3.1, 3.1, 0.0),
+        make_meshes.TRAP_GOAL,
+    ]
 
 
 def test_bug_trap_path_leaves_through_the_exit_on_its_axis(planners: dict[str, Planner]) -> None:
@@ -201,7 +214,14 @@ def test_bug_trap_ball_leaves_through_the_exit_and_none_wider_than_it_gets_out(p
 
 def _along_the_channel() -> list[tuple[float, float, float]]:
     """The channel's centre line, from hall to hall."""
-    return [make_meshes.TWISTY_START, (5.5, 1.5, 1.5), (5.5, 4.5, 1.5), (6.5, 4.5, 1.5), (6.5, 4.5, 4.5), make_meshes.TWISTY_GOAL]
+    return [
+        make_meshes.TWISTY_START,
+        (5.5, 1.5, 1.5),
+        (5.5, 4.5, 1.5),
+        (6.5, 4.5, 1.5),
+        (6.5, 4.5, 4.5),
+        make_meshes.TWISTY_GOAL,
+    ]
 
 
 def test_twisty_passage_path_follows_the_channel_on_its_centre_line(planners: dict[str, Planner]) -> None:
@@ -240,7 +260,14 @@ def test_twisty_passage_ball_gets_through_and_none_wider_than_the_channel(planne
 
 def _through_the_basement() -> list[tuple[float, float, float]]:
     """Down the west stairwell, along the basement's middle height, up the east one."""
-    return [make_meshes.OFFICE_START, (2.0, 4.0, 3.4), (2.0, 4.0, 1.2), (12.0, 4.0, 1.2), (12.0, 4.0, 3.4), make_meshes.OFFICE_GOAL]
+    return [
+        make_meshes.OFFICE_START,
+        (2.0, 4.0, 3.4),
+        (2.0, 4.0, 1.2),
+        (12.0, 4.0, 1.2),
+        (12.0, 4.0, 3.4),
+        make_meshes.OFFICE_GOAL,
+    ]
 
 
 def _basement_lower_bound(radius: float) -> float:
@@ -283,10 +310,16 @@ def test_office_default_plan_takes_the_basement_for_the_clearance_the_gap_lacks(
     assert lowest >= 0.8 * result.legs[0].bottleneck - h / 8 - h / 16
     assert lowest > make_meshes.OFFICE_GAP_HALF_WIDTH
     _check_basement_route(result.path, h / 8)
-    assert _basement_lower_bound(0.0) <= result.length <= 1.2 * reference_length(planner, _through_the_basement(), 0.9 * r_star)
+    assert (
+        _basement_lower_bound(0.0)
+        <= result.length
+        <= 1.2 * reference_length(planner, _through_the_basement(), 0.9 * r_star)
+    )
 
 
-def test_office_ball_wider_than_the_gap_takes_the_basement_and_none_wider_than_the_stairwells_passes(planners: dict[str, Planner]) -> None:
+def test_office_ball_wider_than_the_gap_takes_the_basement_and_none_wider_than_the_stairwells_passes(
+    planners: dict[str, Planner],
+) -> None:
     planner = planners["office"]
     start, goal = make_meshes.OFFICE_START, make_meshes.OFFICE_GOAL
     radius = 0.5

@@ -11,10 +11,12 @@ import pytest
 from rfvol.graph import build_voxel_graph
 
 
-def _brute_edges(region: np.ndarray, cost: np.ndarray, pitch: float) -> dict[tuple[tuple[int, ...], tuple[int, ...]], float]:
+def _brute_edges(
+    region: np.ndarray, cost: np.ndarray, pitch: float
+) -> dict[tuple[tuple[int, ...], tuple[int, ...]], float]:
     voxels = [tuple(int(c) for c in v) for v in np.argwhere(region)]
     inside = set(voxels)
-    edges = {}
+    edges: dict[tuple[tuple[int, ...], tuple[int, ...]], float] = {}
     for u in voxels:
         for d in itertools.product((-1, 0, 1), repeat=3):
             v = (u[0] + d[0], u[1] + d[1], u[2] + d[2])
@@ -43,7 +45,9 @@ def test_graph_is_the_brute_force_edge_list(seed: int) -> None:
     alone, _ = build_voxel_graph(region, other, pitch=0.5)
     assert np.array_equal(alone.matrix.indices, graph.matrix.indices) and np.array_equal(alone.matrix.data, extra)
     # every voxel is a node (its flat index) with 26 slots; node_of marks the region
-    assert graph.matrix.shape == (region.size, region.size) and np.array_equal(np.diff(graph.matrix.indptr), np.full(region.size, 26))
+    assert graph.matrix.shape == (region.size, region.size) and np.array_equal(
+        np.diff(graph.matrix.indptr), np.full(region.size, 26)
+    )
     assert np.array_equal(graph.node_of[region], np.flatnonzero(region)) and (graph.node_of[~region] == -1).all()
     assert np.array_equal(graph.ijk[graph.node_of[region]], np.argwhere(region))
 
@@ -56,7 +60,9 @@ def test_shortest_path_matches_networkx() -> None:
     reference = nx.DiGraph()
     coo = graph.matrix.tocoo()
     finite = np.isfinite(coo.data)
-    reference.add_weighted_edges_from(zip(coo.row[finite].tolist(), coo.col[finite].tolist(), coo.data[finite].tolist(), strict=True))
+    reference.add_weighted_edges_from(
+        zip(coo.row[finite].tolist(), coo.col[finite].tolist(), coo.data[finite].tolist(), strict=True)
+    )
     source = int(np.flatnonzero(region)[0])
     lengths = nx.single_source_dijkstra_path_length(reference, source)
     for target in np.flatnonzero(region)[1::7].tolist():
@@ -67,5 +73,3 @@ def test_shortest_path_matches_networkx() -> None:
         assert nodes is not None and nodes[0] == source and nodes[-1] == target
         total = sum(graph.matrix[int(a), int(b)] for a, b in itertools.pairwise(nodes))
         assert total == pytest.approx(lengths[target], rel=1e-12)
-
-

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import time
 
 import numpy as np
@@ -139,7 +140,9 @@ def test_index_of_promotes_one_point() -> None:
 )
 @example(points=[(0.5, 1.0, 1.5), (2.0, 0.5, 3.5)], dtype=np.float64)  # halfway between centres: rounded half to even
 @example(points=[(-3.0, 2.0, 7.0), (13.0, -3.0, 2.0)], dtype=np.float32)  # outside: clipped onto the faces
-def test_nearest_values_reads_the_voxel_index_of_picks(points: list[tuple[float, float, float]], dtype: type) -> None:
+def test_nearest_values_reads_the_voxel_index_of_picks(
+    points: list[tuple[float, float, float]], dtype: type[np.floating]
+) -> None:
     grid = Grid.from_bounds(ROOM, resolution=20)
     values = np.random.default_rng(3).random(grid.shape).astype(dtype)
     pts = np.asarray(points)
@@ -182,7 +185,7 @@ def test_slabs_cover_every_voxel_once_in_c_order(max_points: int) -> None:
     slabs = list(grid.slabs(max_points=max_points))
     # contiguous, in order, from 0 to nx
     assert slabs[0][0] == 0 and slabs[-1][1] == grid.shape[0]
-    assert all(stop == start for (_, stop), (start, _) in zip(slabs, slabs[1:], strict=False))
+    assert all(stop == start for (_, stop), (start, _) in itertools.pairwise(slabs))
     per_slab = grid.shape[1] * grid.shape[2]
     for start, stop in slabs:
         assert stop > start
@@ -254,7 +257,10 @@ def test_voxel_limit_is_inclusive() -> None:
         ([[0, 0, 0], [-1, 1, 1]], r"bounds must have max > min on every axis"),
         ([[0, 0, np.nan], [1, 1, 1]], r"bounds must be finite, got \[\[0\.0, 0\.0, nan\], \[1\.0, 1\.0, 1\.0\]\]"),
         ([[0, 0, 0], [1, np.inf, 1]], r"bounds must be finite, got "),
-        ([[0, 0, 0], [1e200, 1e200, 1e200]], r"bounds must lie within ±1e\+09 with every side at least 1e-06 long, got "),
+        (
+            [[0, 0, 0], [1e200, 1e200, 1e200]],
+            r"bounds must lie within ±1e\+09 with every side at least 1e-06 long, got ",
+        ),
         ([[0, 0, 0], [1, 1e-7, 1]], r"bounds must lie within ±1e\+09 with every side at least 1e-06 long"),
         ([[-2e9, 0, 0], [0, 1, 1]], r"bounds must lie within ±1e\+09"),
     ],

@@ -47,7 +47,11 @@ _SCRIPT = textwrap.dedent(
 
 def test_nothing_is_compiled_after_the_warm_up() -> None:
     done = subprocess.run(
-        [sys.executable, "-c", _SCRIPT, str(MESHES / "demo.json")], capture_output=True, text=True, timeout=600, check=False
+        [sys.executable, "-c", _SCRIPT, str(MESHES / "demo.json")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
     )
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout.strip().splitlines()[-1]) == {}

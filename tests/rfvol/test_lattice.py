@@ -12,14 +12,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rfvol import lattice
-from rfvol.distance import MeshDistance, open3d_module, point_triangle_distance, winding_number
+from rfvol.distance import Backend, MeshDistance, open3d_module, point_triangle_distance, winding_number
 from rfvol.errors import InvalidParameterError
 from rfvol.field import SceneFields
 from rfvol.lattice import grouped_distance, lattice_distance
 from rfvol.mesh_io import load_mesh
 from rfvol.scene_file import scene_from_dict
 
-BACKENDS = ["reference"] + (["open3d"] if open3d_module() is not None else [])
+BACKENDS: list[Backend] = ["reference", "open3d"] if open3d_module() is not None else ["reference"]
 
 
 def _reference(mesh: trimesh.Trimesh, points: np.ndarray, watertight: bool) -> np.ndarray:
@@ -63,7 +63,7 @@ def _mesh(kind: str, seed: int) -> tuple[trimesh.Trimesh, bool]:
     backend=st.sampled_from(BACKENDS),
 )
 def test_equals_the_per_face_reference_whatever_the_grouping(
-    kind: str, seed: int, pitch: float, shape: tuple[int, int, int], backend: str
+    kind: str, seed: int, pitch: float, shape: tuple[int, int, int], backend: Backend
 ) -> None:
     mesh, watertight = _mesh(kind, seed)
     rng = np.random.default_rng(seed + 1)
@@ -131,12 +131,22 @@ def test_crowded_blocks_and_meshes_are_answered_point_by_point() -> None:
     assert counts["points"] == 16**3 and counts["crowded"] > 16**3 // 2
     assert np.abs(values - mesh.distance(points.reshape(-1, 3)).reshape(values.shape)).max() <= 1e-6
     # a scene of it measures that on its first slab and keeps to the mesh's own query: the same values as per point
-    scene = scene_from_dict({"bounds": [[-1.2, -1.2, -1.2], [1.2, 1.2, 1.2]], "resolution": 20, "obstacles": [{"id": "s", "primitive": {"type": "box", "extents": [1, 1, 1]}}]})
-    fine_scene = scene.with_obstacles([dataclasses.replace(scene.obstacles[0], vertices=fine.vertices, faces=fine.faces)])
+    scene = scene_from_dict(
+        {
+            "bounds": [[-1.2, -1.2, -1.2], [1.2, 1.2, 1.2]],
+            "resolution": 20,
+            "obstacles": [{"id": "s", "primitive": {"type": "box", "extents": [1, 1, 1]}}],
+        }
+    )
+    fine_scene = scene.with_obstacles(
+        [dataclasses.replace(scene.obstacles[0], vertices=fine.vertices, faces=fine.faces)]
+    )
     fields = SceneFields(fine_scene.grid(), fine_scene.obstacles, backend="open3d")
     grid = fine_scene.grid()
     assert fields.culled == {"s": False}
-    per_point = mesh.distance(grid.centres(np.argwhere(np.ones(grid.shape, bool)))).astype(np.float32).reshape(grid.shape)
+    per_point = (
+        mesh.distance(grid.centres(np.argwhere(np.ones(grid.shape, bool)))).astype(np.float32).reshape(grid.shape)
+    )
     assert np.array_equal(fields.distances["s"], per_point)
     coarse = SceneFields(scene.grid(), scene.obstacles, backend="open3d")
     assert coarse.culled == {"s": True}
@@ -145,11 +155,27 @@ def test_crowded_blocks_and_meshes_are_answered_point_by_point() -> None:
 @pytest.mark.parametrize(
     ("call", "parameter", "message"),
     [
-        (lambda m: lattice_distance(m, np.zeros((4, 4, 3))), "points", r"points must have shape \(nx, ny, nz, 3\), got \(4, 4, 3\)"),
+        (
+            lambda m: lattice_distance(m, np.zeros((4, 4, 3))),
+            "points",
+            r"points must have shape \(nx, ny, nz, 3\), got \(4, 4, 3\)",
+        ),
         (lambda m: lattice_distance(m, np.full((2, 2, 2, 3), np.nan)), "points", "points must be finite"),
-        (lambda m: grouped_distance(m, np.zeros((5, 2)), np.zeros((5, 3), int)), "points", r"points must have shape \(n, 3\)"),
-        (lambda m: grouped_distance(m, np.zeros((5, 3)), np.zeros((4, 3), int)), "cells", r"cells must be \(n, 3\) integers"),
-        (lambda m: grouped_distance(m, np.zeros((5, 3)), np.zeros((5, 3))), "cells", r"cells must be \(n, 3\) integers"),
+        (
+            lambda m: grouped_distance(m, np.zeros((5, 2)), np.zeros((5, 3), int)),
+            "points",
+            r"points must have shape \(n, 3\)",
+        ),
+        (
+            lambda m: grouped_distance(m, np.zeros((5, 3)), np.zeros((4, 3), int)),
+            "cells",
+            r"cells must be \(n, 3\) integers",
+        ),
+        (
+            lambda m: grouped_distance(m, np.zeros((5, 3)), np.zeros((5, 3))),  # type: ignore[arg-type]  # float cells on purpose
+            "cells",
+            r"cells must be \(n, 3\) integers",
+        ),
     ],
 )
 def test_bad_input_names_the_parameter(call: object, parameter: str, message: str) -> None:
@@ -176,9 +202,16 @@ def test_scene_fields_on_open3d_agree_with_the_reference_backend() -> None:
             "bounds": [[0, 0, 0], [6, 4, 3]],
             "resolution": 40,
             "obstacles": [
-                {"id": "canopy", "mesh": "canopy.ply", "transform": [[1, 0, 0, 2], [0, 1, 0, 2], [0, 0, 1, 0], [0, 0, 0, 1]]},
-                {"id": "box", "primitive": {"type": "box", "extents": [1.0, 0.6, 2.0]},
-                 "transform": [[c, -s, 0, 4.5], [s, c, 0, 2], [0, 0, 1, 1.5], [0, 0, 0, 1]]},
+                {
+                    "id": "canopy",
+                    "mesh": "canopy.ply",
+                    "transform": [[1, 0, 0, 2], [0, 1, 0, 2], [0, 0, 1, 0], [0, 0, 0, 1]],
+                },
+                {
+                    "id": "box",
+                    "primitive": {"type": "box", "extents": [1.0, 0.6, 2.0]},
+                    "transform": [[c, -s, 0, 4.5], [s, c, 0, 2], [0, 0, 1, 1.5], [0, 0, 0, 1]],
+                },
             ],
         },
         base_dir=MESHES,

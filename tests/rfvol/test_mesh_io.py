@@ -108,8 +108,14 @@ def test_a_rotation_turns_the_box() -> None:
             {"type": "cylinder", "radius": 1, "height": math.nan},
             r"^primitive 'cylinder' of 'p' needs 0 < height <= 1e\+09, got nan$",
         ),
-        ({"type": "box", "extents": [1, 0, 1]}, r"^box of 'p' needs extents \[x, y, z\] with 0 < each <= 1e\+09, got \[1, 0, 1\]$"),
-        ({"type": "box", "extents": [1, 1]}, r"^box of 'p' needs extents \[x, y, z\] with 0 < each <= 1e\+09, got \[1, 1\]$"),
+        (
+            {"type": "box", "extents": [1, 0, 1]},
+            r"^box of 'p' needs extents \[x, y, z\] with 0 < each <= 1e\+09, got \[1, 0, 1\]$",
+        ),
+        (
+            {"type": "box", "extents": [1, 1]},
+            r"^box of 'p' needs extents \[x, y, z\] with 0 < each <= 1e\+09, got \[1, 1\]$",
+        ),
         ({"type": "box", "extents": [1, 1, 1], "radius": 2}, r"^primitive 'box' of 'p' has unknown keys \['radius'\]$"),
         ([1, 2, 3], r"^primitive of 'p' must be an object, got \[1, 2, 3\]$"),
     ],
@@ -193,7 +199,7 @@ def test_mesh_paths_are_relative_to_the_scene_file(tmp_path: Path, monkeypatch: 
     reference = load_mesh(MESHES / "torus.obj")
     np.testing.assert_array_equal(ring.vertices, reference.vertices)
     np.testing.assert_array_equal(ring.faces, reference.faces)
-    np.testing.assert_allclose(ring.world_bounds(), reference.bounds + [1, 2, 3], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ring.world_bounds(), reference.bounds + np.array([1, 2, 3]), rtol=0, atol=1e-12)
     assert ring.watertight and ring.source == "ring.obj"
 
 

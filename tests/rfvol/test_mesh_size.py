@@ -29,7 +29,9 @@ def _exported(mesh: trimesh.Trimesh, file_type: str) -> bytes:
 
 @pytest.mark.parametrize("file_type", MESH_FORMATS)
 @pytest.mark.parametrize("chunk", [5, 1 << 20])
-def test_the_count_is_the_parsed_count_for_triangle_files(file_type: str, chunk: int, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_count_is_the_parsed_count_for_triangle_files(
+    file_type: str, chunk: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setattr(rfvol.mesh_size, "_CHUNK", chunk)  # 5-byte chunks cut every record somewhere
     mesh = trimesh.creation.icosphere(subdivisions=2)
     data = _exported(mesh, file_type)
@@ -53,7 +55,13 @@ def test_ascii_stl_and_polygons_give_a_lower_bound(monkeypatch: pytest.MonkeyPat
 
 
 def test_headers_that_say_nothing_give_zero() -> None:
-    for file_type, data in [("ply", b"not a ply"), ("off", b"OFF\n"), ("glb", b"glTF\x02"), ("gltf", b"{"), ("dae", b"<COLLADA/>")]:
+    for file_type, data in [
+        ("ply", b"not a ply"),
+        ("off", b"OFF\n"),
+        ("glb", b"glTF\x02"),
+        ("gltf", b"{"),
+        ("dae", b"<COLLADA/>"),
+    ]:
         assert least_triangles(io.BytesIO(data), file_type) == 0
 
 
@@ -66,6 +74,7 @@ def test_part_count_equals_the_split(gaps: list[int]) -> None:
         boxes.append(trimesh.creation.box(extents=[1, 1, 1]).apply_translation([x, 0, 0]))
         x += 1.0 + gap
     mesh = trimesh.util.concatenate(boxes)
+    assert isinstance(mesh, trimesh.Trimesh)
     assert count_parts(mesh) == len(mesh.split(only_watertight=False)) == len(gaps)
 
 
@@ -74,7 +83,14 @@ def test_a_split_over_the_limit_is_refused_before_splitting(monkeypatch: pytest.
         raise AssertionError("split before the limit was checked")
 
     boxes = trimesh.util.concatenate([trimesh.creation.box().apply_translation([3 * i, 0, 0]) for i in range(5)])
-    spec = {"bounds": BOUNDS, "obstacles": [{"id": "boxes", "mesh": "b", "split": True}, {"id": "p", "primitive": {"type": "sphere", "radius": 1}}]}
+    assert isinstance(boxes, trimesh.Trimesh)
+    spec = {
+        "bounds": BOUNDS,
+        "obstacles": [
+            {"id": "boxes", "mesh": "b", "split": True},
+            {"id": "p", "primitive": {"type": "sphere", "radius": 1}},
+        ],
+    }
     monkeypatch.setattr(trimesh.Trimesh, "split", no_split)
     with pytest.raises(LimitExceededError, match="splits into 5 parts, more than the 4 obstacles") as info:
         scene_from_dict(spec, resolve_mesh=lambda _: boxes, max_obstacles=5)  # the sphere takes one of five
@@ -98,7 +114,11 @@ def test_the_grid_and_the_entry_count_are_checked_before_any_mesh() -> None:
 @pytest.mark.parametrize(
     ("obstacle", "error", "message"),
     [
-        ({"primitive": {"type": "box", "extents": [1, 1, 1]}, "transform": translate(2e9, 0, 0)}, InvalidParameterError, "translation must lie within"),
+        (
+            {"primitive": {"type": "box", "extents": [1, 1, 1]}, "transform": translate(2e9, 0, 0)},
+            InvalidParameterError,
+            "translation must lie within",
+        ),
         ({"primitive": {"type": "sphere", "radius": 2e9}}, SceneFileError, r"radius <= 1e\+09"),
         ({"primitive": {"type": "cylinder", "radius": 1, "height": float("inf")}}, SceneFileError, r"height <= 1e\+09"),
     ],
@@ -109,8 +129,14 @@ def test_numbers_entering_the_geometry_have_the_bounds_range(obstacle: dict, err
 
 
 def test_mesh_coordinates_have_the_bounds_range() -> None:
-    far = trimesh.Trimesh(vertices=[[0, 0, 0], [2e9, 0, 0], [0, 1, 0]], faces=[[0, 1, 2]], process=False)
+    far = trimesh.Trimesh(
+        vertices=[[0.0, 0.0, 0.0], [2e9, 0.0, 0.0], [0.0, 1.0, 0.0]], faces=[[0, 1, 2]], process=False
+    )
     with pytest.raises(MeshError, match=r"beyond ±1e\+09"):
         scene_from_dict({"bounds": BOUNDS, "obstacles": [{"id": "far", "mesh": "far"}]}, resolve_mesh=lambda _: far)
-    near = trimesh.Trimesh(vertices=[[0, 0, 0], [1e9, 0, 0], [0, 1, 0]], faces=[[0, 1, 2]], process=False)
-    assert scene_from_dict({"bounds": BOUNDS, "obstacles": [{"id": "near", "mesh": "near"}]}, resolve_mesh=lambda _: near)
+    near = trimesh.Trimesh(
+        vertices=[[0.0, 0.0, 0.0], [1e9, 0.0, 0.0], [0.0, 1.0, 0.0]], faces=[[0, 1, 2]], process=False
+    )
+    assert scene_from_dict(
+        {"bounds": BOUNDS, "obstacles": [{"id": "near", "mesh": "near"}]}, resolve_mesh=lambda _: near
+    )

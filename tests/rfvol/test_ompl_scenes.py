@@ -48,7 +48,12 @@ def test_home_bottleneck_fraction_buys_clearance_with_length(entries: dict[str, 
     for result, fraction in ((default, 0.8), (strict, 0.9)):
         check_path(result.path, meshes, planner.grid.bounds, 0.0)
         lowest = sampled_min_clearance(result.path, meshes, planner.grid.bounds, h / 8)
-        assert lowest >= fraction * result.legs[0].bottleneck - h / 8 - h / 16  # the floor, less the shortcuts' slack and sampling
+        assert (
+            lowest >= fraction * result.legs[0].bottleneck - h / 8 - h / 16
+        )  # the floor, less the shortcuts' slack and sampling
     assert strict.legs[0].bottleneck == pytest.approx(entry["bottleneck_radius_estimate"], abs=h)
-    assert sampled_min_clearance(strict.path, meshes, planner.grid.bounds, h / 8) >= 0.9 * entry["bottleneck_radius_estimate"] - h / 4
+    assert (
+        sampled_min_clearance(strict.path, meshes, planner.grid.bounds, h / 8)
+        >= 0.9 * entry["bottleneck_radius_estimate"] - h / 4
+    )
     assert default.length < 0.7 * strict.length  # the doorways are much shorter

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import pytest
 
@@ -19,7 +20,11 @@ from rfvol.planner import Planner
         ({"radius": -1}, "radius", "radius must be a finite number >= 0, got -1"),
         ({"radius": True}, "radius", "radius must be a finite number >= 0, got True"),
         ({"outside_penalty": 0.5}, "outside_penalty", "outside_penalty must be >= 1, got 0.5"),
-        ({"clearance_weight": float("nan")}, "clearance_weight", "clearance_weight must be a finite number >= 0, got nan"),
+        (
+            {"clearance_weight": float("nan")},
+            "clearance_weight",
+            "clearance_weight must be a finite number >= 0, got nan",
+        ),
         ({"bottleneck_fraction": 1.5}, "bottleneck_fraction", "bottleneck_fraction must be <= 1, got 1.5"),
         ({"suboptimality": "fast"}, "suboptimality", "suboptimality must be a finite number >= 0, got 'fast'"),
         ({"clearance_cap": 0.9}, "clearance_cap", "clearance_cap must be a finite number >= 1, got 0.9"),
@@ -35,7 +40,7 @@ def test_every_bad_value_is_named(change: dict, parameter: str, message: str) ->
 
 
 def test_weights_have_one_canonical_hashable_form() -> None:
-    a = PlanOptions(weights={"b": 2, "a": 0.5})
+    a = PlanOptions(weights={"b": 2, "a": 0.5})  # type: ignore[arg-type]  # a mapping on purpose: it is made canonical
     b = PlanOptions(weights=(("a", 0.5), ("b", 2.0)))
     assert a.weights == b.weights == (("a", 0.5), ("b", 2.0)) and hash(a) == hash(b) and a == b
     assert weights_key(None) == () and a.settings()["weights"] == {"a": 0.5, "b": 2.0}
@@ -50,10 +55,12 @@ def test_the_fields_table_is_the_dataclass() -> None:
         if option.minimum is not None and option.default is not None:
             assert getattr(defaults, option.name) >= option.minimum
             with pytest.raises(InvalidParameterError):
-                PlanOptions(**{option.name: option.minimum - 0.5})
+                below: dict[str, Any] = {option.name: option.minimum - 0.5}
+                PlanOptions(**below)
         if option.maximum is not None:
             with pytest.raises(InvalidParameterError):
-                PlanOptions(**{option.name: option.maximum + 0.5})
+                above: dict[str, Any] = {option.name: option.maximum + 0.5}
+                PlanOptions(**above)
 
 
 def test_the_command_line_takes_every_option_with_its_default() -> None:
@@ -62,7 +69,9 @@ def test_the_command_line_takes_every_option_with_its_default() -> None:
     for option in OPTION_FIELDS:
         if option.name != "weights":
             assert getattr(args, option.name) == option.default, option.name
-    changed = parser.parse_args(["plan", "s.json", "--start", "0", "0", "0", "--goal", "1", "1", "1", "--clearance-cap", "2", "--no-smooth"])
+    changed = parser.parse_args(
+        ["plan", "s.json", "--start", "0", "0", "0", "--goal", "1", "1", "1", "--clearance-cap", "2", "--no-smooth"]
+    )
     assert changed.clearance_cap == 2.0 and changed.smooth is False
 
 

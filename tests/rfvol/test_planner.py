@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from checker import check_path, clearance_at, sampled_min_clearance, world_meshes
 from conftest import slot_scene, translate
+from numpy.typing import ArrayLike, NDArray
 
 from rfvol.errors import (
     GridTooLargeError,
@@ -16,14 +17,14 @@ from rfvol.errors import (
     PointBlockedError,
     PointOutsideBoundsError,
 )
-from rfvol.planner import Planner
-from rfvol.smoothing import PathSimplifier
+from rfvol.planner import Planner, PlanResult
 from rfvol.scene_file import scene_from_dict
+from rfvol.smoothing import PathSimplifier
 
 START, GOAL = [1.0, 0.8, 0.5], [9.0, 3.2, 1.5]
 
 
-def certify(planner: Planner, result, radius: float) -> float:  # noqa: ANN001
+def certify(planner: Planner, result: PlanResult, radius: float) -> float:
     """Check the path with the independent checker and return its sampled minimum clearance."""
     meshes = world_meshes(planner)
     check_path(result.path, meshes, planner.grid.bounds, radius)
@@ -65,8 +66,9 @@ def test_zone_keeps_more_clearance_than_shortest(slot_planner: Planner) -> None:
     meshes = world_meshes(slot_planner)
     bounds = slot_planner.grid.bounds
     spacing = slot_planner.grid.pitch / 8
+
     # compare clearance away from the ends (both start and goal are close to walls)
-    def middle(path):  # noqa: ANN001, ANN202
+    def middle(path: NDArray[np.float64]) -> NDArray[np.float64]:
         return path[1:-1] if len(path) > 3 else path
 
     assert sampled_min_clearance(middle(zone.path), meshes, bounds, spacing) > sampled_min_clearance(
@@ -83,8 +85,16 @@ def _two_slots() -> Planner:
                 "bounds": [[0, 0, 0], [10, 4, 2]],
                 "resolution": 96,
                 "obstacles": [
-                    {"id": "low", "primitive": {"type": "box", "extents": [0.4, 0.55, 2.2]}, "transform": translate(5, 0.275, 1)},
-                    {"id": "mid", "primitive": {"type": "box", "extents": [0.4, 1.25, 2.2]}, "transform": translate(5, 1.575, 1)},
+                    {
+                        "id": "low",
+                        "primitive": {"type": "box", "extents": [0.4, 0.55, 2.2]},
+                        "transform": translate(5, 0.275, 1),
+                    },
+                    {
+                        "id": "mid",
+                        "primitive": {"type": "box", "extents": [0.4, 1.25, 2.2]},
+                        "transform": translate(5, 1.575, 1),
+                    },
                 ],
             }
         )
@@ -103,7 +113,9 @@ def test_bottleneck_fraction_keeps_that_share_of_the_widest_clearance() -> None:
         (leg,) = wide.legs
         assert leg.bottleneck == pytest.approx(0.75, abs=h)  # the ends are the narrowest part of the wide way
         lowest = certify(planner, wide, 0.0)
-        assert lowest >= min(fraction * leg.bottleneck - h / 8, 0.75) - 1e-6, fraction  # shortcuts may give up h/8; the ends have 0.75
+        assert lowest >= min(fraction * leg.bottleneck - h / 8, 0.75) - 1e-6, (
+            fraction
+        )  # shortcuts may give up h/8; the ends have 0.75
         assert wide.length > narrow.length + 1.0  # the detour through the wide slot
         assert wide.settings["bottleneck_fraction"] == fraction
 
@@ -116,9 +128,21 @@ def _slot_then_pillar() -> Planner:
                 "bounds": [[0, 0, 0], [12, 8, 2]],
                 "resolution": 96,
                 "obstacles": [
-                    {"id": "below", "primitive": {"type": "box", "extents": [0.4, 3.7, 2.2]}, "transform": translate(3, 1.85, 1)},
-                    {"id": "above", "primitive": {"type": "box", "extents": [0.4, 3.7, 2.2]}, "transform": translate(3, 6.15, 1)},
-                    {"id": "pillar", "primitive": {"type": "box", "extents": [1.0, 4.5, 2.2]}, "transform": translate(6.5, 5.75, 1)},
+                    {
+                        "id": "below",
+                        "primitive": {"type": "box", "extents": [0.4, 3.7, 2.2]},
+                        "transform": translate(3, 1.85, 1),
+                    },
+                    {
+                        "id": "above",
+                        "primitive": {"type": "box", "extents": [0.4, 3.7, 2.2]},
+                        "transform": translate(3, 6.15, 1),
+                    },
+                    {
+                        "id": "pillar",
+                        "primitive": {"type": "box", "extents": [1.0, 4.5, 2.2]},
+                        "transform": translate(6.5, 5.75, 1),
+                    },
                 ],
             }
         )
@@ -139,7 +163,7 @@ def test_clearance_cap_keeps_each_segment_at_the_capped_voxel_clearance() -> Non
         # one from a vertex pulled off the voxel path keeps cap·bottleneck − h/8 (the pulling, where the path runs wider)
         kept = clearance_at(result.voxel_path, meshes, bounds)
         index = [next(iter(np.flatnonzero((result.voxel_path == v).all(axis=1))), None) for v in result.path]
-        for (a, b), (i, j) in zip(zip(result.path[:-1], result.path[1:], strict=True), zip(index[:-1], index[1:], strict=True), strict=True):
+        for (a, b), (i, j) in zip(itertools.pairwise(result.path), itertools.pairwise(index), strict=True):
             level = cap * leg.bottleneck
             if i is not None and j is not None and i < j:
                 level = min(kept[i : j + 1].min(), level)
@@ -149,9 +173,10 @@ def test_clearance_cap_keeps_each_segment_at_the_capped_voxel_clearance() -> Non
     (capped, capped_index), (kept_all, kept_all_index) = results[1.25], results[1e6]
     assert None not in kept_all_index  # nothing runs wider than a cap of 10⁶: the shortcuts' path as it is
     assert None in capped_index  # pulled taut in the room
+
     # past the slot the uncapped path keeps the room's clearance round the pillar; the capped one cuts closer
-    def room_clearance(path):  # noqa: ANN001, ANN202
-        samples = np.concatenate([np.linspace(a, b, 400) for a, b in zip(path[:-1], path[1:], strict=True)])
+    def room_clearance(path: NDArray[np.float64]) -> float:
+        samples = np.concatenate([np.linspace(a, b, 400) for a, b in itertools.pairwise(path)])
         return clearance_at(samples[samples[:, 0] > 4.0], meshes, bounds).min()
 
     assert room_clearance(capped.path) < room_clearance(kept_all.path) - 0.2
@@ -171,7 +196,12 @@ def test_the_shortcuts_alone_honour_the_cap(monkeypatch: pytest.MonkeyPatch) -> 
     kept = clearance_at(capped.voxel_path, meshes, bounds)
     index = [int(np.flatnonzero((capped.voxel_path == v).all(axis=1))[0]) for v in capped.path]  # no vertex is pulled
     for i, j in itertools.pairwise(index):
-        check_path(capped.voxel_path[[i, j]], meshes, bounds, min(kept[i : j + 1].min(), 1.25 * capped.legs[0].bottleneck) - h / 8 - 1e-5)
+        check_path(
+            capped.voxel_path[[i, j]],
+            meshes,
+            bounds,
+            min(kept[i : j + 1].min(), 1.25 * capped.legs[0].bottleneck) - h / 8 - 1e-5,
+        )
 
 
 def _weighted_clearance(points: np.ndarray, planner: Planner, weights: dict[str, float]) -> np.ndarray:
@@ -238,13 +268,17 @@ def test_via_sites_are_visited_in_order(slot_planner: Planner) -> None:
     for k, leg in enumerate(result.legs):
         np.testing.assert_array_equal(result.path[leg.first], ends[k])
         np.testing.assert_array_equal(result.path[leg.last], ends[k + 1])
-        assert leg.length == pytest.approx(np.linalg.norm(np.diff(result.path[leg.first : leg.last + 1], axis=0), axis=1).sum())
+        assert leg.length == pytest.approx(
+            np.linalg.norm(np.diff(result.path[leg.first : leg.last + 1], axis=0), axis=1).sum()
+        )
     assert sum(leg.length for leg in result.legs) == pytest.approx(result.length)
 
 
 @pytest.mark.parametrize(("weight", "expected_y"), [(1.0, 2.0), (3.0, 1.75), (0.3, 2.95 / 1.3)])
 @pytest.mark.parametrize("smooth", [False, True])
-def test_weight_moves_the_slot_crossing_to_the_weighted_bisector(weight: float, expected_y: float, smooth: bool) -> None:
+def test_weight_moves_the_slot_crossing_to_the_weighted_bisector(
+    weight: float, expected_y: float, smooth: bool
+) -> None:
     """In the slot (1.5 < y < 2.5) the weighted skeleton sits where λ·(y − 1.5) = 2.5 − y.
 
     λ > 1 attracts the path to the left block, λ < 1 repels it; shortcuts keep it.
@@ -284,7 +318,9 @@ def test_goal_inside_an_obstacle(slot_planner: Planner) -> None:
 
 
 def test_start_too_close_for_the_radius(slot_planner: Planner) -> None:
-    with pytest.raises(PointBlockedError, match=r"start .* clearance 0\.1 to the bounds is less than the robot radius 0\.3") as info:
+    with pytest.raises(
+        PointBlockedError, match=r"start .* clearance 0\.1 to the bounds is less than the robot radius 0\.3"
+    ) as info:
         slot_planner.plan([1.0, 0.1, 1.0], GOAL, radius=0.3)
     assert info.value.radius == 0.3
 
@@ -295,7 +331,9 @@ def test_via_site_blocked_names_the_site(slot_planner: Planner) -> None:
 
 
 def test_ball_too_large_for_the_slot(slot_planner: Planner) -> None:
-    with pytest.raises(NoPathError, match=r"no path on leg 0 \(start → goal\) for radius 0\.6.*different free components.*point robot") as info:
+    with pytest.raises(
+        NoPathError, match=r"no path on leg 0 \(start → goal\) for radius 0\.6.*different free components.*point robot"
+    ) as info:
         slot_planner.plan([1.0, 2.0, 1.0], [9.0, 2.0, 1.0], radius=0.6)
     assert info.value.leg == 0
     assert info.value.separated
@@ -306,7 +344,13 @@ def test_wall_across_the_domain_separates_start_and_goal() -> None:
         {
             "bounds": [[0, 0, 0], [4, 2, 2]],
             "resolution": 24,
-            "obstacles": [{"id": "wall", "primitive": {"type": "box", "extents": [0.4, 2.5, 2.5]}, "transform": translate(2, 1, 1)}],
+            "obstacles": [
+                {
+                    "id": "wall",
+                    "primitive": {"type": "box", "extents": [0.4, 2.5, 2.5]},
+                    "transform": translate(2, 1, 1),
+                }
+            ],
         }
     )
     planner = Planner(scene)
@@ -341,14 +385,17 @@ def test_bad_parameters(slot_planner: Planner, kwargs: dict, message: str) -> No
 
 
 @pytest.mark.parametrize("point", [[1.0, 2.0], [1.0, float("nan"), 1.0], "here"])
-def test_malformed_points(slot_planner: Planner, point: object) -> None:
+def test_malformed_points(slot_planner: Planner, point: ArrayLike) -> None:
     with pytest.raises(InvalidParameterError, match=r"start must"):
         slot_planner.plan(point, GOAL)
 
 
 def test_grid_limit_is_checked_before_any_field() -> None:
     scene = slot_scene(resolution=2000)
-    with pytest.raises(GridTooLargeError, match=r"resolution=2000 gives a grid of 2000×800×400 = 640000000 voxels, over the limit of 16000000"):
+    with pytest.raises(
+        GridTooLargeError,
+        match=r"resolution=2000 gives a grid of 2000×800×400 = 640000000 voxels, over the limit of 16000000",
+    ):
         Planner(scene)
 
 
@@ -377,7 +424,9 @@ def _sheet_planner(low_y: float = 0.5) -> Planner:
 
     from rfvol.scene import Obstacle, Scene
 
-    sheet = trimesh.Trimesh(vertices=[[5, low_y, 0.5], [5, 3.5, 0.5], [5, 3.5, 3.5], [5, low_y, 3.5]], faces=[[0, 1, 2], [0, 2, 3]])
+    sheet = trimesh.Trimesh(
+        vertices=[[5, low_y, 0.5], [5, 3.5, 0.5], [5, 3.5, 3.5], [5, low_y, 3.5]], faces=[[0, 1, 2], [0, 2, 3]]
+    )
     obstacle = Obstacle(id="sheet", vertices=np.asarray(sheet.vertices), faces=np.asarray(sheet.faces))
     return Planner(Scene(bounds=np.array([[0.0, 0, 0], [10, 4, 4]]), resolution=40, obstacles=(obstacle,)))
 
@@ -413,13 +462,17 @@ def test_shortest_point_path_goes_round_an_open_sheet(low_y: float) -> None:
 def test_a_site_within_the_distance_error_of_the_radius_is_blocked() -> None:
     planner = _sheet_planner()
     error = 1e-6 * planner.fields.distance_scale
-    with pytest.raises(PointBlockedError, match=r"less the distances' error .* is less than the robot radius 0\.1") as caught:
+    with pytest.raises(
+        PointBlockedError, match=r"less the distances' error .* is less than the robot radius 0\.1"
+    ) as caught:
         planner.plan([4.9 - error / 4, 2.0, 2.0], [1.0, 2.0, 2.0], radius=0.1)
     assert caught.value.parameter == "start"
     assert planner.plan([4.9 - 4 * error, 2.0, 2.0], [1.0, 2.0, 2.0], radius=0.1).length > 0
 
 
-def test_segments_are_judged_in_one_batch_and_the_grid_alone_rejects_a_crossing(slot_planner: Planner, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_segments_are_judged_in_one_batch_and_the_grid_alone_rejects_a_crossing(
+    slot_planner: Planner, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # through the left wall (blocked), through the slot on its mid-line (free, with 0.1 to spare: only exact
     # distances certify it), through the slot for a ball too big
     p = np.array([[2.0, 0.75, 1.0], [2.0, 2.0, 1.0], [2.0, 2.0, 1.0]])

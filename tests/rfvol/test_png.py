@@ -30,8 +30,15 @@ def test_a_strided_view_is_encoded_as_its_pixels() -> None:
 
 @pytest.mark.parametrize(
     "pixels",
-    [np.zeros((4, 4, 3), dtype=np.float64), np.zeros((4, 4, 4), dtype=np.uint8), np.zeros((4,), dtype=np.uint8), np.zeros((0, 4, 3), dtype=np.uint8)],
+    [
+        np.zeros((4, 4, 3), dtype=np.float64),
+        np.zeros((4, 4, 4), dtype=np.uint8),
+        np.zeros((4,), dtype=np.uint8),
+        np.zeros((0, 4, 3), dtype=np.uint8),
+    ],
 )
 def test_other_pictures_are_refused(pixels: np.ndarray) -> None:
-    with pytest.raises(InvalidParameterError, match=r"pixels must be a non-empty \(h, w, 3\) or \(h, w\) uint8 array, got"):
+    with pytest.raises(
+        InvalidParameterError, match=r"pixels must be a non-empty \(h, w, 3\) or \(h, w\) uint8 array, got"
+    ):
         encode_png(pixels)

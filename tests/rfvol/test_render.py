@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import pytest
-from conftest import translate
-from numpy.typing import NDArray
+from conftest import Size, View, translate
+from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import ConvexHull
 
 from rfvol.errors import InvalidParameterError
@@ -27,10 +27,16 @@ from rfvol.render import (
 from rfvol.scene import Obstacle, Scene
 from rfvol.scene_file import scene_from_dict
 
+
+class Sites(TypedDict):
+    start: list[float]
+    goal: list[float]
+
+
 CUBE = [[-2.0, -2.0, -2.0], [2.0, 2.0, 2.0]]
-SIZE = {"width": 120, "height": 90}
+SIZE: Size = {"width": 120, "height": 90}
 # camera on +x looking at -x: picture right is +y, picture up is +z
-FRONT = {**SIZE, "azimuth": 0.0, "elevation": 0.0}
+FRONT: View = {**SIZE, "azimuth": 0.0, "elevation": 0.0}
 
 
 def rgb(colour: str) -> NDArray[np.int64]:
@@ -45,7 +51,7 @@ def is_shade_of(pixel: NDArray[np.generic], colour: str) -> bool:
     return 0.3 <= k <= 1.0 + 1e-9 and float(np.max(np.abs(p - k * base))) <= 1.0
 
 
-def pixel_at(image: NDArray[np.uint8], point: list[float], bounds: Any = CUBE, **view: Any) -> NDArray[np.uint8]:
+def pixel_at(image: NDArray[np.uint8], point: ArrayLike, bounds: Any = CUBE, **view: Any) -> NDArray[np.uint8]:
     """The pixel a world point falls on."""
     col, row = np.floor(project(point, bounds, **view)[0]).astype(int)
     return image[row, col]
@@ -79,7 +85,7 @@ def test_output_is_a_height_by_width_rgb_picture(width: int, height: int) -> Non
 def test_project_follows_the_documented_camera() -> None:
     # the cube's bounds seen face-on fill 90 % of the height (5 % margin each side), centred, square
     corners = project([[2, 2, 2], [2, -2, -2], [0, 0, 0]], CUBE, **FRONT)
-    assert np.allclose(corners, [[60 + 40.5, 45 - 40.5], [60 - 40.5, 45 + 40.5], [60, 45]])
+    assert np.allclose(corners, [[60 + 40.5, 45 - 40.5], [60 - 40.5, 45 + 40.5], [60.0, 45.0]])
     # a wide box fills 90 % of the width instead, aspect kept: 8 × 2 units → 108 × 27 px
     wide = project([[0, 4, 1], [0, -4, -1]], [[-1, -4, -1], [1, 4, 1]], **FRONT)
     assert np.allclose(wide, [[60 + 54, 45 - 13.5], [60 - 54, 45 + 13.5]])
@@ -116,7 +122,7 @@ def test_a_box_covers_its_centre_with_a_shade_of_its_colour_and_leaves_the_corne
 def test_the_triangles_fill_exactly_the_silhouette_of_a_convex_obstacle() -> None:
     # brute-force reference: a pixel is covered iff its centre lies in the convex hull of the
     # projected vertices (bounds lines in front of the box may overdraw it)
-    view = {**SIZE, "azimuth": 35.0, "elevation": 25.0}
+    view: View = {**SIZE, "azimuth": 35.0, "elevation": 25.0}
     scene = box_scene((0.3, -0.2, 0.1), extents=1.7)
     image = render_scene(scene, **view)
     hull = ConvexHull(project(scene.obstacles[0].world_vertices(), CUBE, **view))
@@ -140,7 +146,7 @@ def test_the_nearer_of_two_overlapping_boxes_wins_whatever_the_drawing_order(fro
 
 
 def test_a_box_shows_three_shades_of_its_colour_from_an_oblique_view() -> None:
-    view = {**SIZE, "azimuth": 30.0, "elevation": 40.0}
+    view: View = {**SIZE, "azimuth": 30.0, "elevation": 40.0}
     image = render_scene(box_scene((0, 0, 0), extents=2.0), **view)
     # the centres of the three visible faces: +x, +y and the top
     shades = [tuple(pixel_at(image, p, **view)) for p in ([1, 0, 0], [0, 1, 0], [0, 0, 1])]
@@ -156,7 +162,8 @@ def test_an_open_surface_is_shaded_the_same_from_both_sides() -> None:
     )
     scene = Scene(bounds=np.array(CUBE), obstacles=(square,))
     front = render_scene(scene, **FRONT)
-    back = render_scene(scene, **{**FRONT, "azimuth": 180.0})
+    behind: View = {**FRONT, "azimuth": 180.0}
+    back = render_scene(scene, **behind)
     assert is_shade_of(front[45, 60], OBSTACLE_COLOURS[0])
     assert tuple(front[45, 60]) == tuple(back[45, 60])
 
@@ -166,7 +173,7 @@ def test_obstacle_i_is_painted_in_palette_colour_i() -> None:
     count = 12
     centres = [(0.0, y, 0.0) for y in np.arange(count) - (count - 1) / 2]
     bounds = [[-1, -6.5, -1], [1, 6.5, 1]]
-    view = {"width": 240, "height": 60, "azimuth": 0.0, "elevation": 0.0}
+    view: View = {"width": 240, "height": 60, "azimuth": 0.0, "elevation": 0.0}
     image = render_scene(box_scene(*centres, extents=0.6, bounds=bounds), **view)
     for i, centre in enumerate(centres):
         pixel = pixel_at(image, list(centre), bounds, **view)
@@ -212,7 +219,7 @@ def test_the_path_is_drawn_over_the_voxel_path() -> None:
 
 
 def test_sites_are_discs_of_their_colours() -> None:
-    sites = {"start": [0.0, -1.5, 1.0], "goal": [0.0, 1.5, -1.0]}
+    sites: Sites = {"start": [0.0, -1.5, 1.0], "goal": [0.0, 1.5, -1.0]}
     via = [[0.0, 1.5, 1.0], [0.0, -1.5, -1.0]]
     image = render_scene(box_scene((0, 0, 0)), **sites, via=via, **FRONT)
     assert tuple(pixel_at(image, sites["start"], **FRONT)) == tuple(rgb(START_COLOUR))

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import ArrayLike
 
 from rfvol.errors import InvalidParameterError
 from rfvol.rfunctions import check_alpha, fold_and, r_and, r_not, r_or, r_sub
@@ -166,7 +167,7 @@ def test_relative_precision_everywhere_against_decimal_reference(a: float, b: fl
 @PROFILE
 @given(a=st.one_of(st.floats(0.125, 1024, width=32), st.floats(-1024, -0.125, width=32)), alpha=st.floats(0.99, 1.0))
 def test_float32_with_equal_operands_near_alpha_one_gives_no_nan(a: float, alpha: float) -> None:
-    # DESIGN trap: in float32 the textbook radicand a² + a² − 2αa² cancels to a small
+    # docs/design.md §6.4: in float32 the textbook radicand a² + a² − 2αa² cancels to a small
     # negative number and its root is NaN
     a32 = np.full(3, a, dtype=np.float32)
     for result in (r_and(a32, a32, alpha=alpha), r_or(a32, a32, alpha=alpha)):
@@ -193,7 +194,7 @@ def test_float32_at_alpha_one_with_equal_operands_is_the_operand() -> None:
         (1.0, 2.0, np.float64),
     ],
 )
-def test_result_dtype(a: object, b: object, expected: type) -> None:
+def test_result_dtype(a: ArrayLike, b: ArrayLike, expected: type) -> None:
     assert r_and(a, b, alpha=0.5).dtype == expected
     assert r_or(a, b, alpha=0.5).dtype == expected
 

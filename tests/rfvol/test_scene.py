@@ -27,7 +27,7 @@ def one_obstacle(**obstacle: object) -> dict[str, object]:
 
 def test_check_transform_accepts_a_rotation_and_translation() -> None:
     c, s = math.cos(0.3), math.sin(0.3)
-    transform = [[c, -s, 0, 1.5], [s, c, 0, -2], [0, 0, 1, 7], [0, 0, 0, 1]]
+    transform: list[list[float]] = [[c, -s, 0, 1.5], [s, c, 0, -2], [0, 0, 1, 7], [0, 0, 0, 1]]
     result = check_transform(transform)
     assert result.dtype == np.float64 and result.shape == (4, 4)
     np.testing.assert_array_equal(result, transform)

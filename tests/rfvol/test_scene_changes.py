@@ -23,7 +23,12 @@ START, GOAL = [1.0, 1.0, 1.0], [9.0, 3.0, 1.0]
 def _ball(transform: list[list[float]]) -> Obstacle:
     mesh = primitive_mesh({"type": "sphere", "radius": 0.4}, name="ball")
     return Obstacle(
-        id="ball", vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces), transform=np.asarray(transform), watertight=True, source="sphere"
+        id="ball",
+        vertices=np.asarray(mesh.vertices),
+        faces=np.asarray(mesh.faces),
+        transform=np.asarray(transform),
+        watertight=True,
+        source="sphere",
     )
 
 
@@ -37,12 +42,30 @@ def _changes(base: Scene) -> dict[str, tuple[Scene, dict[str, str]]]:
     left = base.obstacle("left")
     others = [o for o in base.obstacles if o.id not in ("ball",)]
     block = primitive_mesh({"type": "box", "extents": [0.5, 0.5, 0.5]}, name="block")
-    added = Obstacle(id="block", vertices=np.asarray(block.vertices), faces=np.asarray(block.faces), transform=np.asarray(translate(7.5, 1.0, 1.0)), watertight=True, source="box")
-    merged = base.with_obstacles([*others, ball.moved(translate(5.0, 1.3, 1.0))])  # the ball sinks into the left wall half
+    added = Obstacle(
+        id="block",
+        vertices=np.asarray(block.vertices),
+        faces=np.asarray(block.faces),
+        transform=np.asarray(translate(7.5, 1.0, 1.0)),
+        watertight=True,
+        source="box",
+    )
+    merged = base.with_obstacles(
+        [*others, ball.moved(translate(5.0, 1.3, 1.0))]
+    )  # the ball sinks into the left wall half
     return {
-        "add": (base.with_obstacles([*base.obstacles, added]), {"block": "computed", "ball": "reused", "left": "reused", "right": "reused"}),
-        "move": (base.with_obstacles([*others, ball.moved(translate(7.5, 2.5, 1.0))]), {"ball": "moved", "left": "reused", "right": "reused"}),
-        "reweight": (base.with_obstacles([o for o in base.obstacles if o.id != "left"] + [left.reweighted(2.0)]), {"ball": "reused", "left": "reused", "right": "reused"}),
+        "add": (
+            base.with_obstacles([*base.obstacles, added]),
+            {"block": "computed", "ball": "reused", "left": "reused", "right": "reused"},
+        ),
+        "move": (
+            base.with_obstacles([*others, ball.moved(translate(7.5, 2.5, 1.0))]),
+            {"ball": "moved", "left": "reused", "right": "reused"},
+        ),
+        "reweight": (
+            base.with_obstacles([o for o in base.obstacles if o.id != "left"] + [left.reweighted(2.0)]),
+            {"ball": "reused", "left": "reused", "right": "reused"},
+        ),
         "remove": (base.with_obstacles(others), {"left": "reused", "right": "reused"}),
         "merge": (merged, {"ball": "moved", "left": "reused", "right": "reused"}),
         "split": (base, {"ball": "reused", "left": "reused", "right": "reused"}),
@@ -77,6 +100,9 @@ def test_derived_planner_equals_a_fresh_build(base_planner: Planner, change: str
     assert np.array_equal(a.path, b.path) and a.length == b.length and a.min_clearance == b.min_clearance
     ((_, derived_costs),) = derived.caches.costs.items()  # the search's per-voxel costs: the graph, implicitly
     ((_, fresh_costs),) = fresh.caches.costs.items()
+    assert (
+        derived_costs.clearance_part is not None and fresh_costs.clearance_part is not None
+    )  # the clearance term is on
     assert np.array_equal(derived_costs.base, fresh_costs.base)
     assert np.array_equal(derived_costs.clearance_part, fresh_costs.clearance_part)
 
@@ -90,7 +116,9 @@ def test_carried_fields_and_zones_are_recomputed_in_the_changed_box(base_planner
     taus = (0.1, 0.5, 1.0)  # zones whose edge lies just outside the changed box, too
     for tau in taus:
         base_planner.zone(alpha=base.alpha, tau=tau)
-    scene = base.with_obstacles([o for o in base.obstacles if o.id != "ball"] + [base.obstacle("ball").moved(translate(2.7, 2.0, 1.0))])
+    scene = base.with_obstacles(
+        [o for o in base.obstacles if o.id != "ball"] + [base.obstacle("ball").moved(translate(2.7, 2.0, 1.0))]
+    )
     derived = Planner(scene, previous=base_planner, band=4.0)
     box = derived.caches.changed_box
     assert box is not None
@@ -99,11 +127,15 @@ def test_carried_fields_and_zones_are_recomputed_in_the_changed_box(base_planner
     assert 0 < inside.mean() < 1  # a proper part of the grid
     assert (derived.fields.distances["ball"] == base_planner.fields.distances["ball"])[~inside].all()
     alpha = scene.alpha
-    assert (alpha, ()) in dict(derived.caches.fields.items()) and all((alpha, tau, ()) in dict(derived.caches.zones.items()) for tau in taus)  # carried
+    assert (alpha, ()) in dict(derived.caches.fields.items()) and all(
+        (alpha, tau, ()) in dict(derived.caches.zones.items()) for tau in taus
+    )  # carried
     field = derived.combined_field(alpha=alpha)
     assert np.array_equal(field, derived.fields.combined(alpha=alpha, boundary_weight=scene.boundary_weight))
     for tau in taus:
-        assert np.array_equal(derived.zone(alpha=alpha, tau=tau), medial_zone(field, pitch=derived.grid.pitch, tau=tau)), tau
+        assert np.array_equal(
+            derived.zone(alpha=alpha, tau=tau), medial_zone(field, pitch=derived.grid.pitch, tau=tau)
+        ), tau
     assert not np.array_equal(field, base_planner.combined_field(alpha=alpha))  # and the change did reach them
 
 
@@ -153,7 +185,9 @@ def _compare_within_band(derived: Planner, fresh: Planner, band: float) -> None:
         error = np.abs(derived.combined_field(alpha=alpha).astype(np.float64) - fresh.combined_field(alpha=alpha))
         bound = carried * (1 - alpha) / (2 * band) * np.abs(fresh.fields.clearance) + 1e-5
         assert np.all(error <= bound), float((error - bound).max())
-    assert np.array_equal(derived.combined_field(alpha=1.0), fresh.combined_field(alpha=1.0))  # the min needs no exact far field
+    assert np.array_equal(
+        derived.combined_field(alpha=1.0), fresh.combined_field(alpha=1.0)
+    )  # the min needs no exact far field
 
 
 @pytest.mark.parametrize("change", ["move", "merge", "remove", "add", "reweight"])

@@ -169,7 +169,10 @@ def test_malformed_scenes_are_rejected(data: object, message: str) -> None:
     [
         ({"bounds": BOUNDS, "alpha": 1.5}, r"^alpha must lie in \[0, 1\], got 1\.5$"),
         ({"bounds": BOUNDS, "tau": -1}, r"^tau must be a number >= 0, got -1$"),
-        ({"bounds": BOUNDS, "boundary_weight": 0}, r"^boundary_weight must be a number > 0 \(from 1e-06 to 1e\+06\), got 0$"),
+        (
+            {"bounds": BOUNDS, "boundary_weight": 0},
+            r"^boundary_weight must be a number > 0 \(from 1e-06 to 1e\+06\), got 0$",
+        ),
         ({"bounds": BOUNDS, "resolution": 1}, r"^resolution must be between 2 and 100000 voxels, got 1$"),
         ({"bounds": BOUNDS, "resolution": 8, "pitch": 0.5}, r"^give exactly one of resolution and pitch"),
         ({"bounds": [[0, 0, 0], [0, 1, 1]]}, r"^bounds must have max > min on every axis"),
@@ -188,7 +191,9 @@ def test_a_huge_resolution_is_accepted_without_allocating() -> None:
 
 def test_non_rigid_transform_is_rejected_in_a_scene() -> None:
     scale = [[2, 0, 0, 0], [0, 2, 0, 0], [0, 0, 2, 0], [0, 0, 0, 1]]
-    with pytest.raises(InvalidParameterError, match=r"^obstacle 'thing' transform must be rigid .*scale the mesh itself instead"):
+    with pytest.raises(
+        InvalidParameterError, match=r"^obstacle 'thing' transform must be rigid .*scale the mesh itself instead"
+    ):
         scene_from_dict(one_obstacle(transform=scale))
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 from scipy.sparse import csgraph
 
 from rfvol.errors import InvalidParameterError
@@ -16,7 +17,9 @@ from rfvol.graph import OFFSETS, build_voxel_graph
 from rfvol.search import SearchWorkspaces, least_cost_path
 
 
-def _reference_cost(region: np.ndarray, cost: np.ndarray, source: tuple[int, ...], target: tuple[int, ...], pitch: float) -> float:
+def _reference_cost(
+    region: np.ndarray, cost: np.ndarray, source: tuple[int, ...], target: tuple[int, ...], pitch: float
+) -> float:
     graph, _ = build_voxel_graph(region, cost, pitch=pitch)
     dist = csgraph.dijkstra(graph.matrix, directed=True, indices=int(np.ravel_multi_index(source, region.shape)))
     return float(dist[int(np.ravel_multi_index(target, region.shape))])
@@ -44,7 +47,9 @@ def _assert_is_a_path_of_cost(found, region: np.ndarray, cost: np.ndarray, sourc
     spread=st.floats(1.0, 40.0),
     pitch=st.floats(0.01, 10.0),
 )
-def test_astar_cost_equals_dijkstra(seed: int, shape: tuple[int, int, int], density: float, spread: float, pitch: float) -> None:
+def test_astar_cost_equals_dijkstra(
+    seed: int, shape: tuple[int, int, int], density: float, spread: float, pitch: float
+) -> None:
     rng = np.random.default_rng(seed)
     region = rng.random(shape) < density
     voxels = np.argwhere(region)
@@ -107,7 +112,9 @@ def test_bad_arguments_are_named() -> None:
     region = np.ones((3, 3, 3), dtype=bool)
     region[1, 1, 1] = False
     cost = np.ones((3, 3, 3))
-    with pytest.raises(InvalidParameterError, match=r"region and cost must be 3-D arrays of one shape, got \(3, 3, 3\) and \(3, 3\)"):
+    with pytest.raises(
+        InvalidParameterError, match=r"region and cost must be 3-D arrays of one shape, got \(3, 3, 3\) and \(3, 3\)"
+    ):
         least_cost_path(region, cost[0], (0, 0, 0), (2, 2, 2), pitch=1.0)
     with pytest.raises(InvalidParameterError, match=r"source \(1, 1, 1\) is not a voxel of the region"):
         least_cost_path(region, cost, (1, 1, 1), (2, 2, 2), pitch=1.0)
@@ -146,7 +153,14 @@ def test_weighted_astar_searches_less_on_an_open_grid() -> None:
         least_cost_path(region, cost, (0, 0, 10), (39, 39, 10), pitch=1.0, suboptimality=-0.5)
 
 
-def _problems(shape: tuple[int, int, int], count: int, seed: int) -> list[tuple[np.ndarray, np.ndarray, tuple[int, ...], tuple[int, ...]]]:
+def _voxel(ijk: NDArray[np.intp]) -> tuple[int, int, int]:
+    """A voxel index ``(3,)`` as a tuple of ints."""
+    return int(ijk[0]), int(ijk[1]), int(ijk[2])
+
+
+def _problems(
+    shape: tuple[int, int, int], count: int, seed: int
+) -> list[tuple[NDArray[np.bool_], NDArray[np.float64], tuple[int, int, int], tuple[int, int, int]]]:
     """Random searches on one grid shape, each with its own region, costs and ends."""
     rng = np.random.default_rng(seed)
     problems = []
@@ -155,7 +169,7 @@ def _problems(shape: tuple[int, int, int], count: int, seed: int) -> list[tuple[
         voxels = np.argwhere(region)
         cost = rng.uniform(1.0, 5.0, size=shape)
         ends = voxels[rng.integers(len(voxels), size=2)]
-        problems.append((region, cost, tuple(int(v) for v in ends[0]), tuple(int(v) for v in ends[1])))
+        problems.append((region, cost, _voxel(ends[0]), _voxel(ends[1])))
     return problems
 
 
@@ -163,7 +177,9 @@ def test_searches_that_reuse_a_workspace_answer_as_fresh_ones() -> None:
     # each search leaves its marks, costs and heap in the kept workspace; the next one, on other
     # voxels and costs, must not see them: same path and cost as a search with a new workspace
     problems = _problems((9, 8, 7), 12, seed=5)
-    fresh = [least_cost_path(region, cost, source, target, pitch=0.5) for region, cost, source, target in problems]  # one-off workspaces
+    fresh = [
+        least_cost_path(region, cost, source, target, pitch=0.5) for region, cost, source, target in problems
+    ]  # one-off workspaces
     workspaces = SearchWorkspaces()
     for (region, cost, source, target), alone in zip(problems * 2, fresh * 2, strict=True):
         reused = least_cost_path(region, cost, source, target, pitch=0.5, workspaces=workspaces)
@@ -185,7 +201,9 @@ def test_a_search_whose_heap_grows_answers_as_the_reference() -> None:
     values = rng.uniform(1.0, 3.0, size=shape)
     source, target = (0, 0, 0), (31, 31, 31)
     workspaces = SearchWorkspaces()  # a new workspace, with the first heap
-    found = least_cost_path(region, values, source, target, pitch=0.5, cost_floor=1e-3, workspaces=workspaces)  # a weak bound: Dijkstra's frontier
+    found = least_cost_path(
+        region, values, source, target, pitch=0.5, cost_floor=1e-3, workspaces=workspaces
+    )  # a weak bound: Dijkstra's frontier
     assert found is not None
     _assert_is_a_path_of_cost(found, region, values, source, target, 0.5)
     assert found.cost == pytest.approx(_reference_cost(region, values, source, target, 0.5), rel=1e-12)
@@ -222,7 +240,9 @@ def test_concurrent_searches_get_their_own_workspaces() -> None:
         costs = list(pool.map(run, range(96)))
     assert costs == pytest.approx([expected[k % len(problems)] for k in range(96)], rel=1e-9)
     kept = workspaces.idle()
-    assert 1 <= len(kept) <= workspaces.kept and len({id(space) for space in kept}) == len(kept)  # no workspace kept twice
+    assert 1 <= len(kept) <= workspaces.kept and len({id(space) for space in kept}) == len(
+        kept
+    )  # no workspace kept twice
 
 
 def test_costs_that_add_nothing_or_block_are_told_apart() -> None:
@@ -231,8 +251,13 @@ def test_costs_that_add_nothing_or_block_are_told_apart() -> None:
     with pytest.raises(InvalidParameterError, match=r"cost must be finite and > 0 inside the region"):
         least_cost_path(region, np.zeros((1, 1, 4)), (0, 0, 0), (0, 0, 3), pitch=1.0, cost_floor=0.0)
     # an infinite one (a float32 overflow of a huge penalty): no way through that voxel
-    assert least_cost_path(region, np.array([[[1.0, np.inf, 1.0, 1.0]]]), (0, 0, 0), (0, 0, 3), pitch=1.0, cost_floor=1.0) is None
-    found = least_cost_path(region, np.array([[[1.0, 1.0, np.inf, 1.0]]]), (0, 0, 0), (0, 0, 1), pitch=1.0, cost_floor=1.0)
+    assert (
+        least_cost_path(region, np.array([[[1.0, np.inf, 1.0, 1.0]]]), (0, 0, 0), (0, 0, 3), pitch=1.0, cost_floor=1.0)
+        is None
+    )
+    found = least_cost_path(
+        region, np.array([[[1.0, 1.0, np.inf, 1.0]]]), (0, 0, 0), (0, 0, 1), pitch=1.0, cost_floor=1.0
+    )
     assert found is not None and found.cost == 1.0
 
 

@@ -38,7 +38,10 @@ def test_the_batch_answers_each_segment_as_the_one_segment_check(segments: list,
     q = np.array([s[1] for s in segments])
     radius = np.array([s[2] for s in segments])
     batch = segments_are_free(p, q, radius, lambda points, _r: _clearance(points), spacing=spacing, give_up=1e-6)
-    alone = [segment_is_free(a, b, r, _clearance, spacing=spacing, give_up=1e-6) for a, b, r in zip(p, q, radius, strict=True)]
+    alone = [
+        segment_is_free(a, b, r, _clearance, spacing=spacing, give_up=1e-6)
+        for a, b, r in zip(p, q, radius, strict=True)
+    ]
     assert batch.tolist() == alone
 
 
@@ -72,7 +75,10 @@ def test_each_segment_is_judged_with_its_own_radius_and_bounds() -> None:
     assert abs(_segment_clearance(p[0], q[0]) - 0.5) < 1e-12
     assert segments_are_free(p, q, radius, bound, spacing=0.5, give_up=1e-9).tolist() == [True, False, True]
     assert set(np.concatenate(seen).tolist()) <= {0.4, 0.6, 0.0}  # every query names its segment's radius
-    assert segments_are_free(np.empty((0, 3)), np.empty((0, 3)), np.empty(0), bound, spacing=0.5, give_up=1e-9).tolist() == []
+    assert (
+        segments_are_free(np.empty((0, 3)), np.empty((0, 3)), np.empty(0), bound, spacing=0.5, give_up=1e-9).tolist()
+        == []
+    )
 
 
 def test_an_upper_bound_below_the_radius_blocks_a_segment_before_any_query() -> None:
@@ -88,5 +94,7 @@ def test_an_upper_bound_below_the_radius_blocks_a_segment_before_any_query() -> 
     assert free.tolist() == [False, True]
     assert all(np.allclose(points[:, 2], 1.5) for points in asked)  # only the second segment was queried
     calls = len(asked)
-    assert segments_are_free(p[:1], q[:1], np.array([0.2]), bound, spacing=0.5, give_up=1e-9, upper=_clearance).tolist() == [False]
+    assert segments_are_free(
+        p[:1], q[:1], np.array([0.2]), bound, spacing=0.5, give_up=1e-9, upper=_clearance
+    ).tolist() == [False]
     assert len(asked) == calls  # a batch of blocked segments asks nothing at all

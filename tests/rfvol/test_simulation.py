@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 
 import numpy as np
@@ -27,7 +28,9 @@ def moving_planner() -> Planner:
 def test_every_step_plans_a_free_path_around_that_steps_obstacles(moving_planner: Planner) -> None:
     trajectories = trajectories_from_spec(SPEC["trajectories"], moving_planner.scene)
     query = SPEC["query"]
-    steps = list(simulate(moving_planner, trajectories, start=query["start"], goal=query["goal"], steps=6, speed=1.5, radius=0.1))
+    steps = list(
+        simulate(moving_planner, trajectories, start=query["start"], goal=query["goal"], steps=6, speed=1.5, radius=0.1)
+    )
     assert len(steps) >= 4
     base = {o.id: o for o in moving_planner.scene.obstacles}
     for step in steps:
@@ -44,7 +47,8 @@ def test_every_step_plans_a_free_path_around_that_steps_obstacles(moving_planner
             assert provenance["wall"] == "reused" and step.update_seconds > 0
             assert {provenance["pillar"], provenance["torus"]} <= {"moved", "reused"}
     # the robot moves along each path by the speed, towards the goal
-    for before, after in zip(steps[:-1], steps[1:], strict=True):
+    for before, after in itertools.pairwise(steps):
+        assert before.result is not None
         assert np.linalg.norm(after.position - point_along(before.result.path, 1.5)) < 1e-12
     assert np.linalg.norm(steps[-1].position - query["goal"]) < np.linalg.norm(steps[0].position - query["goal"])
 
@@ -72,7 +76,10 @@ def test_point_along_a_polyline() -> None:
 @pytest.mark.parametrize(
     ("spec", "message"),
     [
-        ([{"obstacle": "nope", "offsets": [[0, 0, 0]]}], r"^trajectories\[0\] moves unknown obstacle 'nope'; ids are \['pillar', 'torus', 'wall'\]$"),
+        (
+            [{"obstacle": "nope", "offsets": [[0, 0, 0]]}],
+            r"^trajectories\[0\] moves unknown obstacle 'nope'; ids are \['pillar', 'torus', 'wall'\]$",
+        ),
         ([{"obstacle": "wall", "offsets": []}], r"^trajectories\[0\]\.offsets must be a non-empty list of finite"),
         ([{"obstacle": "wall", "offsets": [[0, 0]]}], r"^trajectories\[0\]\.offsets must be"),
         ([{"obstacle": "wall", "offsets": [[0, 0, float("nan")]]}], r"^trajectories\[0\]\.offsets must be"),
@@ -87,7 +94,10 @@ def test_bad_trajectories(moving_planner: Planner, spec: object, message: str) -
 
 @pytest.mark.parametrize(
     ("kwargs", "message"),
-    [({"steps": 0}, r"^steps must be an integer >= 1, got 0$"), ({"speed": -1.0}, r"^speed must be a number > 0, got -1.0$")],
+    [
+        ({"steps": 0}, r"^steps must be an integer >= 1, got 0$"),
+        ({"speed": -1.0}, r"^speed must be a number > 0, got -1.0$"),
+    ],
 )
 def test_bad_run_settings(moving_planner: Planner, kwargs: dict, message: str) -> None:
     options = {"start": [1, 1, 1], "goal": [9, 5, 3], "steps": 3, "speed": 1.0, **kwargs}

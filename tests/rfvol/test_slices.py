@@ -57,8 +57,8 @@ def test_colours_keep_the_sign_and_the_orientation(slot_planner: Planner) -> Non
     # bottom-left pixel is voxel (0, 0); top-right is (nx-1, ny-1)
     inside = np.argwhere(layer.values < 0)
     i, j = inside[0]
-    red, green, blue = picture[ny - 1 - j, i].astype(int)
+    red, _green, blue = picture[ny - 1 - j, i].astype(int)
     assert blue > red  # inside an obstacle: blue
     far = np.unravel_index(np.argmax(layer.values), layer.values.shape)
-    red, green, blue = picture[ny - 1 - far[1], far[0]].astype(int)
+    red, _green, blue = picture[ny - 1 - far[1], far[0]].astype(int)
     assert red > blue  # far from everything: red

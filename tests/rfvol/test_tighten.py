@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -45,7 +46,7 @@ def test_a_detour_round_a_ball_is_pulled_to_the_shortest_length(height: float) -
     assert _free(detour[:-1], detour[1:]).all()
     taut = tighten(detour, _free, piece=0.5)
     assert taut[0].tolist() == a.tolist() and taut[-1].tolist() == b.tolist()
-    assert all(_segment_distance(p, q) >= RHO for p, q in zip(taut[:-1], taut[1:], strict=True))
+    assert all(_segment_distance(p, q) >= RHO for p, q in itertools.pairwise(taut))
     length = float(np.linalg.norm(np.diff(taut, axis=0), axis=1).sum())
     shortest = _geodesic(a, b)
     assert shortest <= length <= 1.005 * shortest  # no path outside the ball is shorter; this one is within 0.5%
@@ -67,7 +68,9 @@ def test_shortest_plans_are_pulled_against_their_radius() -> None:
         {
             "bounds": [[0, 0, 0], [10, 10, 6]],
             "resolution": 40,
-            "obstacles": [{"id": "wall", "primitive": {"type": "box", "extents": [2, 7, 6.4]}, "transform": translate(5, 3.5, 3)}],
+            "obstacles": [
+                {"id": "wall", "primitive": {"type": "box", "extents": [2, 7, 6.4]}, "transform": translate(5, 3.5, 3)}
+            ],
         }
     )
     planner = Planner(scene)
