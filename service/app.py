@@ -1,8 +1,8 @@
 """The application factory: ``create_app(settings)``.
 
-Nothing is created at import time. The app opens the store and the registry
-when it starts (queueing again builds a previous run left unfinished) and
-cancels builds and closes the store when it stops.
+Nothing is created at import time. The app opens the store, the mesh
+catalogue and the registry when it starts (queueing again builds a previous
+run left unfinished) and cancels builds and closes them when it stops.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from fastapi.middleware.cors import CORSMiddleware
 
 import rfvol
 from rfvol.kernels import warm_up
+from service.catalogue import MeshCatalogue
 from service.config import Settings
 from service.deps import require_api_key
 from service.gate import KeyGate
@@ -46,14 +47,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = Store(settings.database, plans_kept=settings.plans_kept)
-        registry = Registry(settings, store)
-        app.state.store, app.state.registry = store, registry
+        catalogue = MeshCatalogue(settings, store)
+        registry = Registry(settings, store, catalogue)
+        app.state.store, app.state.catalogue, app.state.registry = store, catalogue, registry
         await asyncio.to_thread(registry.resume)  # parses stored specs: not on the event loop
         await asyncio.to_thread(warm_up)  # the first build and plan wait neither for numba nor for open3d's import
         try:
             yield
         finally:
             registry.close()
+            catalogue.close()
             store.close()
 
     app = FastAPI(title="rfvol", version=rfvol.__version__, description=_DESCRIPTION, lifespan=lifespan)

@@ -20,7 +20,7 @@ from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import Response
 
-__all__ = ["JsonRoute", "JsonTooDeep", "BodyNotText", "json_depth", "OFF_LOOP_BYTES"]
+__all__ = ["OFF_LOOP_BYTES", "BodyNotText", "JsonRoute", "JsonTooDeep", "json_depth", "parse_json"]
 
 OFF_LOOP_BYTES = 64 * 2**10
 """Bodies larger than this are parsed on a worker thread."""
@@ -68,7 +68,16 @@ def json_depth(value: Any, limit: int) -> int:
     return deepest
 
 
-def _parse(body: bytes, limit: int) -> Any:
+def parse_json(body: bytes, limit: int) -> Any:
+    """A request body parsed as JSON, nested at most ``limit`` levels deep.
+
+    Raises
+    ------
+    JsonTooDeep
+        Nested deeper than ``limit`` (422).
+    BodyNotText
+        Not UTF-8 text (400).
+    """
     try:
         value = json.loads(body)
     except RecursionError:  # deeper than the interpreter can parse: far past the limit
@@ -88,9 +97,9 @@ class _JsonRequest(Request):
             body = await self.body()
             limit = self.app.state.settings.max_json_depth
             if len(body) > OFF_LOOP_BYTES:
-                self._json = await anyio.to_thread.run_sync(_parse, body, limit)
+                self._json = await anyio.to_thread.run_sync(parse_json, body, limit)
             else:
-                self._json = _parse(body, limit)
+                self._json = parse_json(body, limit)
         return self._json
 
 
@@ -98,6 +107,7 @@ class JsonRoute(APIRoute):
     """The route class of the service's routers (see the module docstring)."""
 
     def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
+        """FastAPI's handler, given requests whose ``json()`` is :func:`parse_json` (off the loop when large)."""
         handler = super().get_route_handler()
 
         async def parsed_off_loop(request: Request) -> Response:

@@ -108,13 +108,6 @@ class ByteCache(Generic[K, V]):
                 _, (_, dropped) = self._entries.popitem(last=False)
                 self._bytes -= dropped
 
-    def discard(self, key: K) -> None:
-        """Forget ``key`` if it is held."""
-        with self._lock:
-            old = self._entries.pop(key, None)
-            if old is not None:
-                self._bytes -= old[1]
-
     def stats(self) -> dict[str, int]:
         """``entries``, ``bytes`` and ``max_bytes``."""
         with self._lock:

@@ -13,7 +13,7 @@ from typing import Literal
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-__all__ = ["Settings", "BUNDLED_MESHES"]
+__all__ = ["BUNDLED_MESHES", "Settings"]
 
 BUNDLED_MESHES = Path(__file__).resolve().parent.parent / "meshes"
 """The sample meshes shipped with the project (``meshes/`` beside ``service/``)."""
@@ -26,49 +26,82 @@ class Settings(BaseSettings):
 
     host: str = Field(default="127.0.0.1", description="Address uvicorn listens on.")
     port: int = Field(default=8000, ge=1, le=65535, description="Port uvicorn listens on.")
-    database: Path = Field(default=Path("rfvol.sqlite3"), description="SQLite file holding meshes, scenes, versions and plans.")
+    database: Path = Field(
+        default=Path("rfvol.sqlite3"), description="SQLite file holding meshes, scenes, versions and plans."
+    )
     meshes_dir: Path = Field(default=BUNDLED_MESHES, description="Directory of bundled meshes served by GET /meshes.")
-    backend: Literal["auto", "open3d", "reference"] = Field(default="auto", description="Distance backend for scene builds.")
+    backend: Literal["auto", "open3d", "reference"] = Field(
+        default="auto", description="Distance backend for scene builds."
+    )
     update_band: float = Field(
         default=4.0,
         ge=0,
         description="A moved obstacle is queried exactly only within this band of where it matters (0: at every voxel).",
     )
-    max_voxels: int = Field(default=4_000_000, ge=1, description="Largest grid a scene may ask for (checked before allocation).")
+    max_voxels: int = Field(
+        default=4_000_000, ge=1, description="Largest grid a scene may ask for (checked before allocation)."
+    )
     sync_build_voxels: int = Field(
         default=300_000,
-        ge=0, description="Scenes up to this many voxels are built before POST /scenes answers 201; larger ones answer 202."
+        ge=0,
+        description="Scenes up to this many voxels are built before POST /scenes answers 201; larger ones answer 202.",
     )
-    max_upload_bytes: int = Field(default=64 * 2**20, ge=1, description="Largest mesh upload (a multipart body) in bytes.")
+    max_upload_bytes: int = Field(
+        default=64 * 2**20, ge=1, description="Largest mesh upload (a multipart body) in bytes."
+    )
     max_json_bytes: int = Field(
-        default=4 * 2**20, ge=1, description="Largest JSON (or any other non-multipart) request body in bytes: 413 beyond, before it is read."
+        default=4 * 2**20,
+        ge=1,
+        description="Largest JSON (or any other non-multipart) request body in bytes: 413 beyond, before it is read.",
     )
-    max_json_depth: int = Field(default=32, ge=4, le=200, description="Deepest nesting of arrays and objects in a JSON body (422 beyond).")
+    max_json_depth: int = Field(
+        default=32, ge=4, le=200, description="Deepest nesting of arrays and objects in a JSON body (422 beyond)."
+    )
     max_text_bytes: int = Field(
         default=64 * 2**10,
         ge=1,
         description="Largest free-form value kept with a scene (its query, its trajectories), as JSON bytes (422 beyond).",
     )
-    max_triangles: int = Field(default=2_000_000, ge=1, description="Most triangles in one uploaded mesh, and in all the meshes of one scene.")
+    max_triangles: int = Field(
+        default=2_000_000, ge=1, description="Most triangles in one uploaded mesh, and in all the meshes of one scene."
+    )
     max_obstacles: int = Field(default=64, ge=1, description="Most obstacles in one scene.")
     max_via: int = Field(default=32, ge=0, description="Most via sites in one plan (each is a leg of search).")
     max_builds: int = Field(default=1, ge=1, description="Scene builds running at once.")
-    max_queued_builds: int = Field(default=8, ge=0, description="Builds waiting for a worker before new ones are refused with 503.")
+    max_queued_builds: int = Field(
+        default=8, ge=0, description="Builds waiting for a worker before new ones are refused with 503."
+    )
     plan_workers: int = Field(default=2, ge=1, description="Threads computing plans, roadmaps and slices.")
     small_build_workers: int = Field(
-        default=1, ge=1, description="Threads building scenes up to sync_build_voxels, so that they never queue behind large builds."
+        default=1,
+        ge=1,
+        description="Threads building scenes up to sync_build_voxels, so that they never queue behind large builds.",
     )
     render_workers: int = Field(default=2, ge=1, description="Threads drawing PNG snapshots and slices.")
-    max_queued_renders: int = Field(default=8, ge=0, description="Drawings waiting for a render thread before new ones are refused with 503.")
-    loaded_scenes: int = Field(default=8, ge=1, description="Built scenes kept in memory; others are rebuilt on demand.")
+    max_queued_renders: int = Field(
+        default=8, ge=0, description="Drawings waiting for a render thread before new ones are refused with 503."
+    )
+    loaded_scenes: int = Field(
+        default=8, ge=1, description="Built scenes kept in memory; others are rebuilt on demand."
+    )
     loaded_bytes: int = Field(
-        default=4 * 2**30, ge=1, description="Bytes of built scenes (fields and planner caches) kept in memory; the least recently used beyond are freed."
+        default=4 * 2**30,
+        ge=1,
+        description="Bytes of built scenes (fields and planner caches) kept in memory; the least recently used beyond are freed.",
     )
     mesh_cache_bytes: int = Field(default=256 * 2**20, ge=0, description="Bytes of parsed meshes kept in memory.")
-    scene_cache_bytes: int = Field(default=512 * 2**20, ge=0, description="Bytes of validated scenes (their obstacles' arrays) kept in memory.")
-    plans_kept: int = Field(default=1000, ge=1, description="Plans stored per scene; a new one beyond drops the oldest.")
-    api_key: str | None = Field(default=None, description="When set, every request except /health needs header X-API-Key with this value.")
-    cors_origins: list[str] = Field(default_factory=list, description="Origins allowed by CORS (JSON list); empty turns CORS off.")
+    scene_cache_bytes: int = Field(
+        default=512 * 2**20, ge=0, description="Bytes of validated scenes (their obstacles' arrays) kept in memory."
+    )
+    plans_kept: int = Field(
+        default=1000, ge=1, description="Plans stored per scene; a new one beyond drops the oldest."
+    )
+    api_key: str | None = Field(
+        default=None, description="When set, every request except /health needs header X-API-Key with this value."
+    )
+    cors_origins: list[str] = Field(
+        default_factory=list, description="Origins allowed by CORS (JSON list); empty turns CORS off."
+    )
 
     @field_validator("update_band")
     @classmethod

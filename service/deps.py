@@ -1,4 +1,4 @@
-"""Request dependencies: the app's settings, store and registry; the API key; scene lookup."""
+"""Request dependencies: the app's settings, store, mesh catalogue and registry; the API key; scene lookup."""
 
 from __future__ import annotations
 
@@ -6,13 +6,14 @@ from typing import Annotated
 
 from fastapi import Depends, Header, Path, Request
 
+from service.catalogue import MeshCatalogue
 from service.config import Settings
 from service.gate import key_matches, key_problem
 from service.problems import NotFound
 from service.registry import Registry
 from service.store import SceneRecord, Store
 
-__all__ = ["SettingsDep", "StoreDep", "RegistryDep", "SceneDep", "require_api_key"]
+__all__ = ["CatalogueDep", "RegistryDep", "SceneDep", "SettingsDep", "StoreDep", "require_api_key"]
 
 
 def _settings(request: Request) -> Settings:
@@ -25,6 +26,11 @@ def _store(request: Request) -> Store:
     return store
 
 
+def _catalogue(request: Request) -> MeshCatalogue:
+    catalogue: MeshCatalogue = request.app.state.catalogue
+    return catalogue
+
+
 def _registry(request: Request) -> Registry:
     registry: Registry = request.app.state.registry
     return registry
@@ -32,6 +38,7 @@ def _registry(request: Request) -> Registry:
 
 SettingsDep = Annotated[Settings, Depends(_settings)]
 StoreDep = Annotated[Store, Depends(_store)]
+CatalogueDep = Annotated[MeshCatalogue, Depends(_catalogue)]
 RegistryDep = Annotated[Registry, Depends(_registry)]
 
 

@@ -16,7 +16,7 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 
 from service.problems import PROBLEM_JSON, Unauthorized, problem_body
 
-__all__ = ["KeyGate", "SECURED_PREFIXES", "key_matches", "key_problem"]
+__all__ = ["SECURED_PREFIXES", "KeyGate", "key_matches", "key_problem"]
 
 SECURED_PREFIXES = ("/meshes", "/scenes")
 """Paths that need the key (the routers mounted with :func:`service.deps.require_api_key`)."""
@@ -53,6 +53,7 @@ class KeyGate:
         self.api_key = api_key
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Refuse a secured request whose ``X-API-Key`` is missing or wrong; pass every other one on."""
         if scope["type"] != "http" or scope.get("method") == "OPTIONS" or not _secured(scope.get("path", "")):
             await self.app(scope, receive, send)
             return
@@ -63,7 +64,13 @@ class KeyGate:
             return
         problem = key_problem(given)
         body = problem_body(
-            status=problem.status, kind=problem.kind, title=problem.title, detail=problem.message, instance=scope.get("path", "")
+            status=problem.status,
+            kind=problem.kind,
+            title=problem.title,
+            detail=problem.message,
+            instance=scope.get("path", ""),
         )
         headers = {**problem.headers, "Connection": "close"}
-        await JSONResponse(body, status_code=problem.status, media_type=PROBLEM_JSON, headers=headers)(scope, receive, send)
+        await JSONResponse(body, status_code=problem.status, media_type=PROBLEM_JSON, headers=headers)(
+            scope, receive, send
+        )

@@ -44,6 +44,7 @@ class BodyLimit:
         self.max_upload_bytes = max_bytes if max_upload_bytes is None else max_upload_bytes
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Pass an HTTP request on with its body counted against its limit (413 beyond)."""
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
@@ -52,7 +53,9 @@ class BodyLimit:
         limit = self.max_upload_bytes if upload else self.max_bytes
         await self._limited(scope, receive, send, headers, limit)
 
-    async def _limited(self, scope: Scope, receive: Receive, send: Send, headers: dict[bytes, bytes], limit: int) -> None:
+    async def _limited(
+        self, scope: Scope, receive: Receive, send: Send, headers: dict[bytes, bytes], limit: int
+    ) -> None:
         declared = headers.get(b"content-length")
         if declared is not None:
             try:
@@ -60,7 +63,9 @@ class BodyLimit:
             except ValueError:
                 length = -1
             if length > limit:
-                await self._refuse(scope, receive, send, f"the request body has {length} bytes, over the limit of {limit}", limit)
+                await self._refuse(
+                    scope, receive, send, f"the request body has {length} bytes, over the limit of {limit}", limit
+                )
                 return
         received = 0
         started = False

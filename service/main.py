@@ -24,7 +24,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     settings = Settings(**overrides)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     logging.getLogger("rfvol.service").info(
-        "rfvol service on http://%s:%d (database %s, meshes %s)", settings.host, settings.port, settings.database, settings.meshes_dir
+        "rfvol service on http://%s:%d (database %s, meshes %s)",
+        settings.host,
+        settings.port,
+        settings.database,
+        settings.meshes_dir,
     )
     # One process: scenes' fields live in memory and SQLite is the single writer.
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, workers=1, log_level="info")

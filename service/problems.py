@@ -37,23 +37,26 @@ from rfvol.errors import (
 from service.schemas import json_safe
 
 __all__ = [
-    "PROBLEM_JSON",
     "LIBRARY_PROBLEMS",
-    "ServiceError",
-    "NotFound",
-    "PayloadTooLarge",
-    "Unauthorized",
-    "SceneNotReady",
+    "PROBLEM_JSON",
     "Busy",
     "Conflict",
     "LimitExceeded",
+    "NamedProblemType",
+    "NotFound",
+    "PayloadTooLarge",
+    "Problem",
+    "ProblemType",
+    "SceneNotReady",
+    "ServiceError",
+    "Unauthorized",
+    "allowed_methods",
+    "error_responses",
+    "install_problem_handlers",
     "problem_body",
     "problem_response",
-    "install_problem_handlers",
+    "problem_type",
     "problem_types",
-    "Problem",
-    "error_responses",
-    "allowed_methods",
 ]
 
 PROBLEM_JSON = "application/problem+json"
@@ -90,7 +93,9 @@ class ServiceError(Exception):
     kind = "bad_request"
     title = "Bad request"
 
-    def __init__(self, message: str, *, extra: Mapping[str, Any] | None = None, headers: Mapping[str, str] | None = None) -> None:
+    def __init__(
+        self, message: str, *, extra: Mapping[str, Any] | None = None, headers: Mapping[str, str] | None = None
+    ) -> None:
         super().__init__(message)
         self.message = message
         self.extra = dict(extra or {})
@@ -166,7 +171,9 @@ _WHEN = {
 def error_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
     """OpenAPI ``responses`` for these error statuses, each an ``application/problem+json`` :class:`Problem`."""
     schema = Problem.model_json_schema()
-    return {status: {"description": _WHEN[status], "content": {PROBLEM_JSON: {"schema": schema}}} for status in statuses}
+    return {
+        status: {"description": _WHEN[status], "content": {PROBLEM_JSON: {"schema": schema}}} for status in statuses
+    }
 
 
 def allowed_methods(app: Any, path: str) -> list[str]:
@@ -182,21 +189,58 @@ def allowed_methods(app: Any, path: str) -> list[str]:
     return sorted(methods)
 
 
-_SERVICE_ERRORS: tuple[type[ServiceError], ...] = (NotFound, PayloadTooLarge, Unauthorized, SceneNotReady, Busy, Conflict, LimitExceeded)
+_SERVICE_ERRORS: tuple[type[ServiceError], ...] = (
+    NotFound,
+    PayloadTooLarge,
+    Unauthorized,
+    SceneNotReady,
+    Busy,
+    Conflict,
+    LimitExceeded,
+)
 
 
-def problem_types() -> dict[str, dict[str, Any]]:
+class ProblemType(BaseModel):
+    """One problem ``kind``: the status and title it is answered with."""
+
+    status: int
+    title: str
+
+
+class NamedProblemType(BaseModel):
+    """One problem ``kind`` with its status and title (``GET /problems/{kind}``)."""
+
+    kind: str
+    status: int
+    title: str
+
+
+def problem_types() -> dict[str, ProblemType]:
     """Every problem ``kind`` this service answers with: its status and title."""
-    kinds: dict[str, dict[str, Any]] = {}
+    kinds: dict[str, ProblemType] = {}
     for cls, (status, title) in LIBRARY_PROBLEMS.items():
-        kinds[cls.kind] = {"status": status, "title": title}
+        kinds[cls.kind] = ProblemType(status=status, title=title)
     for err in _SERVICE_ERRORS:
-        kinds[err.kind] = {"status": err.status, "title": err.title}
-    kinds["validation_error"] = {"status": 422, "title": "The request does not match the schema"}
-    kinds["bad_request"] = {"status": 400, "title": "Bad request"}
-    kinds["http_error"] = {"status": 404, "title": "Unknown route (404) or method not allowed (405)"}
-    kinds["internal_error"] = {"status": 500, "title": "Internal error"}
+        kinds[err.kind] = ProblemType(status=err.status, title=err.title)
+    kinds["validation_error"] = ProblemType(status=422, title="The request does not match the schema")
+    kinds["bad_request"] = ProblemType(status=400, title="Bad request")
+    kinds["http_error"] = ProblemType(status=404, title="Unknown route (404) or method not allowed (405)")
+    kinds["internal_error"] = ProblemType(status=500, title="Internal error")
     return kinds
+
+
+def problem_type(kind: str) -> NamedProblemType:
+    """The problem type ``kind``.
+
+    Raises
+    ------
+    NotFound
+        When this service answers with no such kind.
+    """
+    known = problem_types().get(kind)
+    if known is None:
+        raise NotFound(f"no problem type {kind!r}; GET /problems lists them")
+    return NamedProblemType(kind=kind, status=known.status, title=known.title)
 
 
 _DETAIL_CHARS = 2000
@@ -211,7 +255,7 @@ def brief(value: Any, *, depth: int = 0) -> Any:
         return "…"
     if isinstance(value, list):
         items = [brief(v, depth=depth + 1) for v in value[:_ITEMS]]
-        return items + [f"… {len(value) - _ITEMS} more"] if len(value) > _ITEMS else items
+        return [*items, f"… {len(value) - _ITEMS} more"] if len(value) > _ITEMS else items
     if isinstance(value, dict):
         keys = list(value)[:_ITEMS]
         return {k: brief(value[k], depth=depth + 1) for k in keys}
@@ -264,7 +308,7 @@ def _library_fields(exc: RfvolError) -> dict[str, Any]:
 def _status_of(exc: RfvolError) -> tuple[int, str]:
     for cls in type(exc).__mro__:
         if cls in LIBRARY_PROBLEMS:
-            return LIBRARY_PROBLEMS[cls]  # type: ignore[index]
+            return LIBRARY_PROBLEMS[cls]
     return LIBRARY_PROBLEMS[RfvolError]
 
 
@@ -274,18 +318,27 @@ def install_problem_handlers(app: FastAPI) -> None:
     async def library(request: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, RfvolError)
         status, title = _status_of(exc)
-        return problem_response(request, status=status, kind=exc.kind, title=title, detail=exc.message, extra=_library_fields(exc))
+        return problem_response(
+            request, status=status, kind=exc.kind, title=title, detail=exc.message, extra=_library_fields(exc)
+        )
 
     async def service(request: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, ServiceError)
         return problem_response(
-            request, status=exc.status, kind=exc.kind, title=exc.title, detail=exc.message, extra=exc.extra, headers=exc.headers
+            request,
+            status=exc.status,
+            kind=exc.kind,
+            title=exc.title,
+            detail=exc.message,
+            extra=exc.extra,
+            headers=exc.headers,
         )
 
     async def validation(request: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, RequestValidationError)
         errors = [
-            {"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))} for e in exc.errors()
+            {"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))}
+            for e in exc.errors()
         ]
         where = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in errors[:5])
         return problem_response(
@@ -320,7 +373,9 @@ def install_problem_handlers(app: FastAPI) -> None:
             title = "The request does not match the schema" if exc.status_code == 422 else "Bad request"
             return problem_response(request, status=exc.status_code, kind=kind, title=title, detail=str(exc.detail))
         if exc.status_code == 400:
-            return problem_response(request, status=400, kind="bad_request", title="Bad request", detail=str(exc.detail))
+            return problem_response(
+                request, status=400, kind="bad_request", title="Bad request", detail=str(exc.detail)
+            )
         return problem_response(
             request,
             status=exc.status_code,
@@ -333,7 +388,11 @@ def install_problem_handlers(app: FastAPI) -> None:
     async def internal(request: Request, exc: Exception) -> JSONResponse:
         _log.exception("unexpected error answering %s %s", request.method, request.url.path, exc_info=exc)
         return problem_response(
-            request, status=500, kind="internal_error", title="Internal error", detail=f"{type(exc).__name__}; see the server log"
+            request,
+            status=500,
+            kind="internal_error",
+            title="Internal error",
+            detail=f"{type(exc).__name__}; see the server log",
         )
 
     handlers: list[tuple[type[Exception], Any]] = [

@@ -1,8 +1,9 @@
 """Built scenes in memory, the bounded build queue and the worker pools.
 
-The store (:mod:`service.store`) holds what a scene *is*; this module holds what
-it costs to plan on one — the :class:`rfvol.Planner` with its fields — and runs
-every numeric step off the event loop:
+The store (:mod:`service.store`) holds what a scene *is* and the catalogue
+(:mod:`service.catalogue`) the meshes it names; this module holds what it costs
+to plan on one — the :class:`rfvol.Planner` with its fields — and runs every
+numeric step off the event loop:
 
 * builds run on ``max_builds`` worker threads behind a queue of at most
   ``max_queued_builds`` waiting builds; scenes up to ``sync_build_voxels`` build
@@ -12,14 +13,14 @@ every numeric step off the event loop:
   (:class:`~service.problems.Busy`) leaves nothing half-done. Each build reports
   progress and stops at its next progress report once cancelled (the scene was
   deleted or changed again);
-* plans, roadmaps and slices run on ``plan_workers`` threads; mesh parsing and
-  scene validation on two threads of their own, so uploads never wait behind
-  long plans; drawings on ``render_workers`` threads behind at most
-  ``max_queued_renders`` waiting ones (:class:`~service.problems.Busy` beyond);
+* plans, roadmaps and slices run on ``plan_workers`` threads (mesh parsing and
+  scene validation on the catalogue's own); drawings on ``render_workers``
+  threads behind at most ``max_queued_renders`` waiting ones
+  (:class:`~service.problems.Busy` beyond);
 * at most ``loaded_scenes`` planners, and ``loaded_bytes`` of them, stay in
   memory; an evicted or restarted scene is rebuilt from its stored spec when a
-  request needs it. Parsed meshes and validated scenes are cached within
-  ``mesh_cache_bytes`` and ``scene_cache_bytes`` (:class:`service.caches.ByteCache`);
+  request needs it. Validated scenes are cached within ``scene_cache_bytes``
+  (:class:`service.caches.ByteCache`);
 * a new version of a loaded scene is built from the previous planner: only the
   obstacles that changed geometry or place are queried again (see
   :class:`rfvol.Planner`'s ``previous``).
@@ -27,7 +28,6 @@ every numeric step off the event loop:
 
 from __future__ import annotations
 
-import json
 import logging
 import threading
 from collections import OrderedDict
@@ -35,29 +35,20 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, TypeVar
+from typing import TypeVar
 
-import trimesh
-
-from rfvol import Planner, Scene, scene_from_dict
-from rfvol.errors import RfvolError, SceneFileError
-from rfvol.mesh_io import MESH_FORMATS, load_mesh
+from rfvol import Planner, Roadmap, Scene, scene_from_dict
+from rfvol.errors import RfvolError
 from service.caches import ByteCache, array_bytes
+from service.catalogue import MeshCatalogue
 from service.config import Settings
-from service.problems import Busy, LimitExceeded, NotFound, SceneNotReady, ServiceError
-from service.store import SceneRecord, Store
+from service.problems import Busy, NotFound, SceneNotReady, ServiceError
+from service.store import BuildStatus, SceneRecord, Store
 
-__all__ = ["Registry", "BuildState", "BuildCancelled", "Slot", "unknown_mesh"]
+__all__ = ["BuildCancelled", "BuildState", "Registry", "Slot"]
 
 T = TypeVar("T")
 _log = logging.getLogger("rfvol.service")
-_INFO_CACHE_BYTES = 4 * 2**20
-"""Budget of the small facts cache (bundled meshes' statistics): a few hundred bytes an entry."""
-
-
-def _mesh_bytes(mesh: trimesh.Trimesh) -> int:
-    return int(mesh.vertices.nbytes + mesh.faces.nbytes)
 
 
 def _scene_bytes(scene: Scene) -> int:
@@ -75,22 +66,30 @@ class BuildState:
     scene_id: str
     version: int
     scene: Scene
-    status: str = "building"
+    status: BuildStatus = BuildStatus.BUILDING
     progress: float = 0.0
     stage: str = "queued"
+    """What the build does now, in words."""
     error: str | None = None
     planner: Planner | None = None
     cancel: threading.Event = field(default_factory=threading.Event)
+    """Set when the scene was deleted or changed again: the build stops at its next progress report."""
     future: Future[Planner | None] | None = None
-    cache: dict[Any, Any] = field(default_factory=dict)
+    roadmap: Roadmap | None = None
+    """The skeleton graph at the scene's own threshold, once asked for (freed with the planner)."""
     previous: Planner | None = None
     """The planner of an earlier version: its unchanged fields are reused (dropped once built)."""
     nbytes: int = 0
     """The planner's bytes as last measured (:func:`service.caches.array_bytes`)."""
 
+    @property
+    def cancelled(self) -> bool:
+        """Whether this version's build was called off (its planner, if any, is never used)."""
+        return self.cancel.is_set()
+
     def report(self, fraction: float, label: str) -> None:
         """Progress callback of the build; stops it when cancelled."""
-        if self.cancel.is_set():
+        if self.cancelled:
             raise BuildCancelled(self.scene_id)
         self.progress = min(max(float(fraction), 0.0), 1.0) * 0.99
         self.stage = label
@@ -110,24 +109,26 @@ class Registry:
     ----------
     settings : Settings
     store : Store
+    catalogue : MeshCatalogue
+        Resolves the meshes of stored scenes.
     """
 
-    def __init__(self, settings: Settings, store: Store) -> None:
+    def __init__(self, settings: Settings, store: Store, catalogue: MeshCatalogue) -> None:
         self.settings = settings
         self.store = store
+        self.catalogue = catalogue
         self._lock = threading.RLock()
         self._states: OrderedDict[str, BuildState] = OrderedDict()
         self._pending = 0
         self._running = 0
-        self._meshes: ByteCache[tuple[str, float], trimesh.Trimesh] = ByteCache(settings.mesh_cache_bytes, _mesh_bytes)
-        self._scenes: ByteCache[tuple[str, int], Scene] = ByteCache(settings.scene_cache_bytes, _scene_bytes)
+        self.scenes: ByteCache[tuple[str, int], Scene] = ByteCache(settings.scene_cache_bytes, _scene_bytes)
+        """Validated scenes of stored versions, by scene id and version."""
         self._deleted: OrderedDict[str, None] = OrderedDict()
-        self.info_cache: ByteCache[Any, Any] = ByteCache(_INFO_CACHE_BYTES)
-        """Small facts derived from immutable inputs (bundled mesh statistics)."""
         self._builds = ThreadPoolExecutor(max_workers=settings.max_builds, thread_name_prefix="rfvol-build")
-        self._small_builds = ThreadPoolExecutor(max_workers=settings.small_build_workers, thread_name_prefix="rfvol-small-build")
+        self._small_builds = ThreadPoolExecutor(
+            max_workers=settings.small_build_workers, thread_name_prefix="rfvol-small-build"
+        )
         self._plans = ThreadPoolExecutor(max_workers=settings.plan_workers, thread_name_prefix="rfvol-plan")
-        self._checks = ThreadPoolExecutor(max_workers=2, thread_name_prefix="rfvol-check")
         self._renders = ThreadPoolExecutor(max_workers=settings.render_workers, thread_name_prefix="rfvol-render")
         self._rendering = 0
 
@@ -135,7 +136,7 @@ class Registry:
     def resume(self) -> None:
         """Queue again the builds a previous run left unfinished (as far as the queue allows)."""
         for record in self.store.scenes():
-            if record.status == "building":
+            if record.status == BuildStatus.BUILDING:
                 try:
                     self.rebuild(record)
                 except (RfvolError, ServiceError) as exc:
@@ -146,33 +147,34 @@ class Registry:
         with self._lock:
             for state in self._states.values():
                 self._cancel(state)
-        for pool in (self._builds, self._small_builds, self._plans, self._checks, self._renders):
+        for pool in (self._builds, self._small_builds, self._plans, self._renders):
             pool.shutdown(wait=True, cancel_futures=True)
 
     def load(self) -> dict[str, int]:
         """Loaded scenes, builds running / waiting, drawings under way."""
         with self._lock:
             loaded = sum(1 for s in self._states.values() if s.planner is not None)
-            return {"loaded": loaded, "running": self._running, "queued": self._pending - self._running, "rendering": self._rendering}
+            return {
+                "loaded": loaded,
+                "running": self._running,
+                "queued": self._pending - self._running,
+                "rendering": self._rendering,
+            }
 
-    def caches(self) -> dict[str, dict[str, int]]:
-        """What each in-memory cache holds: entries, bytes and its budget."""
+    def planner_stats(self) -> dict[str, int]:
+        """What the planners in memory hold: ``entries``, ``bytes`` and ``max_bytes`` (as :meth:`ByteCache.stats`)."""
         with self._lock:
-            planners = {
-                "entries": sum(1 for s in self._states.values() if s.planner is not None),
-                "bytes": sum(s.nbytes for s in self._states.values() if s.planner is not None),
+            loaded = [s for s in self._states.values() if s.planner is not None]
+            return {
+                "entries": len(loaded),
+                "bytes": sum(s.nbytes for s in loaded),
                 "max_bytes": self.settings.loaded_bytes,
             }
-        return {"planners": planners, "meshes": self._meshes.stats(), "scenes": self._scenes.stats(), "facts": self.info_cache.stats()}
 
     # ------------------------------------------------------------------ work
     def run(self, work: Callable[[], T]) -> T:
         """Run numeric ``work`` on the plan pool and wait for it (call from a worker thread)."""
         return self._plans.submit(work).result()
-
-    def check(self, work: Callable[[], T]) -> T:
-        """Run parsing or validation ``work`` on its own pool and wait for it (call from a worker thread)."""
-        return self._checks.submit(work).result()
 
     def render(self, work: Callable[[], T]) -> Future[T]:
         """Queue drawing ``work`` on the render pool; the caller awaits the future.
@@ -185,7 +187,10 @@ class Registry:
         limit = self.settings.render_workers + self.settings.max_queued_renders
         with self._lock:
             if self._rendering >= limit:
-                raise Busy(f"{self._rendering} drawings are under way (limit {limit}); retry later", headers={"Retry-After": "2"})
+                raise Busy(
+                    f"{self._rendering} drawings are under way (limit {limit}); retry later",
+                    headers={"Retry-After": "2"},
+                )
             self._rendering += 1
         try:
             future = self._renders.submit(work)
@@ -201,93 +206,7 @@ class Registry:
         future.add_done_callback(done)
         return future
 
-    # ---------------------------------------------------------------- meshes
-    def bundled_meshes(self) -> list[Path]:
-        """Mesh files in the bundled directory, by name."""
-        folder = self.settings.meshes_dir
-        if not folder.is_dir():
-            return []
-        return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower().lstrip(".") in MESH_FORMATS)
-
-    def resolve_mesh(self, ref: str) -> trimesh.Trimesh:
-        """A scene's ``mesh`` reference: an uploaded mesh id, else a bundled file name (a copy, cached)."""
-        bundled = {p.name: p for p in self.bundled_meshes()}
-        key = (ref, bundled[ref].stat().st_mtime if ref in bundled else 0.0)
-        cached = self._meshes.get(key)
-        if cached is not None:
-            return cached.copy()
-        stored = self.store.mesh_data(ref)
-        if stored is not None:
-            mesh = load_mesh(stored[0], file_type=stored[1], name=ref)
-        elif ref in bundled:
-            mesh = load_mesh(bundled[ref], name=ref)
-        else:
-            raise unknown_mesh(ref)
-        self._meshes.put(key, mesh)
-        return mesh.copy()
-
-    def missing_meshes(self, spec: dict[str, Any]) -> list[str]:
-        """The mesh references of ``spec`` that name neither an uploaded nor a bundled mesh (reads no mesh)."""
-        bundled = {p.name for p in self.bundled_meshes()}
-        refs = [o["mesh"] for o in spec.get("obstacles", []) if isinstance(o, dict) and isinstance(o.get("mesh"), str)]
-        return [ref for ref in refs if ref not in bundled and self.store.mesh(ref) is None]
-
-    def _known_triangles(self, ref: str) -> int:
-        """An uploaded mesh's stored triangle count (0 for a bundled or unknown one: counted once read)."""
-        record = self.store.mesh(ref)
-        return record.triangles if record is not None else 0
-
     # ---------------------------------------------------------------- scenes
-    def scene_from_spec(self, spec: dict[str, Any]) -> Scene:
-        """Validate a new scene spec into a Scene, within the service's limits.
-
-        Raises
-        ------
-        RfvolError
-            What the library finds wrong (names the key and the value).
-        LimitExceeded
-            More obstacles than ``max_obstacles``, more triangles than ``max_triangles``,
-            or a ``query`` or ``trajectories`` over ``max_text_bytes``.
-        """
-        limits = self.settings
-        for key in ("query", "trajectories"):  # free-form values are kept and echoed: cap their size
-            if spec.get(key) is not None:
-                size = len(json.dumps(spec[key]))
-                if size > limits.max_text_bytes:
-                    raise LimitExceeded(
-                        f"the scene's {key} is {size} bytes of JSON, over the limit of {limits.max_text_bytes}",
-                        extra={"parameter": key, "limit": limits.max_text_bytes},
-                    )
-        obstacles = spec.get("obstacles", [])
-        if isinstance(obstacles, list) and len(obstacles) > limits.max_obstacles:
-            raise LimitExceeded(
-                f"a scene may have at most {limits.max_obstacles} obstacles, got {len(obstacles)}",
-                extra={"parameter": "obstacles", "limit": limits.max_obstacles},
-            )
-        if isinstance(obstacles, list):  # the stored counts of uploads, before any mesh is read
-            refs = [o["mesh"] for o in obstacles if isinstance(o, dict) and isinstance(o.get("mesh"), str)]
-            known = sum(self._known_triangles(ref) for ref in refs)
-            if known > limits.max_triangles:
-                raise LimitExceeded(
-                    f"the scene's meshes have {known} triangles in all, over the limit of {limits.max_triangles}",
-                    extra={"parameter": "obstacles", "limit": limits.max_triangles},
-                )
-        triangles = 0
-
-        def counted(ref: str) -> trimesh.Trimesh:
-            nonlocal triangles
-            mesh = self.resolve_mesh(ref)
-            triangles += len(mesh.faces)
-            if triangles > limits.max_triangles:
-                raise LimitExceeded(
-                    f"the scene's meshes have more than {limits.max_triangles} triangles in all",
-                    extra={"parameter": "obstacles", "limit": limits.max_triangles},
-                )
-            return mesh
-
-        # the grid's size before any mesh, the parts of a split mesh before it is split
-        return scene_from_dict(spec, resolve_mesh=counted, max_voxels=limits.max_voxels, max_obstacles=limits.max_obstacles)
-
     def scene_of(self, record: SceneRecord) -> Scene:
         """The Scene of a stored version (cached). Limits are not applied again: they guard new input.
 
@@ -300,11 +219,11 @@ class Registry:
         if state is not None and state.version == record.version:
             return state.scene
         key = (record.id, record.version)
-        cached = self._scenes.get(key)
+        cached = self.scenes.get(key)
         if cached is not None:
             return cached
-        scene = scene_from_dict(record.spec, resolve_mesh=self.resolve_mesh)
-        self._scenes.put(key, scene)
+        scene = scene_from_dict(record.spec, resolve_mesh=self.catalogue.resolve_mesh)
+        self.scenes.put(key, scene)
         return scene
 
     def is_small(self, scene: Scene) -> bool:
@@ -329,7 +248,9 @@ class Registry:
         limit = self.settings.max_builds + self.settings.max_queued_builds
         with self._lock:
             if self._pending >= limit:
-                raise Busy(f"{self._pending} builds are pending (limit {limit}); retry later", headers={"Retry-After": "5"})
+                raise Busy(
+                    f"{self._pending} builds are pending (limit {limit}); retry later", headers={"Retry-After": "5"}
+                )
             self._pending += 1
         slot = Slot()
         try:
@@ -365,7 +286,9 @@ class Registry:
             try:
                 state.future = pool.submit(self._build, state)
             except RuntimeError:  # the pool is shut down
-                raise Busy("the service is shutting down; retry on the next start", headers={"Retry-After": "10"}) from None
+                raise Busy(
+                    "the service is shutting down; retry on the next start", headers={"Retry-After": "10"}
+                ) from None
             slot.used = True
             if old is not None:
                 self._cancel(old)
@@ -403,7 +326,7 @@ class Registry:
         with self._lock:
             self._running += 1
         try:
-            if state.cancel.is_set():
+            if state.cancelled:
                 raise BuildCancelled(state.scene_id)
             state.stage = "distance fields"
             planner = Planner(
@@ -414,13 +337,13 @@ class Registry:
                 previous=state.previous,
                 band=self.settings.update_band or None,
             )
-            if state.cancel.is_set():
+            if state.cancelled:
                 raise BuildCancelled(state.scene_id)
-            self.store.set_status(state.scene_id, state.version, "ready")
+            self.store.set_status(state.scene_id, state.version, BuildStatus.READY)
             nbytes = array_bytes(planner)
             with self._lock:
                 state.nbytes = nbytes
-                state.planner, state.progress, state.stage, state.status = planner, 1.0, "ready", "ready"
+                state.planner, state.progress, state.stage, state.status = planner, 1.0, "ready", BuildStatus.READY
             self._evict()
         except BuildCancelled:
             state.stage = "cancelled"
@@ -428,9 +351,9 @@ class Registry:
         except Exception as exc:  # the worker's boundary: any failure is the build's outcome
             message = f"build failed: {type(exc).__name__}: {exc}"
             _log.warning("scene %s version %d: %s", state.scene_id, state.version, message)
-            state.status, state.error, state.stage = "failed", message, "failed"
-            if not state.cancel.is_set():
-                self.store.set_status(state.scene_id, state.version, "failed", message)
+            state.status, state.error, state.stage = BuildStatus.FAILED, message, "failed"
+            if not state.cancelled:
+                self.store.set_status(state.scene_id, state.version, BuildStatus.FAILED, message)
             planner = None
         finally:
             state.previous = None
@@ -464,9 +387,8 @@ class Registry:
                 if not over_count and total <= self.settings.loaded_bytes:
                     break
                 total -= state.nbytes
-                state.planner, state.nbytes = None, 0
-                state.cache.clear()
-            idle = [k for k, s in self._states.items() if s.planner is None and s.status != "building"]
+                state.planner, state.nbytes, state.roadmap = None, 0, None
+            idle = [k for k, s in self._states.items() if s.planner is None and s.status != BuildStatus.BUILDING]
             for key in idle[: max(0, len(self._states) - 4 * self.settings.loaded_scenes)]:
                 del self._states[key]
 
@@ -496,8 +418,8 @@ class Registry:
         for _ in range(3):  # a planner evicted between lookup and use is rebuilt
             state = self._current(record)
             if state is None:
-                if record.status == "failed":
-                    raise _not_ready(record.id, "failed", 0.0, record.error)
+                if record.status == BuildStatus.FAILED:
+                    raise _not_ready(record.id, BuildStatus.FAILED, 0.0, record.error)
                 scene = self.scene_of(record)
                 with self._lock:
                     state = self._current(record)
@@ -505,40 +427,33 @@ class Registry:
                         with self.reserved() as slot:
                             state = self.submit(record, scene, slot)
             planner = state.planner
-            if planner is None and state.status == "building" and self.is_small(state.scene):
+            if planner is None and state.status == BuildStatus.BUILDING and self.is_small(state.scene):
                 planner = self.wait(state)
-            if state.status == "failed":
-                raise _not_ready(record.id, "failed", 0.0, state.error)
+            if state.status == BuildStatus.FAILED:
+                raise _not_ready(record.id, BuildStatus.FAILED, 0.0, state.error)
             if planner is not None:
                 with self._lock:
                     if record.id in self._states:
                         self._states.move_to_end(record.id)
                 return planner, state
             progress = state.progress
-            if state.status != "ready":
+            if state.status != BuildStatus.READY:
                 break
-        raise _not_ready(record.id, "building", progress, None)
+        raise _not_ready(record.id, BuildStatus.BUILDING, progress, None)
 
     def _current(self, record: SceneRecord) -> BuildState | None:
         """The state of exactly this version that is built, building or failed (not evicted)."""
         with self._lock:
             state = self._states.get(record.id)
-            if state is None or state.version != record.version or state.stage == "cancelled":
+            if state is None or state.version != record.version or state.cancelled:
                 return None
-            if state.status == "ready" and state.planner is None:
+            if state.status == BuildStatus.READY and state.planner is None:
                 return None
             return state
 
 
-def unknown_mesh(ref: str) -> SceneFileError:
-    """The error of a scene naming a mesh that is neither uploaded nor bundled."""
-    return SceneFileError(
-        f"mesh {ref!r} is neither an uploaded mesh id nor a bundled mesh; GET /meshes lists them", parameter="mesh", value=ref
-    )
-
-
-def _not_ready(scene_id: str, status: str, progress: float, error: str | None) -> SceneNotReady:
-    if status == "failed":
+def _not_ready(scene_id: str, status: BuildStatus, progress: float, error: str | None) -> SceneNotReady:
+    if status == BuildStatus.FAILED:
         return SceneNotReady(
             f"scene {scene_id!r} failed to build: {error}; change or re-create it",
             extra={"scene_id": scene_id, "scene_status": status, "error": error},

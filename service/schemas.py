@@ -2,34 +2,52 @@
 
 The scene body is the library's scene file (see :mod:`rfvol.scene_file`); these
 models give it a documented schema and reject unknown keys, and the library
-then checks every value (ranges, shapes, meshes) and names what is wrong.
+then checks every value (ranges, shapes, meshes) and names what is wrong. The
+plan body is made from the library's one definition of the plan options
+(:data:`rfvol.options.OPTION_FIELDS`). Response models take plain lists and
+numbers: :func:`json_safe` is how numpy values get there.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal, get_type_hints
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
+from pydantic.json_schema import JsonDict
 
+from rfvol.options import OPTION_FIELDS, OptionField, PlanOptions, Weights
 from rfvol.scene import WEIGHT_RANGE
+from service.store import BuildStatus
 
 __all__ = [
-    "json_safe",
-    "Point",
-    "ObstacleId",
-    "ObstacleSpec",
-    "ObstacleOut",
-    "SceneSpec",
-    "ObstaclePatch",
-    "PlanRequest",
-    "MeshOut",
-    "SceneOut",
-    "PlanOut",
+    "BuildOut",
     "CacheStats",
+    "GeometryOut",
+    "GridOut",
     "Health",
+    "MeshOut",
+    "ObstacleGeometry",
+    "ObstacleId",
+    "ObstacleOut",
+    "ObstaclePatch",
+    "ObstacleSpec",
+    "PlanOut",
+    "PlanRequest",
+    "PlanSummary",
+    "Point",
+    "RoadmapLink",
+    "RoadmapNode",
+    "RoadmapOut",
+    "SceneOut",
+    "SceneSpec",
+    "SceneSummary",
+    "SliceOut",
+    "VersionOut",
+    "ZoneOut",
+    "json_safe",
 ]
 
 
@@ -49,6 +67,8 @@ def json_safe(value: Any, *, depth: int = 0) -> Any:
     if isinstance(value, np.integer | np.bool_):
         return value.item()
     if isinstance(value, np.ndarray):
+        if value.dtype.kind in "biu" or (value.dtype.kind == "f" and np.isfinite(value).all()):
+            return value.tolist()  # plain numbers already: no walk over each one
         return json_safe(value.tolist(), depth=depth + 1)
     if isinstance(value, Mapping):
         return {str(k): json_safe(v, depth=depth + 1) for k, v in value.items()}
@@ -159,39 +179,50 @@ class ObstaclePatch(_Strict):
         return self
 
 
-class PlanRequest(_Strict):
-    """A path query on a scene."""
+class _PlanSites(_Strict):
+    """The sites of a path query; :data:`PlanRequest` adds every plan option."""
 
     start: Point
     goal: Point
     via: Annotated[list[Point], Field(max_length=256)] = []
-    radius: float = Field(0.0, description="Ball radius r ≥ 0 (0: a point robot)", json_schema_extra={"minimum": 0})
-    mode: Literal["zone", "skeleton", "shortest"] = "zone"
-    alpha: float | None = Field(
-        None,
-        description="Default: the scene's α (skeleton mode uses 1)",
-        json_schema_extra={"minimum": 0, "maximum": 1},
+
+    def to_options(self) -> PlanOptions:
+        """The library's options of this query (checked: a value out of range raises, naming it)."""
+        return PlanOptions(**self.model_dump(exclude=set(_PlanSites.model_fields)))
+
+
+def _option_field(option: OptionField, hint: Any) -> tuple[Any, Any]:
+    """One plan option as a request field: its type, default, description and range as :data:`OPTION_FIELDS` has them.
+
+    The range is stated in the schema, not checked by it: the library checks it
+    and its problem names the option and the value.
+    """
+    extra: JsonDict = {
+        key: value for key, value in (("minimum", option.minimum), ("maximum", option.maximum)) if value is not None
+    }
+    schema_extra = extra or None
+    if option.choices is not None:
+        return Literal[option.choices], Field(
+            option.default, description=option.description, json_schema_extra=schema_extra
+        )
+    if hint == Weights:  # JSON has no pairs: an object of obstacle id → λ
+        pairs = dict(option.default)
+        return dict[str, float], Field(default_factory=lambda: dict(pairs), description=option.description)
+    return hint, Field(option.default, description=option.description, json_schema_extra=schema_extra)
+
+
+_HINTS = get_type_hints(PlanOptions)
+
+if TYPE_CHECKING:  # the option fields are made at run time; type checkers see the sites
+    PlanRequest = _PlanSites
+else:
+    PlanRequest = create_model(
+        "PlanRequest",
+        __base__=_PlanSites,
+        __doc__="A path query on a scene: its sites, then every option of :class:`rfvol.options.PlanOptions`.",
+        __module__=__name__,
+        **{option.name: _option_field(option, _HINTS[option.name]) for option in OPTION_FIELDS},
     )
-    tau: float | None = Field(None, json_schema_extra={"minimum": 0})
-    weights: dict[str, float] = Field(default_factory=dict, description="Per-obstacle λ overrides by obstacle id")
-    outside_penalty: float = Field(30.0, json_schema_extra={"minimum": 1})
-    clearance_weight: float = Field(1.0, json_schema_extra={"minimum": 0})
-    bottleneck_fraction: float = Field(
-        0.8,
-        description="Keep this share (0–1) of the widest clearance a path can keep; 0: no floor",
-        json_schema_extra={"minimum": 0, "maximum": 1},
-    )
-    suboptimality: float = Field(
-        0.0,
-        description="≥ 0: each leg's voxel path may cost up to 1 + this times the least cost, for a faster search",
-        json_schema_extra={"minimum": 0},
-    )
-    clearance_cap: float = Field(
-        1.25,
-        description="≥ 1 (zone, skeleton): keep the voxel path's clearance up to this many times the leg's bottleneck; wider, cut corners",
-        json_schema_extra={"minimum": 1},
-    )
-    smooth: bool = True
 
 
 class MeshOut(BaseModel):
@@ -201,10 +232,10 @@ class MeshOut(BaseModel):
     kind: Literal["bundled", "uploaded"]
     name: str
     file_type: str
-    triangles: int | None = Field(None, description="null when the file does not load")
-    bounds: list[list[float]] | None = Field(None, description="null when the file does not load")
-    watertight: bool | None = Field(None, description="null when the file does not load")
-    readable: bool = Field(True, description="false for a bundled file that does not load (error says why)")
+    triangles: int | None = Field(default=None, description="null when the file does not load")
+    bounds: list[list[float]] | None = Field(default=None, description="null when the file does not load")
+    watertight: bool | None = Field(default=None, description="null when the file does not load")
+    readable: bool = Field(default=True, description="false for a bundled file that does not load (error says why)")
     error: str | None = None
 
 
@@ -221,13 +252,29 @@ class ObstacleOut(BaseModel):
     bounds: list[list[float]]
 
 
+class SceneSummary(BaseModel):
+    """What a scene's view shows of its grid and obstacles, stored with each version so that listing reads no mesh."""
+
+    shape: list[int]
+    pitch: float
+    voxels: int
+    obstacles: list[ObstacleOut]
+
+
+class BuildOut(BaseModel):
+    """How a loaded scene was built."""
+
+    seconds: float
+    distances: dict[str, str] = Field(description="Per obstacle: computed, moved or reused")
+
+
 class SceneOut(BaseModel):
     """A scene at its current version, with its build state."""
 
     id: str
     name: str
     version: int
-    status: Literal["building", "ready", "failed"]
+    status: BuildStatus
     progress: float = Field(description="0 to 1 while building; 1 when ready")
     stage: str = ""
     error: str | None = None
@@ -239,11 +286,21 @@ class SceneOut(BaseModel):
     updated: float
     spec: dict[str, Any]
     obstacles: list[ObstacleOut] = []
-    build: dict[str, Any] | None = Field(
-        None,
+    build: BuildOut | None = Field(
+        default=None,
         description="When loaded: seconds the build took and, per obstacle, how its distances were had "
         "(computed, moved: re-queried through the cached acceleration structure, reused)",
     )
+
+
+class VersionOut(BaseModel):
+    """One change in a scene's history."""
+
+    version: int
+    change: dict[str, Any] = Field(
+        description="What made this version: op (create, add, patch, remove) and its arguments"
+    )
+    created: float
 
 
 class PlanOut(BaseModel):
@@ -267,6 +324,120 @@ class PlanOut(BaseModel):
     pitch: float
     shape: list[int]
     settings: dict[str, Any]
+
+
+class PlanSummary(BaseModel):
+    """A stored plan in a listing: its request and figures, without its path."""
+
+    id: str
+    version: int
+    created: float
+    request: dict[str, Any]
+    length: float | None
+    min_clearance: float | None
+    zone_fraction: float | None
+    mode: str | None
+    radius: float | None
+
+
+class GridOut(BaseModel):
+    """What a client needs of the grid to place voxels: ``origin + (i, j, k) · pitch``, C order over ``shape``."""
+
+    origin: list[float]
+    pitch: float
+    shape: list[int]
+
+
+class ObstacleGeometry(BaseModel):
+    """One obstacle's triangles in world coordinates, flat."""
+
+    id: str
+    weight: float
+    colour: str = Field(description="The colour snapshots draw it in")
+    triangles: int
+    vertices: list[float] = Field(description="x, y, z of each vertex, one after another")
+    faces: list[int] = Field(description="Three vertex indices per triangle, one after another")
+
+
+class GeometryOut(BaseModel):
+    """What the viewer draws of a scene: its bounds, grid, sample query and obstacles."""
+
+    scene_id: str
+    version: int
+    name: str
+    bounds: list[list[float]]
+    alpha: float
+    tau: float
+    grid: GridOut
+    query: dict[str, Any] | None
+    obstacles: list[ObstacleGeometry]
+
+
+class ZoneOut(BaseModel):
+    """The medial zone's free voxels, every ``stride``-th of them."""
+
+    scene_id: str
+    version: int
+    alpha: float
+    tau: float
+    grid: GridOut
+    voxels: int = Field(description="Voxels in the zone")
+    stride: int = Field(description="One voxel in this many is sent")
+    indices: list[int] = Field(description="Flat indices into the grid (C order)")
+
+
+class SliceOut(BaseModel):
+    """One layer of the field, clearance or zone as numbers."""
+
+    scene_id: str
+    version: int
+    quantity: str = Field(description="field, clearance or zone")
+    axis: str = Field(description="The axis held fixed: x, y or z")
+    index: int
+    coordinate: float = Field(description="World coordinate of the layer along its axis")
+    axes: list[str] = Field(description="The two in-plane axes, in the order of values' dimensions")
+    lower: list[float] = Field(description="World coordinates of the first voxel centre in the plane")
+    upper: list[float] = Field(description="World coordinates of the last voxel centre in the plane")
+    shape: list[int]
+    min: float
+    max: float
+    values: list[list[float]] = Field(description="The quantity on the layer (the zone as 0 / 1)")
+
+
+class RoadmapNode(BaseModel):
+    """A junction or an end of the skeleton graph (further attributes the library gives pass through)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    position: list[float]
+    kind: str = Field(description="junction or end")
+    clearance: float
+    id: int
+
+
+class RoadmapLink(BaseModel):
+    """A branch of the skeleton graph between two nodes (further attributes the library gives pass through)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    length: float
+    clearance: float = Field(description="The least clearance along the branch")
+    voxels: int
+    obstacles: list[str] = Field(description="The obstacles (and bounds) the branch runs between, sorted")
+    source: int
+    target: int
+
+
+class RoadmapOut(BaseModel):
+    """The skeleton graph as networkx node-link JSON."""
+
+    scene_id: str
+    version: int
+    directed: bool
+    multigraph: bool
+    graph: dict[str, Any]
+    nodes: list[RoadmapNode]
+    links: list[RoadmapLink]
 
 
 class CacheStats(BaseModel):

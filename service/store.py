@@ -23,13 +23,14 @@ import sqlite3
 import threading
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Store", "MeshRecord", "SceneRecord", "PlanRecord", "VersionConflict"]
+__all__ = ["BuildStatus", "MeshRecord", "PlanRecord", "SceneRecord", "Store", "VersionConflict"]
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meshes (
@@ -67,6 +68,17 @@ _CURRENT = (
 _MESH_FACTS = "id, name, file_type, triangles, bounds, watertight, created"
 """A mesh's columns without its file."""
 
+_PRAGMAS = ("journal_mode", "synchronous", "foreign_keys")
+"""The connection settings :meth:`Store.pragma` reports."""
+
+
+class BuildStatus(StrEnum):
+    """Where the build of a scene version stands (a string in JSON and in the database)."""
+
+    BUILDING = "building"
+    READY = "ready"
+    FAILED = "failed"
+
 
 class VersionConflict(Exception):
     """The scene changed between reading its version and writing the next one."""
@@ -93,7 +105,7 @@ class SceneRecord:
     name: str
     version: int
     spec: dict[str, Any]
-    status: str
+    status: BuildStatus
     error: str | None
     created: float
     updated: float
@@ -153,6 +165,29 @@ class Store:
         with self._lock:
             self._db.close()
 
+    def pragma(self, name: str) -> Any:
+        """The value of one setting of the store's connection: ``journal_mode``, ``synchronous`` or ``foreign_keys``.
+
+        Raises
+        ------
+        ValueError
+            For any other name.
+        """
+        if name not in _PRAGMAS:
+            raise ValueError(f"name must be one of {list(_PRAGMAS)}, got {name!r}")
+        return self._read(f"PRAGMA {name}")[0][0]
+
+    @contextmanager
+    def traced(self, callback: Callable[[str], object]) -> Iterator[None]:
+        """Pass the text of every SQL statement the store runs to ``callback`` while the block runs."""
+        with self._lock:
+            self._db.set_trace_callback(callback)
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._db.set_trace_callback(None)
+
     @contextmanager
     def _write(self) -> Iterator[sqlite3.Connection]:
         """One transaction: committed when the block ends, rolled back if it raises."""
@@ -170,7 +205,9 @@ class Store:
             return list(self._db.execute(sql, args))
 
     # ------------------------------------------------------------------ meshes
-    def add_mesh(self, *, name: str, file_type: str, data: bytes, triangles: int, bounds: list[list[float]], watertight: bool) -> MeshRecord:
+    def add_mesh(
+        self, *, name: str, file_type: str, data: bytes, triangles: int, bounds: list[list[float]], watertight: bool
+    ) -> MeshRecord:
         """Store an uploaded mesh; returns its record with a new id."""
         record = MeshRecord(new_id("mesh"), name, file_type, triangles, bounds, watertight, time.time())
         with self._write() as db:
@@ -203,12 +240,15 @@ class Store:
         with self._write() as db:
             db.execute("INSERT INTO scenes VALUES (?, ?, 1, ?, ?)", (scene_id, name, now, now))
             _insert_version(db, scene_id, 1, spec, {"op": "create"}, now, summary)
-        return SceneRecord(scene_id, name, 1, spec, "building", None, now, now, summary)
+        return SceneRecord(scene_id, name, 1, spec, BuildStatus.BUILDING, None, now, now, summary)
 
     def set_summary(self, scene_id: str, version: int, summary: dict[str, Any]) -> None:
         """Keep the summary of a version stored before summaries were (a no-op if it is gone)."""
         with self._write() as db:
-            db.execute("UPDATE versions SET summary = ? WHERE scene_id = ? AND version = ?", (json.dumps(summary), scene_id, version))
+            db.execute(
+                "UPDATE versions SET summary = ? WHERE scene_id = ? AND version = ?",
+                (json.dumps(summary), scene_id, version),
+            )
 
     def scene(self, scene_id: str) -> SceneRecord | None:
         """The scene at its current version, or None."""
@@ -223,11 +263,19 @@ class Store:
 
     def versions(self, scene_id: str) -> list[dict[str, Any]]:
         """The history of a scene: version, change and time, oldest first."""
-        rows = self._read("SELECT version, change, created FROM versions WHERE scene_id = ? ORDER BY version", (scene_id,))
+        rows = self._read(
+            "SELECT version, change, created FROM versions WHERE scene_id = ? ORDER BY version", (scene_id,)
+        )
         return [{"version": r["version"], "change": json.loads(r["change"]), "created": r["created"]} for r in rows]
 
     def add_version(
-        self, scene_id: str, *, after: int, spec: dict[str, Any], change: dict[str, Any], summary: dict[str, Any] | None = None
+        self,
+        scene_id: str,
+        *,
+        after: int,
+        spec: dict[str, Any],
+        change: dict[str, Any],
+        summary: dict[str, Any] | None = None,
     ) -> SceneRecord:
         """Make version ``after + 1`` current, if ``after`` is still the current version.
 
@@ -246,14 +294,16 @@ class Store:
             db.execute("UPDATE scenes SET version = ?, updated = ? WHERE id = ?", (after + 1, now, scene_id))
             _insert_version(db, scene_id, after + 1, spec, change, now, summary)
         # the record of exactly the version written (a later change may already be current)
-        return SceneRecord(scene_id, row["name"], after + 1, spec, "building", None, row["created"], now, summary)
+        return SceneRecord(
+            scene_id, row["name"], after + 1, spec, BuildStatus.BUILDING, None, row["created"], now, summary
+        )
 
-    def set_status(self, scene_id: str, version: int, status: str, error: str | None = None) -> None:
+    def set_status(self, scene_id: str, version: int, status: BuildStatus, error: str | None = None) -> None:
         """Record the build outcome of one version (a no-op if the scene is gone)."""
         with self._write() as db:
             db.execute(
                 "UPDATE versions SET status = ?, error = ? WHERE scene_id = ? AND version = ?",
-                (status, error, scene_id, version),
+                (status.value, error, scene_id, version),
             )
 
     def delete_scene(self, scene_id: str) -> bool:
@@ -264,7 +314,9 @@ class Store:
             return deleted
 
     # ------------------------------------------------------------------- plans
-    def add_plan(self, scene_id: str, version: int, request: dict[str, Any], result: dict[str, Any]) -> PlanRecord | None:
+    def add_plan(
+        self, scene_id: str, version: int, request: dict[str, Any], result: dict[str, Any]
+    ) -> PlanRecord | None:
         """Store a plan's request and result; None when the scene was deleted meanwhile."""
         record = PlanRecord(new_id("plan"), scene_id, version, request, result, time.time())
         try:
@@ -291,7 +343,8 @@ class Store:
     def latest_plan(self, scene_id: str, version: int) -> PlanRecord | None:
         """The newest plan of one version of a scene, or None."""
         rows = self._read(
-            "SELECT * FROM plans WHERE scene_id = ? AND version = ? ORDER BY created DESC, id LIMIT 1", (scene_id, version)
+            "SELECT * FROM plans WHERE scene_id = ? AND version = ? ORDER BY created DESC, id LIMIT 1",
+            (scene_id, version),
         )
         return _plan(rows[0]) if rows else None
 
@@ -303,7 +356,13 @@ class Store:
 
 def _mesh(row: sqlite3.Row) -> MeshRecord:
     return MeshRecord(
-        row["id"], row["name"], row["file_type"], row["triangles"], json.loads(row["bounds"]), bool(row["watertight"]), row["created"]
+        row["id"],
+        row["name"],
+        row["file_type"],
+        row["triangles"],
+        json.loads(row["bounds"]),
+        bool(row["watertight"]),
+        row["created"],
     )
 
 
@@ -343,10 +402,26 @@ def _spec(db: sqlite3.Connection, row: sqlite3.Row) -> dict[str, Any]:
 
 def _scene(db: sqlite3.Connection, row: sqlite3.Row) -> SceneRecord:
     summary = json.loads(row["summary"]) if row["summary"] else None
+    status = BuildStatus(row["status"])
     return SceneRecord(
-        row["id"], row["name"], row["version"], _spec(db, row), row["status"], row["error"], row["created"], row["updated"], summary
+        row["id"],
+        row["name"],
+        row["version"],
+        _spec(db, row),
+        status,
+        row["error"],
+        row["created"],
+        row["updated"],
+        summary,
     )
 
 
 def _plan(row: sqlite3.Row) -> PlanRecord:
-    return PlanRecord(row["id"], row["scene_id"], row["version"], json.loads(row["request"]), json.loads(row["result"]), row["created"])
+    return PlanRecord(
+        row["id"],
+        row["scene_id"],
+        row["version"],
+        json.loads(row["request"]),
+        json.loads(row["result"]),
+        row["created"],
+    )

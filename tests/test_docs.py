@@ -46,13 +46,16 @@ def test_relative_links_resolve(page: Path) -> None:
 
 
 def test_design_citations_name_a_section() -> None:
-    # docstrings cite the design notes as "DESIGN §1.6" or "docs/design.md §1.6": section 1, item 6
+    # docstrings cite the design notes as "docs/design.md §1.6": section 1, item 6
     numbers = {m.group(1) for m in re.finditer(r"^#{2,3} (\d+(?:\.\d+)?)\.? ", DESIGN.read_text(), flags=re.M)}
-    cited = {
-        (path.relative_to(ROOT).as_posix(), m.group(1))
+    found = [
+        (path.relative_to(ROOT).as_posix(), m.group(0), m.group(1))
         for folder in ("rfvol", "service")
         for path in sorted((ROOT / folder).rglob("*.py"))
         for m in re.finditer(r"(?:DESIGN|docs/design\.md) §(\d+(?:\.\d+)?)", path.read_text())
-    }
-    assert cited, "no citation found: has the wording changed?"
-    assert not {(path, number) for path, number in cited if number not in numbers}
+    ]
+    assert found, "no citation found: has the wording changed?"
+    assert not [(path, text) for path, text, _ in found if not text.startswith("docs/design.md")], (
+        "cite docs/design.md §, the file"
+    )
+    assert not {(path, number) for path, _, number in found if number not in numbers}

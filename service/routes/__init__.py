@@ -1,0 +1,1 @@
+"""One router per resource: meshes, scenes, obstacles, plans, inspection, drawing, health and the viewer."""

@@ -10,20 +10,21 @@ from __future__ import annotations
 import asyncio
 from typing import Annotated, Any
 
-import numpy as np
 from fastapi import APIRouter, Query
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import Response
 
-from rfvol.grid import Grid
 from rfvol.png import encode_png
-from rfvol.render import obstacle_colour, render_scene
+from rfvol.render import render_scene
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import check_tau
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, StoreDep
 from service.problems import Conflict, LimitExceeded, NotFound, error_responses
-from service.schemas import json_safe
+from service.schemas import GeometryOut, ZoneOut
 from service.store import PlanRecord, SceneRecord, Store
+from service.views import geometry_view, json_response, zone_view
+
+__all__ = ["DEFAULT_ZONE_POINTS", "MAX_GEOMETRY_TRIANGLES", "MAX_ZONE_POINTS", "router"]
 
 router = APIRouter(prefix="/scenes/{scene_id}", tags=["inspection"], route_class=JsonRoute)
 
@@ -34,13 +35,13 @@ MAX_ZONE_POINTS = 1_000_000
 DEFAULT_ZONE_POINTS = 200_000
 
 
-def _grid_body(grid: Grid) -> dict[str, Any]:
-    """What the page needs of the grid to place voxels: ``origin + (i, j, k) · pitch``, C order over ``shape``."""
-    return {"origin": grid.origin.tolist(), "pitch": grid.pitch, "shape": list(grid.shape)}
-
-
-@router.get("/geometry", responses=error_responses(404, 422), summary="The obstacles' triangles in world coordinates, the bounds and the grid (for drawing)")
-def geometry(record: SceneDep, registry: RegistryDep) -> Any:
+@router.get(
+    "/geometry",
+    response_model=GeometryOut,
+    responses=error_responses(404, 422),
+    summary="The obstacles' triangles in world coordinates, the bounds and the grid (for drawing)",
+)
+def geometry(record: SceneDep, registry: RegistryDep) -> Response:
     scene = registry.run(lambda: registry.scene_of(record))
     triangles = sum(len(o.faces) for o in scene.obstacles)
     if triangles > MAX_GEOMETRY_TRIANGLES:
@@ -49,64 +50,28 @@ def geometry(record: SceneDep, registry: RegistryDep) -> Any:
             "use GET /scenes/{id}/snapshot.png to look at it",
             extra={"parameter": "triangles", "limit": MAX_GEOMETRY_TRIANGLES},
         )
-    grid = scene.grid(max_voxels=2**62)  # shape and origin only: nothing is allocated
-
-    def body() -> dict[str, Any]:
-        # the coordinates are finite (the scene loaded), so plain lists: no per-number walk
-        obstacles = [
-            {
-                "id": o.id,
-                "weight": o.weight,
-                "colour": obstacle_colour(i),
-                "triangles": len(o.faces),
-                "vertices": o.world_vertices().ravel().tolist(),
-                "faces": np.asarray(o.faces).ravel().tolist(),
-            }
-            for i, o in enumerate(scene.obstacles)
-        ]
-        return {
-            "scene_id": record.id,
-            "version": record.version,
-            "name": record.name,
-            "bounds": scene.bounds.tolist(),
-            "alpha": scene.alpha,
-            "tau": scene.tau,
-            "grid": _grid_body(grid),
-            "query": json_safe(record.spec.get("query")),
-            "obstacles": obstacles,
-        }
-
-    return JSONResponse(registry.run(body))
+    return json_response(registry.run(lambda: geometry_view(record, scene)))
 
 
-@router.get("/zone", responses=error_responses(404, 409, 422, 503), summary="The medial zone's voxels as flat indices into the grid (sampled evenly when many)")
+@router.get(
+    "/zone",
+    response_model=ZoneOut,
+    responses=error_responses(404, 409, 422, 503),
+    summary="The medial zone's voxels as flat indices into the grid (sampled evenly when many)",
+)
 def zone(
     record: SceneDep,
     registry: RegistryDep,
     alpha: Annotated[float | None, Query(description="R-function α (default the scene's)")] = None,
     tau: Annotated[float | None, Query(description="Zone threshold (default the scene's)")] = None,
-    max_points: Annotated[int, Query(ge=1, le=MAX_ZONE_POINTS, description="Most voxels to send")] = DEFAULT_ZONE_POINTS,
-) -> Any:
+    max_points: Annotated[
+        int, Query(ge=1, le=MAX_ZONE_POINTS, description="Most voxels to send")
+    ] = DEFAULT_ZONE_POINTS,
+) -> Response:
     planner, state = registry.planner(record)
     a = check_alpha(planner.scene.alpha if alpha is None else alpha)
     t = check_tau(planner.scene.tau if tau is None else tau)
-
-    def compute() -> dict[str, Any]:
-        # the zone's free voxels, as the zone slice shows them
-        indices = np.flatnonzero(planner.zone(alpha=a, tau=t) & planner.region(0.0))
-        stride = max(1, -(-len(indices) // max_points))  # ceil: at most max_points sent
-        return {
-            "scene_id": record.id,
-            "version": state.version,
-            "alpha": a,
-            "tau": t,
-            "grid": _grid_body(planner.grid),
-            "voxels": len(indices),
-            "stride": stride,
-            "indices": indices[::stride].tolist(),
-        }
-
-    return JSONResponse(json_safe(registry.run(compute)))
+    return json_response(registry.run(lambda: zone_view(record, state, planner, alpha=a, tau=t, max_points=max_points)))
 
 
 def _plan_to_draw(store: Store, record: SceneRecord, plan_id: str | None) -> PlanRecord | None:
@@ -117,7 +82,9 @@ def _plan_to_draw(store: Store, record: SceneRecord, plan_id: str | None) -> Pla
         return store.latest_plan(record.id, record.version)
     plan = store.plan(record.id, plan_id)
     if plan is None:
-        raise NotFound(f"scene {record.id!r} has no plan {plan_id!r}", extra={"scene_id": record.id, "plan_id": plan_id})
+        raise NotFound(
+            f"scene {record.id!r} has no plan {plan_id!r}", extra={"scene_id": record.id, "plan_id": plan_id}
+        )
     if plan.version != record.version:
         raise Conflict(
             f"plan {plan_id!r} was made on version {plan.version}; the scene is now at version {record.version}: "
@@ -137,7 +104,10 @@ async def snapshot(
     registry: RegistryDep,
     store: StoreDep,
     plan: Annotated[
-        str | None, Query(max_length=100, description="Plan id (default: the newest of the current version; none: the scene alone)")
+        str | None,
+        Query(
+            max_length=100, description="Plan id (default: the newest of the current version; none: the scene alone)"
+        ),
     ] = None,
     width: Annotated[int, Query(ge=16, le=4096)] = 960,
     height: Annotated[int, Query(ge=16, le=4096)] = 720,
@@ -154,7 +124,12 @@ async def snapshot(
         options: dict[str, Any] = {}
         if drawn is not None:
             request, result = drawn.request, drawn.result
-            options = {"path": result["path"], "start": request["start"], "goal": request["goal"], "via": request.get("via", [])}
+            options = {
+                "path": result["path"],
+                "start": request["start"],
+                "goal": request["goal"],
+                "via": request.get("via", []),
+            }
             if voxel_path:
                 options["voxel_path"] = result["voxel_path"]
         pixels = render_scene(scene, width=width, height=height, azimuth=azimuth, elevation=elevation, **options)

@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import Response
 
 from rfvol.png import encode_png
 from rfvol.slices import colourise
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep
 from service.problems import LimitExceeded, error_responses
-from service.schemas import json_safe
+from service.schemas import RoadmapOut, SliceOut
+from service.views import json_response, roadmap_view, slice_view
+
+__all__ = ["MAX_JSON_VALUES", "MAX_PICTURE_SIDE", "router"]
 
 router = APIRouter(prefix="/scenes/{scene_id}", tags=["inspection"], route_class=JsonRoute)
 
@@ -22,32 +25,41 @@ MAX_JSON_VALUES = 1_000_000
 """Most values in a JSON slice."""
 
 
-@router.get("/roadmap", responses=error_responses(404, 409, 422, 503), summary="The skeleton graph as node-link JSON (networkx)")
+@router.get(
+    "/roadmap",
+    response_model=RoadmapOut,
+    responses=error_responses(404, 409, 422, 503),
+    summary="The skeleton graph as node-link JSON (networkx)",
+)
 def roadmap(
-    record: SceneDep, registry: RegistryDep, tau: Annotated[float | None, Query(description="Zone threshold (default the scene's)")] = None
-) -> dict[str, Any]:
+    record: SceneDep,
+    registry: RegistryDep,
+    tau: Annotated[float | None, Query(description="Zone threshold (default the scene's)")] = None,
+) -> Response:
     planner, state = registry.planner(record)
-    cached = state.cache.get("roadmap") if tau is None else None  # only the scene's own threshold is kept
-    if cached is not None:
-        return cached  # type: ignore[no-any-return]
-    graph = registry.run(lambda: planner.roadmap(tau=tau))
-    body = json_safe({"scene_id": record.id, "version": record.version, **graph.to_node_link()})
-    if tau is None:
-        state.cache["roadmap"] = body
-    return body  # type: ignore[no-any-return]
+    graph = state.roadmap if tau is None else None  # only the scene's own threshold is kept
+    if graph is None:
+        graph = registry.run(lambda: planner.roadmap(tau=tau))
+        if tau is None:
+            state.roadmap = graph
+    return json_response(roadmap_view(record, graph))
 
 
 @router.get(
     "/slices",
     summary="One layer of the field, clearance or zone, as a PNG picture or JSON",
-    responses={200: {"content": {"image/png": {}, "application/json": {}}}, **error_responses(404, 409, 422, 503)},
+    responses={200: {"model": SliceOut, "content": {"image/png": {}}}, **error_responses(404, 409, 422, 503)},
 )
 def slices(
     record: SceneDep,
     registry: RegistryDep,
     axis: Literal["x", "y", "z"] = "z",
     index: Annotated[
-        int | None, Query(description="Layer along the axis, 0 to the grid's size there − 1 (default the middle)", json_schema_extra={"minimum": 0})
+        int | None,
+        Query(
+            description="Layer along the axis, 0 to the grid's size there − 1 (default the middle)",
+            json_schema_extra={"minimum": 0},
+        ),
     ] = None,
     quantity: Literal["field", "clearance", "zone"] = "field",
     format: Literal["png", "json"] = "png",
@@ -70,22 +82,7 @@ def slices(
             extra={"parameter": "scale", "limit": MAX_PICTURE_SIDE},
         )
     if format == "json":
-        body = {
-            "scene_id": record.id,
-            "version": record.version,
-            "quantity": layer.quantity,
-            "axis": layer.axis,
-            "index": layer.index,
-            "coordinate": layer.coordinate,
-            "axes": list(layer.axes),
-            "lower": layer.lower,
-            "upper": layer.upper,
-            "shape": list(layer.values.shape),
-            "min": float(layer.values.min()),
-            "max": float(layer.values.max()),
-            "values": layer.values,
-        }
-        return JSONResponse(json_safe(body))
+        return json_response(slice_view(record, layer))
     pixels = colourise(layer).repeat(scale, axis=0).repeat(scale, axis=1)  # each voxel a scale × scale block
     headers = {"X-Rfvol-Version": str(record.version), "X-Rfvol-Coordinate": repr(layer.coordinate)}
     return Response(encode_png(pixels), media_type="image/png", headers=headers)

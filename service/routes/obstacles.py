@@ -9,12 +9,14 @@ from fastapi import Path as PathParam
 from fastapi.responses import Response
 
 from service.bodies import JsonRoute
-from service.deps import RegistryDep, SceneDep, StoreDep
-from service.problems import Conflict, NotFound, error_responses
-from service.registry import Registry
-from service.routes.scenes import built_response, scene_summary, scene_view, with_ids
-from service.schemas import ObstaclePatch, ObstacleSpec, SceneOut
-from service.store import SceneRecord, Store, VersionConflict
+from service.changes import new_version, with_ids
+from service.deps import CatalogueDep, RegistryDep, SceneDep, StoreDep
+from service.problems import NotFound, error_responses
+from service.schemas import ObstacleOut, ObstaclePatch, ObstacleSpec, SceneOut
+from service.store import SceneRecord
+from service.views import obstacle_list
+
+__all__ = ["router"]
 
 router = APIRouter(prefix="/scenes/{scene_id}/obstacles", tags=["obstacles"], route_class=JsonRoute)
 
@@ -43,41 +45,47 @@ def _index(record: SceneRecord, obstacle_id: str) -> int:
     )
 
 
-def _change(
-    record: SceneRecord, store: Store, registry: Registry, spec: dict[str, Any], change: dict[str, Any], *, ok: int, location: str
+@router.get(
+    "",
+    response_model=list[ObstacleOut],
+    responses=error_responses(404, 422),
+    summary="The obstacles of a scene's current version",
+)
+def list_obstacles(record: SceneDep, registry: RegistryDep, catalogue: CatalogueDep) -> list[ObstacleOut]:
+    return obstacle_list(record, registry, catalogue)
+
+
+@router.post(
+    "", status_code=201, response_model=SceneOut, responses=_CHANGED_WITH_BODY, summary="Add an obstacle (new version)"
+)
+def add_obstacle(
+    body: ObstacleSpec, record: SceneDep, store: StoreDep, registry: RegistryDep, catalogue: CatalogueDep
 ) -> Response:
-    scene = registry.check(lambda: registry.scene_from_spec(spec))
-    with registry.reserved() as slot:
-        try:
-            new = store.add_version(record.id, after=record.version, spec=spec, change=change, summary=scene_summary(scene, spec))
-        except VersionConflict:
-            raise Conflict(
-                f"scene {record.id!r} changed (or was deleted) while this change was made; read it again and retry",
-                extra={"scene_id": record.id, "version": record.version},
-            ) from None
-        state = registry.submit(new, scene, slot)
-    return built_response(store, registry, new, state, scene, ok=ok, location=location)
-
-
-@router.get("", responses=error_responses(404, 422), summary="The obstacles of a scene's current version")
-def list_obstacles(record: SceneDep, registry: RegistryDep) -> list[dict[str, Any]]:
-    return [o.model_dump() for o in scene_view(record, registry).obstacles]
-
-
-@router.post("", status_code=201, response_model=SceneOut, responses=_CHANGED_WITH_BODY, summary="Add an obstacle (new version)")
-def add_obstacle(body: ObstacleSpec, record: SceneDep, store: StoreDep, registry: RegistryDep) -> Response:
     spec = _edited(record.spec)
     obstacles = spec.setdefault("obstacles", [])
     entry = body.model_dump(exclude_none=True)
     obstacles.append(entry)
     with_ids(spec)  # names the new entry as POST /scenes would
     change = {"op": "add", "obstacle": entry["id"]}
-    return _change(record, store, registry, spec, change, ok=201, location=f"/scenes/{record.id}/obstacles/{entry['id']}")
+    location = f"/scenes/{record.id}/obstacles/{entry['id']}"
+    return new_version(
+        record, spec, change, store=store, registry=registry, catalogue=catalogue, ok=201, location=location
+    )
 
 
-@router.patch("/{obstacle_id}", response_model=SceneOut, responses=_CHANGED_WITH_BODY, summary="Move and/or re-weight an obstacle (new version)")
+@router.patch(
+    "/{obstacle_id}",
+    response_model=SceneOut,
+    responses=_CHANGED_WITH_BODY,
+    summary="Move and/or re-weight an obstacle (new version)",
+)
 def patch_obstacle(
-    obstacle_id: ObstacleId, body: ObstaclePatch, record: SceneDep, store: StoreDep, registry: RegistryDep
+    obstacle_id: ObstacleId,
+    body: ObstaclePatch,
+    record: SceneDep,
+    store: StoreDep,
+    registry: RegistryDep,
+    catalogue: CatalogueDep,
 ) -> Response:
     spec = _edited(record.spec)
     entry = spec["obstacles"][_index(record, obstacle_id)]
@@ -90,12 +98,34 @@ def patch_obstacle(
     if body.angle is not None:
         entry.pop("weight", None)
         entry["angle"] = change["angle"] = body.angle
-    return _change(record, store, registry, spec, change, ok=200, location=f"/scenes/{record.id}")
+    return new_version(
+        record,
+        spec,
+        change,
+        store=store,
+        registry=registry,
+        catalogue=catalogue,
+        ok=200,
+        location=f"/scenes/{record.id}",
+    )
 
 
-@router.delete("/{obstacle_id}", response_model=SceneOut, responses=_CHANGED, summary="Remove an obstacle (new version)")
-def delete_obstacle(obstacle_id: ObstacleId, record: SceneDep, store: StoreDep, registry: RegistryDep) -> Response:
+@router.delete(
+    "/{obstacle_id}", response_model=SceneOut, responses=_CHANGED, summary="Remove an obstacle (new version)"
+)
+def delete_obstacle(
+    obstacle_id: ObstacleId, record: SceneDep, store: StoreDep, registry: RegistryDep, catalogue: CatalogueDep
+) -> Response:
     spec = _edited(record.spec)
     del spec["obstacles"][_index(record, obstacle_id)]
     change = {"op": "remove", "obstacle": obstacle_id}
-    return _change(record, store, registry, spec, change, ok=200, location=f"/scenes/{record.id}")
+    return new_version(
+        record,
+        spec,
+        change,
+        store=store,
+        registry=registry,
+        catalogue=catalogue,
+        ok=200,
+        location=f"/scenes/{record.id}",
+    )

@@ -2,56 +2,65 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Query
 from fastapi import Path as PathParam
-from fastapi.responses import JSONResponse
+from fastapi.responses import Response
 
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, SettingsDep, StoreDep
 from service.problems import LimitExceeded, NotFound, error_responses
-from service.schemas import PlanOut, PlanRequest, json_safe
-from service.store import PlanRecord
+from service.schemas import PlanOut, PlanRequest, PlanSummary, json_safe
+from service.views import json_response, plan_list, plan_view
+
+__all__ = ["router"]
 
 router = APIRouter(prefix="/scenes/{scene_id}/plans", tags=["plans"], route_class=JsonRoute)
 
 
-def _view(plan: PlanRecord) -> dict[str, Any]:
-    return {"id": plan.id, "scene_id": plan.scene_id, "version": plan.version, "created": plan.created, **plan.result}
-
-
-@router.post("", status_code=201, response_model=PlanOut, responses=error_responses(400, 404, 409, 413, 422, 503), summary="Plan a path (start, goal, ordered via sites, radius, mode, α, weights)")
-def create_plan(body: PlanRequest, record: SceneDep, store: StoreDep, registry: RegistryDep, settings: SettingsDep) -> JSONResponse:
+@router.post(
+    "",
+    status_code=201,
+    response_model=PlanOut,
+    responses=error_responses(400, 404, 409, 413, 422, 503),
+    summary="Plan a path (start, goal, ordered via sites, radius, mode, α, weights)",
+)
+def create_plan(
+    body: PlanRequest, record: SceneDep, store: StoreDep, registry: RegistryDep, settings: SettingsDep
+) -> Response:
     if len(body.via) > settings.max_via:
         raise LimitExceeded(
             f"a plan may have at most {settings.max_via} via sites, got {len(body.via)}",
             extra={"parameter": "via", "limit": settings.max_via},
         )
     planner, state = registry.planner(record)
-    options = body.model_dump(exclude={"start", "goal"})  # the fields are Planner.plan's keywords
-    result = registry.run(lambda: planner.plan(body.start, body.goal, **options))
+    options = body.to_options()  # after the scene is known to be ready: a 409 comes before a 422 on an option
+    result = registry.run(lambda: planner.plan(body.start, body.goal, via=body.via, options=options))
     registry.settle(state)  # the planner's caches grew: measure it again against loaded_bytes
     plan = store.add_plan(record.id, state.version, json_safe(body.model_dump()), json_safe(result.as_dict()))
     if plan is None:
         raise NotFound(f"scene {record.id!r} was deleted while the plan was computed", extra={"scene_id": record.id})
-    return JSONResponse(_view(plan), status_code=201, headers={"Location": f"/scenes/{record.id}/plans/{plan.id}"})
+    return json_response(plan_view(plan), status_code=201, headers={"Location": f"/scenes/{record.id}/plans/{plan.id}"})
 
 
-@router.get("", responses=error_responses(404, 422), summary="The latest plans of a scene, newest first (without their paths)")
+@router.get(
+    "",
+    response_model=list[PlanSummary],
+    responses=error_responses(404, 422),
+    summary="The latest plans of a scene, newest first (without their paths)",
+)
 def list_plans(
     record: SceneDep, store: StoreDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100
-) -> list[dict[str, Any]]:
-    keys = ("length", "min_clearance", "zone_fraction", "mode", "radius")
-    return [
-        {"id": p.id, "version": p.version, "created": p.created, "request": p.request, **{k: p.result.get(k) for k in keys}}
-        for p in store.plans(record.id, limit=limit)
-    ]
+) -> list[PlanSummary]:
+    return plan_list(store.plans(record.id, limit=limit))
 
 
 @router.get("/{plan_id}", response_model=PlanOut, responses=error_responses(404, 422), summary="One stored plan")
-def get_plan(record: SceneDep, store: StoreDep, plan_id: Annotated[str, PathParam(max_length=100)]) -> dict[str, Any]:
+def get_plan(record: SceneDep, store: StoreDep, plan_id: Annotated[str, PathParam(max_length=100)]) -> PlanOut:
     plan = store.plan(record.id, plan_id)
     if plan is None:
-        raise NotFound(f"scene {record.id!r} has no plan {plan_id!r}", extra={"scene_id": record.id, "plan_id": plan_id})
-    return _view(plan)
+        raise NotFound(
+            f"scene {record.id!r} has no plan {plan_id!r}", extra={"scene_id": record.id, "plan_id": plan_id}
+        )
+    return plan_view(plan)

@@ -24,7 +24,7 @@ from rfvol.render import palette
 from service.bodies import JsonRoute
 from service.problems import error_responses
 
-__all__ = ["VIEWER_DIR", "THREE_DIR", "router", "mount_assets", "assets_missing"]
+__all__ = ["THREE_DIR", "VIEWER_DIR", "assets_missing", "mount_assets", "router"]
 
 VIEWER_DIR = Path(__file__).resolve().parent.parent / "viewer"
 """The viewer's page, scripts and npm manifest."""
@@ -56,7 +56,9 @@ def assets_missing() -> list[Path]:
 @router.get(
     "/viewer",
     response_class=HTMLResponse,
-    responses={503: {"description": "The page's assets are not installed (the page says which)", "content": {"text/html": {}}}},
+    responses={
+        503: {"description": "The page's assets are not installed (the page says which)", "content": {"text/html": {}}}
+    },
     summary="The 3-D viewer page (?scene=ID opens a scene)",
 )
 def viewer_page() -> Response:
@@ -87,4 +89,8 @@ def mount_assets(app: FastAPI) -> None:
     """Serve the page's own scripts and the parts of three.js it imports."""
     app.mount("/viewer/static", StaticFiles(directory=VIEWER_DIR / "static", check_dir=False), name="viewer-static")
     for part in ("build", "examples/jsm"):
-        app.mount(f"/viewer/vendor/three/{part}", StaticFiles(directory=THREE_DIR / part, check_dir=False), name=f"three-{part}")
+        app.mount(
+            f"/viewer/vendor/three/{part}",
+            StaticFiles(directory=THREE_DIR / part, check_dir=False),
+            name=f"three-{part}",
+        )

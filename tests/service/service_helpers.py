@@ -1,4 +1,4 @@
-"""Service test helpers: settings on a fresh database, scene specs, problem and path checks."""
+"""Service test helpers: settings on a fresh database, the app's parts, scene specs, problem and path checks."""
 
 from __future__ import annotations
 
@@ -13,10 +13,14 @@ import pytest
 import trimesh
 from checker import check_path
 from conftest import MESHES, translate
+from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
 from service.app import create_app
+from service.catalogue import MeshCatalogue
 from service.config import Settings
+from service.registry import Registry
+from service.store import Store
 
 PROBLEM = "application/problem+json"
 
@@ -44,6 +48,29 @@ def slot_spec(**changes: Any) -> dict[str, Any]:
 def make_settings(tmp_path: Path, **changes: Any) -> Settings:
     """Settings on a database in ``tmp_path`` (a fresh service per test)."""
     return Settings(database=tmp_path / "rfvol.sqlite3", **changes)
+
+
+def _app(client: TestClient) -> FastAPI:
+    assert isinstance(client.app, FastAPI)
+    return client.app
+
+
+def store_of(client: TestClient) -> Store:
+    """The store of the running app a client talks to."""
+    store: Store = _app(client).state.store
+    return store
+
+
+def catalogue_of(client: TestClient) -> MeshCatalogue:
+    """The mesh catalogue of the running app a client talks to."""
+    catalogue: MeshCatalogue = _app(client).state.catalogue
+    return catalogue
+
+
+def registry_of(client: TestClient) -> Registry:
+    """The registry (planners, build queue, pools) of the running app a client talks to."""
+    registry: Registry = _app(client).state.registry
+    return registry
 
 
 @pytest.fixture
@@ -102,7 +129,12 @@ def spec_meshes(spec: Mapping[str, Any], uploads: Mapping[str, bytes] | None = N
     return meshes
 
 
-def check_plan(plan: Mapping[str, Any], spec: Mapping[str, Any], query: Mapping[str, Any], uploads: Mapping[str, bytes] | None = None) -> float:
+def check_plan(
+    plan: Mapping[str, Any],
+    spec: Mapping[str, Any],
+    query: Mapping[str, Any],
+    uploads: Mapping[str, bytes] | None = None,
+) -> float:
     """Assert a plan body is a free path for the query's ball from start to goal; return its clearance."""
     path = np.asarray(plan["path"], dtype=float)
     assert np.allclose(path[0], query["start"]) and np.allclose(path[-1], query["goal"])

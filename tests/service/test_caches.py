@@ -19,8 +19,6 @@ def test_the_oldest_entries_go_first_and_reads_refresh() -> None:
     assert cache.stats() == {"entries": 2, "bytes": 8, "max_bytes": 10}
     cache.put("big", b"x" * 11)
     assert cache.get("big") is None and cache.stats()["entries"] == 2
-    cache.discard("a")
-    assert cache.stats() == {"entries": 1, "bytes": 4, "max_bytes": 10}
 
 
 @settings(max_examples=50, deadline=None, derandomize=True, database=None)

@@ -11,7 +11,11 @@ from service_helpers import SLOT_SPEC, check_plan
 def test_parallel_plans_all_succeed(client: TestClient, slot_scene: dict) -> None:
     url = f"/scenes/{slot_scene['id']}/plans"
     queries = [
-        {"start": [1.0, 0.5 + 0.25 * k, 1.0], "goal": [9.0, 3.5 - 0.25 * k, 0.5 + 0.1 * k], "mode": ("zone", "shortest", "skeleton")[k % 3]}
+        {
+            "start": [1.0, 0.5 + 0.25 * k, 1.0],
+            "goal": [9.0, 3.5 - 0.25 * k, 0.5 + 0.1 * k],
+            "mode": ("zone", "shortest", "skeleton")[k % 3],
+        }
         for k in range(12)
     ]
     with ThreadPoolExecutor(max_workers=8) as pool:
@@ -27,7 +31,9 @@ def test_parallel_changes_make_consecutive_versions(client: TestClient, slot_sce
     """Concurrent re-weights each either make the next version or get 409; none is lost silently."""
     sid = slot_scene["id"]
     with ThreadPoolExecutor(max_workers=4) as pool:
-        responses = list(pool.map(lambda w: client.patch(f"/scenes/{sid}/obstacles/left", json={"weight": w}), [1.5, 2.0, 2.5, 3.0]))
+        responses = list(
+            pool.map(lambda w: client.patch(f"/scenes/{sid}/obstacles/left", json={"weight": w}), [1.5, 2.0, 2.5, 3.0])
+        )
     codes = [r.status_code for r in responses]
     assert set(codes) <= {200, 409} and 200 in codes
     accepted = [r.json()["version"] for r in responses if r.status_code == 200]

@@ -117,9 +117,13 @@ def test_update_band_is_off_or_at_least_one(monkeypatch: pytest.MonkeyPatch, val
 def test_viewer_scripts_come_from_the_lock_file_in_both() -> None:
     lock = "service/viewer/package-lock.json"
     assert (ROOT / lock).is_file()
-    assert re.search(r"^COPY service/viewer/package\.json service/viewer/package-lock\.json \./$", DOCKERFILE, flags=re.M)
+    assert re.search(
+        r"^COPY service/viewer/package\.json service/viewer/package-lock\.json \./$", DOCKERFILE, flags=re.M
+    )
     assert re.search(r"^RUN npm ci ", DOCKERFILE, flags=re.M)
-    assert re.search(r"^COPY --from=viewer /viewer/node_modules \./service/viewer/node_modules$", DOCKERFILE, flags=re.M)
+    assert re.search(
+        r"^COPY --from=viewer /viewer/node_modules \./service/viewer/node_modules$", DOCKERFILE, flags=re.M
+    )
     assert "npm ci --prefix service/viewer" in SETUP
     # the copy lands where the service looks for three.js
     from service.routes.viewer import THREE_DIR
@@ -141,9 +145,15 @@ def test_numba_cache_is_written_by_the_user_that_runs_the_service() -> None:
         return found[0]
 
     (cache_dir,) = re.findall(r"^ENV NUMBA_CACHE_DIR=(\S+)$", DOCKERFILE, flags=re.M)
-    assert not cache_dir.startswith(("/app/", "/data/")), "outside the root-owned package and the volume that would hide it"
+    assert not cache_dir.startswith(("/app/", "/data/")), (
+        "outside the root-owned package and the volume that would hide it"
+    )
     owned = step(r'^RUN mkdir -p [^&]*"\$NUMBA_CACHE_DIR".*&& chown rfvol:rfvol [^&]*"\$NUMBA_CACHE_DIR"')
     user = step(r"^USER rfvol$")
     compiled = step(r"^RUN python -c .*compile_kernels\(\)")
-    assert step(r"^ENV NUMBA_CACHE_DIR=") < owned < user < compiled, "set, created and owned, then USER rfvol, then compiled"
-    assert [line for line in steps[user:] if line.startswith("USER ")] == ["USER rfvol"], "and the service runs as rfvol"
+    assert step(r"^ENV NUMBA_CACHE_DIR=") < owned < user < compiled, (
+        "set, created and owned, then USER rfvol, then compiled"
+    )
+    assert [line for line in steps[user:] if line.startswith("USER ")] == ["USER rfvol"], (
+        "and the service runs as rfvol"
+    )

@@ -28,8 +28,16 @@ _REAL_SCENE = ("/plans", "/slices", "/roadmap", "/obstacles", "/versions")
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[TestClient, str]]:
-    limits = {"max_voxels": 20_000, "sync_build_voxels": 20_000, "max_obstacles": 4, "max_upload_bytes": 200_000, "max_queued_builds": 2}
-    with TestClient(create_app(make_settings(tmp_path_factory.mktemp("fuzz"), **limits)), raise_server_exceptions=False) as client:
+    limits = {
+        "max_voxels": 20_000,
+        "sync_build_voxels": 20_000,
+        "max_obstacles": 4,
+        "max_upload_bytes": 200_000,
+        "max_queued_builds": 2,
+    }
+    with TestClient(
+        create_app(make_settings(tmp_path_factory.mktemp("fuzz"), **limits)), raise_server_exceptions=False
+    ) as client:
         scene = client.post("/scenes", json=SLOT_SPEC)
         assert scene.status_code == 201
         yield client, scene.json()["id"]
@@ -52,13 +60,17 @@ def test_no_request_gives_a_server_error(case: schemathesis.Case, live: tuple[Te
     if isinstance(kwargs.get("data"), bytes | str):
         kwargs["content"] = kwargs.pop("data")
     response = client.request(**kwargs, follow_redirects=False)  # a redirect is the answer documented
-    assert response.status_code < 500, f"{case.method} {case.formatted_path}: {response.status_code} {response.text[:500]}"
+    assert response.status_code < 500, (
+        f"{case.method} {case.formatted_path}: {response.status_code} {response.text[:500]}"
+    )
     # every status and content type an operation answers is in its documentation
     try:
         response.request.read()  # a streamed (multipart) request body, for the checks' report
     except (AttributeError, TypeError):  # a fuzzed "file" that is no file: the report keeps no body
         response.request._content = b""
-    case.validate_response(response, checks=[status_code_conformance, content_type_conformance, response_schema_conformance])
+    case.validate_response(
+        response, checks=[status_code_conformance, content_type_conformance, response_schema_conformance]
+    )
     if response.status_code >= 400:
         assert response.headers["content-type"] == PROBLEM, response.text[:300]
         body = response.json()

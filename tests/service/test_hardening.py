@@ -20,12 +20,13 @@ import pytest
 import trimesh
 from conftest import translate
 from fastapi.testclient import TestClient
-from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, make_settings, slot_spec
+from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, catalogue_of, make_settings, slot_spec, store_of
 from test_meshes import binary_stl, cube_stl
 
+import service.bodies
+import service.catalogue
 import service.registry
 import service.routes.drawing
-import service.routes.meshes
 from service.app import create_app
 
 
@@ -40,7 +41,9 @@ def _loose_triangles(count: int) -> bytes:
 
 
 # ------------------------------------------------------------- limits before work
-def test_a_split_over_the_obstacle_limit_is_refused_before_splitting(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_split_over_the_obstacle_limit_is_refused_before_splitting(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     with TestClient(create_app(make_settings(tmp_path, max_obstacles=4))) as client:
         mesh = client.post("/meshes", files={"file": ("dust.stl", _loose_triangles(2000))}).json()["id"]
         monkeypatch.setattr(trimesh.Trimesh, "split", _fail)
@@ -49,27 +52,35 @@ def test_a_split_over_the_obstacle_limit_is_refused_before_splitting(tmp_path: P
         assert body["limit"] == 4 and body["parameter"] == "split"
 
 
-def test_an_upload_over_the_triangle_limit_is_refused_from_its_header(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(service.routes.meshes, "load_mesh", _fail)
+def test_an_upload_over_the_triangle_limit_is_refused_from_its_header(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(service.catalogue, "load_mesh", _fail)
     faces = "\n".join(f"f {i + 1} {i + 2} {i + 3}" for i in range(50))
     obj = ("\n".join(f"v {i} {i % 3} {i % 5}" for i in range(60)) + "\n" + faces + "\n").encode()
     with TestClient(create_app(make_settings(tmp_path, max_triangles=40))) as client:
         for name, data in [("c.stl", _loose_triangles(41)), ("c.obj", obj)]:
-            body = assert_problem(client.post("/meshes", files={"file": (name, data)}), 422, "limit_exceeded", detail="at least")
+            body = assert_problem(
+                client.post("/meshes", files={"file": (name, data)}), 422, "limit_exceeded", detail="at least"
+            )
             assert body["limit"] == 40
-        assert client.app.state.store.meshes() == []  # nothing stored
+        assert store_of(client).meshes() == []  # nothing stored
 
 
-def test_a_scene_over_the_triangle_limit_is_refused_from_stored_counts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_scene_over_the_triangle_limit_is_refused_from_stored_counts(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     with TestClient(create_app(make_settings(tmp_path, max_triangles=20))) as client:
         cube = client.post("/meshes", files={"file": ("c.stl", cube_stl())}).json()["id"]  # 12 triangles
-        monkeypatch.setattr(client.app.state.registry, "resolve_mesh", _fail)
-        spec = slot_spec(obstacles=[{"id": "a", "mesh": cube}, {"id": "b", "mesh": cube, "transform": translate(2, 2, 1)}])
+        monkeypatch.setattr(catalogue_of(client), "resolve_mesh", _fail)
+        spec = slot_spec(
+            obstacles=[{"id": "a", "mesh": cube}, {"id": "b", "mesh": cube, "transform": translate(2, 2, 1)}]
+        )
         assert_problem(client.post("/scenes", json=spec), 422, "limit_exceeded", detail="24 triangles in all")
 
 
 def test_the_grid_is_checked_before_any_mesh_is_read(client: TestClient, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(client.app.state.registry, "resolve_mesh", _fail)
+    monkeypatch.setattr(catalogue_of(client), "resolve_mesh", _fail)
     spec = slot_spec(resolution=100_000, obstacles=[{"id": "wall", "mesh": "wall.stl"}])
     assert_problem(client.post("/scenes", json=spec), 422, "grid_too_large")
 
@@ -77,7 +88,10 @@ def test_the_grid_is_checked_before_any_mesh_is_read(client: TestClient, monkeyp
 @pytest.mark.parametrize(
     ("obstacle", "detail"),
     [
-        ({"primitive": {"type": "sphere", "radius": 0.5}, "transform": translate(1e308, 0, 0)}, "translation must lie within"),
+        (
+            {"primitive": {"type": "sphere", "radius": 0.5}, "transform": translate(1e308, 0, 0)},
+            "translation must lie within",
+        ),
         ({"primitive": {"type": "sphere", "radius": 1e12}}, "needs 0 < radius <= 1e+09"),
         ({"primitive": {"type": "box", "extents": [1, 1e12, 1]}}, "0 < each <= 1e+09"),
     ],
@@ -90,7 +104,9 @@ def test_numbers_entering_the_geometry_are_range_checked(client: TestClient, obs
 
 def test_a_mesh_with_huge_coordinates_is_refused(client: TestClient) -> None:
     huge = np.array([[[0, 0, 0], [1e12, 0, 0], [0, 1, 0]]])
-    assert_problem(client.post("/meshes", files={"file": ("far.stl", binary_stl(huge))}), 422, "bad_mesh", detail="beyond ±1e+09")
+    assert_problem(
+        client.post("/meshes", files={"file": ("far.stl", binary_stl(huge))}), 422, "bad_mesh", detail="beyond ±1e+09"
+    )
 
 
 # ------------------------------------------------------------- bodies and JSON
@@ -120,16 +136,14 @@ def test_a_json_body_over_its_own_limit_is_413(tmp_path: Path) -> None:
 
 
 def test_large_bodies_are_parsed_off_the_event_loop(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import service.bodies
-
     threads: list[bool] = []
-    real = service.bodies._parse
+    real = service.bodies.parse_json
 
     def recording(body: bytes, limit: int) -> Any:
         threads.append(threading.current_thread() is not loop_thread)
         return real(body, limit)
 
-    monkeypatch.setattr(service.bodies, "_parse", recording)
+    monkeypatch.setattr(service.bodies, "parse_json", recording)
     with TestClient(create_app(make_settings(tmp_path, max_text_bytes=2**20))) as client:
         loop_thread = client.portal.call(threading.current_thread)  # type: ignore[union-attr]
         small = client.post("/scenes", json=SLOT_SPEC)
@@ -157,9 +171,15 @@ def test_deep_json_is_refused_at_input(client: TestClient, slot_scene: dict) -> 
     assert client.post("/scenes", json=slot_spec(query=_nested(30))).status_code == 201  # 32 levels with the body's own
     deep = client.post("/scenes", json=slot_spec(query=_nested(500)))
     assert_problem(deep, 422, "validation_error", detail="more than 32 levels deep")
-    abyss = client.post("/scenes", content=b"[" * 100_000 + b"]" * 100_000, headers={"content-type": "application/json"})
+    abyss = client.post(
+        "/scenes", content=b"[" * 100_000 + b"]" * 100_000, headers={"content-type": "application/json"}
+    )
     assert_problem(abyss, 422, "validation_error", detail="more than 32 levels deep")
-    assert_problem(client.post("/scenes", content=b'{"bounds": "\xff"}', headers={"content-type": "application/json"}), 400, "bad_request")
+    assert_problem(
+        client.post("/scenes", content=b'{"bounds": "\xff"}', headers={"content-type": "application/json"}),
+        400,
+        "bad_request",
+    )
 
 
 def test_changes_never_deep_copy_the_spec(client: TestClient, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -169,7 +189,10 @@ def test_changes_never_deep_copy_the_spec(client: TestClient, monkeypatch: pytes
     monkeypatch.setattr(copy, "deepcopy", _fail)
     sid = scene["id"]
     assert client.patch(f"/scenes/{sid}/obstacles/left", json={"weight": 2.0}).status_code == 200
-    added = client.post(f"/scenes/{sid}/obstacles", json={"id": "ball", "primitive": {"type": "sphere", "radius": 0.3}, "transform": translate(2, 2, 1)})
+    added = client.post(
+        f"/scenes/{sid}/obstacles",
+        json={"id": "ball", "primitive": {"type": "sphere", "radius": 0.3}, "transform": translate(2, 2, 1)},
+    )
     assert added.status_code == 201
     assert client.delete(f"/scenes/{sid}/obstacles/ball").status_code == 200
     assert client.get(f"/scenes/{sid}").json()["spec"]["query"] == _nested(31)
@@ -197,17 +220,23 @@ def test_listing_after_a_restart_reads_no_mesh(tmp_path: Path, monkeypatch: pyte
     settings = make_settings(tmp_path)
     with TestClient(create_app(settings)) as client:
         cube = client.post("/meshes", files={"file": ("c.stl", cube_stl())}).json()["id"]
-        spec = slot_spec(obstacles=[*SLOT_SPEC["obstacles"], {"id": "cube", "mesh": cube, "transform": translate(2, 2, 1)}])
+        spec = slot_spec(
+            obstacles=[*SLOT_SPEC["obstacles"], {"id": "cube", "mesh": cube, "transform": translate(2, 2, 1)}]
+        )
         created = client.post("/scenes", json=spec).json()
-    monkeypatch.setattr(service.registry.Registry, "resolve_mesh", _fail)
-    monkeypatch.setattr(service.registry, "load_mesh", _fail)
-    with TestClient(create_app(settings)) as client:
-        listed = client.get("/scenes").json()
-        assert [s["obstacles"] for s in listed] == [created["obstacles"]] and listed[0]["shape"] == created["shape"]
-        queries: list[str] = []
-        client.app.state.store._db.set_trace_callback(queries.append)
-        assert client.get("/meshes").json()[-1]["id"] == cube
-        assert not [q for q in queries if "meshes" in q and "data" in q], queries  # no file read to list
+    with monkeypatch.context() as no_mesh:
+        no_mesh.setattr(service.catalogue.MeshCatalogue, "resolve_mesh", _fail)
+        no_mesh.setattr(service.catalogue, "load_mesh", _fail)
+        with TestClient(create_app(settings)) as client:  # starting reads no mesh either
+            listed = client.get("/scenes").json()
+            assert [s["obstacles"] for s in listed] == [created["obstacles"]] and listed[0]["shape"] == created["shape"]
+            no_mesh.undo()  # listing meshes reads the bundled files (for their facts), never an upload's
+            queries: list[str] = []
+            with store_of(client).traced(queries.append):
+                assert client.get("/meshes").json()[-1]["id"] == cube
+            assert queries and not [q for q in queries if "meshes" in q and "data" in q], (
+                queries
+            )  # no file read to list
 
 
 def test_a_bundled_file_that_does_not_load_is_listed_as_unreadable(tmp_path: Path) -> None:
@@ -221,7 +250,9 @@ def test_a_bundled_file_that_does_not_load_is_listed_as_unreadable(tmp_path: Pat
         broken, cube = listed.json()
         assert broken["id"] == "broken.stl" and broken["readable"] is False and "broken.stl" in broken["error"]
         assert broken["triangles"] is None and broken["bounds"] is None
-        assert cube["id"] == "cube.stl" and cube["readable"] is True and cube["triangles"] == 12 and cube["error"] is None
+        assert (
+            cube["id"] == "cube.stl" and cube["readable"] is True and cube["triangles"] == 12 and cube["error"] is None
+        )
         assert client.get("/meshes/broken.stl").json()["readable"] is False
 
 
@@ -232,7 +263,11 @@ def test_planners_are_evicted_by_bytes_and_health_says_what_is_held(tmp_path: Pa
         assert client.get(f"/scenes/{first}").json()["loaded"] is False  # over the budget: freed
         assert client.get(f"/scenes/{second}").json()["loaded"] is True  # the newest stays
         caches = client.get("/health").json()["caches"]
-        assert caches["planners"]["entries"] == 1 and caches["planners"]["bytes"] > 1_000 and caches["planners"]["max_bytes"] == 1
+        assert (
+            caches["planners"]["entries"] == 1
+            and caches["planners"]["bytes"] > 1_000
+            and caches["planners"]["max_bytes"] == 1
+        )
         assert set(caches) == {"planners", "meshes", "scenes", "facts"}
         for cache in caches.values():
             assert cache["bytes"] <= cache["max_bytes"] or cache is caches["planners"]
@@ -241,14 +276,18 @@ def test_planners_are_evicted_by_bytes_and_health_says_what_is_held(tmp_path: Pa
 def test_stored_plans_are_trimmed_to_the_newest(tmp_path: Path) -> None:
     with TestClient(create_app(make_settings(tmp_path, plans_kept=2))) as client:
         sid = client.post("/scenes", json=SLOT_SPEC).json()["id"]
-        ids = [client.post(f"/scenes/{sid}/plans", json={**SLOT_QUERY, "radius": r}).json()["id"] for r in (0.0, 0.05, 0.1)]
+        ids = [
+            client.post(f"/scenes/{sid}/plans", json={**SLOT_QUERY, "radius": r}).json()["id"] for r in (0.0, 0.05, 0.1)
+        ]
         listed = [p["id"] for p in client.get(f"/scenes/{sid}/plans").json()]
         assert listed == [ids[2], ids[1]]
         assert_problem(client.get(f"/scenes/{sid}/plans/{ids[0]}"), 404, "not_found")
 
 
 # ------------------------------------------------------------- small work never behind big
-def test_a_small_scene_builds_while_a_large_build_holds_the_build_thread(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_small_scene_builds_while_a_large_build_holds_the_build_thread(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     release, started = threading.Event(), threading.Event()
     real = service.registry.Planner
 
@@ -284,7 +323,9 @@ def test_drawings_have_their_own_bounded_pool(tmp_path: Path, monkeypatch: pytes
     with TestClient(create_app(make_settings(tmp_path, render_workers=1, max_queued_renders=0))) as client:
         sid = client.post("/scenes", json=SLOT_SPEC).json()["id"]
         first: list[Any] = []
-        drawing = threading.Thread(target=lambda: first.append(client.get(f"/scenes/{sid}/snapshot.png?width=32&height=32")))
+        drawing = threading.Thread(
+            target=lambda: first.append(client.get(f"/scenes/{sid}/snapshot.png?width=32&height=32"))
+        )
         drawing.start()
         try:
             assert started.wait(30)
@@ -303,14 +344,24 @@ def test_every_operation_documents_its_errors_as_problems(client: TestClient) ->
     for path, operations in schema["paths"].items():
         for method, operation in operations.items():
             errors = {code: answer for code, answer in operation["responses"].items() if code.startswith(("4", "5"))}
-            assert "422" in errors or path in ("/health", "/problems", "/viewer", "/viewer/palette.json"), (method, path)  # no parameters
+            assert "422" in errors or path in ("/health", "/problems", "/viewer", "/viewer/palette.json"), (
+                method,
+                path,
+            )  # no parameters
             for code, answer in errors.items():
                 if (path, code) == ("/viewer", "503"):  # the page says in HTML which assets to install
                     assert list(answer["content"]) == ["text/html"]
                     continue
                 assert code in ("400", "401", "404", "409", "413", "422", "503"), (method, path, code)
                 assert list(answer["content"]) == ["application/problem+json"], (method, path, code)
-                assert answer["content"]["application/problem+json"]["schema"]["required"] == ["type", "title", "status", "detail", "instance", "kind"]
+                assert answer["content"]["application/problem+json"]["schema"]["required"] == [
+                    "type",
+                    "title",
+                    "status",
+                    "detail",
+                    "instance",
+                    "kind",
+                ]
             if path.startswith(("/meshes", "/scenes")) and not path.endswith("/view"):
                 assert "401" in errors, (method, path)
             if operation.get("requestBody"):
@@ -318,7 +369,11 @@ def test_every_operation_documents_its_errors_as_problems(client: TestClient) ->
     patch = schema["components"]["schemas"]["ObstaclePatch"]
     assert patch["minProperties"] == 1 and patch["not"] == {"required": ["weight", "angle"]}
     plan = schema["components"]["schemas"]["PlanRequest"]["properties"]
-    assert plan["radius"]["minimum"] == 0 and plan["clearance_cap"]["minimum"] == 1 and plan["bottleneck_fraction"]["maximum"] == 1
+    assert (
+        plan["radius"]["minimum"] == 0
+        and plan["clearance_cap"]["minimum"] == 1
+        and plan["bottleneck_fraction"]["maximum"] == 1
+    )
     index = next(p for p in schema["paths"]["/scenes/{scene_id}/slices"]["get"]["parameters"] if p["name"] == "index")
     assert index["schema"]["minimum"] == 0
     links = schema["paths"]["/scenes"]["post"]["responses"]["201"]["links"]

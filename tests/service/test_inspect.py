@@ -28,7 +28,10 @@ def test_roadmap_is_node_link_json(client: TestClient, slot_scene: dict) -> None
 
 
 def test_clearance_slice_matches_exact_distances(client: TestClient, slot_scene: dict) -> None:
-    response = client.get(f"/scenes/{slot_scene['id']}/slices", params={"axis": "z", "index": 3, "quantity": "clearance", "format": "json"})
+    response = client.get(
+        f"/scenes/{slot_scene['id']}/slices",
+        params={"axis": "z", "index": 3, "quantity": "clearance", "format": "json"},
+    )
     assert response.status_code == 200
     layer = response.json()
     assert layer["axis"] == "z" and layer["index"] == 3 and layer["axes"] == ["x", "y"]
@@ -51,7 +54,8 @@ def test_field_and_zone_slices_match_the_library(client: TestClient, slot_scene:
     planner = Planner(library_slot_scene(40))
     for quantity in ("field", "zone"):
         layer = client.get(
-            f"/scenes/{slot_scene['id']}/slices", params={"axis": "y", "quantity": quantity, "format": "json", "alpha": 0.8}
+            f"/scenes/{slot_scene['id']}/slices",
+            params={"axis": "y", "quantity": quantity, "format": "json", "alpha": 0.8},
         ).json()
         reference = planner.slice(quantity, axis="y", alpha=0.8)
         assert layer["index"] == 8 == reference.index  # the middle layer by default
@@ -61,7 +65,9 @@ def test_field_and_zone_slices_match_the_library(client: TestClient, slot_scene:
 
 
 def test_png_slice(client: TestClient, slot_scene: dict) -> None:
-    response = client.get(f"/scenes/{slot_scene['id']}/slices", params={"axis": "z", "index": 3, "quantity": "zone", "scale": 2})
+    response = client.get(
+        f"/scenes/{slot_scene['id']}/slices", params={"axis": "z", "index": 3, "quantity": "zone", "scale": 2}
+    )
     assert response.status_code == 200 and response.headers["content-type"] == "image/png"
     assert response.headers["x-rfvol-version"] == "1"
     picture = Image.open(io.BytesIO(response.content))
@@ -89,7 +95,12 @@ def test_slice_problems(client: TestClient, slot_scene: dict, params: dict, kind
 def test_picture_size_limit(client: TestClient) -> None:
     sid = client.post("/scenes", json={**SLOT_SPEC, "resolution": 300}).json()["id"]  # 300 × 120 × 60
     assert wait_ready(client, sid)["status"] == "ready"
-    body = assert_problem(client.get(f"/scenes/{sid}/slices", params={"scale": 16}), 422, "limit_exceeded", detail="scale 16 makes a 4800×1920 picture")
+    body = assert_problem(
+        client.get(f"/scenes/{sid}/slices", params={"scale": 16}),
+        422,
+        "limit_exceeded",
+        detail="scale 16 makes a 4800×1920 picture",
+    )
     assert body["limit"] == 4096 and "use scale ≤ 13" in body["detail"]
     assert client.get(f"/scenes/{sid}/slices", params={"scale": 13}).status_code == 200
 

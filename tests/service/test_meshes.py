@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,7 +35,7 @@ def test_bundled_meshes_are_listed(client: TestClient) -> None:
     bundled = [m for m in listed.json() if m["kind"] == "bundled"]
     assert [m["id"] for m in bundled] == names
     torus = client.get("/meshes/torus.obj").json()
-    reference = trimesh.load(MESHES / "torus.obj", force="mesh")
+    reference = trimesh.load_mesh(MESHES / "torus.obj")
     assert torus["triangles"] == len(reference.faces) and torus["watertight"] is True
     assert np.allclose(torus["bounds"], reference.bounds)
     assert_problem(client.get("/meshes/nope.stl"), 404, "not_found", detail="no mesh 'nope.stl'")
@@ -91,12 +93,12 @@ def test_missing_file_field(client: TestClient) -> None:
     assert_problem(client.post("/meshes", data={"name": "x"}), 422, "validation_error", detail="body.file")
 
 
-def test_over_the_upload_limit_is_413(tmp_path) -> None:
+def test_over_the_upload_limit_is_413(tmp_path: Path) -> None:
     with TestClient(create_app(make_settings(tmp_path, max_upload_bytes=500, max_json_bytes=700))) as client:
         body = assert_problem(client.post("/meshes", files={"file": ("c.stl", cube_stl())}), 413, "payload_too_large")
         assert body["limit"] == 500 and "over the limit of 500" in body["detail"]
 
-        def chunks():  # no Content-Length: the body is counted as it streams in
+        def chunks() -> Iterator[bytes]:  # no Content-Length: the body is counted as it streams in
             for _ in range(10):
                 yield b"x" * 500
 
@@ -105,9 +107,11 @@ def test_over_the_upload_limit_is_413(tmp_path) -> None:
         assert client.get("/meshes").json()[-1]["kind"] == "bundled"
 
 
-def test_triangle_limit(tmp_path) -> None:
+def test_triangle_limit(tmp_path: Path) -> None:
     with TestClient(create_app(make_settings(tmp_path, max_triangles=10))) as client:
-        body = assert_problem(client.post("/meshes", files={"file": ("c.stl", cube_stl())}), 422, "limit_exceeded", detail="12 triangles")
+        body = assert_problem(
+            client.post("/meshes", files={"file": ("c.stl", cube_stl())}), 422, "limit_exceeded", detail="12 triangles"
+        )
         assert body["limit"] == 10
 
 

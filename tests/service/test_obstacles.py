@@ -3,13 +3,25 @@
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 
 import numpy as np
+import pytest
 from conftest import translate
 from fastapi.testclient import TestClient
-from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, check_plan, make_settings, slot_spec, wait_ready
+from service_helpers import (
+    SLOT_QUERY,
+    SLOT_SPEC,
+    assert_problem,
+    check_plan,
+    make_settings,
+    slot_spec,
+    store_of,
+    wait_ready,
+)
 
 from service.app import create_app
+from service.store import SceneRecord
 
 BLOCK = {"id": "block", "primitive": {"type": "box", "extents": [0.4, 1.2, 2.2]}, "transform": translate(5, 2.0, 1)}
 
@@ -57,10 +69,16 @@ def test_add_closes_the_slot_and_remove_opens_it(client: TestClient, slot_scene:
 
 
 def test_reweight_changes_the_weight_and_the_path(client: TestClient) -> None:
-    spec = _spec_with([
-        {"id": "left", "primitive": {"type": "box", "extents": [0.4, 1.0, 2.2]}, "transform": translate(5, 0.5, 1)},
-        {"id": "right", "primitive": {"type": "box", "extents": [0.4, 1.0, 2.2]}, "transform": translate(5, 3.5, 1)},
-    ])
+    spec = _spec_with(
+        [
+            {"id": "left", "primitive": {"type": "box", "extents": [0.4, 1.0, 2.2]}, "transform": translate(5, 0.5, 1)},
+            {
+                "id": "right",
+                "primitive": {"type": "box", "extents": [0.4, 1.0, 2.2]},
+                "transform": translate(5, 3.5, 1),
+            },
+        ]
+    )
     sid = client.post("/scenes", json=spec).json()["id"]
     query = {"start": [1.0, 2.0, 1.0], "goal": [9.0, 2.0, 1.0]}
     before = client.post(f"/scenes/{sid}/plans", json=query).json()
@@ -91,14 +109,30 @@ def test_added_obstacle_without_id_gets_one(client: TestClient, slot_scene: dict
 def test_obstacle_problems(client: TestClient, slot_scene: dict) -> None:
     sid = slot_scene["id"]
     url = f"/scenes/{sid}/obstacles"
-    assert_problem(client.patch(f"{url}/nope", json={"weight": 2}), 404, "not_found", detail="has no obstacle 'nope'; obstacles: ['left', 'right']")
+    assert_problem(
+        client.patch(f"{url}/nope", json={"weight": 2}),
+        404,
+        "not_found",
+        detail="has no obstacle 'nope'; obstacles: ['left', 'right']",
+    )
     assert_problem(client.delete(f"{url}/nope"), 404, "not_found")
-    assert_problem(client.patch(f"{url}/left", json={}), 422, "validation_error", detail="give transform, weight or angle")
-    assert_problem(client.patch(f"{url}/left", json={"weight": 2, "angle": 30}), 422, "validation_error", detail="not both")
+    assert_problem(
+        client.patch(f"{url}/left", json={}), 422, "validation_error", detail="give transform, weight or angle"
+    )
+    assert_problem(
+        client.patch(f"{url}/left", json={"weight": 2, "angle": 30}), 422, "validation_error", detail="not both"
+    )
     assert_problem(client.patch(f"{url}/left", json={"weight": -1}), 422, "invalid_parameter", detail="weight")
     shear = [[1, 0.5, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
-    assert_problem(client.patch(f"{url}/left", json={"transform": shear}), 422, "invalid_parameter", detail="obstacle 'left' transform")
-    assert_problem(client.post(url, json={**BLOCK, "id": "left"}), 422, "bad_scene", detail="obstacle ids must be unique")
+    assert_problem(
+        client.patch(f"{url}/left", json={"transform": shear}),
+        422,
+        "invalid_parameter",
+        detail="obstacle 'left' transform",
+    )
+    assert_problem(
+        client.post(url, json={**BLOCK, "id": "left"}), 422, "bad_scene", detail="obstacle ids must be unique"
+    )
     assert_problem(client.post(url, json={"id": "x", "mesh": "nope.ply"}), 422, "bad_scene", detail="mesh 'nope.ply'")
     assert_problem(client.post("/scenes/scene_nope/obstacles", json=BLOCK), 404, "not_found")
     # nothing of the refused changes was stored
@@ -106,13 +140,15 @@ def test_obstacle_problems(client: TestClient, slot_scene: dict) -> None:
     assert len(client.get(f"/scenes/{sid}/versions").json()) == 1
 
 
-def test_obstacle_limit_applies_to_additions(tmp_path) -> None:
+def test_obstacle_limit_applies_to_additions(tmp_path: Path) -> None:
     with TestClient(create_app(make_settings(tmp_path, max_obstacles=2))) as client:
         sid = client.post("/scenes", json=SLOT_SPEC).json()["id"]
-        assert_problem(client.post(f"/scenes/{sid}/obstacles", json=BLOCK), 422, "limit_exceeded", detail="at most 2 obstacles")
+        assert_problem(
+            client.post(f"/scenes/{sid}/obstacles", json=BLOCK), 422, "limit_exceeded", detail="at most 2 obstacles"
+        )
 
 
-def test_change_to_a_large_scene_answers_202_and_plans_wait(tmp_path) -> None:
+def test_change_to_a_large_scene_answers_202_and_plans_wait(tmp_path: Path) -> None:
     with TestClient(create_app(make_settings(tmp_path, sync_build_voxels=1000))) as client:
         sid = client.post("/scenes", json=SLOT_SPEC).json()["id"]
         wait_ready(client, sid)
@@ -125,28 +161,38 @@ def test_change_to_a_large_scene_answers_202_and_plans_wait(tmp_path) -> None:
 def test_list_obstacles(client: TestClient, slot_scene: dict) -> None:
     listed = client.get(f"/scenes/{slot_scene['id']}/obstacles")
     assert listed.status_code == 200
-    assert [(o["id"], o["spec_id"], o["triangles"]) for o in listed.json()] == [("left", "left", 12), ("right", "right", 12)]
+    assert [(o["id"], o["spec_id"], o["triangles"]) for o in listed.json()] == [
+        ("left", "left", 12),
+        ("right", "right", 12),
+    ]
 
 
-def test_a_change_that_loses_the_race_is_409(client: TestClient, slot_scene: dict, monkeypatch) -> None:
+def test_a_change_that_loses_the_race_is_409(
+    client: TestClient, slot_scene: dict, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """Another writer makes version 2 between this request's read and its write: 409, nothing lost."""
-    store = client.app.state.store
+    store = store_of(client)
     real = store.add_version
 
-    def racing(scene_id: str, *, after: int, spec: dict, change: dict, summary: dict):  # noqa: ANN202
+    def racing(scene_id: str, *, after: int, spec: dict, change: dict, summary: dict) -> SceneRecord:
         real(scene_id, after=after, spec=spec, change={"op": "patch", "obstacle": "other writer"}, summary=summary)
         return real(scene_id, after=after, spec=spec, change=change, summary=summary)
 
     monkeypatch.setattr(store, "add_version", racing)
     sid = slot_scene["id"]
-    body = assert_problem(client.patch(f"/scenes/{sid}/obstacles/left", json={"weight": 2.0}), 409, "conflict", detail="read it again and retry")
+    body = assert_problem(
+        client.patch(f"/scenes/{sid}/obstacles/left", json={"weight": 2.0}),
+        409,
+        "conflict",
+        detail="read it again and retry",
+    )
     assert body["version"] == 1
     monkeypatch.undo()
     versions = client.get(f"/scenes/{sid}/versions").json()
     assert [v["change"]["obstacle"] for v in versions[1:]] == ["other writer"]
 
 
-def test_a_change_during_a_build_supersedes_it(tmp_path) -> None:
+def test_a_change_during_a_build_supersedes_it(tmp_path: Path) -> None:
     from service_helpers import wait_idle
 
     settings = make_settings(tmp_path, sync_build_voxels=0, backend="reference")
@@ -161,7 +207,7 @@ def test_a_change_during_a_build_supersedes_it(tmp_path) -> None:
         assert client.post(f"/scenes/{sid}/plans", json=SLOT_QUERY).json()["version"] == 2
 
 
-def test_a_full_queue_refuses_a_change_and_stores_nothing(tmp_path) -> None:
+def test_a_full_queue_refuses_a_change_and_stores_nothing(tmp_path: Path) -> None:
     settings = make_settings(tmp_path, sync_build_voxels=0, max_builds=1, max_queued_builds=0, backend="reference")
     with TestClient(create_app(settings)) as client:
         sid = client.post("/scenes", json=slot_spec(resolution=160)).json()["id"]

@@ -20,7 +20,9 @@ from service.store import Store, VersionConflict
 def test_restart_serves_every_scene_and_plans_the_same_path(tmp_path: Path) -> None:
     settings = make_settings(tmp_path)
     with TestClient(create_app(settings)) as first:
-        cube = first.post("/meshes", files={"file": ("cube.stl", (Path(__file__).parents[2] / "meshes" / "wall.stl").read_bytes())}).json()
+        cube = first.post(
+            "/meshes", files={"file": ("cube.stl", (Path(__file__).parents[2] / "meshes" / "wall.stl").read_bytes())}
+        ).json()
         sid = first.post("/scenes", json=SLOT_SPEC).json()["id"]
         first.patch(f"/scenes/{sid}/obstacles/right", json={"transform": translate(5, 3.5, 1)})
         before = first.post(f"/scenes/{sid}/plans", json=SLOT_QUERY).json()
@@ -101,9 +103,11 @@ def test_the_database_is_durable_by_configuration(tmp_path: Path) -> None:
 
     store = Store(tmp_path / "s.sqlite3")
     store.add_scene({"bounds": [[0, 0, 0], [1, 1, 1]]})
-    assert store._db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-    assert store._db.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
-    assert store._db.execute("PRAGMA foreign_keys").fetchone()[0] == 1
+    assert store.pragma("journal_mode") == "wal"
+    assert store.pragma("synchronous") == 2  # FULL
+    assert store.pragma("foreign_keys") == 1
+    with pytest.raises(ValueError, match="name must be one of"):
+        store.pragma("cache_size; DROP TABLE scenes")
     store.close()
     assert sqlite3.connect(tmp_path / "s.sqlite3").execute("SELECT count(*) FROM scenes").fetchone()[0] == 1
 
@@ -112,7 +116,7 @@ def test_deleting_a_scene_deletes_its_versions_and_plans(tmp_path: Path) -> None
     store = Store(tmp_path / "s.sqlite3")
     record = store.add_scene({"bounds": [[0, 0, 0], [1, 1, 1]]})
     plan = store.add_plan(record.id, 1, {"start": [0, 0, 0]}, {"length": 1.0})
-    assert store.plan(record.id, plan.id) is not None
+    assert plan is not None and store.plan(record.id, plan.id) is not None
     assert store.delete_scene(record.id) is True
     assert store.scene(record.id) is None and store.versions(record.id) == [] and store.plan(record.id, plan.id) is None
     assert store.delete_scene(record.id) is False

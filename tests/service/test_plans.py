@@ -2,15 +2,27 @@
 
 from __future__ import annotations
 
-import inspect
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from conftest import translate
 from fastapi.testclient import TestClient
-from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, check_plan, make_settings, slot_spec
+from service_helpers import (
+    SLOT_QUERY,
+    SLOT_SPEC,
+    assert_problem,
+    check_plan,
+    make_settings,
+    registry_of,
+    slot_spec,
+    store_of,
+)
 
-from rfvol.planner import Planner
+from rfvol.options import OPTION_FIELDS, PlanOptions, weights_key
 from service.app import create_app
 from service.schemas import PlanRequest
 
@@ -29,7 +41,19 @@ def test_plan_returns_a_free_path_through_the_slot(client: TestClient, slot_scen
     a, b = path[crossing], path[crossing + 1]
     y = a[1] + (5 - a[0]) / (b[0] - a[0]) * (b[1] - a[1]) if b[0] != a[0] else a[1]
     assert 1.5 < y < 2.5
-    for key in ("voxel_path", "zone_fraction", "timings", "legs", "mode", "alpha", "tau", "radius", "pitch", "shape", "settings"):
+    for key in (
+        "voxel_path",
+        "zone_fraction",
+        "timings",
+        "legs",
+        "mode",
+        "alpha",
+        "tau",
+        "radius",
+        "pitch",
+        "shape",
+        "settings",
+    ):
         assert key in plan
     assert plan["mode"] == "zone" and plan["alpha"] == 0.9 and plan["timings"]["total"] > 0
     assert 0.0 <= plan["zone_fraction"] <= 1.0
@@ -55,10 +79,16 @@ def test_shortest_is_no_longer_than_zone(client: TestClient, slot_scene: dict) -
 
 def test_weights_override_moves_the_path(client: TestClient) -> None:
     """Repelling the left half of the wall (λ < 1) pushes the crossing towards the right half."""
-    spec = slot_spec(obstacles=[
-        {"id": "left", "primitive": {"type": "box", "extents": [0.4, 1.0, 2.2]}, "transform": translate(5, 0.5, 1)},
-        {"id": "right", "primitive": {"type": "box", "extents": [0.4, 1.0, 2.2]}, "transform": translate(5, 3.5, 1)},
-    ])
+    spec = slot_spec(
+        obstacles=[
+            {"id": "left", "primitive": {"type": "box", "extents": [0.4, 1.0, 2.2]}, "transform": translate(5, 0.5, 1)},
+            {
+                "id": "right",
+                "primitive": {"type": "box", "extents": [0.4, 1.0, 2.2]},
+                "transform": translate(5, 3.5, 1),
+            },
+        ]
+    )
     sid = client.post("/scenes", json=spec).json()["id"]
     query = {"start": [1.0, 2.0, 1.0], "goal": [9.0, 2.0, 1.0]}
 
@@ -88,17 +118,47 @@ def test_stored_plans_are_read_back(client: TestClient, slot_scene: dict) -> Non
 @pytest.mark.parametrize(
     ("query", "kind", "detail", "fields"),
     [
-        ({**SLOT_QUERY, "start": [5.0, 0.5, 1.0]}, "point_blocked", "start [5.0, 0.5, 1.0] is blocked", {"obstacle": "left", "parameter": "start"}),
-        ({**SLOT_QUERY, "goal": [9.0, 3.7, 1.0], "radius": 0.5}, "point_blocked", "goal [9.0, 3.7, 1.0] is blocked", {"radius": 0.5, "obstacle": None}),
-        ({**SLOT_QUERY, "goal": [11.0, 3.0, 1.0]}, "point_outside_bounds", "goal [11.0, 3.0, 1.0] lies outside the bounds", {"parameter": "goal"}),
+        (
+            {**SLOT_QUERY, "start": [5.0, 0.5, 1.0]},
+            "point_blocked",
+            "start [5.0, 0.5, 1.0] is blocked",
+            {"obstacle": "left", "parameter": "start"},
+        ),
+        (
+            {**SLOT_QUERY, "goal": [9.0, 3.7, 1.0], "radius": 0.5},
+            "point_blocked",
+            "goal [9.0, 3.7, 1.0] is blocked",
+            {"radius": 0.5, "obstacle": None},
+        ),
+        (
+            {**SLOT_QUERY, "goal": [11.0, 3.0, 1.0]},
+            "point_outside_bounds",
+            "goal [11.0, 3.0, 1.0] lies outside the bounds",
+            {"parameter": "goal"},
+        ),
         ({**SLOT_QUERY, "via": [[5.0, 2.0, 5.0]]}, "point_outside_bounds", "via[0]", {"parameter": "via[0]"}),
-        ({**SLOT_QUERY, "radius": 0.6}, "no_path", "no path on leg 0 (start → goal) for radius 0.6: they lie in different free components", {"leg": 0, "separated": True}),
+        (
+            {**SLOT_QUERY, "radius": 0.6},
+            "no_path",
+            "no path on leg 0 (start → goal) for radius 0.6: they lie in different free components",
+            {"leg": 0, "separated": True},
+        ),
         ({**SLOT_QUERY, "radius": -1}, "invalid_parameter", "radius", {"parameter": "radius"}),
-        ({**SLOT_QUERY, "weights": {"nope": 2.0}}, "invalid_parameter", "weights name unknown obstacles ['nope']", {"parameter": "weights"}),
+        (
+            {**SLOT_QUERY, "weights": {"nope": 2.0}},
+            "invalid_parameter",
+            "weights name unknown obstacles ['nope']",
+            {"parameter": "weights"},
+        ),
         ({**SLOT_QUERY, "weights": {"left": -2.0}}, "invalid_parameter", "weights['left']", {}),
         ({**SLOT_QUERY, "alpha": 1.5}, "invalid_parameter", "alpha", {"parameter": "alpha"}),
         ({**SLOT_QUERY, "outside_penalty": 0.5}, "invalid_parameter", "outside_penalty must be >= 1", {}),
-        ({**SLOT_QUERY, "clearance_cap": 0.5}, "invalid_parameter", "clearance_cap must be a finite number >= 1, got 0.5", {"parameter": "clearance_cap"}),
+        (
+            {**SLOT_QUERY, "clearance_cap": 0.5},
+            "invalid_parameter",
+            "clearance_cap must be a finite number >= 1, got 0.5",
+            {"parameter": "clearance_cap"},
+        ),
         ({**SLOT_QUERY, "mode": "fastest"}, "validation_error", "body.mode", {}),
         ({"start": [1, 1], "goal": [9, 3, 1]}, "validation_error", "body.start", {}),
         ({**SLOT_QUERY, "speed": 3}, "validation_error", "body.speed: Extra inputs are not permitted", {}),
@@ -110,16 +170,17 @@ def test_plan_problems(client: TestClient, slot_scene: dict, query: dict, kind: 
         assert body[key] == value
 
 
-def test_plan_request_defaults_are_the_planners() -> None:
-    """A request that leaves a setting out plans as the library's own default does."""
-    defaults = inspect.signature(Planner.plan).parameters
-    compared = 0
-    for name, field in PlanRequest.model_fields.items():
-        if name in ("start", "goal", "via", "weights"):  # required, or an empty list / mapping for the library's () / None
-            continue
-        assert field.default == defaults[name].default, name
-        compared += 1
-    assert compared == len(defaults) - 5  # self, start, goal, via, weights: every other keyword is in the request
+def test_plan_request_defaults_are_the_options() -> None:
+    """A request that leaves an option out plans as the library's own default does; the schema states its ranges."""
+    properties = PlanRequest.model_json_schema()["properties"]
+    for option in OPTION_FIELDS:
+        default = PlanRequest.model_fields[option.name].get_default(call_default_factory=True)
+        assert (weights_key(default) if option.name == "weights" else default) == option.default, option.name
+        schema = properties[option.name]
+        assert schema.get("minimum") == option.minimum and schema.get("maximum") == option.maximum, option.name
+        assert schema["description"] == option.description
+        assert schema.get("enum") == (list(option.choices) if option.choices is not None else None), option.name
+    assert PlanRequest(start=[1.0, 1.0, 1.0], goal=[9.0, 3.0, 1.0]).to_options() == PlanOptions()
 
 
 def test_blocked_point_reports_its_clearance(client: TestClient, slot_scene: dict) -> None:
@@ -129,10 +190,12 @@ def test_blocked_point_reports_its_clearance(client: TestClient, slot_scene: dic
 
 
 def test_plan_on_unknown_scene(client: TestClient) -> None:
-    assert_problem(client.post("/scenes/scene_nope/plans", json=SLOT_QUERY), 404, "not_found", detail="no scene 'scene_nope'")
+    assert_problem(
+        client.post("/scenes/scene_nope/plans", json=SLOT_QUERY), 404, "not_found", detail="no scene 'scene_nope'"
+    )
 
 
-def test_plan_while_building_is_409_with_retry(tmp_path) -> None:
+def test_plan_while_building_is_409_with_retry(tmp_path: Path) -> None:
     settings = make_settings(tmp_path, sync_build_voxels=0, backend="reference")
     with TestClient(create_app(settings)) as client:
         sid = client.post("/scenes", json=slot_spec(resolution=160)).json()["id"]
@@ -142,19 +205,22 @@ def test_plan_while_building_is_409_with_retry(tmp_path) -> None:
         client.delete(f"/scenes/{sid}")
 
 
-def test_via_limit(tmp_path) -> None:
+def test_via_limit(tmp_path: Path) -> None:
     with TestClient(create_app(make_settings(tmp_path, max_via=2))) as client:
         sid = client.post("/scenes", json=SLOT_SPEC).json()["id"]
         via = [[2.0, 1.0, 1.0], [2.0, 2.0, 1.0], [2.0, 3.0, 1.0]]
-        body = assert_problem(client.post(f"/scenes/{sid}/plans", json={**SLOT_QUERY, "via": via}), 422, "limit_exceeded", detail="at most 2 via sites, got 3")
+        body = assert_problem(
+            client.post(f"/scenes/{sid}/plans", json={**SLOT_QUERY, "via": via}),
+            422,
+            "limit_exceeded",
+            detail="at most 2 via sites, got 3",
+        )
         assert body["limit"] == 2 and body["parameter"] == "via"
         assert client.post(f"/scenes/{sid}/plans", json={**SLOT_QUERY, "via": via[:2]}).status_code == 201
 
 
-def test_plans_on_an_evicted_scene_share_one_rebuild(tmp_path) -> None:
+def test_plans_on_an_evicted_scene_share_one_rebuild(tmp_path: Path) -> None:
     """Only one scene fits in memory; concurrent plans on the evicted one all wait for the same rebuild."""
-    from concurrent.futures import ThreadPoolExecutor
-
     with TestClient(create_app(make_settings(tmp_path, loaded_scenes=1))) as client:
         first = client.post("/scenes", json=SLOT_SPEC).json()["id"]
         second = client.post("/scenes", json=slot_spec(name="other")).json()["id"]
@@ -168,25 +234,22 @@ def test_plans_on_an_evicted_scene_share_one_rebuild(tmp_path) -> None:
         assert client.get(f"/scenes/{second}").json()["loaded"] is False
 
 
-def test_plan_request_fields_are_the_planner_keywords() -> None:
-    import inspect
-
-    from rfvol import Planner
-    from service.schemas import PlanRequest
-
-    parameters = inspect.signature(Planner.plan).parameters
-    assert set(PlanRequest.model_fields) == set(parameters) - {"self"}
-    for name, field in PlanRequest.model_fields.items():
-        default = parameters[name].default
-        if name not in ("start", "goal", "via", "weights"):
-            assert field.default == default, name
+def test_plan_request_fields_are_the_plan_options() -> None:
+    """The body is the sites, then every option of PlanOptions in order: none left out, none added."""
+    assert list(PlanRequest.model_fields) == ["start", "goal", "via", *(option.name for option in OPTION_FIELDS)]
+    request = PlanRequest.model_validate(
+        {**SLOT_QUERY, "radius": 0.1, "mode": "shortest", "weights": {"left": 2.0}, "smooth": False}
+    )
+    assert request.to_options() == PlanOptions(radius=0.1, mode="shortest", weights=(("left", 2.0),), smooth=False)
 
 
-def test_scene_deleted_while_planning_is_404(client: TestClient, slot_scene: dict, monkeypatch) -> None:
-    registry, store = client.app.state.registry, client.app.state.store
+def test_scene_deleted_while_planning_is_404(
+    client: TestClient, slot_scene: dict, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    registry, store = registry_of(client), store_of(client)
     real_run = registry.run
 
-    def run_then_delete(work):  # noqa: ANN001, ANN202
+    def run_then_delete(work: Callable[[], Any]) -> Any:
         result = real_run(work)
         store.delete_scene(slot_scene["id"])
         return result

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -68,7 +69,7 @@ def test_delete_scene(client: TestClient, slot_scene: dict) -> None:
     assert client.get("/scenes").json() == []
 
 
-def test_large_scene_answers_202_and_reports_progress(tmp_path) -> None:
+def test_large_scene_answers_202_and_reports_progress(tmp_path: Path) -> None:
     settings = make_settings(tmp_path, sync_build_voxels=1000, backend="reference")
     with TestClient(create_app(settings)) as client:
         response = client.post("/scenes", json=slot_spec(resolution=80))  # about a second on the reference backend
@@ -89,17 +90,41 @@ def test_large_scene_answers_202_and_reports_progress(tmp_path) -> None:
         ({**SLOT_SPEC, "alpha": 1.5}, 422, "invalid_parameter", "alpha"),
         ({**SLOT_SPEC, "tau": -1}, 422, "invalid_parameter", "tau must be a number >= 0, got -1"),
         ({**SLOT_SPEC, "resolution": 5000}, 422, "grid_too_large", "over the limit of 4000000"),
-        ({**SLOT_SPEC, "obstacles": [{"id": "x", "mesh": "nope.stl"}]}, 422, "bad_scene", "mesh 'nope.stl' is neither an uploaded mesh id nor a bundled mesh"),
-        ({**SLOT_SPEC, "obstacles": [{"id": "x", "mesh": "../pyproject.toml"}]}, 422, "bad_scene", "neither an uploaded mesh id nor a bundled mesh"),
+        (
+            {**SLOT_SPEC, "obstacles": [{"id": "x", "mesh": "nope.stl"}]},
+            422,
+            "bad_scene",
+            "mesh 'nope.stl' is neither an uploaded mesh id nor a bundled mesh",
+        ),
+        (
+            {**SLOT_SPEC, "obstacles": [{"id": "x", "mesh": "../pyproject.toml"}]},
+            422,
+            "bad_scene",
+            "neither an uploaded mesh id nor a bundled mesh",
+        ),
         ({**SLOT_SPEC, "obstacles": [{"id": "x"}]}, 422, "bad_scene", "needs exactly one of 'mesh' and 'primitive'"),
         ({**SLOT_SPEC, "obstacles": [{"id": "x", "primitive": {"type": "cone"}}]}, 422, "bad_scene", "cone"),
         (
-            {**SLOT_SPEC, "obstacles": [{"id": "x", "primitive": {"type": "box", "extents": [1, 1, 1]}, "transform": [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}]},
+            {
+                **SLOT_SPEC,
+                "obstacles": [
+                    {
+                        "id": "x",
+                        "primitive": {"type": "box", "extents": [1, 1, 1]},
+                        "transform": [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+                    }
+                ],
+            },
             422,
             "invalid_parameter",
             "obstacle 'x' transform",
         ),
-        ({**SLOT_SPEC, "obstacles": [SLOT_SPEC["obstacles"][0], SLOT_SPEC["obstacles"][0]]}, 422, "bad_scene", "obstacle ids must be unique"),
+        (
+            {**SLOT_SPEC, "obstacles": [SLOT_SPEC["obstacles"][0], SLOT_SPEC["obstacles"][0]]},
+            422,
+            "bad_scene",
+            "obstacle ids must be unique",
+        ),
         ({**SLOT_SPEC, "obstacles": [{**SLOT_SPEC["obstacles"][0], "weight": 0}]}, 422, "invalid_parameter", "weight"),
     ],
 )
@@ -109,21 +134,27 @@ def test_scene_problems(client: TestClient, body: dict, status: int, kind: str, 
 
 
 def test_nan_and_broken_json_are_problems(client: TestClient) -> None:
-    nan = client.post("/scenes", content=b'{"bounds": [[0, 0, 0], [NaN, 1, 1]]}', headers={"content-type": "application/json"})
+    nan = client.post(
+        "/scenes", content=b'{"bounds": [[0, 0, 0], [NaN, 1, 1]]}', headers={"content-type": "application/json"}
+    )
     body = assert_problem(nan, 422, "invalid_parameter", detail="bounds must be finite")
     assert body["value"] == [[0.0, 0.0, 0.0], ["nan", 1.0, 1.0]]  # JSON has no NaN: echoed as a string
     broken = client.post("/scenes", content=b'{"bounds": [[0, 0', headers={"content-type": "application/json"})
     assert_problem(broken, 422, "validation_error", detail="JSON")
-    assert_problem(client.post("/scenes", content=b"[]", headers={"content-type": "application/json"}), 422, "validation_error")
+    assert_problem(
+        client.post("/scenes", content=b"[]", headers={"content-type": "application/json"}), 422, "validation_error"
+    )
 
 
-def test_too_many_obstacles(tmp_path) -> None:
+def test_too_many_obstacles(tmp_path: Path) -> None:
     with TestClient(create_app(make_settings(tmp_path, max_obstacles=1))) as client:
-        body = assert_problem(client.post("/scenes", json=SLOT_SPEC), 422, "limit_exceeded", detail="at most 1 obstacles, got 2")
+        body = assert_problem(
+            client.post("/scenes", json=SLOT_SPEC), 422, "limit_exceeded", detail="at most 1 obstacles, got 2"
+        )
         assert body["limit"] == 1 and body["parameter"] == "obstacles"
 
 
-def test_full_build_queue_answers_503(tmp_path) -> None:
+def test_full_build_queue_answers_503(tmp_path: Path) -> None:
     """With one worker and no queue, a second build while one runs is refused, and nothing is stored."""
     settings = make_settings(tmp_path, max_builds=1, max_queued_builds=0, sync_build_voxels=0, backend="reference")
     big = slot_spec(resolution=160)  # 160 × 64 × 32 on the slow reference backend: seconds of work
@@ -144,7 +175,7 @@ def test_unknown_route_and_method_are_problems(client: TestClient) -> None:
     assert_problem(client.put("/scenes"), 405, "http_error")
 
 
-def test_health_answers_while_a_large_build_runs(tmp_path) -> None:
+def test_health_answers_while_a_large_build_runs(tmp_path: Path) -> None:
     settings = make_settings(tmp_path, sync_build_voxels=0, backend="reference")
     with TestClient(create_app(settings)) as client:
         sid = client.post("/scenes", json=slot_spec(resolution=160)).json()["id"]
@@ -161,7 +192,7 @@ def test_health_answers_while_a_large_build_runs(tmp_path) -> None:
         client.delete(f"/scenes/{sid}")
 
 
-def test_failed_build_is_reported_and_kept_across_restarts(tmp_path, monkeypatch) -> None:
+def test_failed_build_is_reported_and_kept_across_restarts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import service.registry
 
     def out_of_memory(*args: object, **kwargs: object) -> None:
@@ -175,7 +206,12 @@ def test_failed_build_is_reported_and_kept_across_restarts(tmp_path, monkeypatch
         body = response.json()
         assert body["status"] == "failed" and body["loaded"] is False
         assert body["error"] == "build failed: MemoryError: cannot allocate the distance fields"
-        refused = assert_problem(client.post(f"/scenes/{body['id']}/plans", json={"start": [1, 1, 1], "goal": [9, 3, 1]}), 409, "scene_not_ready", detail="failed to build")
+        refused = assert_problem(
+            client.post(f"/scenes/{body['id']}/plans", json={"start": [1, 1, 1], "goal": [9, 3, 1]}),
+            409,
+            "scene_not_ready",
+            detail="failed to build",
+        )
         assert refused["scene_status"] == "failed" and refused["error"] == body["error"]
         monkeypatch.undo()
     with TestClient(create_app(settings)) as client:
@@ -195,7 +231,12 @@ def test_obstacle_ids_must_be_url_safe(client: TestClient, oid: str) -> None:
 
 def test_huge_or_tiny_bounds_are_refused(client: TestClient) -> None:
     for bounds in ([[0, 0, 0], [1e200, 1e200, 1e200]], [[0, 0, 0], [1e-9, 1, 1]]):
-        assert_problem(client.post("/scenes", json={"bounds": bounds, "resolution": 4}), 422, "invalid_parameter", detail="bounds must lie within ±1e+09")
+        assert_problem(
+            client.post("/scenes", json={"bounds": bounds, "resolution": 4}),
+            422,
+            "invalid_parameter",
+            detail="bounds must lie within ±1e+09",
+        )
 
 
 def test_echoed_values_are_cut_short(client: TestClient) -> None:
@@ -205,7 +246,7 @@ def test_echoed_values_are_cut_short(client: TestClient) -> None:
     assert len(response.content) < 5000 and len(body["detail"]) <= 2000
 
 
-def test_restart_with_lower_limits_keeps_listing_and_resumes(tmp_path) -> None:
+def test_restart_with_lower_limits_keeps_listing_and_resumes(tmp_path: Path) -> None:
     """A scene left building under generous limits is still listed and built after a restart with lower ones."""
     from service.store import Store
 
@@ -218,11 +259,15 @@ def test_restart_with_lower_limits_keeps_listing_and_resumes(tmp_path) -> None:
     with TestClient(create_app(make_settings(tmp_path, max_voxels=100))) as client:
         listed = client.get("/scenes")
         assert listed.status_code == 200 and listed.json()[0]["voxels"] == 40 * 16 * 8
-        refused = assert_problem(client.post(f"/scenes/{record.id}/plans", json={"start": [1, 1, 1], "goal": [9, 3, 1]}), 409, "scene_not_ready")
+        refused = assert_problem(
+            client.post(f"/scenes/{record.id}/plans", json={"start": [1, 1, 1], "goal": [9, 3, 1]}),
+            409,
+            "scene_not_ready",
+        )
         assert "over the limit of 100" in refused["error"]
 
 
-def test_a_removed_bundled_mesh_lists_the_scene_as_failed(tmp_path) -> None:
+def test_a_removed_bundled_mesh_lists_the_scene_as_failed(tmp_path: Path) -> None:
     import shutil
 
     meshes = tmp_path / "meshes"
@@ -237,4 +282,7 @@ def test_a_removed_bundled_mesh_lists_the_scene_as_failed(tmp_path) -> None:
         assert listed.status_code == 200
         scene = listed.json()[0]
         assert scene["id"] == sid and scene["status"] == "failed" and scene["shape"] is None
-        assert "the stored scene no longer loads: mesh 'wall.stl' is neither an uploaded mesh id nor a bundled mesh" in scene["error"]
+        assert (
+            "the stored scene no longer loads: mesh 'wall.stl' is neither an uploaded mesh id nor a bundled mesh"
+            in scene["error"]
+        )

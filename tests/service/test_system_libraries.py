@@ -124,7 +124,7 @@ def open3d_files() -> list[Path]:
 
 @pytest.fixture(scope="module")
 def open3d_needed(open3d_files: list[Path]) -> dict[str, list[str]]:
-    """soname → the wheel's files that need it, for each library the wheel does not ship.
+    """Each soname → the wheel's files that need it, for each library the wheel does not ship.
 
     Starts from the wheel's Python extension modules (what ``import open3d`` loads) and follows the
     libraries the wheel ships itself (``libOpen3D.so``, ``libtbb.so``). The ops libraries for PyTorch
@@ -184,11 +184,13 @@ def test_the_image_and_the_setup_install_the_same_packages_each_needed(open3d_ne
     shipped_by_them = sorted(soname for soname, package in SYSTEM_PACKAGES.items() if package in image)
     assert sorted(shell_array("SYSTEM_LIBRARIES")) == shipped_by_them
     unneeded = image - {SYSTEM_PACKAGES[soname] for soname in open3d_needed if soname in SYSTEM_PACKAGES}
-    assert unneeded <= FOR_OLDER_WHEELS, f"installed, but no library open3d needs comes from them: {sorted(unneeded - FOR_OLDER_WHEELS)}"
+    assert unneeded <= FOR_OLDER_WHEELS, (
+        f"installed, but no library open3d needs comes from them: {sorted(unneeded - FOR_OLDER_WHEELS)}"
+    )
 
 
 def _ldconfig_paths() -> dict[str, str]:
-    """soname → file, as the dynamic loader's cache lists them (first entry of each name)."""
+    """Each soname → its file, as the dynamic loader's cache lists them (first entry of each name)."""
     ldconfig = shutil.which("ldconfig") or shutil.which("ldconfig", path="/sbin:/usr/sbin")
     if ldconfig is None:
         return {}

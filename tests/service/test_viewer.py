@@ -35,7 +35,14 @@ def _picture(content: bytes) -> np.ndarray:
     return np.asarray(picture.convert("RGB")).astype(int)
 
 
-def _count(pixels: np.ndarray, colour: str, tolerance: int = 0, *, away_from: list[float] | None = None, bounds: list | None = None) -> int:
+def _count(
+    pixels: np.ndarray,
+    colour: str,
+    tolerance: int = 0,
+    *,
+    away_from: list[float] | None = None,
+    bounds: list | None = None,
+) -> int:
     """Pixels of ``colour``; with ``away_from``, only those more than 10 px from where that point is drawn."""
     hits = np.all(np.abs(pixels - _rgb(colour)) <= tolerance, axis=-1)
     if away_from is not None:
@@ -61,7 +68,12 @@ def test_page_and_every_script_it_loads_come_from_the_service(client: TestClient
         urls |= {"/viewer/static/" + name[2:] for name in re.findall(r'from "(\./[^"]+)"', text)}
     assert "http://" not in html and "https://" not in html
     urls |= {"/viewer/vendor/three/examples/jsm/controls/OrbitControls.js"}  # imported as three/addons/…
-    assert {"/viewer/static/viewer.js", "/viewer/static/api.js", "/viewer/static/scene3d.js", "/viewer/static/slice.js"} <= urls
+    assert {
+        "/viewer/static/viewer.js",
+        "/viewer/static/api.js",
+        "/viewer/static/scene3d.js",
+        "/viewer/static/slice.js",
+    } <= urls
     for url in sorted(urls):
         response = client.get(url)
         assert response.status_code == 200, url
@@ -71,7 +83,9 @@ def test_page_and_every_script_it_loads_come_from_the_service(client: TestClient
     assert client.get("/viewer/vendor/three/build/three.core.js").status_code == 200
 
 
-def test_page_says_how_to_install_missing_scripts(client: TestClient, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+def test_page_says_how_to_install_missing_scripts(
+    client: TestClient, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     monkeypatch.setattr(viewer, "_NEEDED", (viewer.VIEWER_DIR / "node_modules" / "three" / "no-such-file.js",))
     page = client.get("/viewer")
     assert page.status_code == 503
@@ -84,7 +98,10 @@ def test_the_page_draws_with_the_snapshots_colours_and_holds_no_copy_of_them(cli
     assert served.json()["obstacles"] == list(OBSTACLE_COLOURS) and served.json()["path"] == PATH_COLOUR
     # no script spells a shared colour itself (as "#rrggbb" or 0xrrggbb); the background's white is
     # left out, as the lights are white too
-    shared = {c.lower() for c in [*palette()["obstacles"], *(v for k, v in palette().items() if k not in ("obstacles", "background"))]}
+    shared = {
+        c.lower()
+        for c in [*palette()["obstacles"], *(v for k, v in palette().items() if k not in ("obstacles", "background"))]
+    }
     for module in STATIC.glob("*.js"):
         spelled = {m.lower() for m in re.findall(r"(?:#|0x)([0-9a-fA-F]{6})\b", module.read_text())}
         assert not {"#" + m for m in spelled} & shared, module.name
@@ -107,7 +124,9 @@ def test_the_page_needs_no_key_but_its_data_does(tmp_path: Path) -> None:
         created = client.post("/scenes", json=SLOT_SPEC, headers={"X-API-Key": "sesame"})
         assert created.status_code == 201
         for path in ("geometry", "zone", "snapshot.png"):
-            assert_problem(client.get(f"/scenes/{created.json()['id']}/{path}"), 401, "unauthorized", detail="X-API-Key")
+            assert_problem(
+                client.get(f"/scenes/{created.json()['id']}/{path}"), 401, "unauthorized", detail="X-API-Key"
+            )
 
 
 # ------------------------------------------------------------------ geometry
@@ -129,7 +148,9 @@ def test_geometry_is_the_scene_in_world_coordinates(client: TestClient, slot_sce
         reference = by_id[obstacle["id"]]
         assert np.allclose(np.sort(vertices, axis=0), np.sort(reference.vertices, axis=0))
         corners = vertices[faces]
-        area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1).sum()
+        area = (
+            0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1).sum()
+        )
         assert area == pytest.approx(reference.area)
         assert obstacle["colour"] == OBSTACLE_COLOURS[index] and obstacle["weight"] == 1.0
 
@@ -144,9 +165,13 @@ def test_geometry_follows_a_move(client: TestClient, slot_scene: dict) -> None:
     assert np.allclose(vertices.min(axis=0), [4.8, -0.25, -0.1]) and np.allclose(vertices.max(axis=0), [5.2, 1.25, 2.1])
 
 
-def test_geometry_over_its_limit_is_refused(client: TestClient, slot_scene: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_geometry_over_its_limit_is_refused(
+    client: TestClient, slot_scene: dict, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setattr(drawing, "MAX_GEOMETRY_TRIANGLES", 20)
-    body = assert_problem(client.get(f"/scenes/{slot_scene['id']}/geometry"), 422, "limit_exceeded", detail="24 triangles, over the 20")
+    body = assert_problem(
+        client.get(f"/scenes/{slot_scene['id']}/geometry"), 422, "limit_exceeded", detail="24 triangles, over the 20"
+    )
     assert body["limit"] == 20 and "snapshot.png" in body["detail"]
 
 
@@ -176,7 +201,8 @@ def test_zone_is_sampled_evenly_under_max_points(client: TestClient, slot_scene:
 
 
 @pytest.mark.parametrize(
-    ("params", "parameter"), [({"max_points": 0}, "max_points"), ({"tau": -1}, "tau"), ({"tau": "inf"}, "tau"), ({"alpha": 2}, "alpha")]
+    ("params", "parameter"),
+    [({"max_points": 0}, "max_points"), ({"tau": -1}, "tau"), ({"tau": "inf"}, "tau"), ({"alpha": 2}, "alpha")],
 )
 def test_zone_parameters_are_checked(client: TestClient, slot_scene: dict, params: dict, parameter: str) -> None:
     response = client.get(f"/scenes/{slot_scene['id']}/zone", params=params)
@@ -199,7 +225,9 @@ def test_snapshot_draws_the_newest_plan_of_the_current_version(client: TestClien
     assert drawn.headers["x-rfvol-plan"] == plan["id"] and drawn.headers["x-rfvol-version"] == "1"
     # the path's colour away from the goal's disc (drawn in the same red): the path itself
     assert GOAL_COLOUR == PATH_COLOUR
-    assert _count(_picture(drawn.content), PATH_COLOUR, 10, away_from=SLOT_QUERY["goal"], bounds=SLOT_SPEC["bounds"]) > 50
+    assert (
+        _count(_picture(drawn.content), PATH_COLOUR, 10, away_from=SLOT_QUERY["goal"], bounds=SLOT_SPEC["bounds"]) > 50
+    )
     named = client.get(url, params={"width": 200, "height": 120, "plan": plan["id"]})
     assert named.content == drawn.content
     alone = client.get(url, params={"width": 200, "height": 120, "plan": "none"})

@@ -36,9 +36,15 @@ BACKGROUND = (255, 255, 255)
 PATH_RGB = (0xD6, 0x27, 0x28)
 
 if CHROMIUM is None or CHROMEDRIVER is None:
-    pytest.skip("no headless browser: run `sudo apt-get install chromium chromium-driver` (.ci/setup does as root)", allow_module_level=True)
+    pytest.skip(
+        "no headless browser: run `sudo apt-get install chromium chromium-driver` (.ci/setup does as root)",
+        allow_module_level=True,
+    )
 if assets_missing():
-    pytest.skip("the viewer's three.js is not installed: run `npm ci --prefix service/viewer` (.ci/setup does)", allow_module_level=True)
+    pytest.skip(
+        "the viewer's three.js is not installed: run `npm ci --prefix service/viewer` (.ci/setup does)",
+        allow_module_level=True,
+    )
 
 webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is in the test extra: pip install -e '.[test]'")
 from selenium.webdriver.chrome.service import Service  # noqa: E402
@@ -62,7 +68,9 @@ class LiveService:
         self.headers = {"Content-Type": "application/json"}
         if "api_key" in settings:
             self.headers["X-API-Key"] = settings["api_key"]
-        config = uvicorn.Config(create_app(make_settings(tmp_path, **settings)), host="127.0.0.1", port=self.port, log_level="warning")
+        config = uvicorn.Config(
+            create_app(make_settings(tmp_path, **settings)), host="127.0.0.1", port=self.port, log_level="warning"
+        )
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True)
         self.thread.start()
@@ -98,12 +106,20 @@ def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[WebDriver]:
     options = webdriver.ChromeOptions()
     options.binary_location = str(CHROMIUM)
     for flag in (
-        "--headless=new", "--no-sandbox", "--disable-gpu",
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
         # WebGL on the CPU: no GPU here, and Chromium no longer falls back to SwiftShader by itself
-        "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
         # the machine's network is closed: no background connections
-        "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
-        "--window-size=1400,900", f"--user-data-dir={tmp_path_factory.mktemp('chromium')}",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        "--disable-quic",
+        "--window-size=1400,900",
+        f"--user-data-dir={tmp_path_factory.mktemp('chromium')}",
     ):
         options.add_argument(flag)
     driver = webdriver.Chrome(options=options, service=Service(str(CHROMEDRIVER)))
@@ -146,9 +162,16 @@ def _plan_from_page(browser: WebDriver, start: list[float], goal: list[float]) -
     _type(browser, "start", " ".join(map(str, start)))
     _type(browser, "goal", " ".join(map(str, goal)))
     browser.find_element(By.ID, "plan-button").click()
-    _wait(browser, lambda b: b.find_element(By.ID, "plan-button").is_enabled()
-          and (b.find_element(By.ID, "result-plan").get_attribute("data-id") not in ("", before)
-               or "error" in (b.find_element(By.ID, "message").get_attribute("class") or "")))
+    _wait(
+        browser,
+        lambda b: (
+            b.find_element(By.ID, "plan-button").is_enabled()
+            and (
+                b.find_element(By.ID, "result-plan").get_attribute("data-id") not in ("", before)
+                or "error" in (b.find_element(By.ID, "message").get_attribute("class") or "")
+            )
+        ),
+    )
 
 
 def test_the_scene_is_drawn_in_3d(browser: WebDriver, live: LiveService, scene_id: str) -> None:
@@ -171,8 +194,9 @@ def test_plan_from_the_controls_shows_the_services_answer(browser: WebDriver, li
     status, plan = live.call("GET", f"/scenes/{scene_id}/plans/{plan_id}")
     assert status == 200, plan
     assert browser.find_element(By.ID, "result-length").text == f"{plan['length']:.4f}"
-    assert float(browser.find_element(By.ID, "result-length").get_attribute("data-value")) == plan["length"]
+    assert float(browser.find_element(By.ID, "result-length").get_attribute("data-value") or "nan") == plan["length"]
     assert browser.find_element(By.ID, "result-clearance").text == f"{plan['min_clearance']:.4f}"
+
     # the path is drawn in its colour; the translucent zone and slice plane tint it until they are hidden
     def path_pixels() -> int:
         return int(np.all(np.abs(_canvas_pixels(browser) - PATH_RGB) <= 12, axis=-1).sum())
@@ -190,17 +214,21 @@ def test_plan_from_the_controls_shows_the_services_answer(browser: WebDriver, li
     # the ring sits where the path crosses the layer: picture column u (y here) to the right, v (z) upwards;
     # a low corner-to-corner path and a layer near the start, so a flipped axis would put it elsewhere
     _plan_from_page(browser, [1.0, 0.6, 0.4], [9.0, 3.4, 0.4])
-    _, plan = live.call("GET", f"/scenes/{scene_id}/plans/{browser.find_element(By.ID, 'result-plan').get_attribute('data-id')}")
-    browser.execute_script("const s = document.getElementById('slice-index'); s.value = '6'; s.dispatchEvent(new Event('change'))")
+    _, plan = live.call(
+        "GET", f"/scenes/{scene_id}/plans/{browser.find_element(By.ID, 'result-plan').get_attribute('data-id')}"
+    )
+    browser.execute_script(
+        "const s = document.getElementById('slice-index'); s.value = '6'; s.dispatchEvent(new Event('change'))"
+    )
     _wait(browser, lambda b: "(index 6)" in b.find_element(By.ID, "slice-info").text)
     _, geometry = live.call("GET", f"/scenes/{scene_id}/geometry")
     grid = geometry["grid"]
-    index = int(browser.find_element(By.ID, "slice-index").get_attribute("value"))
+    index = int(browser.find_element(By.ID, "slice-index").get_attribute("value") or "-1")
     x = grid["origin"][0] + index * grid["pitch"]
     path = np.asarray(plan["path"])
     k = int(np.flatnonzero((path[:-1, 0] - x) * (path[1:, 0] - x) <= 0)[0])
     crossing = path[k] + (x - path[k, 0]) / (path[k + 1, 0] - path[k, 0]) * (path[k + 1] - path[k])
-    width, height = browser.execute_script("const c = document.getElementById('slice-overlay'); return [c.width, c.height]")
+    width, _ = browser.execute_script("const c = document.getElementById('slice-overlay'); return [c.width, c.height]")
     scale = width // grid["shape"][1]
     column = ((crossing[1] - grid["origin"][1]) / grid["pitch"] + 0.5) * scale
     row = (grid["shape"][2] - 0.5 - (crossing[2] - grid["origin"][2]) / grid["pitch"]) * scale
@@ -220,7 +248,9 @@ def test_a_reload_shows_the_newest_plan_with_its_request(browser: WebDriver, liv
     _wait(browser, lambda b: b.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "true")
     assert browser.find_element(By.ID, "result-plan").get_attribute("data-id") == plan_id
     assert browser.find_element(By.ID, "start").get_attribute("value") == "1 1.5 0.5"
-    assert browser.find_element(By.ID, "goal").get_attribute("value") == "9 3 1"  # SLOT_QUERY["goal"] as the page writes it
+    assert (
+        browser.find_element(By.ID, "goal").get_attribute("value") == "9 3 1"
+    )  # SLOT_QUERY["goal"] as the page writes it
 
 
 def test_a_blocked_start_shows_the_services_message(browser: WebDriver, live: LiveService, scene_id: str) -> None:
@@ -228,8 +258,12 @@ def test_a_blocked_start_shows_the_services_message(browser: WebDriver, live: Li
     inside = [5.0, 0.75, 1.0]  # in the left wall
     _plan_from_page(browser, inside, SLOT_QUERY["goal"])
     message = browser.find_element(By.ID, "message")
-    assert "error" in message.get_attribute("class")
-    status, problem = live.call("POST", f"/scenes/{scene_id}/plans", {"start": inside, "goal": SLOT_QUERY["goal"], "radius": 0.0, "mode": "zone"})
+    assert "error" in (message.get_attribute("class") or "")
+    status, problem = live.call(
+        "POST",
+        f"/scenes/{scene_id}/plans",
+        {"start": inside, "goal": SLOT_QUERY["goal"], "radius": 0.0, "mode": "zone"},
+    )
     assert status == 422 and problem["kind"] == "point_blocked", problem
     assert message.text == f"{problem['title']}: {problem['detail']}"
     assert browser.find_element(By.ID, "result-length").text == "–"
@@ -242,8 +276,13 @@ def test_refresh_after_a_move_shows_the_new_version(browser: WebDriver, live: Li
     status, moved = live.call("PATCH", f"/scenes/{scene_id}/obstacles/left", {"transform": translate(5, 0.5, 1)})
     assert status == 200 and moved["version"] == 2, moved
     browser.find_element(By.ID, "refresh-button").click()
-    _wait(browser, lambda b: "version 2" in b.find_element(By.ID, "scene-info").text
-          and b.find_element(By.ID, "result-plan").get_attribute("data-id") not in ("", first))
+    _wait(
+        browser,
+        lambda b: (
+            "version 2" in b.find_element(By.ID, "scene-info").text
+            and b.find_element(By.ID, "result-plan").get_attribute("data-id") not in ("", first)
+        ),
+    )
     plan_id = browser.find_element(By.ID, "result-plan").get_attribute("data-id")
     status, plan = live.call("GET", f"/scenes/{scene_id}/plans/{plan_id}")
     assert status == 200 and plan["version"] == 2, plan
@@ -257,11 +296,13 @@ def test_a_keyed_service_asks_for_the_key_and_then_draws(browser: WebDriver, tmp
         status, scene = keyed.call("POST", "/scenes", slot_spec())
         assert status == 201, scene
         browser.get(f"{keyed.base}/viewer?scene={scene['id']}")
-        browser.execute_script("localStorage.clear(); sessionStorage.clear()")  # no key from an earlier page on this origin
+        browser.execute_script(
+            "localStorage.clear(); sessionStorage.clear()"
+        )  # no key from an earlier page on this origin
         browser.refresh()
         _wait(browser, lambda b: b.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "true")
         message = browser.find_element(By.ID, "message")
-        assert "error" in message.get_attribute("class")
+        assert "error" in (message.get_attribute("class") or "")
         assert "API key missing or wrong" in message.text and "enter the API key above" in message.text
         _type(browser, "api-key", "sesame\n")  # change event: stored, then the scenes and the scene load
         _wait(browser, lambda b: "version 1" in b.find_element(By.ID, "scene-info").text)
@@ -269,13 +310,19 @@ def test_a_keyed_service_asks_for_the_key_and_then_draws(browser: WebDriver, tmp
         options = [o.text for o in browser.find_elements(By.CSS_SELECTOR, "#scene-select option")]
         assert options == ["(choose a scene)", "slot (ready)"]
         # unticked "remember": the key lives in this tab's sessionStorage only, never in localStorage
-        stored = browser.execute_script('return [sessionStorage.getItem("rfvol-api-key"), localStorage.getItem("rfvol-api-key")]')
+        stored = browser.execute_script(
+            'return [sessionStorage.getItem("rfvol-api-key"), localStorage.getItem("rfvol-api-key")]'
+        )
         assert stored == ["sesame", None]
         browser.find_element(By.ID, "remember-key").click()  # ticked: kept across sessions instead
-        stored = browser.execute_script('return [sessionStorage.getItem("rfvol-api-key"), localStorage.getItem("rfvol-api-key")]')
+        stored = browser.execute_script(
+            'return [sessionStorage.getItem("rfvol-api-key"), localStorage.getItem("rfvol-api-key")]'
+        )
         assert stored == [None, "sesame"]
         browser.find_element(By.ID, "remember-key").click()
-        stored = browser.execute_script('return [sessionStorage.getItem("rfvol-api-key"), localStorage.getItem("rfvol-api-key")]')
+        stored = browser.execute_script(
+            'return [sessionStorage.getItem("rfvol-api-key"), localStorage.getItem("rfvol-api-key")]'
+        )
         assert stored == ["sesame", None]
     finally:
         keyed.stop()
