@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from rfvol.errors import InvalidParameterError
 from rfvol.heap import grown, pop, sift_up
-from rfvol.implicit_graph import check_ends, check_node_count, float_values, neighbour_steps
+from rfvol.implicit_graph import check_ends, check_grid, neighbour_steps
 
 __all__ = ["BottleneckTree", "bottleneck_tree", "compile_kernels", "widest_path_value"]
 
@@ -239,15 +239,7 @@ def bottleneck_tree(values: NDArray[np.floating], region: NDArray[np.bool_]) -> 
     values : (nx, ny, nz) float ndarray
     region : (nx, ny, nz) bool ndarray
     """
-    region = np.ascontiguousarray(region, dtype=np.bool_)
-    checked = float_values(values)
-    if region.ndim != 3 or checked.shape != region.shape:
-        raise InvalidParameterError(
-            f"region and values must be 3-D arrays of one shape, got {region.shape} and {checked.shape}",
-            parameter="values",
-            value=checked.shape,
-        )
-    check_node_count(region)
+    region, checked = check_grid(region, values, parameter="values")
     flat = checked.reshape(-1)
     inside = np.flatnonzero(region.reshape(-1)).astype(np.int32)
     order = inside[np.argsort(-flat[inside])]  # ties in any order: the maximin values do not depend on it

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from rfvol.errors import InvalidParameterError
 
-__all__ = ["MAX_NODES", "check_ends", "check_node_count", "float_values", "neighbour_steps"]
+__all__ = ["MAX_NODES", "check_ends", "check_grid", "check_node_count", "float_values", "neighbour_steps"]
 
 MAX_NODES = 2**31 - 1
 """The kernels index voxels with int32."""
@@ -56,6 +56,35 @@ def float_values(values: NDArray[np.floating]) -> NDArray[np.floating]:
     return array if array.dtype in (np.float32, np.float64) else array.astype(np.float64)
 
 
+def check_grid(
+    region: NDArray[np.bool_], values: NDArray[np.floating], *, parameter: str
+) -> tuple[NDArray[np.bool_], NDArray[np.floating]]:
+    """Contiguous region and float values, after checking they are 3-D arrays of one shape with few enough voxels.
+
+    Parameters
+    ----------
+    region : (nx, ny, nz) bool ndarray
+    values : (nx, ny, nz) float ndarray
+    parameter : str
+        The name of ``values`` in the error.
+
+    Returns
+    -------
+    region : (nx, ny, nz) bool ndarray, C-contiguous
+    values : (nx, ny, nz) float32 or float64 ndarray, C-contiguous
+    """
+    region = np.ascontiguousarray(region, dtype=np.bool_)
+    checked = float_values(values)
+    if region.ndim != 3 or checked.shape != region.shape:
+        raise InvalidParameterError(
+            f"region and {parameter} must be 3-D arrays of one shape, got {region.shape} and {checked.shape}",
+            parameter=parameter,
+            value=checked.shape,
+        )
+    check_node_count(region)
+    return region, checked
+
+
 def check_ends(
     region: NDArray[np.bool_], values: NDArray[np.floating], source: tuple[int, int, int], target: tuple[int, int, int]
 ) -> tuple[NDArray[np.bool_], NDArray[np.floating]]:
@@ -73,15 +102,7 @@ def check_ends(
     region : (nx, ny, nz) bool ndarray, C-contiguous
     values : (nx, ny, nz) float32 or float64 ndarray, C-contiguous
     """
-    region = np.ascontiguousarray(region, dtype=np.bool_)
-    checked = float_values(values)
-    if region.ndim != 3 or checked.shape != region.shape:
-        raise InvalidParameterError(
-            f"region and cost must be 3-D arrays of one shape, got {region.shape} and {checked.shape}",
-            parameter="cost",
-            value=checked.shape,
-        )
-    check_node_count(region)
+    region, checked = check_grid(region, values, parameter="cost")
     for name, voxel in (("source", source), ("target", target)):
         inside = len(voxel) == 3 and all(0 <= int(v) < n for v, n in zip(voxel, region.shape, strict=True))
         if not inside or not region[tuple(voxel)]:
