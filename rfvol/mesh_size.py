@@ -3,11 +3,14 @@
 Parsing a mesh costs far more than its file: a 62 MB OBJ of 7.8M faces takes
 tens of seconds and gigabytes in trimesh. :func:`least_triangles` reads only
 what a format says of its size — STL's face count, PLY's ``element face``,
-OFF's counts, glTF's accessors, COLLADA's ``count`` attributes — or, for OBJ
-and ASCII STL, counts face records in fixed-size chunks. The answer is a lower
-bound on the triangles :func:`rfvol.mesh_io.load_mesh` would give (a polygon of
-n corners is n − 2 triangles; a glTF mesh drawn by several nodes counts once),
-so a file it puts over a limit is over that limit.
+OFF's counts, the accessors of the glTF meshes a node draws, the ``count``
+attributes of the COLLADA geometries a node draws — or, for OBJ and ASCII STL,
+counts face records in fixed-size chunks. The answer is a lower bound on the
+faces the parser reads from the file (a polygon of n corners is n − 2
+triangles; a mesh drawn by several nodes counts once), so a file it puts over
+the triangle limit is over it. The limit counts the file's faces as read,
+degenerate ones included: they cost the parse as much as the others, though
+:func:`rfvol.mesh_io.clean_mesh` drops them afterwards.
 """
 
 from __future__ import annotations
@@ -22,7 +25,13 @@ __all__ = ["least_triangles"]
 _CHUNK = 1 << 20
 """Bytes read at a time by the streaming counts."""
 
-_DAE_COUNT = re.compile(rb"<(?:triangles|polylist|polygons)\b[^>]*?\bcount\s*=\s*[\"'](\d+)[\"']")
+_DAE_EVENTS = re.compile(
+    rb"<!--.*?-->"  # a comment: skipped
+    rb"|<geometry\b[^>]*?\bid\s*=\s*[\"']([^\"']+)[\"']"  # 1: a geometry opens
+    rb"|<(?:triangles|polylist|polygons)\b[^>]*?\bcount\s*=\s*[\"'](\d+)[\"']"  # 2: its primitives' count
+    rb"|<instance_geometry\b[^>]*?\burl\s*=\s*[\"']#([^\"']+)[\"']",  # 3: a node draws a geometry
+    re.DOTALL,
+)
 _PLY_FACES = re.compile(rb"^element\s+face\s+(\d+)\s*$", re.MULTILINE)
 _GLB_MAGIC = b"glTF"
 _GLTF_TRIANGLES = 4
@@ -131,8 +140,22 @@ def _gltf_triangles(text: bytes) -> int:
     try:
         document = json.loads(text)
         accessors: list[dict[str, Any]] = document.get("accessors", [])
+        meshes: list[dict[str, Any]] = document.get("meshes", [])
+        nodes: list[dict[str, Any]] = document.get("nodes", [])
+        scenes: list[dict[str, Any]] = document.get("scenes", [])
+        # only the meshes the scene's nodes draw are loaded: walk the node tree from the scene's roots
+        roots = scenes[document.get("scene", 0)].get("nodes", []) if scenes else range(len(nodes))
+        drawn, stack, seen = set(), list(roots), set()
+        while stack:
+            node = stack.pop()
+            if not isinstance(node, int) or not 0 <= node < len(nodes) or node in seen:
+                continue
+            seen.add(node)
+            if isinstance(nodes[node].get("mesh"), int):
+                drawn.add(nodes[node]["mesh"])
+            stack.extend(nodes[node].get("children", []))
         total = 0
-        for mesh in document.get("meshes", []):
+        for mesh in (meshes[m] for m in sorted(drawn) if 0 <= m < len(meshes)):
             for primitive in mesh.get("primitives", []):
                 if primitive.get("mode", _GLTF_TRIANGLES) != _GLTF_TRIANGLES:
                     continue
@@ -140,22 +163,36 @@ def _gltf_triangles(text: bytes) -> int:
                 if isinstance(index, int) and 0 <= index < len(accessors):
                     total += int(accessors[index].get("count", 0)) // 3
         return total
-    except (ValueError, TypeError, AttributeError):
+    except (ValueError, TypeError, AttributeError, IndexError, KeyError):
         return 0  # not the JSON glTF promises: the parser says why
 
 
 def _dae(stream: IO[bytes]) -> int:
-    # Strategy: sum the count attributes of the primitive elements, chunk by chunk, with an
-    # overlap long enough to hold one opening tag cut at a chunk's end.
-    total, tail = 0, b""
+    # Strategy: one pass over the events that matter — a geometry opening, its primitives'
+    # count attributes, a node drawing a geometry — skipping comments, chunk by chunk. What is
+    # left after a chunk's last event is carried to the next (all of it inside an unclosed
+    # comment, else the last 512 bytes, long enough for a tag cut at the chunk's end). Only the
+    # geometries some node draws are counted, once each: trimesh loads no other.
+    counts: dict[bytes, int] = {}
+    drawn: set[bytes] = set()
+    current: bytes | None = None
+    tail = b""
     while chunk := stream.read(_CHUNK):
         text = tail + chunk
         last = 0
-        for found in _DAE_COUNT.finditer(text):
-            total += int(found.group(1))
+        for found in _DAE_EVENTS.finditer(text):
             last = found.end()
-        tail = text[max(last, len(text) - 512) :]
-    return total
+            geometry, count, draws = found.groups()
+            if geometry is not None:
+                current = geometry
+            elif count is not None and current is not None:
+                counts[current] = counts.get(current, 0) + int(count)
+            elif draws is not None:
+                drawn.add(draws)
+        rest = text[last:]
+        comment = rest.find(b"<!--")
+        tail = rest[comment:] if comment >= 0 else rest[-512:]
+    return sum(counts.get(g, 0) for g in drawn)
 
 
 _COUNTERS = {"stl": _stl, "obj": _obj, "ply": _ply, "off": _off, "glb": _glb, "gltf": _gltf, "dae": _dae}

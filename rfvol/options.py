@@ -182,7 +182,7 @@ class PlanOptions:
 
     def __post_init__(self) -> None:
         """Check every setting (each error names its parameter) and keep its canonical value."""
-        # checked in this order, each naming its parameter, as the planner always has
+        # checked in the planner's old order, each naming its parameter (the weights now come before the sites)
         if self.mode not in MODES:
             raise InvalidParameterError(
                 f"mode must be one of {list(MODES)}, got {self.mode!r}", parameter="mode", value=self.mode
@@ -203,15 +203,13 @@ class PlanOptions:
                 f"bottleneck_fraction must be <= 1, got {fraction!r}", parameter="bottleneck_fraction", value=fraction
             )
         object.__setattr__(self, "bottleneck_fraction", fraction)
-        if self.alpha is not None:  # None: the scene's, checked with it
+        if self.alpha is not None and self.mode != "skeleton":  # None: the scene's, checked with it; skeleton uses 1
             object.__setattr__(self, "alpha", check_alpha(self.alpha))
         if self.tau is not None:
             object.__setattr__(self, "tau", check_tau(self.tau))
+        # the weights' values here; ids the scene does not have when the field is folded (fields.combined)
         object.__setattr__(self, "weights", weights_key(self.weights))
-        if not isinstance(self.smooth, bool):
-            raise InvalidParameterError(
-                f"smooth must be true or false, got {self.smooth!r}", parameter="smooth", value=self.smooth
-            )
+        object.__setattr__(self, "smooth", bool(self.smooth))  # any truth value, as the planner always took it
 
     def settings(self) -> dict[str, Any]:
         """The search and smoothing settings a result reports (the rest it reports on its own)."""

@@ -54,10 +54,16 @@ class KeyGate:
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         """Refuse a secured request whose ``X-API-Key`` is missing or wrong; pass every other one on."""
-        if scope["type"] != "http" or scope.get("method") == "OPTIONS" or not _secured(scope.get("path", "")):
+        path = scope.get("path", "")
+        root = scope.get("root_path", "")
+        if root and path.startswith(root):  # behind a proxy the path carries the root path (uvicorn --root-path)
+            path = path[len(root) :]
+        if scope["type"] != "http" or scope.get("method") == "OPTIONS" or not _secured(path):
             await self.app(scope, receive, send)
             return
-        raw = dict(scope.get("headers") or []).get(b"x-api-key")
+        raw = dict(reversed(list(scope.get("headers") or []))).get(
+            b"x-api-key"
+        )  # the first, as the dependency reads it
         given = raw.decode("latin-1") if raw is not None else None
         if key_matches(given, self.api_key):
             await self.app(scope, receive, send)

@@ -48,8 +48,11 @@ class BodyLimit:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        headers = dict(scope.get("headers") or [])
-        upload = headers.get(b"content-type", b"").split(b";", 1)[0].strip().lower() == b"multipart/form-data"
+        raw = list(scope.get("headers") or [])
+        headers = dict(reversed(raw))  # the first of a repeated header, as Starlette reads it
+        types = [value for name, value in raw if name == b"content-type"]
+        # the upload limit only for one multipart Content-Type: a second one cannot lend it to a JSON body
+        upload = len(types) == 1 and types[0].split(b";", 1)[0].strip().lower() == b"multipart/form-data"
         limit = self.max_upload_bytes if upload else self.max_bytes
         await self._limited(scope, receive, send, headers, limit)
 

@@ -327,8 +327,9 @@ class Store:
                 )
                 if self.plans_kept is not None:  # the newest are kept
                     db.execute(
-                        "DELETE FROM plans WHERE scene_id = ? AND id NOT IN "
-                        "(SELECT id FROM plans WHERE scene_id = ? ORDER BY created DESC, id DESC LIMIT ?)",
+                        # rowid is the order of insertion under the write lock: the plan just written is always kept
+                        "DELETE FROM plans WHERE scene_id = ? AND rowid NOT IN "
+                        "(SELECT rowid FROM plans WHERE scene_id = ? ORDER BY rowid DESC LIMIT ?)",
                         (scene_id, scene_id, self.plans_kept),
                     )
         except sqlite3.IntegrityError:  # the scene row is gone (foreign key)

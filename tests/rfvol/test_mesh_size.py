@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 
 import pytest
 import trimesh
@@ -140,3 +141,17 @@ def test_mesh_coordinates_have_the_bounds_range() -> None:
     assert scene_from_dict(
         {"bounds": BOUNDS, "obstacles": [{"id": "near", "mesh": "near"}]}, resolve_mesh=lambda _: near
     )
+
+
+def test_comments_and_geometry_no_node_draws_are_not_counted(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(rfvol.mesh_size, "_CHUNK", 7)  # comments and tags cut at chunk ends
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    dae = _exported(mesh, "dae")
+    unused = b'<!-- <triangles count="5000000"> --><library_geometries><geometry id="spare"><mesh><triangles count="9"/></mesh></geometry></library_geometries>'
+    at = dae.index(b"<library_geometries")
+    padded = dae[:at] + unused + dae[at:]
+    assert least_triangles(io.BytesIO(padded), "dae") == 320
+    assert len(load_mesh(padded, file_type="dae").faces) == 320
+    document = json.loads(_exported(mesh, "gltf"))
+    document["meshes"].append(document["meshes"][0])  # a second mesh no node draws
+    assert least_triangles(io.BytesIO(json.dumps(document).encode()), "gltf") == 320

@@ -30,7 +30,6 @@ from rfvol.planner import Planner
         ({"clearance_cap": 0.9}, "clearance_cap", "clearance_cap must be a finite number >= 1, got 0.9"),
         ({"weights": [1, 2]}, "weights", "weights must map obstacle ids to λ, got [1, 2]"),
         ({"weights": {"a": 0}}, "weights['a']", "weights['a'] must be a number > 0"),
-        ({"smooth": "yes"}, "smooth", "smooth must be true or false, got 'yes'"),
     ],
 )
 def test_every_bad_value_is_named(change: dict, parameter: str, message: str) -> None:
@@ -82,3 +81,10 @@ def test_options_or_keywords_give_the_same_plan(slot_planner: Planner) -> None:
     assert by_keywords.path.tolist() == by_options.path.tolist() and by_keywords.settings == by_options.settings
     with pytest.raises(InvalidParameterError, match="give options or keywords, not both"):
         slot_planner.plan(start, goal, options=PlanOptions(), radius=0.1)
+
+
+def test_skeleton_mode_ignores_alpha_and_smooth_takes_any_truth_value() -> None:
+    assert PlanOptions(mode="skeleton", alpha=5.0).alpha == 5.0  # skeleton mode plans at α = 1 whatever is given
+    with pytest.raises(InvalidParameterError, match=r"alpha must lie in \[0, 1\]"):
+        PlanOptions(mode="zone", alpha=5.0)
+    assert PlanOptions(smooth=0).smooth is False and PlanOptions(smooth=1).smooth is True  # type: ignore[arg-type]  # ints on purpose

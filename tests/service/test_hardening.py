@@ -125,6 +125,12 @@ def test_a_request_without_the_key_is_refused_before_its_body_is_read(tmp_path: 
         wrong = client.post("/scenes", json=SLOT_SPEC, headers={"X-API-Key": "wrong"})
         assert_problem(wrong, 401, "unauthorized", detail="the key given is wrong")
         assert client.post("/scenes", json=SLOT_SPEC, headers={"X-API-Key": "sesame"}).status_code == 201
+    sent.clear()
+    behind_a_proxy = TestClient(create_app(make_settings(tmp_path, api_key="sesame")), root_path="/api")
+    with behind_a_proxy as client:  # the path carries the root path: still refused before the body
+        response = client.post("/api/scenes", content=chunks(), headers={"content-type": "application/json"})
+        assert_problem(response, 401, "unauthorized", detail="needs header X-API-Key")
+        assert len(sent) <= 1, f"{len(sent)} chunks of the body were read before the 401"
 
 
 def test_a_json_body_over_its_own_limit_is_413(tmp_path: Path) -> None:
@@ -133,6 +139,10 @@ def test_a_json_body_over_its_own_limit_is_413(tmp_path: Path) -> None:
         response = client.post("/scenes", content=body, headers={"content-type": "application/json"})
         assert assert_problem(response, 413, "payload_too_large", detail="over the limit of 1000")["limit"] == 1000
         assert client.post("/meshes", files={"file": ("c.stl", cube_stl())}).status_code == 201  # uploads keep theirs
+        # a second Content-Type saying multipart lends the JSON body no upload limit (Starlette reads the first)
+        twice = [("content-type", "application/json"), ("content-type", "multipart/form-data; boundary=x")]
+        lying = client.post("/scenes", content=body, headers=twice)
+        assert_problem(lying, 413, "payload_too_large", detail="over the limit of 1000")
 
 
 def test_large_bodies_are_parsed_off_the_event_loop(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
