@@ -352,9 +352,16 @@ def install_problem_handlers(app: FastAPI) -> None:
 
     async def http(request: Request, exc: Exception) -> Response:
         assert isinstance(exc, StarletteHTTPException)
-        if exc.status_code == 413:
+        if exc.status_code == 413:  # a streamed body passed its limit while a route read it (service.limits)
+            limit = getattr(exc, "max_bytes", None)
             return problem_response(
-                request, status=413, kind=PayloadTooLarge.kind, title=PayloadTooLarge.title, detail=str(exc.detail)
+                request,
+                status=413,
+                kind=PayloadTooLarge.kind,
+                title=PayloadTooLarge.title,
+                detail=str(exc.detail),
+                extra={"limit": limit} if limit is not None else None,
+                headers={"Connection": "close"},
             )
         if exc.status_code == 405:  # the router names one route's methods; a path may have several routes
             allow = ", ".join(allowed_methods(request.app, request.url.path))

@@ -103,7 +103,10 @@ def test_over_the_upload_limit_is_413(tmp_path: Path) -> None:
                 yield b"x" * 500
 
         streamed = client.post("/scenes", content=chunks(), headers={"content-type": "application/json"})
-        assert_problem(streamed, 413, "payload_too_large", detail="over the limit of 700")  # JSON has its own limit
+        streamed_body = assert_problem(
+            streamed, 413, "payload_too_large", detail="over the limit of 700"
+        )  # JSON's own limit
+        assert streamed_body["limit"] == 700 and streamed.headers["connection"] == "close"
         assert client.get("/meshes").json()[-1]["kind"] == "bundled"
 
 
