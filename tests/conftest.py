@@ -52,6 +52,23 @@ def import_script(path: Path) -> ModuleType:
     return module
 
 
+BOUNDS = [[-5.0, -5.0, -5.0], [5.0, 5.0, 5.0]]
+"""The ±5 cube the scene-file tests place their obstacles in."""
+
+
+def one_obstacle(**obstacle: object) -> dict[str, object]:
+    """A scene dict holding one obstacle (a unit box unless the caller says otherwise)."""
+    spec: dict[str, object] = {"id": "thing", "primitive": {"type": "box", "extents": [1, 1, 1]}}
+    spec.update(obstacle)
+    return {"bounds": BOUNDS, "resolution": 16, "obstacles": [spec]}
+
+
+def write(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` (UTF-8) and return the path."""
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
 def translate(x: float, y: float, z: float) -> list[list[float]]:
     """4×4 translation matrix as nested lists."""
     return np.array([[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, z], [0, 0, 0, 1]], dtype=float).tolist()

@@ -10,26 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from conftest import MESHES, translate
+from conftest import BOUNDS, MESHES, one_obstacle, translate, write
 
 from rfvol.errors import MeshError, SceneFileError
 from rfvol.mesh_io import MESH_FORMATS, load_mesh, primitive_mesh
 from rfvol.scene_file import load_scene, scene_from_dict
-
-BOUNDS = [[-5.0, -5.0, -5.0], [5.0, 5.0, 5.0]]
-
-
-def one_obstacle(**obstacle: object) -> dict[str, object]:
-    """A scene dict holding one obstacle (a unit box unless the caller says otherwise)."""
-    spec: dict[str, object] = {"id": "thing", "primitive": {"type": "box", "extents": [1, 1, 1]}}
-    spec.update(obstacle)
-    return {"bounds": BOUNDS, "resolution": 16, "obstacles": [spec]}
-
-
-def write(path: Path, text: str) -> Path:
-    path.write_text(text, encoding="utf-8")
-    return path
-
 
 # --- primitives ------------------------------------------------------------------------------
 

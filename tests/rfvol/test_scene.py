@@ -6,21 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from conftest import translate
+from conftest import one_obstacle, translate
 
 from rfvol.errors import InvalidParameterError
 from rfvol.scene import check_transform
 from rfvol.scene_file import scene_from_dict
-
-BOUNDS = [[-5.0, -5.0, -5.0], [5.0, 5.0, 5.0]]
-
-
-def one_obstacle(**obstacle: object) -> dict[str, object]:
-    """A scene dict holding one obstacle (a unit box unless the caller says otherwise)."""
-    spec: dict[str, object] = {"id": "thing", "primitive": {"type": "box", "extents": [1, 1, 1]}}
-    spec.update(obstacle)
-    return {"bounds": BOUNDS, "resolution": 16, "obstacles": [spec]}
-
 
 # --- check_transform -------------------------------------------------------------------------
 

@@ -6,25 +6,10 @@ import math
 from pathlib import Path
 
 import pytest
-from conftest import MESHES, translate
+from conftest import BOUNDS, MESHES, one_obstacle, translate, write
 
 from rfvol.errors import InvalidParameterError, SceneFileError
 from rfvol.scene_file import load_scene, scene_from_dict
-
-BOUNDS = [[-5.0, -5.0, -5.0], [5.0, 5.0, 5.0]]
-
-
-def one_obstacle(**obstacle: object) -> dict[str, object]:
-    """A scene dict holding one obstacle (a unit box unless the caller says otherwise)."""
-    spec: dict[str, object] = {"id": "thing", "primitive": {"type": "box", "extents": [1, 1, 1]}}
-    spec.update(obstacle)
-    return {"bounds": BOUNDS, "resolution": 16, "obstacles": [spec]}
-
-
-def write(path: Path, text: str) -> Path:
-    path.write_text(text, encoding="utf-8")
-    return path
-
 
 # --- weights, ids, keys, transforms in a scene -----------------------------------------------
 
