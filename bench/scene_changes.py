@@ -3,8 +3,8 @@
 Run from the repository root: ``.venv/bin/python bench/scene_changes.py [RESOLUTION] [--moves N]``.
 The scene is a 20 × 20 × 10 box with ten obstacles (icospheres, tori, boxes, cylinders of
 about 1k triangles each); RESOLUTION voxels along x (160 gives 160 × 160 × 80 ≈ 2M voxels).
-Each move translates one obstacle; the update builds ``Planner(scene, previous=..., band=...)``,
-which re-queries only the moved obstacle (with ``--band``, only near where it matters), then
+Each move translates one obstacle; the update builds ``Planner(scene, previous=...)`` on the same
+``--band``, which re-queries the moved obstacle's exact blocks and the blocks others gain, then
 plans. Prints medians and the ratio to a full build.
 """
 
@@ -73,7 +73,7 @@ def main() -> None:
     parser.add_argument("resolution", nargs="?", type=int, default=160)
     parser.add_argument("--moves", type=int, default=5)
     parser.add_argument(
-        "--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: everywhere)"
+        "--band", type=float, default=4.0, help="obstacles exact within this band of where they decide (0: everywhere)"
     )
     args = parser.parse_args()
     scene = Scene(
@@ -83,7 +83,7 @@ def main() -> None:
     )
 
     started = time.perf_counter()
-    planner = Planner(scene)
+    planner = Planner(scene, band=args.band or None)
     build = time.perf_counter() - started
     started = time.perf_counter()
     planner.plan(START, GOAL)

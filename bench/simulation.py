@@ -26,12 +26,12 @@ def main() -> None:
     parser.add_argument("resolution", nargs="?", type=int, default=96)
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument(
-        "--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: everywhere)"
+        "--band", type=float, default=4.0, help="obstacles exact within this band of where they decide (0: everywhere)"
     )
     args = parser.parse_args()
     path = ROOT / "meshes" / "moving.json"
     spec = json.loads(path.read_text())
-    planner = Planner(dataclasses.replace(load_scene(path), resolution=args.resolution))
+    planner = Planner(dataclasses.replace(load_scene(path), resolution=args.resolution), band=args.band or None)
     trajectories = trajectories_from_spec(spec["trajectories"], planner.scene)
     query = spec["query"]
     first = planner.plan(query["start"], query["goal"], radius=query["radius"])
@@ -48,10 +48,9 @@ def main() -> None:
         steps=args.steps,
         speed=speed,
         radius=query["radius"],
-        band=args.band or None,
     ):
         began = time.perf_counter()
-        Planner(step.planner.scene)
+        Planner(step.planner.scene, band=args.band or None)
         build = time.perf_counter() - began
         result = step.result
         figures = (

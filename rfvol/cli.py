@@ -20,6 +20,7 @@ from typing import Any
 from tqdm import tqdm
 
 from rfvol.errors import InvalidParameterError, RfvolError
+from rfvol.field import DEFAULT_BAND
 from rfvol.options import MODES, OPTION_FIELDS, OptionField, PlanOptions
 from rfvol.planner import Planner
 from rfvol.png import encode_png
@@ -60,7 +61,7 @@ def _planner(scene_path: str, args: argparse.Namespace) -> Planner:
     scene = load_scene(scene_path)
     bar = _Bar(enabled=not args.quiet)
     try:
-        return Planner(scene, backend=args.backend, max_voxels=args.max_voxels, progress=bar)
+        return Planner(scene, backend=args.backend, max_voxels=args.max_voxels, progress=bar, band=args.band or None)
     finally:
         bar.close()
 
@@ -147,6 +148,12 @@ def _add_build_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", choices=("auto", "open3d", "reference"), default="auto")
     parser.add_argument("--max-voxels", type=int, default=16_000_000, help="voxel limit (default 16000000)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--band",
+        type=float,
+        default=DEFAULT_BAND,
+        help=f"keep an obstacle's exact distance only within this band of where it decides (default {DEFAULT_BAND:g}; 0: everywhere)",
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -187,9 +194,6 @@ def _parser() -> argparse.ArgumentParser:
         "--speed", type=float, default=None, help="robot travel per step (default: 1/steps of the first path)"
     )
     sim.add_argument("--mode", choices=MODES, default="zone")
-    sim.add_argument(
-        "--band", type=float, default=4.0, help="query moved obstacles exactly within this band (0: at every voxel)"
-    )
     _add_build_options(sim)
     demo = sub.add_parser("demo", help="plan on the bundled demo scene and print a summary")
     _add_build_options(demo)
@@ -219,7 +223,6 @@ def _simulate(args: argparse.Namespace) -> None:
         speed=speed,
         radius=radius,
         mode=args.mode,
-        band=args.band or None,
     ):
         line: dict[str, Any] = {
             "step": step.index,

@@ -1,8 +1,12 @@
 """Fields over the voxel grid: per-obstacle distances, the boundary, F_alpha, clearance.
 
-Per-obstacle distance fields do not depend on λ, α, the robot or the query,
-so :class:`SceneFields` computes each once and keeps it; a new α or weight
-only re-folds the cached arrays. Fields are float32 (4 bytes per voxel each).
+Per-obstacle distances do not depend on λ, α, the robot or the query, so
+:class:`SceneFields` computes them once and keeps them; a new α or weight only
+re-folds them. Each obstacle keeps its exact distance only in the blocks of voxels
+where it can decide the clearance or ``F_alpha`` (``band``, docs/design.md §1.12),
+its bounding-box distance standing in elsewhere (:class:`rfvol.sparse.BlockField`),
+so the cost and the memory grow with the voxels near obstacles, not with
+obstacles × voxels. Fields are float32.
 
 * ``d_B`` — distance to the faces of the bounds box, positive inside.
 * ``d_i`` — distance to obstacle i (positive in free space, docs/design.md §1.2).
@@ -14,22 +18,26 @@ only re-folds the cached arrays. Fields are float32 (4 bytes per voxel each).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from typing import Any
+from collections.abc import Callable, Iterator, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import ndimage
 
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
-from rfvol.grid import Grid, check_points, index_box
-from rfvol.lattice import BLOCK, GROUP, grouped_distance, lattice_distance
+from rfvol.grid import Grid, check_points
+from rfvol.lattice import BLOCK, block_distance
 from rfvol.rfunctions import check_alpha, fold_and
 from rfvol.scene import Obstacle, check_weight
+from rfvol.sparse import BlockField, block_shape
 from rfvol.tolerance import TOL
 
-__all__ = ["Progress", "SceneFields", "boundary_distance"]
+__all__ = ["DEFAULT_BAND", "Progress", "SceneFields", "boundary_distance", "check_band"]
+
+DEFAULT_BAND = 4.0
+"""An obstacle is exact where it may be below this many times the clearance of everything else."""
+_CHUNK = 2048
+"""Blocks computed at once (2048 × 64 voxels)."""
 
 Progress = Callable[[float, str], None]
 """Progress callback: fraction done in [0, 1] and a short label of the stage."""
@@ -61,38 +69,6 @@ def _boundary_grid(grid: Grid) -> NDArray[np.float32]:
     return np.minimum(field, profiles[2][None, None, :]).astype(np.float32)
 
 
-def _box_distance(obstacle: Obstacle, grid: Grid) -> NDArray[np.float32]:
-    """Distance from every voxel centre to the obstacle's world bounding box (a lower bound of its distance)."""
-    box = obstacle.world_bounds()
-    gaps = [np.maximum(np.maximum(box[0, a] - axis, axis - box[1, a]), 0.0) ** 2 for a, axis in enumerate(grid.axes())]
-    squared = gaps[0][:, None, None] + gaps[1][None, :, None] + gaps[2][None, None, :]
-    return np.sqrt(squared).astype(np.float32)
-
-
-def _carried(
-    old: NDArray[np.float32], before: Obstacle, after: Obstacle, grid: Grid
-) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
-    """The old field moved with the obstacle: at each voxel, the old value where that point sat before the motion.
-
-    Returns the trilinear interpolation of the old grid (never below the distance to
-    the new bounding box) and the mask of voxels it can be trusted at: those whose
-    point sat inside the old grid (the others must be queried).
-    """
-    field = np.empty(grid.shape, dtype=np.float32)
-    trusted = np.empty(grid.shape, dtype=bool)
-    top = np.array(grid.shape) - 1
-    for start, stop in grid.slabs():
-        points = grid.slab_points(start, stop)
-        then = after.to_local(points) @ before.transform[:3, :3].T + before.transform[:3, 3]
-        coords = (then - grid.origin) / grid.pitch
-        values = ndimage.map_coordinates(old, coords.T, order=1, mode="nearest")
-        field[start:stop] = values.reshape(stop - start, *grid.shape[1:])
-        inside = np.all((coords >= 0) & (coords <= top), axis=1)
-        trusted[start:stop] = inside.reshape(stop - start, *grid.shape[1:])
-    field = np.maximum(field, _box_distance(after, grid))
-    return field, trusted
-
-
 def _same_geometry(a: Obstacle, b: Obstacle) -> bool:
     """Same mesh in its own frame (the transform may differ)."""
     return (
@@ -104,8 +80,57 @@ def _same_geometry(a: Obstacle, b: Obstacle) -> bool:
     )
 
 
+def check_band(band: float | None) -> float | None:
+    """``band`` after checking it is None (exact everywhere) or a finite number ``>= 1``."""
+    if band is not None and (
+        isinstance(band, bool) or not (isinstance(band, int | float) and math.isfinite(band) and band >= 1)
+    ):
+        # below 1 a stand-in could be the nearest and the clearance would no longer be exact
+        raise InvalidParameterError(f"band must be a finite number >= 1, got {band!r}", parameter="band", value=band)
+    return None if band is None else float(band)
+
+
+class _Bounds:
+    """Per block of the grid: bounds of the voxel centres it holds, and what the boundary allows there."""
+
+    def __init__(self, grid: Grid) -> None:
+        shape = block_shape(grid)
+        self.shape = shape
+        self.low: list[NDArray[np.float64]] = []
+        self.high: list[NDArray[np.float64]] = []
+        for a, n in enumerate(grid.shape):
+            first = BLOCK * np.arange(shape[a])
+            last = np.minimum(first + BLOCK - 1, n - 1)
+            self.low.append(grid.origin[a] + first * grid.pitch)
+            self.high.append(grid.origin[a] + last * grid.pitch)
+        # the box distance min(x − lo, hi − x) per axis is concave: its largest value over a
+        # block's range is at the point of the range nearest the bounds' middle
+        profiles = []
+        for a in range(3):
+            middle = 0.5 * (grid.bounds[0, a] + grid.bounds[1, a])
+            x = np.clip(middle, self.low[a], self.high[a])
+            profiles.append(np.minimum(x - grid.bounds[0, a], grid.bounds[1, a] - x))
+        self.boundary_high = np.minimum(
+            np.minimum(profiles[0][:, None, None], profiles[1][None, :, None]), profiles[2][None, None, :]
+        )
+        """Upper bound of the boundary distance over each block."""
+        self.centres = [0.5 * (lo + hi) for lo, hi in zip(self.low, self.high, strict=True)]
+        self.radius = float(np.sqrt(3) * (BLOCK - 1) / 2 * grid.pitch)
+        """No voxel centre of a block is farther than this from the block's centre."""
+
+    def box_gap(self, box: NDArray[np.float64]) -> NDArray[np.float32]:
+        """Distance from each block (its voxel centres' box) to the world box ``box`` (2, 3)."""
+        gaps = [np.maximum(np.maximum(box[0, a] - self.high[a], self.low[a] - box[1, a]), 0.0) ** 2 for a in range(3)]
+        return np.sqrt(gaps[0][:, None, None] + gaps[1][None, :, None] + gaps[2][None, None, :]).astype(np.float32)
+
+    def centre_points(self, where: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """(n, 3) world centres of the blocks ``where`` (C order)."""
+        ijk = np.nonzero(where)
+        return np.stack([self.centres[a][ijk[a]] for a in range(3)], axis=1)
+
+
 class SceneFields:
-    """Cached fields of a set of obstacles over one grid.
+    """The distance fields of a set of obstacles over one grid: exact wherever they can decide.
 
     Parameters
     ----------
@@ -115,15 +140,25 @@ class SceneFields:
         Distance implementation (see :mod:`rfvol.distance`).
     progress : callable, optional
         Called with (fraction, label) while the distance fields are computed.
+    band : float or None
+        ``>= 1``: obstacle i's exact distance is kept only in the blocks of voxels
+        where it may be below ``band × (c + h)``, ``c`` the clearance of everything
+        else (docs/design.md §1.12); its bounding-box distance stands in elsewhere.
+        The clearance is exact at every voxel, and ``F_alpha`` is within
+        ``(1 − α) / (2·band) · λ_max / λ_i`` of the clearance per stood-in obstacle.
+        ``None``: exact at every voxel.
 
     The fields of a later version of the scene are made from these by
-    :meth:`updated`, which reuses what did not change.
+    :meth:`updated`, which reuses what did not change and equals a fresh build.
 
     Attributes
     ----------
+    fields : dict of str to BlockField
+        Per obstacle id, its exact blocks (:class:`rfvol.sparse.BlockField`).
     provenance : dict of str to str
         Per obstacle id: ``'computed'`` (new geometry), ``'moved'`` (same
-        acceleration structure, re-queried) or ``'reused'`` (array shared).
+        acceleration structure, re-queried) or ``'reused'`` (unmoved: its blocks
+        kept, new ones computed).
     """
 
     def __init__(
@@ -133,8 +168,9 @@ class SceneFields:
         *,
         backend: Backend = "auto",
         progress: Progress | None = None,
+        band: float | None = DEFAULT_BAND,
     ) -> None:
-        self._build(grid, obstacles, backend=backend, progress=progress, previous=None, band=None)
+        self._build(grid, obstacles, backend=backend, progress=progress, previous=None, band=band)
 
     def updated(
         self,
@@ -143,39 +179,23 @@ class SceneFields:
         *,
         backend: Backend = "auto",
         progress: Progress | None = None,
-        band: float | None = None,
     ) -> SceneFields:
-        """The fields of a later version of the scene, reusing these where nothing changed.
+        """The fields of a later version of the scene (same band), reusing these where nothing changed.
 
         On the same grid and backend, an obstacle with the same id and geometry keeps
-        its acceleration structure (its distances are re-queried in its own frame when
-        it moved) and, when it did not move, its distance array; weights never touch
-        distances. On another grid everything is computed anew. The result equals a
-        fresh build (with ``band``, within the bound below).
-
-        Parameters
-        ----------
-        grid : Grid
-        obstacles : sequence of Obstacle
-        backend : {'auto', 'open3d', 'reference'}
-        progress : callable, optional
-        band : float, optional
-            ``>= 1``: query a moved obstacle exactly only where it can matter, the
-            voxels whose distance to its bounding box is below ``band × (c + h)`` with
-            ``c`` the clearance of everything else; elsewhere its old field, carried
-            along by the motion (trilinear), stands in. Where a move or removal raises
-            the clearance, other carried fields are made exact again. The clearance
-            stays exact; ``F_alpha`` differs from a full build by at most about
-            ``(1 − α) / (2·band) · λ_max / λ_i`` of the clearance per carried obstacle
-            i (docs/design.md §1.1), and the α = 1 field not at all while
-            ``λ_max / λ_i ≤ band``.
+        its acceleration structure (re-queried in its own frame when it moved) and,
+        when it did not move, the values of the blocks it keeps; only blocks that became
+        exact are computed. Every voxel's value depends on the voxel, its block and the
+        obstacle alone (:mod:`rfvol.lattice`) and the exact blocks on the obstacles
+        alone, so the result equals a fresh build bit for bit. On another grid
+        everything is computed anew.
 
         Returns
         -------
         SceneFields
         """
         fields = SceneFields.__new__(SceneFields)
-        fields._build(grid, obstacles, backend=backend, progress=progress, previous=self, band=band)
+        fields._build(grid, obstacles, backend=backend, progress=progress, previous=self, band=self.band)
         return fields
 
     def _build(
@@ -188,173 +208,158 @@ class SceneFields:
         previous: SceneFields | None,
         band: float | None,
     ) -> None:
-        """Compute (or, from ``previous``, carry) every obstacle's field: the one body of a fresh build and an update."""
-        if band is not None and (
-            isinstance(band, bool) or not (isinstance(band, int | float) and math.isfinite(band) and band >= 1)
-        ):
-            # below 1 a carried field could be the nearest and the clearance would no longer be exact
-            raise InvalidParameterError(
-                f"band must be a finite number >= 1, got {band!r}", parameter="band", value=band
-            )
+        """Choose every obstacle's exact blocks and compute (or, from ``previous``, keep) their values."""
+        self.band = check_band(band)
         self.grid = grid
         self.backend = backend
         self.obstacles: dict[str, Obstacle] = {o.id: o for o in sorted(obstacles, key=lambda o: o.id)}
         self.meshes: dict[str, MeshDistance] = {}
-        self.culled: dict[str, bool] = {}
-        """Per obstacle: its distances come from the block-culled kernel (rfvol.lattice), else point by point."""
-        self.distances: dict[str, NDArray[np.float32]] = {}
+        self.fields: dict[str, BlockField] = {}
         self.provenance: dict[str, str] = {}
-        self.exact: dict[str, NDArray[np.bool_] | None] = {}
-        """Per obstacle: mask of the voxels holding its exact distance (None: all of them)."""
+        self._centre_distance: dict[str, NDArray[np.float32]] = {}
+        """Per obstacle: its distance at the centre of each block, NaN where not asked."""
         same_grid = previous is not None and previous.grid.same_as(grid) and previous.backend == backend
         self.boundary: NDArray[np.float32] = (
             previous.boundary if same_grid and previous is not None else _boundary_grid(grid)
         )
-        self._clearance: NDArray[np.float32] | None = None
         self._distance_scale: float | None = None
         self._box_corners: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-        total = max(1, len(self.obstacles))
-        for n, obstacle in enumerate(self.obstacles.values()):
-
-            def report(fraction: float, n: int = n, oid: str = obstacle.id) -> None:
-                if progress is not None:
-                    progress((n + fraction) / total, f"distance to {oid}")
-
-            before = previous.obstacles.get(obstacle.id) if same_grid and previous is not None else None
-            self.exact[obstacle.id] = None
+        blocks = _Bounds(grid)
+        kept: dict[str, BlockField] = {}
+        for oid, obstacle in self.obstacles.items():
+            before = previous.obstacles.get(oid) if same_grid and previous is not None else None
             if before is not None and previous is not None and _same_geometry(before, obstacle):
-                self.meshes[obstacle.id] = previous.meshes[obstacle.id]
-                self.culled[obstacle.id] = previous.culled[obstacle.id]  # as its first build chose: the same values
-                carried_before = previous.exact.get(obstacle.id) is not None
-                if np.array_equal(before.transform, obstacle.transform) and (band is not None or not carried_before):
-                    self.distances[obstacle.id] = previous.distances[obstacle.id]
-                    self.exact[obstacle.id] = previous.exact.get(obstacle.id)
-                    self.provenance[obstacle.id] = "reused"
-                    report(1.0)
-                    continue
-                self.provenance[obstacle.id] = "moved"  # or, without a band, made exact again everywhere
-                if band is not None:
-                    # carried along for now; made exact near the obstacle below, once every field is placed
-                    field, trusted = _carried(previous.distances[obstacle.id], before, obstacle, grid)
-                    # where the motion brings in points from off the grid there is nothing to carry: query them
-                    self._query(obstacle.id, field, ~trusted)
-                    self.exact[obstacle.id] = ~trusted
-                    report(1.0)
-                    continue
+                self.meshes[oid] = previous.meshes[oid]
+                if np.array_equal(before.transform, obstacle.transform):
+                    self.provenance[oid] = "reused"
+                    kept[oid] = previous.fields[oid]
+                    self._centre_distance[oid] = previous._centre_distance[oid]
+                else:
+                    self.provenance[oid] = "moved"
             else:
-                self.meshes[obstacle.id] = MeshDistance(
+                self.meshes[oid] = MeshDistance(
                     obstacle.vertices, obstacle.faces, watertight=obstacle.watertight, backend=backend
                 )
-                self.provenance[obstacle.id] = "computed"
-            self.distances[obstacle.id] = self._distance_grid(obstacle, report)
-        if band is not None and previous is not None and same_grid:
-            self._restore_band(previous, band)
+                self.provenance[oid] = "computed"
+            self._centre_distance.setdefault(oid, np.full(blocks.shape, np.nan, dtype=np.float32))
+        exact = self._exact_blocks(blocks)
+        total = max(1, sum(int(e.sum()) for e in exact.values()))
+        done = 0
+        for oid, obstacle in self.obstacles.items():
+            if progress is not None:
+                progress(done / total, f"distance to {oid}")
+            wanted = np.argwhere(exact[oid]).astype(np.int64)  # C order: sorted, x slowest
+            values = np.empty((len(wanted), BLOCK, BLOCK, BLOCK), dtype=np.float32)
+            todo = np.ones(len(wanted), dtype=bool)
+            old = kept.get(oid)
+            if old is not None and len(old.blocks) and len(wanted):
+                slot = old.slots()[tuple(wanted.T)]
+                have = slot >= 0
+                values[have] = old.values[slot[have]]
+                todo &= ~have
+            rows = np.flatnonzero(todo)
+            for first in range(0, len(rows), _CHUNK):  # a chunk at a time: the kernel's float64 temporaries stay small
+                chunk = rows[first : first + _CHUNK]
+                values[chunk] = self._block_values(obstacle, wanted[chunk])
+            self.fields[oid] = BlockField(grid, obstacle.world_bounds(), wanted, values)
+            done += len(wanted)
+        self.clearance = self.boundary.copy()
+        """Exact clearance at every voxel centre: min over the boundary and all obstacles (float32)."""
+        for field in self.fields.values():
+            field.min_into(self.clearance)
+        self.clearance.flags.writeable = False
         if progress is not None:
             progress(1.0, "distances done")
 
-    def _restore_band(self, previous: SceneFields, band: float) -> None:
-        """Make moved and carried fields exact wherever they could be within ``band`` of mattering.
+    def _block_values(self, obstacle: Obstacle, wanted: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Exact distances of ``obstacle`` at every voxel of the blocks ``wanted`` (n, 3)."""
+        mesh = self.meshes[obstacle.id]
+        rotation = obstacle.transform[:3, :3]
+        origin = obstacle.to_local(self.grid.origin[None])[0]
+        steps = self.grid.pitch * rotation  # row a: one voxel along grid axis a, in the obstacle's frame
+        corners = np.array(np.meshgrid(*self.grid.bounds.T, indexing="ij")).reshape(3, -1).T
+        # the margins' scale: this obstacle's and the grid's alone, so a voxel's value is its own
+        scale = float(np.abs(mesh.vertices - mesh.centre).max()) + float(
+            np.linalg.norm(obstacle.to_local(corners) - mesh.centre, axis=1).max()
+        )
+        return block_distance(mesh, origin, steps, wanted, scale=scale)
 
-        Strategy: an obstacle's field may be approximate at a voxel only if its
-        distance there is at least ``band`` times the clearance ``c`` of everything
-        else; its bounding-box distance is a lower bound of that distance, so every
-        voxel with ``box < band·(c + h)`` gets an exact query (``h`` absorbs the
-        carried fields' own error in ``c``). A moved obstacle keeps its old values
-        where neither its old nor its new place reaches (both are beyond
-        ``band·(c + h)`` there), so the fields change only in a box around the move;
-        inside that box its carried field stands in away from the new place. An
-        obstacle carried from an earlier version is made exact where a move or a
-        removal raised some field (its ``c`` may have grown).
+    def _exact_blocks(self, blocks: _Bounds) -> dict[str, NDArray[np.bool_]]:
+        """Per obstacle, the blocks where its exact distance can decide (all of them without a band).
+
+        Strategy: an obstacle's box distance ``g`` and, once asked, its distance at a
+        block's centre ``d_c`` bound its distance over the block: at least
+        ``max(g, d_c − ρ)``, at most ``d_c + ρ``. The clearance of everything but
+        obstacle i is below ``u_i``, the least upper bound of the others (and of the
+        boundary); obstacle i must be exact where its lower bound is below
+        ``band · (u_i + h)``. The centres asked are, for each block, the obstacle
+        whose box is nearest, then every obstacle whose lower bound is below the
+        least upper bound so far, then every one that may be exact (each answer may
+        save a block's queries). The choice depends on the obstacles alone, never on
+        an earlier version of the scene.
         """
-        grid = self.grid
-        h = grid.pitch
-        # lowest and second-lowest field at each voxel (and who is lowest) give "everything but k"
-        lowest = self.boundary.copy()
-        second = np.full(grid.shape, np.inf, dtype=np.float32)
-        nearest = np.zeros(grid.shape, dtype=np.int16)
-        for k, field in enumerate(self.distances.values(), start=1):
-            below = field < lowest
-            second = np.where(below, lowest, np.minimum(second, field))
-            lowest = np.where(below, field, lowest)
-            nearest[below] = k
-        boxes = {oid: _box_distance(o, grid) for oid, o in self.obstacles.items() if self.exact[oid] is not None}
+        if self.band is None:
+            return {oid: np.ones(blocks.shape, dtype=bool) for oid in self.obstacles}
+        band, h = self.band, self.grid.pitch
+        ids = list(self.obstacles)
+        low = {oid: blocks.box_gap(o.world_bounds()) for oid, o in self.obstacles.items()}
+        lowest = blocks.boundary_high.astype(np.float32)
+        second = np.full(blocks.shape, np.inf, dtype=np.float32)
+        holder = np.full(blocks.shape, -1, dtype=np.int32)
 
-        def reach(k: int) -> NDArray[np.floating[Any]]:
-            """``band·(c + h)`` for field k, ``c`` the clearance of everything else (0 inside another obstacle)."""
-            return band * (np.maximum(np.where(nearest == k, second, lowest), 0) + h)
+        def ask(k: int, where: NDArray[np.bool_]) -> None:
+            """Know obstacle k's centre distance at the blocks ``where``; tighten its bounds there."""
+            oid = ids[k]
+            known = self._centre_distance[oid]
+            missing = where & np.isnan(known)
+            if missing.any():
+                points = self.obstacles[oid].to_local(blocks.centre_points(missing))
+                known = known.copy()
+                known[missing] = self.meshes[oid].distance(points)
+                self._centre_distance[oid] = known
+            d = np.where(where, known, np.nan)
+            up = np.where(where, d + np.float32(blocks.radius), np.inf).astype(np.float32)
+            low[oid] = np.where(where, np.maximum(low[oid], d - np.float32(blocks.radius)), low[oid])
+            below = up < lowest
+            second[...] = np.where(below, lowest, np.minimum(second, up))
+            lowest[...] = np.where(below, up, lowest)
+            holder[below] = k
 
-        for k, oid in enumerate(self.distances, start=1):
-            if self.provenance[oid] != "moved" or oid not in boxes:
-                continue
-            limit = reach(k)
-            queried = self.exact[oid]
-            near = boxes[oid] < limit
-            old = previous.distances[oid]
-            field = np.array(old)  # beyond both places' reach the old values stand
-            box = index_box(near | (old < limit), margin=1)
-            if box is not None:
-                field[box] = self.distances[oid][box]
-            assert queried is not None
-            exact = near | queried
-            field[queried] = self.distances[oid][queried]  # exact already (brought in from off the grid)
-            self._query(oid, field, near & ~queried)
-            self.exact[oid] = None if exact.all() else exact
-        raised = np.zeros(grid.shape, dtype=bool)
-        for oid, old in previous.distances.items():
-            new = self.distances.get(oid)
-            if new is None:
-                raised[...] = True  # a removed field rose to infinity everywhere
-            elif self.provenance.get(oid) in ("moved", "computed"):
-                raised |= new > old
-        for k, oid in enumerate(self.distances, start=1):
-            mask = self.exact[oid]
-            if mask is None or self.provenance[oid] == "moved":
-                continue
-            todo = (boxes[oid] < reach(k)) & ~mask & raised
-            if todo.any():
-                self._query(oid, np.array(self.distances[oid]), todo)  # a copy: the array may be shared
-                exact = mask | todo
-                self.exact[oid] = None if exact.all() else exact
+        if ids:
+            nearest_box = np.argmin(np.stack([low[oid] for oid in ids]), axis=0)
+            for k, oid in enumerate(ids):
+                ask(k, (nearest_box == k) & (low[oid] < lowest))
+            for k, oid in enumerate(ids):
+                ask(k, low[oid] < lowest)
 
-    def _query(self, oid: str, field: NDArray[np.float32], where: NDArray[np.bool_]) -> None:
-        """Exact distances of obstacle ``oid`` at the voxels ``where`` into ``field``, which becomes its field."""
-        ijk = np.argwhere(where)
-        if len(ijk):
-            mesh, points = self.meshes[oid], self.obstacles[oid].to_local(self.grid.centres(ijk))
-            # the same value at a voxel as a full build gives it (rfvol.lattice)
-            field[tuple(ijk.T)] = grouped_distance(mesh, points, ijk) if self.culled[oid] else mesh.distance(points)
-        field.flags.writeable = False
-        self.distances[oid] = field
+        def others(k: int) -> NDArray[np.float32]:
+            return np.where(holder == k, second, lowest)
+
+        exact = {}
+        for k, oid in enumerate(ids):
+            ask(k, low[oid] < band * (np.maximum(others(k), 0) + h))
+        for k, oid in enumerate(ids):
+            exact[oid] = low[oid] < band * (np.maximum(others(k), 0) + h)
+        return exact
+
+    @property
+    def distances(self) -> Mapping[str, NDArray[np.float32]]:
+        """Per obstacle id, its grid-shaped field (exact where kept, the box distance elsewhere), made on demand."""
+        return _Dense(self.fields)
+
+    def exact_mask(self, oid: str) -> NDArray[np.bool_]:
+        """Grid-shaped mask of the voxels where obstacle ``oid``'s distance is exact."""
+        return self.fields[oid].exact_mask()
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the fields: the boundary, the clearance and every obstacle's exact blocks."""
+        return int(self.boundary.nbytes + self.clearance.nbytes + sum(f.nbytes for f in self.fields.values()))
 
     @property
     def ids(self) -> list[str]:
         """Obstacle ids in canonical (sorted) order."""
         return list(self.obstacles)
-
-    def _distance_grid(self, obstacle: Obstacle, report: Callable[[float], None]) -> NDArray[np.float32]:
-        field = np.empty(self.grid.shape, dtype=np.float32)
-        mesh = self.meshes[obstacle.id]
-        layer = self.grid.shape[1:]
-        # exact, with triangles culled per block of voxels (rfvol.lattice) where it pays: open3d's own
-        # query for the reference backend, and for a mesh whose first slab is mostly crowded blocks
-        deciding = obstacle.id not in self.culled  # a mesh kept from an earlier version keeps its choice
-        culled = self.culled.setdefault(obstacle.id, mesh.backend == "open3d")
-        # slabs a parent of blocks thick, after a first one a block thick that decides (and wastes no more)
-        nx = self.grid.shape[0]
-        slabs = [(0, min(BLOCK, nx))] + [(a, min(a + BLOCK * GROUP, nx)) for a in range(BLOCK, nx, BLOCK * GROUP)]
-        for start, stop in slabs:
-            points = obstacle.to_local(self.grid.slab_points(start, stop))
-            if culled:
-                counts: dict[str, int] = {}
-                field[start:stop] = lattice_distance(mesh, points.reshape(stop - start, *layer, 3), counts=counts)
-                if deciding:
-                    culled = self.culled[obstacle.id] = counts["crowded"] <= counts["points"] // 2
-                    deciding = False
-            if not culled:  # (the probe slab too, if it turned culling off: one method per obstacle, as re-queries use)
-                field[start:stop] = mesh.distance(points).reshape(stop - start, *layer)
-            report(stop / self.grid.shape[0])
-        field.flags.writeable = False  # shared with later versions of the scene
-        return field
 
     def combined(
         self,
@@ -365,6 +370,9 @@ class SceneFields:
         box: tuple[slice, ...] | None = None,
     ) -> NDArray[np.float32]:
         """``F_alpha``: weighted fields folded with ``r_and``, boundary first, then by id.
+
+        Each obstacle's term is its exact distance where it is kept and its box
+        distance elsewhere, made a slab at a time (no whole field per obstacle).
 
         Parameters
         ----------
@@ -402,17 +410,10 @@ class SceneFields:
             stop = min(out.shape[0], start + step)
             where = (slice(box[0].start + start, box[0].start + stop), *box[1:])
             terms = [lam_b * self.boundary[where]] + [
-                lam * self.distances[oid][where] for lam, oid in zip(lams, self.obstacles, strict=True)
+                lam * self.fields[oid].window(where) for lam, oid in zip(lams, self.obstacles, strict=True)
             ]
             out[start:stop] = fold_and(terms, alpha=alpha)
         return out
-
-    @property
-    def clearance(self) -> NDArray[np.float32]:
-        """Exact clearance at every voxel centre: min over the boundary and all obstacles."""
-        if self._clearance is None:
-            self._clearance = fold_and([self.boundary, *self.distances.values()], alpha=1.0).astype(np.float32)
-        return self._clearance
 
     @property
     def distance_scale(self) -> float:
@@ -514,3 +515,21 @@ class SceneFields:
     def obstacle_name(self, index: int) -> str | None:
         """Id for an index from :meth:`exact_clearance` (``None`` for the boundary)."""
         return None if index < 0 else self.ids[index]
+
+
+class _Dense(Mapping[str, NDArray[np.float32]]):
+    """A read-only mapping of obstacle id to its whole field, each made when it is read."""
+
+    def __init__(self, fields: dict[str, BlockField]) -> None:
+        self._fields = fields
+
+    def __getitem__(self, oid: str) -> NDArray[np.float32]:
+        field = self._fields[oid].window()
+        field.flags.writeable = False
+        return field
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._fields)
+
+    def __len__(self) -> int:
+        return len(self._fields)

@@ -343,4 +343,7 @@ def _nearest_values(points, origin, pitch, values):  # type: ignore[no-untyped-d
 def compile_kernel() -> None:
     """Compile (or load from numba's disk cache) :meth:`Grid.nearest_values`' kernel for the fields' float32 and float64."""
     for dtype in (np.float32, np.float64):
-        _nearest_values(np.zeros((1, 3)), np.zeros(3), 1.0, np.zeros((1, 1, 1), dtype=dtype))
+        for writeable in (True, False):  # a read-only array is a type of its own to numba
+            values = np.zeros((1, 1, 1), dtype=dtype)
+            values.flags.writeable = writeable
+            _nearest_values(np.zeros((1, 3)), np.zeros(3), 1.0, values)

@@ -2,7 +2,7 @@
 
 The service calls :func:`warm_up` at start-up and the Docker image
 :func:`compile_kernels` at build time, so no request waits for the compiler: the culled distance
-queries of a scene build (:mod:`rfvol.lattice`), the search (:mod:`rfvol.search`) and the
+queries of a scene build (:mod:`rfvol.lattice`) and the scatter of their blocks (:mod:`rfvol.sparse`), the search (:mod:`rfvol.search`) and the
 bottleneck tree (:mod:`rfvol.bottleneck`) with the heap and neighbour steps they share
 (:mod:`rfvol.heap`, :mod:`rfvol.implicit_graph`), the grid's bounds of the clearance for segment
 checks (:mod:`rfvol.grid`) and the snapshot renderer (:mod:`rfvol.render`).
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rfvol import bottleneck, grid, lattice, render, search
+from rfvol import bottleneck, grid, lattice, render, search, sparse
 from rfvol.distance import open3d_module
 from rfvol.scene import Obstacle, Scene
 
@@ -24,6 +24,7 @@ def compile_kernels() -> None:
     search.compile_kernels()
     bottleneck.compile_kernels()
     lattice.compile_kernel()
+    sparse.compile_kernels()
     grid.compile_kernel()
     triangle = Obstacle(id="t", vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]))
     scene = Scene(bounds=np.array([[-1.0, -1, -1], [2, 2, 2]]), obstacles=(triangle,))

@@ -1,35 +1,32 @@
-"""Exact distances from many grid points to one mesh, with the triangles culled per block of points.
+"""Exact distances from the voxels of whole blocks to one mesh, with the triangles culled per block.
 
-A distance field over a grid asks one mesh for the distance at millions of
-points. Most of them are far from the surface, where a BVH query is slowest
-(docs/design.md §2), and neighbouring points share their few nearest triangles. Here
-the points are grouped into blocks (``4 × 4 × 4`` voxels) and the blocks into
-parents (``4 × 4 × 4`` blocks), and every point is answered exactly:
+A distance field asks one mesh for the distance at many voxels. Most of them are
+far from the surface, where a BVH query is slowest (docs/design.md §2), and
+neighbouring voxels share their few nearest triangles. Here the voxels come in
+*blocks* of ``4 × 4 × 4`` and the blocks in *parents* of ``4 × 4 × 4`` blocks, all
+fixed by the grid (block ``b`` holds voxels ``4b … 4b + 3`` along each axis), and
+every voxel is answered exactly:
 
-* one query of the mesh at each block's centre ``c`` gives ``d_c``; every point
-  ``p`` of the block lies within ``ρ`` of ``c``, so ``d(p) ≤ |d_c| + ρ``;
-* a triangle ``t`` can be nearest to ``p`` only if
-  ``dist(c, t) ≤ dist(p, t) + ρ ≤ |d_c| + 2ρ`` — the block's *reach*; the
-  parent collects once the triangles within its children's reaches (the
-  triangle inequality again), and each block keeps those within its own;
-* each point takes the minimum over its block's candidates, visited in
-  increasing ``dist(c, t)`` and stopped once ``dist(c, t) − |p − c|`` (a lower
-  bound of every later candidate) exceeds the best so far.
+* one query of the mesh at each block's centre ``c`` gives ``d_c``; every voxel
+  ``p`` of the block lies within ``ρ = 1.5·√3·h`` of ``c``, so ``d(p) ≤ |d_c| + ρ``;
+* a triangle ``t`` can be nearest to ``p`` only if ``dist(c, t) ≤ |d_c| + 2ρ`` —
+  the block's *reach*; a parent collects once the triangles within
+  ``|d_C| + 12·√3·h + 2ρ`` of its own centre ``C`` (a superset of every child's
+  reach, by the triangle inequality), and each block keeps those within its reach;
+* each voxel takes the minimum over its block's candidates, visited in increasing
+  ``dist(c, t)``, skipping a candidate whose bounding sphere is farther than the best
+  so far and stopping once ``dist(c, t) − |p − c|`` (a bound of every later one)
+  is.
 
-The candidates hold every triangle within ``d(p)`` (plus a margin) of ``p``, so
-the value is the minimum over *all* triangles of the same point–triangle
-distance, whatever the grouping: a voxel gets the same float64 value from a
-full build (:func:`lattice_distance`) and from a partial re-query
-(:func:`grouped_distance`).
+Every quantity above is fixed by the grid, the voxel's block and the mesh, never by
+which other blocks are asked at the same time: a voxel gets the same value
+whether its block is computed in a full build or alone in a later update.
 
 A block whose candidates are too many at nearly one distance (a fine mesh seen
 from near its medial axis) is answered by the mesh's own query instead, which is
-faster there, and whose value (open3d's, float32) is then the one exception to
-the rule above; :class:`rfvol.field.SceneFields` turns the culling off for an
-obstacle whose first slab is mostly such blocks. The sign of a watertight mesh
-is its centre's where the surface stays farther than ``ρ`` from ``c`` (no
-surface separates the block from its centre), and the mesh's own signed query
-elsewhere.
+faster there (open3d's value, float32 — also a function of the voxel alone). The
+sign of a watertight mesh is the block centre's where the surface stays farther
+than ``ρ`` from it, and the mesh's own signed query elsewhere.
 
 The tests hold both to the per-face numpy reference of :mod:`rfvol.distance`.
 """
@@ -41,7 +38,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from rfvol.distance import MeshDistance
 from rfvol.errors import InvalidParameterError
@@ -51,8 +48,8 @@ __all__ = [
     "CROWDED_BLOCK",
     "CROWDED_PARENT",
     "GROUP",
+    "block_distance",
     "compile_kernel",
-    "grouped_distance",
     "lattice_distance",
 ]
 
@@ -61,123 +58,96 @@ BLOCK = 4
 GROUP = 4
 """Blocks along each side of a parent, whose candidate triangles are collected once for its blocks."""
 CROWDED_PARENT = 4096
-"""A parent with more candidate triangles than this leaves its points to the mesh's own query."""
+"""A parent with more candidate triangles than this leaves its blocks to the mesh's own query."""
 CROWDED_BLOCK = 48
-"""So does a block whose points need more distance evaluations than this, on average."""
+"""So does a block whose voxels need more distance evaluations than this, on average."""
 _THREADS = 2
 _MARGIN = 1e-5
 """Margin on every reach, as a share of the scale (the centres' query is open3d's, in float32)."""
+_SQRT3 = math.sqrt(3.0)
 
 
-def lattice_distance(
-    mesh: MeshDistance, points: NDArray[np.float64], *, counts: dict[str, int] | None = None
+def block_distance(
+    mesh: MeshDistance,
+    origin: ArrayLike,
+    steps: ArrayLike,
+    blocks: ArrayLike,
+    *,
+    scale: float,
+    counts: dict[str, int] | None = None,
 ) -> NDArray[np.float64]:
-    """Exact distance from each point of a lattice to ``mesh``, negative inside a watertight mesh.
+    """Exact distance from every voxel of the given blocks to ``mesh``, negative inside a watertight mesh.
 
     Parameters
     ----------
     mesh : MeshDistance
-    points : (nx, ny, nz, 3) float64 ndarray
-        The points in the mesh's frame, ordered as a grid: the blocks are
-        ``BLOCK``-sided runs of the array's indices.
+    origin : (3,) array_like
+        Voxel ``(0, 0, 0)`` in the mesh's frame.
+    steps : (3, 3) array_like
+        Row ``a``: one voxel along grid axis ``a``, in the mesh's frame (the
+        rows are orthogonal and of one length, the pitch ``h``).
+    blocks : (n, 3) array_like of int
+        Block indices: block ``b`` holds the voxels ``BLOCK·b + (0 … BLOCK − 1)``.
+    scale : float
+        The length the margins are relative to (the grid's, so that a voxel's
+        value does not depend on the other blocks asked with it).
     counts : dict, optional
-        Receives ``'points'`` and ``'crowded'``: how many points there were and how
-        many the mesh's own query answered (see :func:`grouped_distance`).
+        Receives ``'points'`` and ``'crowded'`` (voxels the mesh's own query answered).
 
     Returns
     -------
-    (nx, ny, nz) float64 ndarray
+    (n, BLOCK, BLOCK, BLOCK) float64 ndarray
     """
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim != 4 or pts.shape[-1] != 3:
+    o = np.asarray(origin, dtype=np.float64).reshape(3)
+    e = np.asarray(steps, dtype=np.float64).reshape(3, 3)
+    ids = np.asarray(blocks)
+    if ids.ndim != 2 or ids.shape[1] != 3 or not np.issubdtype(ids.dtype, np.integer):
         raise InvalidParameterError(
-            f"points must have shape (nx, ny, nz, 3), got {pts.shape}", parameter="points", value=pts.shape
+            f"blocks must be (n, 3) integers, got {ids.shape} {ids.dtype}", parameter="blocks", value=ids.shape
         )
-    shape = pts.shape[:3]
-    ijk = np.indices(shape).reshape(3, -1).T
-    return grouped_distance(mesh, pts.reshape(-1, 3), ijk, counts=counts).reshape(shape)
-
-
-def grouped_distance(
-    mesh: MeshDistance, points: NDArray[np.float64], cells: NDArray[np.integer], *, counts: dict[str, int] | None = None
-) -> NDArray[np.float64]:
-    """Exact distance from points to ``mesh``, the points grouped into blocks by their integer cells.
-
-    Parameters
-    ----------
-    mesh : MeshDistance
-    points : (n, 3) float64 ndarray
-        Query points in the mesh's frame.
-    cells : (n, 3) int ndarray
-        Each point's voxel index (or any integer lattice coordinates): points in
-        the same ``BLOCK``-sided cube of cells share a block. Near cells should
-        be near points (the speed depends on it; the values do not).
-    counts : dict, optional
-        Receives ``'points'`` and ``'crowded'``: the points of blocks that needed more
-        than ``CROWDED_BLOCK`` evaluations a point (or of parents with more than
-        ``CROWDED_PARENT`` candidates), which the mesh's own query answered (a fine
-        mesh seen from near its medial axis); their values are open3d's, in float32,
-        and depend on the grouping.
-
-    Returns
-    -------
-    (n,) float64 ndarray
-        Negative inside a watertight mesh.
-    """
-    pts = np.ascontiguousarray(points, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise InvalidParameterError(
-            f"points must have shape (n, 3), got {pts.shape}", parameter="points", value=pts.shape
-        )
-    if not np.isfinite(pts).all():
-        raise InvalidParameterError("points must be finite", parameter="points", value=None)
-    cell = np.asarray(cells)
-    if cell.shape != pts.shape or not np.issubdtype(cell.dtype, np.integer):
-        raise InvalidParameterError(
-            f"cells must be (n, 3) integers beside the points, got {cell.shape} {cell.dtype}",
-            parameter="cells",
-            value=cell.shape,
-        )
-    if len(pts) == 0:
+    if not (np.isfinite(o).all() and np.isfinite(e).all() and math.isfinite(scale)):
+        raise InvalidParameterError("origin, steps and scale must be finite", parameter="points", value=None)
+    out = np.empty((len(ids), BLOCK, BLOCK, BLOCK))
+    if len(ids) == 0:
         if counts is not None:
             counts.setdefault("points", 0)
             counts.setdefault("crowded", 0)
-        return np.zeros(0)
-    # Strategy: number the blocks (cells // BLOCK) and parents (blocks // GROUP)
-    # densely, sort the points by block, and describe blocks and parents as
-    # runs of that order (offsets), so the kernel walks contiguous ranges.
-    block_cell = cell.astype(np.int64) // BLOCK
-    block_keys, block_of = np.unique(_flat_keys(block_cell), return_inverse=True)
-    block_of = block_of.ravel()
-    order = np.argsort(block_of, kind="stable")
-    block_start = np.searchsorted(block_of[order], np.arange(len(block_keys) + 1))
-    first_cell = block_cell[order[block_start[:-1]]]  # one cell of each block, in block order
-    parent_keys, parent_of = np.unique(_flat_keys(first_cell // GROUP), return_inverse=True)
+        return out
+    pitch = float(np.linalg.norm(e[0]))
+    ids = ids.astype(np.int64)
+    # Strategy: sort the blocks by parent (ids // GROUP) so that each parent is a
+    # contiguous run; the block and parent centres are fixed by their indices
+    # (never by which blocks are asked), so are the reaches and the candidates.
+    parents, parent_of = np.unique(ids // GROUP, axis=0, return_inverse=True)
     parent_of = parent_of.ravel()
-    block_order = np.argsort(parent_of, kind="stable")
-    parent_start = np.searchsorted(parent_of[block_order], np.arange(len(parent_keys) + 1))
-    sorted_pts = pts[order]
-    centres = np.add.reduceat(sorted_pts, block_start[:-1], axis=0) / np.diff(block_start)[:, None]
-    offsets = np.linalg.norm(sorted_pts - np.repeat(centres, np.diff(block_start), axis=0), axis=1)
-    radii = np.maximum.reduceat(offsets, block_start[:-1])
-    centre_distance = mesh.distance(centres)
-    triangles = mesh.triangles
-    scale = float(np.abs(triangles - mesh.centre).max() + np.abs(pts - mesh.centre).max())
+    order = np.argsort(parent_of, kind="stable")
+    parent_start = np.searchsorted(parent_of[order], np.arange(len(parents) + 1))
+    sorted_ids = ids[order]
+    centres = o + (BLOCK * sorted_ids + (BLOCK - 1) / 2) @ e
+    parent_centres = o + (BLOCK * GROUP * parents + (BLOCK * GROUP - 1) / 2) @ e
+    rho = (BLOCK - 1) / 2 * _SQRT3 * pitch
+    spread = (GROUP - 1) / 2 * BLOCK * _SQRT3 * pitch  # from a parent's centre to its farthest child's
+    queried = mesh.distance(np.concatenate([centres, parent_centres]))
+    centre_distance, parent_distance = queried[: len(centres)], queried[len(centres) :]
     margin = _MARGIN * scale
-    reach = np.abs(centre_distance) + 2.0 * radii + margin
+    reach = np.abs(centre_distance) + 2.0 * rho + margin
+    parent_reach = np.abs(parent_distance) + 2.0 * spread + 2.0 * rho + 2.0 * margin
+    triangles = mesh.triangles
     tri_centres = triangles.mean(axis=1)
     tri_radii = np.linalg.norm(triangles - tri_centres[:, None, :], axis=2).max(axis=1)
-    unsigned = np.full(len(pts), np.nan)
+    unsigned = np.full((len(ids), BLOCK**3), np.nan)
     slack = 1e-9 * scale  # a candidate is skipped only when it cannot win even by rounding
 
     def run(part: NDArray[np.int64]) -> None:
         _nearest(
-            sorted_pts,
-            block_start,
+            o,
+            e,
+            sorted_ids,
             centres,
             reach,
             parent_start,
-            block_order,
+            parent_centres,
+            parent_reach,
             triangles,
             tri_centres,
             tri_radii,
@@ -188,33 +158,51 @@ def grouped_distance(
             unsigned,
         )
 
-    parts = [p for p in np.array_split(np.arange(len(parent_keys), dtype=np.int64), _THREADS) if len(p)]
+    parts = [p for p in np.array_split(np.arange(len(parents), dtype=np.int64), _THREADS) if len(p)]
     with ThreadPoolExecutor(len(parts)) as pool:
         list(pool.map(run, parts))
-    values = np.empty(len(pts))
-    values[order] = unsigned
-    crowded = np.isnan(values)  # the crowded blocks (and any the margin could not cover)
+    offsets = np.indices((BLOCK,) * 3).reshape(3, -1).T
+    crowded = np.isnan(unsigned)
     if crowded.any():
-        values[crowded] = np.abs(mesh.distance(pts[crowded]))
+        rows, cols = np.nonzero(crowded)
+        unsigned[rows, cols] = np.abs(mesh.distance(o + (BLOCK * sorted_ids[rows] + offsets[cols]) @ e))
     if counts is not None:
-        counts["points"] = counts.get("points", 0) + len(pts)
+        counts["points"] = counts.get("points", 0) + unsigned.size
         counts["crowded"] = counts.get("crowded", 0) + int(crowded.sum())
     if mesh.watertight:
-        # a block the surface cannot reach has its centre's side; near blocks ask the mesh point by point
-        side = np.repeat(np.where(centre_distance < 0, -1.0, 1.0), np.diff(block_start))
-        near = np.repeat(np.abs(centre_distance) <= radii + margin, np.diff(block_start))
-        if near.any():
-            side[near] = np.where(mesh.distance(sorted_pts[near]) < 0, -1.0, 1.0)
-        values[order] *= side
-    return values
+        # a block the surface cannot reach has its centre's side; near blocks ask the mesh voxel by voxel
+        side = np.where(centre_distance < 0, -1.0, 1.0)[:, None].repeat(BLOCK**3, axis=1)
+        near = np.flatnonzero(np.abs(centre_distance) <= rho + margin)
+        if len(near):
+            points = o + (BLOCK * sorted_ids[near][:, None, :] + offsets[None]) @ e
+            side[near] = np.where(mesh.distance(points.reshape(-1, 3)) < 0, -1.0, 1.0).reshape(len(near), -1)
+        unsigned *= side
+    out[order] = unsigned.reshape(len(ids), BLOCK, BLOCK, BLOCK)
+    return out
 
 
-def _flat_keys(cells: NDArray[np.int64]) -> NDArray[np.int64]:
-    """One integer per (n, 3) row, equal for equal rows (C order over the rows' bounding box)."""
-    low = cells.min(axis=0)
-    span = cells.max(axis=0) - low + 1
-    shifted = cells - low
-    return (shifted[:, 0] * span[1] + shifted[:, 1]) * span[2] + shifted[:, 2]
+def lattice_distance(
+    mesh: MeshDistance,
+    origin: ArrayLike,
+    steps: ArrayLike,
+    shape: tuple[int, int, int],
+    *,
+    scale: float,
+    counts: dict[str, int] | None = None,
+) -> NDArray[np.float64]:
+    """:func:`block_distance` over a whole lattice of ``shape`` voxels (the blocks covering it, cropped).
+
+    Returns
+    -------
+    shape float64 ndarray
+    """
+    nb = [max(1, -(-n // BLOCK)) for n in shape]
+    blocks = np.indices(nb).reshape(3, -1).T
+    values = block_distance(mesh, origin, steps, blocks, scale=scale, counts=counts)
+    full = values.reshape(*nb, BLOCK, BLOCK, BLOCK).transpose(0, 3, 1, 4, 2, 5).reshape(*(BLOCK * n for n in nb))
+    if counts is not None:  # only the voxels of the lattice count
+        counts["points"] -= values.size - int(np.prod(shape))
+    return np.ascontiguousarray(full[: shape[0], : shape[1], : shape[2]])
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -265,12 +253,14 @@ def _squared_distance(px, py, pz, tri, t):  # type: ignore[no-untyped-def]  # pr
 
 @numba.njit(cache=True, nogil=True)
 def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # noqa: C901 - a compiled loop is kept flat on purpose
-    pts,
-    block_start,
+    o,
+    e,
+    blocks,
     centres,
     reach,
     parent_start,
-    block_order,
+    parent_centres,
+    parent_reach,
     tri,
     tri_centres,
     tri_radii,
@@ -280,30 +270,20 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
     crowded_block,
     out,
 ):
-    """Unsigned distance of every point (sorted by block) of the parents in ``part`` into ``out``.
+    """Unsigned distance of every voxel of the blocks (sorted by parent) of the parents in ``part`` into ``out``.
 
-    A parent's candidates are the triangles within ``max(reach_q + |C − c_q|)``
-    of its centre ``C`` (they hold every child's); each block keeps those
-    within its own reach of its centre. A block left with none, or crowded,
-    stays NaN for the mesh's own query.
+    A parent's candidates are the triangles within ``parent_reach`` of its centre
+    (they hold every child's); each block keeps those within its own reach of its
+    centre. A crowded block stays NaN for the mesh's own query.
     """
     superset = np.empty(len(tri), dtype=np.int64)
     kept = np.empty(len(tri), dtype=np.int64)
     near = np.empty(len(tri))
+    side = 4
     for n in range(len(part)):
         first, last = parent_start[part[n]], parent_start[part[n] + 1]
-        cx, cy, cz = 0.0, 0.0, 0.0
-        for e in range(first, last):
-            q = block_order[e]
-            cx += centres[q, 0]
-            cy += centres[q, 1]
-            cz += centres[q, 2]
-        cx, cy, cz = cx / (last - first), cy / (last - first), cz / (last - first)
-        radius = 0.0
-        for e in range(first, last):
-            q = block_order[e]
-            offset = math.sqrt((centres[q, 0] - cx) ** 2 + (centres[q, 1] - cy) ** 2 + (centres[q, 2] - cz) ** 2)
-            radius = max(radius, reach[q] + offset)
+        cx, cy, cz = parent_centres[part[n], 0], parent_centres[part[n], 1], parent_centres[part[n], 2]
+        radius = parent_reach[part[n]]
         m = 0
         for t in range(len(tri)):
             spread = math.sqrt(
@@ -314,8 +294,7 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
                 m += 1
         if m > crowded_parent:
             continue  # crowded (a fine mesh seen from near its medial axis): the mesh's own query is faster
-        for e in range(first, last):
-            q = block_order[e]
+        for q in range(first, last):
             bx, by, bz = centres[q, 0], centres[q, 1], centres[q, 2]
             k = 0
             for s in range(m):
@@ -328,22 +307,32 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
             if k == 0:
                 continue
             ranked = np.argsort(near[:k])
-            budget = crowded_block * (block_start[q + 1] - block_start[q])
-            for i in range(block_start[q], block_start[q + 1]):
-                px, py, pz = pts[i, 0], pts[i, 1], pts[i, 2]
+            budget = crowded_block * side * side * side
+            for v in range(side * side * side):
+                a, b, c = v // (side * side), (v // side) % side, v % side
+                i, j, w = side * blocks[q, 0] + a, side * blocks[q, 1] + b, side * blocks[q, 2] + c
+                px = o[0] + i * e[0, 0] + j * e[1, 0] + w * e[2, 0]
+                py = o[1] + i * e[0, 1] + j * e[1, 1] + w * e[2, 1]
+                pz = o[2] + i * e[0, 2] + j * e[1, 2] + w * e[2, 2]
                 r = math.sqrt((px - bx) ** 2 + (py - by) ** 2 + (pz - bz) ** 2)
                 best = np.inf
                 for s in range(k):
                     if near[ranked[s]] - r > best + slack:
                         break  # every later candidate is farther from p than the best, even by rounding
-                    d = math.sqrt(_squared_distance(px, py, pz, tri, kept[ranked[s]]))
+                    t = kept[ranked[s]]
+                    ball = math.sqrt(
+                        (px - tri_centres[t, 0]) ** 2 + (py - tri_centres[t, 1]) ** 2 + (pz - tri_centres[t, 2]) ** 2
+                    )
+                    if ball - tri_radii[t] > best + slack:
+                        continue  # its bounding sphere is farther than the best
+                    d = math.sqrt(_squared_distance(px, py, pz, tri, t))
                     budget -= 1
                     if d < best:
                         best = d
-                out[i] = best
+                out[q, v] = best
                 if budget < 0:  # crowded: candidates at nearly one distance (near a medial point of a fine mesh)
-                    for j in range(block_start[q], block_start[q + 1]):
-                        out[j] = np.nan
+                    for u in range(side * side * side):
+                        out[q, u] = np.nan
                     break
 
 
@@ -352,5 +341,4 @@ def compile_kernel() -> NDArray[np.float64]:
     mesh = MeshDistance(
         np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]), watertight=False, backend="reference"
     )
-    axis = np.linspace(3.0, 4.0, 4)
-    return lattice_distance(mesh, np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1))
+    return lattice_distance(mesh, np.full(3, 3.0), np.eye(3) / 3, (4, 4, 4), scale=5.0)

@@ -47,9 +47,9 @@ from rfvol.bottleneck import BottleneckTree, bottleneck_tree
 from rfvol.certify import Certifier
 from rfvol.distance import Backend
 from rfvol.errors import InvalidParameterError, NoPathError, PointBlockedError
-from rfvol.field import Progress, SceneFields
+from rfvol.field import DEFAULT_BAND, Progress, SceneFields, check_band
 from rfvol.graph import same_component
-from rfvol.grid import DEFAULT_MAX_VOXELS, Grid, index_box
+from rfvol.grid import DEFAULT_MAX_VOXELS, Grid
 from rfvol.options import MODES, Mode, PlanOptions, Weights, weights_key
 from rfvol.results import Leg, PlanResult
 from rfvol.rfunctions import check_alpha
@@ -59,7 +59,7 @@ from rfvol.search import SearchWorkspaces, least_cost_path
 from rfvol.segments import polyline_length, sample_polyline
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.smoothing import PathSimplifier, join_legs
-from rfvol.zones import medial_zone, medial_zone_in
+from rfvol.zones import medial_zone
 
 __all__ = ["MODES", "Leg", "Mode", "PlanOptions", "PlanResult", "Planner", "PlannerCaches"]
 
@@ -158,8 +158,6 @@ class PlannerCaches:
         than making it, as the search reads it at random and fresh pages made its time vary
         by a third from plan to plan.
     trees : Lru of TreeKey to BottleneckTree
-    changed_box : tuple of 3 slice, optional
-        The index box recomputed when an earlier version's caches were carried over (None: nothing was).
     """
 
     fields: Lru[FieldKey, NDArray[np.float32]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
@@ -167,63 +165,34 @@ class PlannerCaches:
     costs: Lru[CostKey, SearchCosts] = field(default_factory=lambda: Lru(2))
     sums: Lru[SumKey, tuple[NDArray[np.float32], float]] = field(default_factory=lambda: Lru(1))
     trees: Lru[TreeKey, BottleneckTree] = field(default_factory=lambda: Lru(2))
-    changed_box: tuple[slice, ...] | None = None
 
-    def carried(
-        self, old: SceneFields, new: SceneFields, *, boundary_weight: tuple[float, float], pitch: float
-    ) -> PlannerCaches:
-        """These caches (of fields ``old``) for fields ``new`` of the next version on the same grid, recomputed only where they can differ.
+    def carried(self, old: SceneFields, new: SceneFields, *, boundary_weight: tuple[float, float]) -> PlannerCaches:
+        """These caches (of fields ``old``) for fields ``new`` of the next version on the same grid, where they still hold.
 
-        ``F_alpha`` folds the same terms in the same order at every voxel, so where
-        no obstacle's distance changed it is the previous value bit for bit; the
-        zone's stencil reaches one voxel further. With the same obstacles and
-        weights, both are recomputed over the index box of the voxels whose
-        distances changed (for a move with a band, the box the obstacle's old and
-        new places reach; for the zone, that box grown by one voxel) and copied
-        elsewhere: identical to computing them anew.
-        Adding or removing an obstacle, or a new weight, changes ``F_alpha``
-        everywhere (a little), so nothing is carried then.
+        With the same obstacles, none moved, and the same weights, every voxel's terms
+        are the previous ones bit for bit, so ``F_alpha`` and the zones are carried
+        whole. A move changes the moved obstacle's stand-in (its box distance, read
+        wherever it is not exact) at nearly every voxel, and adding or removing an
+        obstacle or a new weight changes ``F_alpha`` everywhere (a little), so nothing
+        is carried then.
 
         Parameters
         ----------
         old, new : SceneFields
         boundary_weight : (float, float)
             λ of the bounds in the old and the new version.
-        pitch : float
-            The grid's voxel size.
         """
         caches = PlannerCaches()
         if old.ids != new.ids or boundary_weight[0] != boundary_weight[1]:
             return caches
         if any(old.obstacles[oid].weight != new.obstacles[oid].weight for oid in new.ids):
             return caches
-        changed = np.zeros(new.grid.shape, dtype=bool)
-        for oid in new.ids:
-            before, after = old.distances[oid], new.distances[oid]
-            if before is not after:  # unchanged obstacles share their array
-                changed |= before != after
-        box = index_box(changed, margin=0)
-        # a zone voxel reads F at its six neighbours: one voxel more of the zone can change
-        zone_box = index_box(changed, margin=1)
-        caches.changed_box = box
-        carried: dict[FieldKey, NDArray[np.float32]] = {}
+        if any(new.provenance[oid] != "reused" for oid in new.ids):
+            return caches
+        # the same obstacles, unmoved: the same exact blocks and values (SceneFields.updated), so the same fields
         for key, value in self.fields.items():
-            alpha, weights = key
-            if box is not None:
-                value = value.copy()
-                value[box] = new.combined(
-                    alpha=alpha, weights=dict(weights), boundary_weight=boundary_weight[1], box=box
-                )
-            carried[key] = value
-        for key, value in carried.items():
             caches.fields.put(key, value)
         for zkey, mask in self.zones.items():
-            alpha, tau, weights = zkey
-            if (alpha, weights) not in carried:
-                continue
-            if zone_box is not None:
-                mask = mask.copy()
-                mask[zone_box] = medial_zone_in(carried[(alpha, weights)], zone_box, pitch=pitch, tau=tau)
             caches.zones.put(zkey, mask)
         return caches
 
@@ -246,17 +215,18 @@ class Planner:
     progress : callable, optional
         ``progress(fraction, label)`` while the distance fields are computed.
     previous : Planner, optional
-        A planner of an earlier version of the scene: on the same grid,
-        unchanged obstacles keep their distance fields, moved ones keep their
+        A planner of an earlier version of the scene: on the same grid and band,
+        unchanged obstacles keep their exact blocks, moved ones keep their
         acceleration structure and are re-queried in their own frame, a change
         of weight recomputes no distance (see :meth:`SceneFields.updated`), and
-        the cached fields and zones are carried over (:meth:`PlannerCaches.carried`).
-        The result equals a planner built from scratch.
-    band : float, optional
-        With ``previous``: query moved obstacles exactly only near where they
-        matter (see :class:`SceneFields`); the clearance stays exact and
-        ``F_alpha`` is within about ``(1 − α) / (2·band) · λ_max / λ_i`` of the
-        clearance per carried obstacle i.
+        the cached fields and zones are carried over where they still hold
+        (:meth:`PlannerCaches.carried`). The result equals a planner built from scratch.
+    band : float or None
+        Each obstacle is exact only where it may be below ``band`` times the
+        clearance of everything else (see :class:`SceneFields`; default
+        ``DEFAULT_BAND``); the clearance is exact everywhere and ``F_alpha`` is within
+        ``(1 − α) / (2·band) · λ_max / λ_i`` of the clearance per stood-in obstacle.
+        ``None``: every obstacle exact at every voxel.
 
     Attributes
     ----------
@@ -277,18 +247,17 @@ class Planner:
         max_voxels: int = DEFAULT_MAX_VOXELS,
         progress: Progress | None = None,
         previous: Planner | None = None,
-        band: float | None = None,
+        band: float | None = DEFAULT_BAND,
     ) -> None:
         started = time.perf_counter()
+        band = check_band(band)
         self.scene = scene
         self.grid: Grid = scene.grid(max_voxels=max_voxels)
         self.fields: SceneFields
-        if previous is not None:
-            self.fields = previous.fields.updated(
-                self.grid, scene.obstacles, backend=backend, progress=progress, band=band
-            )
+        if previous is not None and previous.fields.band == band:
+            self.fields = previous.fields.updated(self.grid, scene.obstacles, backend=backend, progress=progress)
         else:
-            self.fields = SceneFields(self.grid, scene.obstacles, backend=backend, progress=progress)
+            self.fields = SceneFields(self.grid, scene.obstacles, backend=backend, progress=progress, band=band)
         self.build_seconds = time.perf_counter() - started
         self.certifier = Certifier(self.fields, self.grid)
         self.simplifier = PathSimplifier(self.certifier)
@@ -299,7 +268,6 @@ class Planner:
                 previous.fields,
                 self.fields,
                 boundary_weight=(previous.scene.boundary_weight, scene.boundary_weight),
-                pitch=self.grid.pitch,
             )
 
     # ----------------------------------------------------------------- fields
@@ -332,12 +300,17 @@ class Planner:
         tau = check_tau(self.scene.tau if tau is None else tau)
         weights = dict(weights or {})
         skeleton = self.zone(alpha=1.0, tau=tau, weights=weights) & self.region(0.0)
-        terms = [self.scene.boundary_weight * self.fields.boundary]
-        terms += [weights.get(oid, o.weight) * self.fields.distances[oid] for oid, o in self.fields.obstacles.items()]
+        lam = self.fields.weights_of(weights, self.scene.boundary_weight)
+
+        def weighted_at(ijk: NDArray[np.intp]) -> NDArray[np.float64]:
+            """(1 + obstacles, n) ``λ_k d_k`` at the voxels ``ijk``: the boundary, then each obstacle by id."""
+            rows = [self.fields.boundary[tuple(ijk.T)]] + [f.at(ijk) for f in self.fields.fields.values()]
+            return lam[:, None] * np.stack(rows).astype(np.float64)
+
         return build_roadmap(
             skeleton,
             grid=self.grid,
-            weighted=terms,
+            weighted_at=weighted_at,
             labels=["bounds", *self.fields.ids],
             clearance=self.fields.clearance,
         )

@@ -20,7 +20,7 @@ the other side of an obstacle is left to the voxel search.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -120,7 +120,7 @@ def build_roadmap(
     skeleton: NDArray[np.bool_],
     *,
     grid: Grid,
-    weighted: Sequence[NDArray[np.floating]],
+    weighted_at: Callable[[NDArray[np.intp]], NDArray[np.floating]],
     labels: Sequence[str],
     clearance: NDArray[np.floating],
 ) -> Roadmap:
@@ -131,10 +131,11 @@ def build_roadmap(
     skeleton : grid-shaped bool ndarray
         The α = 1 medial zone (free voxels only).
     grid : Grid
-    weighted : sequence of grid-shaped float arrays
-        ``λ_i d_i`` for the boundary and each obstacle, in fold order.
+    weighted_at : callable
+        ``weighted_at(ijk)`` for voxel indices (n, 3): the (k, n) ``λ_i d_i`` of the
+        boundary and each obstacle there, in fold order.
     labels : sequence of str
-        A name for each entry of ``weighted`` ('bounds', then obstacle ids).
+        A name for each of the k rows ('bounds', then obstacle ids).
     clearance : grid-shaped float array
         Exact clearance.
 
@@ -150,8 +151,8 @@ def build_roadmap(
     clear_at = np.asarray(clearance, dtype=np.float64)[tuple(ijk.T)]
     forest = _widest_forest(ijk, clear_at, grid.pitch)
     _prune(forest, centres, clear_at, grid.pitch)
-    stack = np.stack([np.asarray(w, dtype=np.float64)[tuple(ijk.T)] for w in weighted])
-    nearest_two = np.argsort(stack, axis=0)[: min(2, len(weighted))].T
+    stack = np.asarray(weighted_at(ijk), dtype=np.float64)
+    nearest_two = np.argsort(stack, axis=0)[: min(2, len(labels))].T
 
     def add_node(v: int) -> None:
         if v not in roadmap:

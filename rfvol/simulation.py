@@ -142,7 +142,6 @@ def simulate(
     speed: float,
     radius: float = 0.0,
     mode: str = "zone",
-    band: float | None = 4.0,
 ) -> Iterator[Step]:
     """Move the obstacles along their trajectories and replan at every step.
 
@@ -159,9 +158,7 @@ def simulate(
     radius : float
         Ball radius of the robot.
     mode : {'zone', 'skeleton', 'shortest'}
-    band : float or None
-        Query moved obstacles exactly only within this band (see
-        :class:`rfvol.field.SceneFields`); None queries them at every voxel.
+        (Each update keeps the planner's band, :class:`rfvol.field.SceneFields`.)
 
     Yields
     ------
@@ -190,7 +187,7 @@ def simulate(
                 backend=planner.fields.backend,
                 max_voxels=planner.grid.size,
                 previous=planner,
-                band=band,
+                band=planner.fields.band,
             )
             update = time.perf_counter() - began
         began = time.perf_counter()

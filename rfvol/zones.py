@@ -19,7 +19,7 @@ from scipy import ndimage
 
 from rfvol.errors import InvalidParameterError
 
-__all__ = ["crest_measure", "laplacian", "medial_zone", "medial_zone_in"]
+__all__ = ["crest_measure", "laplacian", "medial_zone"]
 
 
 def laplacian(field: NDArray[np.floating], *, pitch: float) -> NDArray[np.float32]:
@@ -69,29 +69,3 @@ def medial_zone(field: NDArray[np.floating], *, pitch: float, tau: float) -> NDA
         raise InvalidParameterError(f"tau must be >= 0, got {tau!r}", parameter="tau", value=tau)
     # compared in float64: a tau beyond float32's range must not overflow, it just selects nothing
     return (field > 0) & (crest_measure(field, pitch=pitch) >= np.float64(tau))
-
-
-def medial_zone_in(
-    field: NDArray[np.floating], box: tuple[slice, ...], *, pitch: float, tau: float
-) -> NDArray[np.bool_]:
-    """:func:`medial_zone` of ``field`` inside an index ``box`` only, equal to it there bit for bit.
-
-    The 7-point stencil reaches one voxel out, so the box is grown by one voxel
-    (where the grid allows; at the grid's faces the replicated neighbour is the
-    same either way), the zone found on that, and the margin cut off.
-
-    Parameters
-    ----------
-    field : (nx, ny, nz) float ndarray
-    box : tuple of 3 slice
-        With explicit, in-range starts and stops.
-    pitch, tau : float, keyword-only
-
-    Returns
-    -------
-    bool ndarray
-        The box's shape.
-    """
-    grown = tuple(slice(max(b.start - 1, 0), min(b.stop + 1, n)) for b, n in zip(box, field.shape, strict=True))
-    inner = tuple(slice(b.start - g.start, b.stop - g.start) for b, g in zip(box, grown, strict=True))
-    return medial_zone(field[grown], pitch=pitch, tau=tau)[inner]

@@ -13,6 +13,8 @@ from typing import Literal
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from rfvol.field import DEFAULT_BAND
+
 __all__ = ["BUNDLED_MESHES", "Settings"]
 
 BUNDLED_MESHES = Path(__file__).resolve().parent.parent / "meshes"
@@ -33,10 +35,10 @@ class Settings(BaseSettings):
     backend: Literal["auto", "open3d", "reference"] = Field(
         default="auto", description="Distance backend for scene builds."
     )
-    update_band: float = Field(
-        default=4.0,
+    field_band: float = Field(
+        default=DEFAULT_BAND,
         ge=0,
-        description="A moved obstacle is queried exactly only within this band of where it matters (0: at every voxel).",
+        description="An obstacle's exact distance is kept only where it may be below this many times the clearance of everything else (0: at every voxel).",
     )
     max_voxels: int = Field(
         default=4_000_000, ge=1, description="Largest grid a scene may ask for (checked before allocation)."
@@ -103,11 +105,11 @@ class Settings(BaseSettings):
         default_factory=list, description="Origins allowed by CORS (JSON list); empty turns CORS off."
     )
 
-    @field_validator("update_band")
+    @field_validator("field_band")
     @classmethod
     def _band_off_or_at_least_one(cls, value: float) -> float:
         if 0 < value < 1:
-            raise ValueError("update_band must be 0 (off) or >= 1: below 1 the clearance would no longer be exact")
+            raise ValueError("field_band must be 0 (off) or >= 1: below 1 the clearance would no longer be exact")
         return value
 
     @field_validator("api_key", mode="before")

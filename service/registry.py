@@ -335,7 +335,7 @@ class Registry:
                 max_voxels=self.settings.max_voxels,
                 progress=state.report,
                 previous=state.previous,
-                band=self.settings.update_band or None,
+                band=self.settings.field_band or None,
             )
             if state.cancelled:
                 raise BuildCancelled(state.scene_id)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 import trimesh
@@ -11,11 +9,10 @@ from conftest import MESHES
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rfvol import lattice
 from rfvol.distance import Backend, MeshDistance, open3d_module, point_triangle_distance, winding_number
 from rfvol.errors import InvalidParameterError
 from rfvol.field import SceneFields
-from rfvol.lattice import grouped_distance, lattice_distance
+from rfvol.lattice import BLOCK, block_distance, lattice_distance
 from rfvol.mesh_io import load_mesh
 from rfvol.scene_file import scene_from_dict
 
@@ -54,6 +51,11 @@ def _mesh(kind: str, seed: int) -> tuple[trimesh.Trimesh, bool]:
     return mesh, kind != "soup"
 
 
+def _frame(origin: np.ndarray, pitch: float, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The origin and steps (rows) of the lattice ``_lattice`` makes, for :func:`lattice_distance`."""
+    return rotation @ origin, pitch * rotation.T
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     kind=st.sampled_from(["sphere", "box", "torus", "soup"]),
@@ -62,30 +64,28 @@ def _mesh(kind: str, seed: int) -> tuple[trimesh.Trimesh, bool]:
     shape=st.tuples(st.integers(1, 24), st.integers(1, 24), st.integers(1, 24)),
     backend=st.sampled_from(BACKENDS),
 )
-def test_equals_the_per_face_reference_whatever_the_grouping(
+def test_equals_the_per_face_reference_whatever_blocks_are_asked_with_it(
     kind: str, seed: int, pitch: float, shape: tuple[int, int, int], backend: Backend
 ) -> None:
     mesh, watertight = _mesh(kind, seed)
     rng = np.random.default_rng(seed + 1)
     rotation = trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3]
-    points = _lattice(rng.uniform(-3.0, 0.0, 3), pitch, shape, rotation)
+    corner = rng.uniform(-3.0, 0.0, 3)
+    points = _lattice(corner, pitch, shape, rotation)
+    origin, steps = _frame(corner, pitch, rotation)
     distance = MeshDistance(mesh.vertices, mesh.faces, watertight=watertight, backend=backend)
-    full = lattice_distance(distance, points)
-    expected = _reference(mesh, points, watertight)
     scale = float(np.ptp(mesh.vertices, axis=0).max() + np.abs(points).max())
+    full = lattice_distance(distance, origin, steps, shape, scale=scale)
+    expected = _reference(mesh, points, watertight)
     assert full.shape == shape
     assert np.abs(full - expected).max() <= 1e-6 * scale
-    # a partial re-query of some voxels (other blocks, other centres) gives them the same values, bit for bit,
-    # where the kernel answers them (crowded blocks go to the mesh's own query, which the law does not cover)
-    cells = np.indices(shape).reshape(3, -1).T
-    some = rng.random(len(cells)) < rng.uniform(0.05, 1.0)
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(lattice, "CROWDED_BLOCK", 2**40)
-        patch.setattr(lattice, "CROWDED_PARENT", 2**40)
-        kernel = lattice_distance(distance, points)
-        again = grouped_distance(distance, points.reshape(-1, 3)[some], cells[some])
-    assert np.abs(kernel - expected).max() <= 1e-6 * scale
-    assert np.array_equal(again, kernel.reshape(-1)[some])
+    # some of the blocks asked alone (other parents, other neighbours) get the same values, bit for bit
+    nb = [-(-n // BLOCK) for n in shape]
+    blocks = np.indices(nb).reshape(3, -1).T
+    some = blocks[rng.random(len(blocks)) < rng.uniform(0.05, 1.0)]
+    again = block_distance(distance, origin, steps, some, scale=scale)
+    padded = block_distance(distance, origin, steps, blocks, scale=scale).reshape(*nb, BLOCK, BLOCK, BLOCK)
+    assert np.array_equal(again, padded[tuple(some.T)])
 
 
 class _Counting(MeshDistance):
@@ -98,83 +98,59 @@ class _Counting(MeshDistance):
         return super().distance(points)
 
 
-def test_the_mesh_is_asked_only_at_the_block_centres() -> None:
+def test_the_mesh_is_asked_only_at_the_block_and_parent_centres() -> None:
     box = trimesh.creation.box(extents=[1.0, 0.6, 0.8])
-    points = _lattice(np.array([-1.0, -1.0, -1.0]), 0.125, (16, 16, 16), np.eye(3))  # the box inside the lattice
     counting = _Counting(box.vertices, box.faces, watertight=False, backend=BACKENDS[-1])
     counts: dict[str, int] = {}
-    values = lattice_distance(counting, points, counts=counts)
-    assert counting.asked == 4**3  # one query per block of 4 × 4 × 4, near the surface or not
+    origin = np.array([-1.0, -1.0, -1.0])
+    values = lattice_distance(counting, origin, 0.125 * np.eye(3), (16, 16, 16), scale=4.0, counts=counts)
+    assert counting.asked == 4**3 + 1  # one query per block of 4 × 4 × 4 and one for their parent
     assert counts == {"points": 16**3, "crowded": 0}
+    points = _lattice(origin, 0.125, (16, 16, 16), np.eye(3))
     assert np.abs(values - _reference(box, points, False)).max() <= 1e-6 * 4
 
 
 def test_a_watertight_mesh_asks_for_signs_only_where_the_surface_is_near() -> None:
     box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
     counting = _Counting(box.vertices, box.faces, watertight=True, backend=BACKENDS[-1])
-    points = _lattice(np.array([-1.0, -1.0, -1.0]), 0.125, (17, 17, 17), np.eye(3))
-    values = lattice_distance(counting, points)
-    expected = _reference(box, points, True)
+    origin = np.array([-1.0, -1.0, -1.0])
+    values = lattice_distance(counting, origin, 0.125 * np.eye(3), (17, 17, 17), scale=4.0)
+    expected = _reference(box, _lattice(origin, 0.125, (17, 17, 17), np.eye(3)), True)
     assert np.abs(values - expected).max() <= 1e-6 * 4
     assert (values < 0).sum() == (expected < 0).sum() > 0  # the inside keeps its sign
-    assert 5**3 < counting.asked < 0.6 * 17**3  # the centres, plus the points of the blocks the surface passes
+    assert 5**3 < counting.asked < 0.6 * 20**3  # the centres, plus the voxels of the blocks the surface passes
 
 
 @pytest.mark.skipif(open3d_module() is None, reason="open3d cannot be imported")
-def test_crowded_blocks_and_meshes_are_answered_point_by_point() -> None:
+def test_crowded_blocks_are_answered_point_by_point() -> None:
     # a fine sphere seen from near its centre: every triangle is a candidate there
     fine = trimesh.creation.icosphere(subdivisions=5, radius=1.0)
     mesh = MeshDistance(fine.vertices, fine.faces, watertight=True, backend="open3d")
-    points = _lattice(np.array([-0.5, -0.5, -0.5]), 1 / 15, (16, 16, 16), np.eye(3))
+    origin, steps = np.array([-0.5, -0.5, -0.5]), np.eye(3) / 15
     counts: dict[str, int] = {}
-    values = lattice_distance(mesh, points, counts=counts)
+    values = lattice_distance(mesh, origin, steps, (16, 16, 16), scale=3.0, counts=counts)
     assert counts["points"] == 16**3 and counts["crowded"] > 16**3 // 2
-    assert np.abs(values - mesh.distance(points.reshape(-1, 3)).reshape(values.shape)).max() <= 1e-6
-    # a scene of it measures that on its first slab and keeps to the mesh's own query: the same values as per point
-    scene = scene_from_dict(
-        {
-            "bounds": [[-1.2, -1.2, -1.2], [1.2, 1.2, 1.2]],
-            "resolution": 20,
-            "obstacles": [{"id": "s", "primitive": {"type": "box", "extents": [1, 1, 1]}}],
-        }
-    )
-    fine_scene = scene.with_obstacles(
-        [dataclasses.replace(scene.obstacles[0], vertices=fine.vertices, faces=fine.faces)]
-    )
-    fields = SceneFields(fine_scene.grid(), fine_scene.obstacles, backend="open3d")
-    grid = fine_scene.grid()
-    assert fields.culled == {"s": False}
-    per_point = (
-        mesh.distance(grid.centres(np.argwhere(np.ones(grid.shape, bool)))).astype(np.float32).reshape(grid.shape)
-    )
-    assert np.array_equal(fields.distances["s"], per_point)
-    coarse = SceneFields(scene.grid(), scene.obstacles, backend="open3d")
-    assert coarse.culled == {"s": True}
+    points = origin + np.indices((16, 16, 16)).reshape(3, -1).T @ steps
+    assert np.abs(values - mesh.distance(points).reshape(values.shape)).max() <= 1e-6
 
 
 @pytest.mark.parametrize(
     ("call", "parameter", "message"),
     [
         (
-            lambda m: lattice_distance(m, np.zeros((4, 4, 3))),
+            lambda m: block_distance(m, np.zeros(3), np.eye(3), np.zeros((4, 2), int), scale=1.0),
+            "blocks",
+            r"blocks must be \(n, 3\) integers",
+        ),
+        (
+            lambda m: block_distance(m, np.zeros(3), np.eye(3), np.zeros((4, 3)), scale=1.0),
+            "blocks",
+            r"blocks must be \(n, 3\) integers",
+        ),
+        (
+            lambda m: block_distance(m, np.full(3, np.nan), np.eye(3), np.zeros((1, 3), int), scale=1.0),
             "points",
-            r"points must have shape \(nx, ny, nz, 3\), got \(4, 4, 3\)",
-        ),
-        (lambda m: lattice_distance(m, np.full((2, 2, 2, 3), np.nan)), "points", "points must be finite"),
-        (
-            lambda m: grouped_distance(m, np.zeros((5, 2)), np.zeros((5, 3), int)),
-            "points",
-            r"points must have shape \(n, 3\)",
-        ),
-        (
-            lambda m: grouped_distance(m, np.zeros((5, 3)), np.zeros((4, 3), int)),
-            "cells",
-            r"cells must be \(n, 3\) integers",
-        ),
-        (
-            lambda m: grouped_distance(m, np.zeros((5, 3)), np.zeros((5, 3))),  # type: ignore[arg-type]  # float cells on purpose
-            "cells",
-            r"cells must be \(n, 3\) integers",
+            "origin, steps and scale must be finite",
         ),
     ],
 )
@@ -186,11 +162,10 @@ def test_bad_input_names_the_parameter(call: object, parameter: str, message: st
     assert caught.value.parameter == parameter
 
 
-def test_no_points_give_no_values() -> None:
+def test_no_blocks_give_no_values() -> None:
     box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
     mesh = MeshDistance(box.vertices, box.faces, watertight=True, backend="reference")
-    assert grouped_distance(mesh, np.zeros((0, 3)), np.zeros((0, 3), int)).shape == (0,)
-    assert lattice_distance(mesh, np.zeros((0, 3, 2, 3))).shape == (0, 3, 2)
+    assert block_distance(mesh, np.zeros(3), np.eye(3), np.zeros((0, 3), int), scale=1.0).shape == (0, 4, 4, 4)
 
 
 @pytest.mark.skipif(open3d_module() is None, reason="open3d cannot be imported")
@@ -217,8 +192,8 @@ def test_scene_fields_on_open3d_agree_with_the_reference_backend() -> None:
         base_dir=MESHES,
     )
     grid = scene.grid()
-    fast = SceneFields(grid, scene.obstacles, backend="open3d")
-    slow = SceneFields(grid, scene.obstacles, backend="reference")
+    fast = SceneFields(grid, scene.obstacles, backend="open3d", band=None)  # exact at every voxel: the same voxels
+    slow = SceneFields(grid, scene.obstacles, backend="reference", band=None)
     for oid in fast.ids:
         assert np.abs(fast.distances[oid].astype(float) - slow.distances[oid]).max() <= 1e-6 * grid.scale, oid
     assert not load_mesh(MESHES / "canopy.ply").is_watertight and (slow.distances["box"] < 0).any()

@@ -295,13 +295,13 @@ def test_weight_moves_the_slot_crossing_to_the_weighted_bisector(
 
 
 def test_new_alpha_or_weight_recomputes_no_distance(slot_planner: Planner, monkeypatch: pytest.MonkeyPatch) -> None:
-    before = {k: v for k, v in slot_planner.fields.distances.items()}
+    before = dict(slot_planner.fields.fields)
     calls = []
-    monkeypatch.setattr(type(slot_planner.fields), "_distance_grid", lambda *a, **k: calls.append(a))
+    monkeypatch.setattr(type(slot_planner.fields), "_block_values", lambda *a, **k: calls.append(a))
     slot_planner.plan(START, GOAL, alpha=0.8, weights={"left": 0.5})
     slot_planner.plan(START, GOAL, alpha=0.95)
     assert calls == []
-    assert all(slot_planner.fields.distances[k] is v for k, v in before.items())
+    assert all(slot_planner.fields.fields[k] is v for k, v in before.items())
 
 
 def test_start_outside_bounds(slot_planner: Planner) -> None:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from checker import check_path, world_meshes
 from conftest import slot_scene, translate
 
 from rfvol.mesh_io import primitive_mesh
@@ -107,36 +106,20 @@ def test_derived_planner_equals_a_fresh_build(base_planner: Planner, change: str
     assert np.array_equal(derived_costs.clearance_part, fresh_costs.clearance_part)
 
 
-def test_carried_fields_and_zones_are_recomputed_in_the_changed_box(base_planner: Planner) -> None:
-    """With a band a small move changes the distances in a box; the cached F_alpha and zone are recomputed there only."""
-    from rfvol.zones import medial_zone
-
-    base_planner.plan(START, GOAL, radius=0.1)
+def test_caches_are_carried_only_while_nothing_moved(base_planner: Planner) -> None:
+    """The same obstacles, unmoved: F_alpha and zones carried whole; a move: recomputed (its stand-in moved everywhere)."""
     base = base_planner.scene
-    taus = (0.1, 0.5, 1.0)  # zones whose edge lies just outside the changed box, too
-    for tau in taus:
-        base_planner.zone(alpha=base.alpha, tau=tau)
-    scene = base.with_obstacles(
+    alpha = base.alpha
+    base_planner.zone(alpha=alpha, tau=0.5)
+    again = Planner(base, previous=base_planner)
+    assert set(again.fields.provenance.values()) == {"reused"}
+    assert (alpha, ()) in dict(again.caches.fields.items()) and (alpha, 0.5, ()) in dict(again.caches.zones.items())
+    assert np.array_equal(again.combined_field(alpha=alpha), Planner(base).combined_field(alpha=alpha))
+    moved = base.with_obstacles(
         [o for o in base.obstacles if o.id != "ball"] + [base.obstacle("ball").moved(translate(2.7, 2.0, 1.0))]
     )
-    derived = Planner(scene, previous=base_planner, band=4.0)
-    box = derived.caches.changed_box
-    assert box is not None
-    inside = np.zeros(derived.grid.shape, dtype=bool)
-    inside[box] = True
-    assert 0 < inside.mean() < 1  # a proper part of the grid
-    assert (derived.fields.distances["ball"] == base_planner.fields.distances["ball"])[~inside].all()
-    alpha = scene.alpha
-    assert (alpha, ()) in dict(derived.caches.fields.items()) and all(
-        (alpha, tau, ()) in dict(derived.caches.zones.items()) for tau in taus
-    )  # carried
-    field = derived.combined_field(alpha=alpha)
-    assert np.array_equal(field, derived.fields.combined(alpha=alpha, boundary_weight=scene.boundary_weight))
-    for tau in taus:
-        assert np.array_equal(
-            derived.zone(alpha=alpha, tau=tau), medial_zone(field, pitch=derived.grid.pitch, tau=tau)
-        ), tau
-    assert not np.array_equal(field, base_planner.combined_field(alpha=alpha))  # and the change did reach them
+    derived = Planner(moved, previous=base_planner)
+    assert derived.caches.fields.items() == [] and derived.caches.zones.items() == []
 
 
 @pytest.mark.parametrize("band", [0.5, 0.0, -1.0, float("nan"), True])
@@ -177,65 +160,19 @@ def test_another_grid_reuses_nothing(base_planner: Planner) -> None:
     assert finer.fields.boundary.shape != base_planner.fields.boundary.shape
 
 
-def _compare_within_band(derived: Planner, fresh: Planner, band: float) -> None:
-    """The band's promise: exact clearance, F_alpha within (1 − α)/(2·band) of the clearance per carried obstacle."""
-    assert np.array_equal(derived.fields.clearance, fresh.fields.clearance)
-    carried = sum(1 for mask in derived.fields.exact.values() if mask is not None)
-    for alpha in (0.8, 0.9):
-        error = np.abs(derived.combined_field(alpha=alpha).astype(np.float64) - fresh.combined_field(alpha=alpha))
-        bound = carried * (1 - alpha) / (2 * band) * np.abs(fresh.fields.clearance) + 1e-5
-        assert np.all(error <= bound), float((error - bound).max())
-    assert np.array_equal(
-        derived.combined_field(alpha=1.0), fresh.combined_field(alpha=1.0)
-    )  # the min needs no exact far field
-
-
-@pytest.mark.parametrize("change", ["move", "merge", "remove", "add", "reweight"])
-def test_band_keeps_the_clearance_exact_and_the_field_within_its_bound(base_planner: Planner, change: str) -> None:
-    scene, _ = _changes(base_planner.scene)[change]
-    derived = Planner(scene, previous=base_planner, band=4.0)
-    fresh = Planner(scene)
-    _compare_within_band(derived, fresh, 4.0)
-    zone_changed = derived.zone(alpha=0.9, tau=0.5) != fresh.zone(alpha=0.9, tau=0.5)
-    assert zone_changed.sum() <= 0.01 * fresh.zone(alpha=0.9, tau=0.5).sum()
-    query = derived.plan(START, GOAL, radius=0.1)
-    check_path(query.path, world_meshes(derived), scene.bounds, 0.1)
-    if change in ("move", "merge"):
-        mask = derived.fields.exact["ball"]
-        assert mask is not None and 0 < mask.mean() < 1  # queried near where it matters, not everywhere
-
-
-def test_band_bound_with_weights(base_planner: Planner) -> None:
-    """A repelled carried obstacle (λ = 1/band): the bound grows by λ_max/λ, the α = 1 field stays exact."""
-    scene, _ = _changes(base_planner.scene)["move"]
-    scene = scene.with_obstacles([o.reweighted(0.25) if o.id == "ball" else o for o in scene.obstacles])
-    derived, fresh = Planner(scene, previous=base_planner, band=4.0), Planner(scene)
-    assert np.array_equal(derived.fields.clearance, fresh.fields.clearance)
-    error = np.abs(derived.combined_field(alpha=0.9).astype(np.float64) - fresh.combined_field(alpha=0.9))
-    assert np.all(error <= (1 - 0.9) / (2 * 4.0) * (1 / 0.25) * np.abs(fresh.fields.clearance) + 1e-5)
-    assert np.array_equal(derived.combined_field(alpha=1.0), fresh.combined_field(alpha=1.0))
-
-
-def test_stale_carried_values_never_survive_a_later_change(base_planner: Planner) -> None:
-    """Carried values inside a wall half must not become the clearance when the wall half goes, banded or not."""
-    scene = base_planner.scene
-    moved = scene.with_obstacles([o if o.id != "ball" else o.moved(translate(5.0, 0.9, 1.0)) for o in scene.obstacles])
-    carried = Planner(moved, previous=base_planner, band=4.0)
-    opened = moved.with_obstacles([o for o in moved.obstacles if o.id != "left"])
-    for band in (4.0, None):
-        derived = Planner(opened, previous=carried, band=band)
-        assert np.array_equal(derived.fields.clearance, Planner(opened).fields.clearance), band
-    assert Planner(opened, previous=carried).fields.exact["ball"] is None  # without a band: exact again everywhere
-
-
-def test_a_chain_of_band_updates_stays_within_its_bound(base_planner: Planner) -> None:
-    """Move the ball three times, then remove the wall half it sat by: carried fields are made exact where they now matter."""
+def test_a_chain_of_changes_equals_a_fresh_build_at_every_step(base_planner: Planner) -> None:
+    """Move the ball three times, then remove a wall half: each step equals a fresh build with the band, bit for bit."""
     planner = base_planner
     scene = base_planner.scene
-    for place in ([7.5, 2.5, 1.0], [5.0, 1.3, 1.0], [2.0, 3.0, 1.0]):
-        scene = scene.with_obstacles([o if o.id != "ball" else o.moved(translate(*place)) for o in scene.obstacles])
+    for place in ([7.5, 2.5, 1.0], [5.0, 1.3, 1.0], [2.0, 3.0, 1.0], None):
+        if place is None:
+            scene = scene.with_obstacles([o for o in scene.obstacles if o.id != "right"])
+        else:
+            scene = scene.with_obstacles([o if o.id != "ball" else o.moved(translate(*place)) for o in scene.obstacles])
         planner = Planner(scene, previous=planner, band=3.0)
-        _compare_within_band(planner, Planner(scene), 3.0)
-    scene = scene.with_obstacles([o for o in scene.obstacles if o.id != "right"])
-    planner = Planner(scene, previous=planner, band=3.0)
-    _compare_within_band(planner, Planner(scene), 3.0)
+        fresh = Planner(scene, band=3.0)
+        for oid in fresh.fields.ids:
+            assert np.array_equal(planner.fields.fields[oid].blocks, fresh.fields.fields[oid].blocks), oid
+            assert np.array_equal(planner.fields.fields[oid].values, fresh.fields.fields[oid].values), oid
+        assert np.array_equal(planner.fields.clearance, Planner(scene, band=None).fields.clearance)
+        assert np.array_equal(planner.combined_field(alpha=0.9), fresh.combined_field(alpha=0.9))

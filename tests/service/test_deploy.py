@@ -103,14 +103,14 @@ def test_service_doc_documents_every_setting() -> None:
 
 
 @pytest.mark.parametrize(("value", "ok"), [("0", True), ("1", True), ("4.5", True), ("0.5", False), ("-1", False)])
-def test_update_band_is_off_or_at_least_one(monkeypatch: pytest.MonkeyPatch, value: str, ok: bool) -> None:
+def test_field_band_is_off_or_at_least_one(monkeypatch: pytest.MonkeyPatch, value: str, ok: bool) -> None:
     from pydantic import ValidationError
 
-    monkeypatch.setenv("RFVOL_UPDATE_BAND", value)
+    monkeypatch.setenv("RFVOL_FIELD_BAND", value)
     if ok:
-        assert Settings().update_band == float(value)
+        assert Settings().field_band == float(value)
         return
-    with pytest.raises(ValidationError, match=r"update_band"):
+    with pytest.raises(ValidationError, match=r"field_band"):
         Settings()
 
 

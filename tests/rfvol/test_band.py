@@ -1,0 +1,124 @@
+"""The band (docs/design.md §1.12): exact where an obstacle decides, its box distance elsewhere.
+
+Against the build exact at every voxel (``band=None``): the clearance equal bit for bit,
+``F_alpha`` within the stated bound per stood-in obstacle, the α = 1 field equal; and a
+scene of 40 obstacles plans a path the independent checker certifies.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from checker import check_path, world_meshes
+from conftest import translate
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rfvol.field import SceneFields
+from rfvol.grid import Grid
+from rfvol.mesh_io import primitive_mesh
+from rfvol.planner import Planner
+from rfvol.rfunctions import r_and
+from rfvol.scene import Obstacle, Scene
+
+
+def _obstacle(k: int, kind: str, place: list[float], size: float, weight: float = 1.0) -> Obstacle:
+    shape = (
+        {"type": "sphere", "radius": size} if kind == "sphere" else {"type": "box", "extents": [size, size, 2 * size]}
+    )
+    mesh = primitive_mesh(shape, name=f"o{k}")
+    return Obstacle(
+        id=f"o{k:02d}",
+        vertices=np.asarray(mesh.vertices),
+        faces=np.asarray(mesh.faces),
+        transform=np.asarray(translate(*place)),
+        watertight=True,
+        weight=weight,
+    )
+
+
+def stood_in_bound(fields: SceneFields, exact: SceneFields, alpha: float, lam: np.ndarray) -> np.ndarray:
+    """Per voxel: Σ over the obstacles stood in there of ``(1 − r_and(1, band·λ_i/λ_max)) · |c|``."""
+    lam_max = float(lam.max())
+    total = np.zeros(fields.grid.shape)
+    for k, oid in enumerate(fields.ids):
+        ratio = fields.band * lam[1 + k] / lam_max
+        loss = 1.0 - float(r_and(np.float64(1.0), np.float64(ratio), alpha=alpha))
+        total += np.where(fields.exact_mask(oid), 0.0, loss)
+    return total * lam_max * np.abs(exact.clearance.astype(np.float64))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 2**31),
+    count=st.integers(1, 6),
+    band=st.floats(1.0, 6.0),
+    alpha=st.floats(0.5, 1.0),
+    weighted=st.booleans(),
+)
+def test_the_banded_field_is_within_its_bound_of_the_exact_one(
+    seed: int, count: int, band: float, alpha: float, weighted: bool
+) -> None:
+    rng = np.random.default_rng(seed)
+    obstacles = [
+        _obstacle(
+            k,
+            str(rng.choice(["sphere", "box"])),
+            rng.uniform([1, 1, 1], [11, 11, 3]).tolist(),
+            float(rng.uniform(0.2, 0.8)),
+            float(rng.uniform(0.5, 2.0)) if weighted else 1.0,
+        )
+        for k in range(count)
+    ]
+    weights = [o.weight for o in obstacles] + [1.0]  # the boundary's λ is 1
+    band = max(band, max(weights) / min(weights))  # the bound holds while λ_max / λ_i ≤ band (docs/design.md §1.12)
+    grid = Grid.from_bounds([[0, 0, 0], [12, 12, 4]], resolution=36)
+    banded = SceneFields(grid, obstacles, band=band)
+    exact = SceneFields(grid, obstacles, band=None)
+    assert np.array_equal(banded.clearance, exact.clearance)  # exact wherever it is read
+    lam = banded.weights_of(None, 1.0)
+    error = np.abs(banded.combined(alpha=alpha).astype(np.float64) - exact.combined(alpha=alpha))
+    bound = stood_in_bound(banded, exact, alpha, lam) + 1e-5
+    assert np.all(error <= bound), float((error - bound).max())
+    assert np.array_equal(banded.combined(alpha=1.0), exact.combined(alpha=1.0))  # a stood-in term is never the min
+    for oid in banded.ids:  # the stand-in is a lower bound of the exact distance
+        assert np.all(banded.distances[oid] <= exact.distances[oid] + 1e-6)
+
+
+def test_exact_blocks_grow_with_the_band_and_cover_the_nearest() -> None:
+    obstacles = [_obstacle(k, "sphere", [2.0 + 4 * k, 6.0, 2.0], 0.5) for k in range(3)]
+    grid = Grid.from_bounds([[0, 0, 0], [12, 12, 4]], resolution=48)
+    counts = []
+    for band in (1.0, 2.0, 4.0):
+        fields = SceneFields(grid, obstacles, band=band)
+        masks = {oid: fields.exact_mask(oid) for oid in fields.ids}
+        counts.append(sum(int(m.sum()) for m in masks.values()))
+        stack = np.stack([fields.boundary, *(fields.distances[oid] for oid in fields.ids)])
+        nearest = np.argmin(stack, axis=0) - 1  # −1: the boundary
+        for k, oid in enumerate(fields.ids):  # wherever an obstacle is the nearest, it is exact
+            assert masks[oid][nearest == k].all(), (band, oid)
+    assert counts[0] <= counts[1] <= counts[2] < 3 * grid.size
+
+
+def test_an_empty_scene_and_a_far_obstacle_keep_nothing_they_need_not() -> None:
+    grid = Grid.from_bounds([[0, 0, 0], [12, 12, 4]], resolution=48)
+    assert SceneFields(grid, [], band=4.0).nbytes == 2 * 4 * grid.size  # the boundary and the clearance
+    far = SceneFields(grid, [_obstacle(0, "sphere", [30.0, 30.0, 2.0], 0.5)], band=4.0)
+    assert far.exact_mask("o00").sum() == 0
+    assert np.array_equal(far.clearance, far.boundary)
+
+
+@pytest.mark.slow
+def test_a_40_obstacle_plan_is_certified_end_to_end() -> None:
+    rng = np.random.default_rng(0)
+    obstacles = []
+    for k in range(40):
+        i, j = divmod(k, 7)
+        place = [(i + 0.5 + rng.uniform(-0.2, 0.2)) * 20 / 7, (j + 0.5 + rng.uniform(-0.2, 0.2)) * 20 / 7, 3.0]
+        obstacles.append(_obstacle(k, "sphere" if k % 2 == 0 else "box", place, 0.5 if k % 2 == 0 else 1.0))
+    scene = Scene(bounds=np.array([[0.0, 0, 0], [20, 20, 6]]), resolution=80, obstacles=tuple(obstacles))
+    planner = Planner(scene)
+    assert 0 < sum(len(f.blocks) for f in planner.fields.fields.values()) * 64 < 12 * planner.grid.size
+    result = planner.plan([0.5, 0.5, 3.0], [19.5, 19.5, 3.0], radius=0.2)
+    check_path(result.path, world_meshes(planner), scene.bounds, 0.2)
+    assert result.min_clearance >= 0.2
