@@ -277,12 +277,15 @@ class SceneFields:
         rotation = obstacle.transform[:3, :3]
         origin = obstacle.to_local(self.grid.origin[None])[0]
         steps = self.grid.pitch * rotation  # row a: one voxel along grid axis a, in the obstacle's frame
-        corners = np.array(np.meshgrid(*self.grid.bounds.T, indexing="ij")).reshape(3, -1).T
         # the margins' scale: this obstacle's and the grid's alone, so a voxel's value is its own
-        scale = float(np.abs(mesh.vertices - mesh.centre).max()) + float(
-            np.linalg.norm(obstacle.to_local(corners) - mesh.centre, axis=1).max()
-        )
-        return block_distance(mesh, origin, steps, wanted, scale=scale)
+        return block_distance(mesh, origin, steps, wanted, scale=self._reach(obstacle.id))
+
+    def _reach(self, oid: str) -> float:
+        """The coordinates obstacle ``oid``'s mesh sees in its recentred frame: its own reach plus the farthest grid corner's."""
+        mesh, obstacle = self.meshes[oid], self.obstacles[oid]
+        corners = np.array(np.meshgrid(*self.grid.bounds.T, indexing="ij")).reshape(3, -1).T
+        local = obstacle.to_local(corners) - mesh.centre
+        return float(np.abs(mesh.vertices - mesh.centre).max()) + float(np.linalg.norm(local, axis=1).max())
 
     def _exact_blocks(self, blocks: _Bounds) -> dict[str, NDArray[np.bool_]]:
         """Per obstacle, the blocks where its exact distance can decide (all of them without a band).
@@ -425,14 +428,7 @@ class SceneFields:
         reaches far beyond them.
         """
         if self._distance_scale is None:
-            corners = np.array(np.meshgrid(*self.grid.bounds.T, indexing="ij")).reshape(3, -1).T
-            scale = self.grid.scale
-            for oid, obstacle in self.obstacles.items():
-                mesh = self.meshes[oid]
-                local = obstacle.to_local(corners) - mesh.centre
-                reach = float(np.abs(mesh.vertices - mesh.centre).max()) + float(np.linalg.norm(local, axis=1).max())
-                scale = max(scale, reach)
-            self._distance_scale = scale
+            self._distance_scale = max([self.grid.scale, *(self._reach(oid) for oid in self.obstacles)])
         return self._distance_scale
 
     def exact_clearance(self, points: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
