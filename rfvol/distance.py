@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from rfvol.errors import InvalidParameterError, MeshError
 from rfvol.grid import check_points
 from rfvol.rfunctions import r_and
+from rfvol.triangle_tree import TriangleTree, triangle_tree
 
 __all__ = [
     "Backend",
@@ -265,6 +266,11 @@ class MeshDistance:
     def triangles(self) -> NDArray[np.float64]:
         """(f, 3, 3) corners of every face."""
         return self.vertices[self.faces]
+
+    @functools.cached_property
+    def tree(self) -> TriangleTree:
+        """The bounding-box tree of the faces, in the mesh's frame (:mod:`rfvol.triangle_tree`), built once."""
+        return triangle_tree(self.triangles)
 
     def distance(self, points: ArrayLike) -> NDArray[np.float64]:
         """Distance from ``points`` to the surface; negative inside a watertight mesh.

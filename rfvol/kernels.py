@@ -1,8 +1,8 @@
 """Compile every numba kernel now (or load it from numba's disk cache), not on first use.
 
 The service calls :func:`warm_up` at start-up and the Docker image
-:func:`compile_kernels` at build time, so no request waits for the compiler: the culled distance
-queries of a scene build (:mod:`rfvol.lattice`) and the scatter of their blocks (:mod:`rfvol.sparse`), the search (:mod:`rfvol.search`) and the
+:func:`compile_kernels` at build time, so no request waits for the compiler: the distance
+queries of a scene build (:mod:`rfvol.lattice` through :mod:`rfvol.triangle_tree`) and the scatter of their blocks (:mod:`rfvol.sparse`), the search (:mod:`rfvol.search`) and the
 bottleneck tree (:mod:`rfvol.bottleneck`) with the heap and neighbour steps they share
 (:mod:`rfvol.heap`, :mod:`rfvol.implicit_graph`), the grid's bounds of the clearance for segment
 checks (:mod:`rfvol.grid`) and the snapshot renderer (:mod:`rfvol.render`).
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rfvol import bottleneck, grid, lattice, render, search, sparse
+from rfvol import bottleneck, grid, lattice, render, search, sparse, triangle_tree
 from rfvol.distance import open3d_module
 from rfvol.scene import Obstacle, Scene
 
@@ -24,6 +24,7 @@ def compile_kernels() -> None:
     search.compile_kernels()
     bottleneck.compile_kernels()
     lattice.compile_kernel()
+    triangle_tree.compile_kernels()
     sparse.compile_kernels()
     grid.compile_kernel()
     triangle = Obstacle(id="t", vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]))

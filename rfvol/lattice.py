@@ -23,10 +23,11 @@ which other blocks are asked at the same time: a voxel gets the same value
 whether its block is computed in a full build or alone in a later update.
 
 A block whose candidates are too many at nearly one distance (a fine mesh seen
-from near its medial axis) is answered by the mesh's own query instead, which is
-faster there (open3d's value, float32 — also a function of the voxel alone). The
-sign of a watertight mesh is the block centre's where the surface stays farther
-than ``ρ`` from it, and the mesh's own signed query elsewhere.
+from far away, or from near its medial axis) is answered voxel by voxel through the
+mesh's triangle tree instead (:mod:`rfvol.triangle_tree`): the minimum over every
+triangle again, so the same value. The sign of a watertight mesh is the block
+centre's where the surface stays farther than ``ρ`` from it, and the mesh's own
+signed query elsewhere.
 
 The tests hold both to the per-face numpy reference of :mod:`rfvol.distance`.
 """
@@ -42,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.distance import MeshDistance
 from rfvol.errors import InvalidParameterError
+from rfvol.triangle_tree import DEPTH, nearest, squared_distance
 
 __all__ = [
     "BLOCK",
@@ -58,7 +60,9 @@ BLOCK = 4
 GROUP = 4
 """Blocks along each side of a parent, whose candidate triangles are collected once for its blocks."""
 CROWDED_PARENT = 4096
-"""A parent with more candidate triangles than this leaves its blocks to the mesh's own query."""
+"""A parent with more candidate triangles than this leaves its blocks to the triangle tree."""
+CROWDED_CANDIDATES = 64
+"""So does a block with more candidate triangles than this."""
 CROWDED_BLOCK = 48
 """So does a block whose voxels need more distance evaluations than this, on average."""
 _THREADS = 2
@@ -92,7 +96,7 @@ def block_distance(
         The length the margins are relative to (the grid's, so that a voxel's
         value does not depend on the other blocks asked with it).
     counts : dict, optional
-        Receives ``'points'`` and ``'crowded'`` (voxels the mesh's own query answered).
+        Receives ``'points'`` and ``'crowded'`` (voxels the triangle tree answered).
 
     Returns
     -------
@@ -154,6 +158,7 @@ def block_distance(
             part,
             slack,
             CROWDED_PARENT,
+            CROWDED_CANDIDATES,
             CROWDED_BLOCK,
             unsigned,
         )
@@ -163,9 +168,18 @@ def block_distance(
         list(pool.map(run, parts))
     offsets = np.indices((BLOCK,) * 3).reshape(3, -1).T
     crowded = np.isnan(unsigned)
-    if crowded.any():
-        rows, cols = np.nonzero(crowded)
-        unsigned[rows, cols] = np.abs(mesh.distance(o + (BLOCK * sorted_ids[rows] + offsets[cols]) @ e))
+    rows = np.flatnonzero(crowded.any(axis=1))  # a crowded block is NaN at every voxel
+    if len(rows):
+        tree = mesh.tree
+
+        def fill(part: NDArray[np.int64]) -> None:
+            _tree_blocks(
+                o, e, sorted_ids, tree.triangles, tree.centre, tree.radius, tree.low, tree.high, tree.child, tree.first, tree.count,
+                part, slack, unsigned,
+            )  # fmt: skip
+
+        with ThreadPoolExecutor(_THREADS) as pool:
+            list(pool.map(fill, [p for p in np.array_split(rows, _THREADS) if len(p)]))
     if counts is not None:
         counts["points"] = counts.get("points", 0) + unsigned.size
         counts["crowded"] = counts.get("crowded", 0) + int(crowded.sum())
@@ -205,52 +219,6 @@ def lattice_distance(
     return np.ascontiguousarray(full[: shape[0], : shape[1], : shape[2]])
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _squared_distance(px, py, pz, tri, t):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    """Squared distance from a point to triangle ``t`` (Ericson, Real-Time Collision Detection §5.1.5)."""
-    ax, ay, az = tri[t, 0, 0], tri[t, 0, 1], tri[t, 0, 2]
-    abx, aby, abz = tri[t, 1, 0] - ax, tri[t, 1, 1] - ay, tri[t, 1, 2] - az
-    acx, acy, acz = tri[t, 2, 0] - ax, tri[t, 2, 1] - ay, tri[t, 2, 2] - az
-    apx, apy, apz = px - ax, py - ay, pz - az
-    d1 = abx * apx + aby * apy + abz * apz
-    d2 = acx * apx + acy * apy + acz * apz
-    if d1 <= 0.0 and d2 <= 0.0:
-        return apx * apx + apy * apy + apz * apz  # vertex a
-    bpx, bpy, bpz = px - tri[t, 1, 0], py - tri[t, 1, 1], pz - tri[t, 1, 2]
-    d3 = abx * bpx + aby * bpy + abz * bpz
-    d4 = acx * bpx + acy * bpy + acz * bpz
-    if d3 >= 0.0 and d4 <= d3:
-        return bpx * bpx + bpy * bpy + bpz * bpz  # vertex b
-    vc = d1 * d4 - d3 * d2
-    s = 0.0
-    u = 0.0
-    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-        s = d1 / (d1 - d3)  # edge ab
-    else:
-        cpx, cpy, cpz = px - tri[t, 2, 0], py - tri[t, 2, 1], pz - tri[t, 2, 2]
-        d5 = abx * cpx + aby * cpy + abz * cpz
-        d6 = acx * cpx + acy * cpy + acz * cpz
-        if d6 >= 0.0 and d5 <= d6:
-            return cpx * cpx + cpy * cpy + cpz * cpz  # vertex c
-        vb = d5 * d2 - d1 * d6
-        if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-            u = d2 / (d2 - d6)  # edge ac
-        else:
-            va = d3 * d6 - d5 * d4
-            if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
-                w = (d4 - d3) / ((d4 - d3) + (d5 - d6))  # edge bc: b + w (c − b)
-                s = 1.0 - w
-                u = w
-            else:
-                inverse = 1.0 / (va + vb + vc)  # the face
-                s = vb * inverse
-                u = vc * inverse
-    dx = apx - s * abx - u * acx
-    dy = apy - s * aby - u * acy
-    dz = apz - s * abz - u * acz
-    return dx * dx + dy * dy + dz * dz
-
-
 @numba.njit(cache=True, nogil=True)
 def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # noqa: C901 - a compiled loop is kept flat on purpose
     o,
@@ -267,6 +235,7 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
     part,
     slack,
     crowded_parent,
+    crowded_candidates,
     crowded_block,
     out,
 ):
@@ -274,7 +243,7 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
 
     A parent's candidates are the triangles within ``parent_reach`` of its centre
     (they hold every child's); each block keeps those within its own reach of its
-    centre. A crowded block stays NaN for the mesh's own query.
+    centre. A crowded block stays NaN for the triangle tree.
     """
     superset = np.empty(len(tri), dtype=np.int64)
     kept = np.empty(len(tri), dtype=np.int64)
@@ -289,22 +258,26 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
             spread = math.sqrt(
                 (tri_centres[t, 0] - cx) ** 2 + (tri_centres[t, 1] - cy) ** 2 + (tri_centres[t, 2] - cz) ** 2
             )
-            if spread - tri_radii[t] <= radius and math.sqrt(_squared_distance(cx, cy, cz, tri, t)) <= radius:
+            if spread - tri_radii[t] <= radius and math.sqrt(squared_distance(cx, cy, cz, tri, t)) <= radius:
                 superset[m] = t
                 m += 1
         if m > crowded_parent:
-            continue  # crowded (a fine mesh seen from near its medial axis): the mesh's own query is faster
+            continue  # crowded (a fine mesh seen from far, or from near its medial axis): the tree is faster
         for q in range(first, last):
             bx, by, bz = centres[q, 0], centres[q, 1], centres[q, 2]
             k = 0
             for s in range(m):
                 t = superset[s]
-                d = math.sqrt(_squared_distance(bx, by, bz, tri, t))
+                d = math.sqrt(squared_distance(bx, by, bz, tri, t))
                 if d <= reach[q]:
                     kept[k] = t
                     near[k] = d
                     k += 1
             if k == 0:
+                continue
+            if k > crowded_candidates:  # crowded: the tree will open fewer of them per voxel
+                for u in range(side * side * side):
+                    out[q, u] = np.nan
                 continue
             ranked = np.argsort(near[:k])
             budget = crowded_block * side * side * side
@@ -325,7 +298,7 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
                     )
                     if ball - tri_radii[t] > best + slack:
                         continue  # its bounding sphere is farther than the best
-                    d = math.sqrt(_squared_distance(px, py, pz, tri, t))
+                    d = math.sqrt(squared_distance(px, py, pz, tri, t))
                     budget -= 1
                     if d < best:
                         best = d
@@ -336,9 +309,33 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
                     break
 
 
+@numba.njit(cache=True, nogil=True)
+def _tree_blocks(o, e, blocks, tri, centre, radius, low, high, child, first, count, part, slack, out):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Unsigned distance of every voxel of the blocks ``part`` into ``out``, each through the triangle tree.
+
+    Each voxel's search starts from the triangle nearest the voxel before it
+    (which changes how fast it ends, never its answer).
+    """
+    stack, gap = np.empty(DEPTH, dtype=np.int64), np.empty(DEPTH)
+    opened = np.zeros(1, dtype=np.int64)
+    side = BLOCK
+    start = -1
+    for q in part:
+        for v in range(side * side * side):
+            a, b, c = v // (side * side), (v // side) % side, v % side
+            i, j, w = side * blocks[q, 0] + a, side * blocks[q, 1] + b, side * blocks[q, 2] + c
+            px = o[0] + i * e[0, 0] + j * e[1, 0] + w * e[2, 0]
+            py = o[1] + i * e[0, 1] + j * e[1, 1] + w * e[2, 1]
+            pz = o[2] + i * e[0, 2] + j * e[1, 2] + w * e[2, 2]
+            out[q, v], start = nearest(
+                px, py, pz, tri, centre, radius, low, high, child, first, count, start, slack, stack, gap, opened
+            )
+
+
 def compile_kernel() -> NDArray[np.float64]:
-    """Compile (or load from numba's cache) the kernel on a tiny lattice."""
-    mesh = MeshDistance(
-        np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]), watertight=False, backend="reference"
-    )
+    """Compile (or load from numba's cache) both kernels: on a tiny lattice near a stack of triangles that crowds it."""
+    count = CROWDED_CANDIDATES + 1
+    corners = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    vertices = (corners[None] + 1e-3 * np.arange(count)[:, None, None] * np.array([0, 0, 1.0])).reshape(-1, 3)
+    mesh = MeshDistance(vertices, np.arange(3 * count).reshape(-1, 3), watertight=False, backend="reference")
     return lattice_distance(mesh, np.full(3, 3.0), np.eye(3) / 3, (4, 4, 4), scale=5.0)

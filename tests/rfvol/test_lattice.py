@@ -1,6 +1,8 @@
-"""The block-culled lattice distance against the per-face numpy reference, and the culling itself."""
+"""The block-culled lattice distance against the per-face numpy reference, the culling, and the tree it leaves crowded blocks to."""
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import pytest
@@ -121,17 +123,29 @@ def test_a_watertight_mesh_asks_for_signs_only_where_the_surface_is_near() -> No
     assert 5**3 < counting.asked < 0.6 * 20**3  # the centres, plus the voxels of the blocks the surface passes
 
 
-@pytest.mark.skipif(open3d_module() is None, reason="open3d cannot be imported")
-def test_crowded_blocks_are_answered_point_by_point() -> None:
-    # a fine sphere seen from near its centre: every triangle is a candidate there
-    fine = trimesh.creation.icosphere(subdivisions=5, radius=1.0)
-    mesh = MeshDistance(fine.vertices, fine.faces, watertight=True, backend="open3d")
-    origin, steps = np.array([-0.5, -0.5, -0.5]), np.eye(3) / 15
+@pytest.mark.parametrize(
+    ("where", "pitch"),
+    [(np.array([-0.5, -0.5, -0.5]), 1 / 15), (np.array([2.0, -1.0, -1.0]), 1 / 8)],
+    ids=["near its centre", "far from it"],
+)
+def test_crowded_blocks_go_to_the_triangle_tree_and_get_the_same_values(where: np.ndarray, pitch: float) -> None:
+    # a fine sphere seen from near its centre or from far: hundreds of triangles about as far
+    fine = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
+    mesh = MeshDistance(fine.vertices, fine.faces, watertight=True, backend="reference")
     counts: dict[str, int] = {}
-    values = lattice_distance(mesh, origin, steps, (16, 16, 16), scale=3.0, counts=counts)
+    values = lattice_distance(mesh, where, pitch * np.eye(3), (16, 16, 16), scale=6.0, counts=counts)
     assert counts["points"] == 16**3 and counts["crowded"] > 16**3 // 2
-    points = origin + np.indices((16, 16, 16)).reshape(3, -1).T @ steps
-    assert np.abs(values - mesh.distance(points).reshape(values.shape)).max() <= 1e-6
+    expected = _reference(fine, _lattice(where, pitch, (16, 16, 16), np.eye(3)), True)
+    assert np.abs(values - expected).max() <= 1e-6 * 6
+
+
+def test_the_kernels_compile_on_a_lattice_that_crowds(monkeypatch: pytest.MonkeyPatch) -> None:
+    import rfvol.lattice as lattice
+
+    counts: dict[str, int] = {}
+    monkeypatch.setattr(lattice, "lattice_distance", functools.partial(lattice_distance, counts=counts))
+    lattice.compile_kernel()
+    assert counts == {"points": 64, "crowded": 64}  # both kernels ran, so both are compiled
 
 
 @pytest.mark.parametrize(
