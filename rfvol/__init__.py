@@ -6,8 +6,8 @@ Conventions, stated once for the whole package:
   and voxel ``(i, j, k)`` is centred at ``origin + (i, j, k) · pitch``.
 * Distances are positive in free space; a watertight obstacle is negative
   inside, an open surface gets the unsigned distance.
-* ``r_and`` (min-like) combines the boundary and the obstacles, folded
-  boundary first, then obstacles by id.
+* ``r_and`` (min-like) combines the boundary and the obstacles, folded at each
+  voxel from the smallest term up: symmetric, whatever the ids or their order.
 * Weights λ > 1 attract the skeleton to an obstacle, λ < 1 repel it
   (λ = tan θ, θ in degrees).
 """
@@ -27,7 +27,7 @@ from rfvol.grid import Grid
 from rfvol.mesh_io import load_mesh
 from rfvol.planner import MODES, Leg, Planner, PlanResult
 from rfvol.render import render_scene
-from rfvol.rfunctions import fold_and, r_and, r_not, r_or, r_sub
+from rfvol.rfunctions import fold_and, r_and, r_not, r_or, r_sub, sorted_and
 from rfvol.roadmap import Roadmap, build_roadmap
 from rfvol.scene import Obstacle, Scene
 from rfvol.scene_file import load_scene, scene_from_dict
@@ -65,4 +65,5 @@ __all__ = [
     "r_sub",
     "render_scene",
     "scene_from_dict",
+    "sorted_and",
 ]

@@ -10,8 +10,9 @@ obstacles × voxels. Fields are float32.
 
 * ``d_B`` — distance to the faces of the bounds box, positive inside.
 * ``d_i`` — distance to obstacle i (positive in free space, docs/design.md §1.2).
-* ``F_alpha = r_and(λ_B d_B, λ_1 d_1, …, λ_n d_n; α)`` folded boundary first,
-  then obstacles by id (the canonical order; ``r_and`` is not associative).
+* ``F_alpha = r_and(λ_B d_B, λ_1 d_1, …, λ_n d_n; α)`` folded at each voxel from
+  the smallest term up (:func:`rfvol.rfunctions.sorted_and`): ``r_and`` is not
+  associative, and the order of the values, unlike that of the ids, is the scene's own.
 * clearance ``d = min(d_B, d_1, …, d_n)`` — exact, unweighted, α = 1.
 """
 
@@ -27,7 +28,7 @@ from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.grid import Grid, check_points
 from rfvol.lattice import BLOCK, block_distance
-from rfvol.rfunctions import check_alpha, fold_and
+from rfvol.rfunctions import check_alpha, sorted_and
 from rfvol.scene import Obstacle, check_weight
 from rfvol.sparse import BlockField, block_shape
 from rfvol.tolerance import TOL
@@ -372,7 +373,7 @@ class SceneFields:
         boundary_weight: float = 1.0,
         box: tuple[slice, ...] | None = None,
     ) -> NDArray[np.float32]:
-        """``F_alpha``: weighted fields folded with ``r_and``, boundary first, then by id.
+        """``F_alpha``: the weighted terms of the boundary and the obstacles folded with ``r_and``, smallest first.
 
         Each obstacle's term is its exact distance where it is kept and its box
         distance elsewhere, made a slab at a time (no whole field per obstacle).
@@ -407,15 +408,16 @@ class SceneFields:
         if box is None:
             box = tuple(slice(0, n) for n in self.grid.shape)
         out = np.empty(tuple(b.stop - b.start for b in box), dtype=np.float32)
-        # the fold is elementwise: done a slab of x at a time, its temporaries stay a slab's size
-        step = max(1, (1 << 18) // max(1, out[0].size))
+        # the fold is elementwise: done a slab of x at a time, its temporaries (a value per
+        # term and voxel, sorted) stay near 4M values whatever the number of obstacles
+        step = max(1, (1 << 22) // (max(1, out[0].size) * (1 + len(lams))))
         for start in range(0, out.shape[0], step):
             stop = min(out.shape[0], start + step)
             where = (slice(box[0].start + start, box[0].start + stop), *box[1:])
             terms = [lam_b * self.boundary[where]] + [
                 lam * self.fields[oid].window(where) for lam, oid in zip(lams, self.obstacles, strict=True)
             ]
-            out[start:stop] = fold_and(terms, alpha=alpha)
+            out[start:stop] = sorted_and(terms, alpha=alpha)
         return out
 
     @property

@@ -16,8 +16,10 @@ and clamped at zero, and the root is taken in the cancellation-free form
 ``2ab / (a + b + s)`` on the side where ``a + b`` and the root add up
 (``(a + b)² − s² = 2(1 + α)ab``). ``r_and(a, +inf) == a``: an obstacle
 infinitely far away changes nothing. ``r_and`` is commutative but, for
-``alpha < 1``, not associative; :func:`fold_and` folds in the order given, and
-callers pass a canonical order.
+``alpha < 1``, not associative: :func:`fold_and` folds in the order given, and
+depends on it. :func:`sorted_and` folds each point's values from the smallest
+up, which makes the n-ary combination symmetric (docs/design.md §1.5): the field of
+a scene does not depend on its obstacles' names or order.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.errors import InvalidParameterError
 
-__all__ = ["check_alpha", "fold_and", "r_and", "r_not", "r_or", "r_sub"]
+__all__ = ["check_alpha", "fold_and", "r_and", "r_not", "r_or", "r_sub", "sorted_and"]
 
 
 def check_alpha(alpha: float | np.floating) -> float:
@@ -145,3 +147,37 @@ def fold_and(fields: Iterable[ArrayLike], *, alpha: float = 1.0) -> NDArray[np.f
     for field in iterator:
         result = r_and(result, field, alpha=alpha)
     return result
+
+
+def sorted_and(fields: Iterable[ArrayLike], *, alpha: float = 1.0) -> NDArray[np.floating]:
+    """Symmetric n-ary ``r_and``: at each point, its values folded from the smallest up.
+
+    ``fold_and`` of the values sorted at each point, so any permutation of ``fields``
+    gives the same array, bit for bit. For positive values it lies between the
+    ``alpha = 0`` value (folded in the same order) and the minimum, which it equals
+    at ``alpha = 1``; a value folded in last and ``t`` times the one before moves
+    the result by a relative ``1 − r_and(1, t)`` at most (docs/design.md §1.5).
+
+    Parameters
+    ----------
+    fields : iterable of array_like
+        At least one array; all broadcastable to one shape.
+    alpha : float, keyword-only
+        The R-function parameter.
+
+    Returns
+    -------
+    ndarray
+        The broadcast shape; float32 when every field is float32, else float64.
+    """
+    alpha = check_alpha(alpha)
+    arrays = [np.asarray(f) for f in fields]
+    if not arrays:
+        raise InvalidParameterError("sorted_and needs at least one field", parameter="fields", value=[])
+    dtype = np.result_type(*arrays, np.float32)
+    # (k, …) values per point; + 0 makes every −0.0 a +0.0, so ties sort to one order
+    stack = np.stack(np.broadcast_arrays(*arrays)).astype(dtype) + dtype.type(0.0)
+    if alpha == 1.0:
+        return stack.min(axis=0)
+    stack.sort(axis=0)
+    return fold_and(stack, alpha=alpha)

@@ -133,7 +133,7 @@ def build_roadmap(
     grid : Grid
     weighted_at : callable
         ``weighted_at(ijk)`` for voxel indices (n, 3): the (k, n) ``λ_i d_i`` of the
-        boundary and each obstacle there, in fold order.
+        boundary and each obstacle there (the boundary, then the obstacles by id).
     labels : sequence of str
         A name for each of the k rows ('bounds', then obstacle ids).
     clearance : grid-shaped float array

@@ -1,4 +1,4 @@
-"""Fields, their canonical fold, and the medial zone's measured behaviour."""
+"""Fields, their symmetric fold, and the medial zone's measured behaviour."""
 
 from __future__ import annotations
 
@@ -23,16 +23,54 @@ from rfvol.scene_file import load_scene
 from rfvol.zones import laplacian, medial_zone
 
 
-def test_combined_is_the_canonical_fold(slot_planner: Planner) -> None:
+def test_combined_folds_each_voxels_terms_from_the_smallest_up(slot_planner: Planner) -> None:
     fields: SceneFields = slot_planner.fields
-    expected = r_and(
-        r_and(0.5 * fields.boundary, 2.0 * fields.distances["left"], alpha=0.8), fields.distances["right"], alpha=0.8
-    )
+    terms = np.stack([0.5 * fields.boundary, 2.0 * fields.distances["left"], fields.distances["right"]])
+    low, mid, high = np.sort(terms, axis=0)
+    expected = r_and(r_and(low, mid, alpha=0.8), high, alpha=0.8)
     got = slot_planner.fields.combined(alpha=0.8, weights={"left": 2.0}, boundary_weight=0.5)
-    np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(got, expected)
+    by_id = r_and(r_and(terms[0], terms[1], alpha=0.8), terms[2], alpha=0.8)
+    assert not np.array_equal(got, by_id)  # the order matters, and it is the values', not the ids'
     np.testing.assert_array_equal(
         fields.clearance, np.minimum(np.minimum(fields.boundary, fields.distances["left"]), fields.distances["right"])
     )
+
+
+def test_renaming_and_reordering_the_obstacles_leaves_the_field_and_zone_bit_for_bit() -> None:
+    # three spheres and a box of different sizes: their ids' order is not their distances' order
+    shapes = [("sphere", 0.6, (1.5, 1.5, 1.5)), ("box", 0.8, (3.4, 1.4, 1.6)), ("sphere", 0.4, (2.5, 3.2, 1.2))]
+    shapes.append(("sphere", 0.5, (3.6, 3.4, 2.0)))
+    meshes = [
+        trimesh.creation.icosphere(subdivisions=2, radius=size)
+        if kind == "sphere"
+        else trimesh.creation.box([size] * 3)
+        for kind, size, _ in shapes
+    ]
+    grid = Grid.from_bounds(np.array([[0.0, 0, 0], [5, 5, 3]]), resolution=40)
+
+    def fields(names: list[str], order: list[int]) -> SceneFields:
+        obstacles = [
+            Obstacle(
+                id=names[k],
+                vertices=np.asarray(meshes[k].vertices),
+                faces=np.asarray(meshes[k].faces),
+                transform=np.asarray(translate(*shapes[k][2])),
+                watertight=True,
+                weight=1.0 + 0.5 * k,
+            )
+            for k in order
+        ]
+        return SceneFields(grid, obstacles, backend="reference")
+
+    one = fields(["a", "b", "c", "d"], [0, 1, 2, 3])
+    other = fields(["z", "m", "b", "a"], [3, 1, 0, 2])
+    for alpha in (1.0, 0.9, 0.6):
+        f_one, f_other = one.combined(alpha=alpha), other.combined(alpha=alpha)
+        np.testing.assert_array_equal(f_one, f_other)
+        zone_one, zone_other = (medial_zone(f, pitch=grid.pitch, tau=0.5) for f in (f_one, f_other))
+        assert zone_one.any()
+        np.testing.assert_array_equal(zone_one, zone_other)
 
 
 def test_boundary_field_is_the_box_distance(slot_planner: Planner) -> None:

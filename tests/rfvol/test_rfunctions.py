@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from numpy.typing import ArrayLike
 
 from rfvol.errors import InvalidParameterError
-from rfvol.rfunctions import check_alpha, fold_and, r_and, r_not, r_or, r_sub
+from rfvol.rfunctions import check_alpha, fold_and, r_and, r_not, r_or, r_sub, sorted_and
 
 PROFILE = settings(max_examples=200, deadline=None, derandomize=True)
 
@@ -315,3 +315,61 @@ def test_fold_and_checks_alpha_even_for_one_field() -> None:
 def test_alpha_must_be_a_number(alpha: object) -> None:
     with pytest.raises(InvalidParameterError, match=r"alpha must be a number in \[0, 1\]"):
         r_and(1.0, 2.0, alpha=alpha)  # type: ignore[arg-type]
+
+
+# --- sorted_and --------------------------------------------------------------------------------
+
+stacks = st.integers(1, 7).flatmap(
+    lambda k: st.lists(st.lists(values, min_size=5, max_size=5), min_size=k, max_size=k).map(np.array)
+)
+
+
+@PROFILE
+@given(stack=stacks, alpha=alphas, seed=st.integers(0, 2**31))
+def test_sorted_and_is_the_same_for_every_permutation_bit_for_bit(stack: np.ndarray, alpha: float, seed: int) -> None:
+    shuffled = stack[np.random.default_rng(seed).permutation(len(stack))]
+    np.testing.assert_array_equal(sorted_and(stack, alpha=alpha), sorted_and(list(shuffled), alpha=alpha))
+    # it is the fold of each point's values in increasing order
+    np.testing.assert_array_equal(sorted_and(stack, alpha=alpha), fold_and(np.sort(stack, axis=0), alpha=alpha))
+
+
+@PROFILE
+@given(stack=stacks, alpha=alphas)
+def test_sorted_and_of_positive_values_lies_between_the_alpha_zero_value_and_the_minimum(
+    stack: np.ndarray, alpha: float
+) -> None:
+    positive = np.abs(stack) + 1e-3
+    value = sorted_and(positive, alpha=alpha)
+    floor = sorted_and(positive, alpha=0.0)
+    assert (value <= positive.min(axis=0) * (1 + 1e-12)).all()
+    assert (value >= floor * (1 - 1e-12)).all()
+    np.testing.assert_array_equal(sorted_and(positive, alpha=1.0), positive.min(axis=0))
+
+
+@PROFILE
+@given(stack=stacks, alpha=alphas, which=st.integers(0, 6), step=st.floats(0.0, 100.0))
+def test_sorted_and_is_monotone_in_every_term(stack: np.ndarray, alpha: float, which: int, step: float) -> None:
+    raised = stack.copy()
+    raised[which % len(stack)] += step
+    assert (sorted_and(raised, alpha=alpha) >= sorted_and(stack, alpha=alpha) - 1e-9 * (1 + np.abs(stack).max())).all()
+
+
+def test_sorted_and_differs_from_the_fold_in_the_order_given_and_keeps_float32() -> None:
+    fields = [np.array([3.0], dtype=np.float32), np.array([1.0], dtype=np.float32), np.array([2.0], dtype=np.float32)]
+    value = sorted_and(fields, alpha=0.0)
+    assert value.dtype == np.float32
+    assert value[0] == fold_and([fields[1], fields[2], fields[0]], alpha=0.0)[0] != fold_and(fields, alpha=0.0)[0]
+
+
+def test_sorted_and_treats_both_zeros_as_one() -> None:
+    a, b = np.array([-0.0, 0.0]), np.array([0.0, -0.0])
+    np.testing.assert_array_equal(
+        sorted_and([a, b, np.array([1.0, 1.0])], alpha=0.5), sorted_and([b, a, np.ones(2)], alpha=0.5)
+    )
+    assert not np.signbit(sorted_and([a, b], alpha=0.5)).any()
+
+
+def test_sorted_and_needs_a_field() -> None:
+    with pytest.raises(InvalidParameterError, match="sorted_and needs at least one field") as caught:
+        sorted_and([], alpha=0.5)
+    assert caught.value.parameter == "fields"
