@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from rfvol.errors import InvalidParameterError, RfvolError
 from rfvol.field import DEFAULT_BAND
+from rfvol.grid import DEFAULT_MAX_VOXELS
 from rfvol.options import MODES, OPTION_FIELDS, OptionField, PlanOptions
 from rfvol.planner import Planner
 from rfvol.png import encode_png
@@ -146,7 +147,9 @@ def _add_option(parser: argparse.ArgumentParser, option: OptionField) -> None:
 
 def _add_build_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", choices=("auto", "open3d", "reference"), default="auto")
-    parser.add_argument("--max-voxels", type=int, default=16_000_000, help="voxel limit (default 16000000)")
+    parser.add_argument(
+        "--max-voxels", type=int, default=DEFAULT_MAX_VOXELS, help=f"voxel limit (default {DEFAULT_MAX_VOXELS})"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument(
         "--band",

@@ -20,8 +20,8 @@ from rfvol.errors import GridTooLargeError, InvalidParameterError, PointOutsideB
 
 __all__ = ["DEFAULT_MAX_VOXELS", "Grid", "check_bounds", "check_points", "index_box"]
 
-DEFAULT_MAX_VOXELS = 16_000_000
-"""Default voxel limit: 16M voxels is ~64 MB per float32 field."""
+DEFAULT_MAX_VOXELS = 32_000_000
+"""Default voxel limit: a build peaks at 12–60 bytes per voxel (docs/benchmarks.md), about 2 GB here."""
 
 
 def index_box(mask: NDArray[np.bool_], *, margin: int = 1) -> tuple[slice, ...] | None:

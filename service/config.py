@@ -14,6 +14,7 @@ from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from rfvol.field import DEFAULT_BAND
+from rfvol.grid import DEFAULT_MAX_VOXELS
 
 __all__ = ["BUNDLED_MESHES", "Settings"]
 
@@ -41,7 +42,7 @@ class Settings(BaseSettings):
         description="An obstacle's exact distance is kept only where it may be below this many times the clearance of everything else (0: at every voxel).",
     )
     max_voxels: int = Field(
-        default=4_000_000, ge=1, description="Largest grid a scene may ask for (checked before allocation)."
+        default=DEFAULT_MAX_VOXELS, ge=1, description="Largest grid a scene may ask for (checked before allocation)."
     )
     sync_build_voxels: int = Field(
         default=300_000,

@@ -214,7 +214,7 @@ def test_too_many_voxels_is_refused_before_allocating() -> None:
     with pytest.raises(
         GridTooLargeError,
         match=r"^resolution=100000 gives a grid of 100000×100000×100000 = 1000000000000000 voxels, "
-        r"over the limit of 16000000$",
+        r"over the limit of 32000000$",
     ) as info:
         Grid.from_bounds(CUBE, resolution=100_000)
     # 10^15 voxels would take petabytes: it must fail on arithmetic alone
@@ -222,7 +222,7 @@ def test_too_many_voxels_is_refused_before_allocating() -> None:
     assert info.value.parameter == "resolution"
     assert info.value.value == 100_000
     assert isinstance(info.value, InvalidParameterError)
-    assert DEFAULT_MAX_VOXELS == 16_000_000
+    assert DEFAULT_MAX_VOXELS == 32_000_000
 
 
 def test_too_many_voxels_from_a_pitch_names_the_pitch() -> None:
@@ -358,7 +358,7 @@ def test_check_points_shapes() -> None:
 
 @pytest.mark.parametrize("pitch", [5e-324, 1e-300])
 def test_vanishing_pitch_is_too_large_not_an_overflow(pitch: float) -> None:
-    with pytest.raises(GridTooLargeError, match=r"more than 16000000 voxels along one axis alone"):
+    with pytest.raises(GridTooLargeError, match=r"more than 32000000 voxels along one axis alone"):
         Grid.from_bounds([[0, 0, 0], [1, 1, 1]], pitch=pitch)
 
 

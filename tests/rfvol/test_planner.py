@@ -394,7 +394,7 @@ def test_grid_limit_is_checked_before_any_field() -> None:
     scene = slot_scene(resolution=2000)
     with pytest.raises(
         GridTooLargeError,
-        match=r"resolution=2000 gives a grid of 2000×800×400 = 640000000 voxels, over the limit of 16000000",
+        match=r"resolution=2000 gives a grid of 2000×800×400 = 640000000 voxels, over the limit of 32000000",
     ):
         Planner(scene)
 

@@ -89,7 +89,7 @@ def test_large_scene_answers_202_and_reports_progress(tmp_path: Path) -> None:
         ({**SLOT_SPEC, "bounds": [[0, 0, 0], [-1, 1, 1]]}, 422, "invalid_parameter", "bounds"),
         ({**SLOT_SPEC, "alpha": 1.5}, 422, "invalid_parameter", "alpha"),
         ({**SLOT_SPEC, "tau": -1}, 422, "invalid_parameter", "tau must be a number >= 0, got -1"),
-        ({**SLOT_SPEC, "resolution": 5000}, 422, "grid_too_large", "over the limit of 4000000"),
+        ({**SLOT_SPEC, "resolution": 5000}, 422, "grid_too_large", "over the limit of 32000000"),
         (
             {**SLOT_SPEC, "obstacles": [{"id": "x", "mesh": "nope.stl"}]},
             422,
