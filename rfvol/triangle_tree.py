@@ -6,10 +6,11 @@ voxel to test them all (docs/design.md §1.12). The tree answers one point at a
 time instead: the triangles sit in leaves of at most :data:`LEAF` under nested
 axis-aligned boxes, a box farther than the best distance so far is skipped whole,
 and the nearer child is visited first. Started from the triangle nearest the
-previous voxel, the best is tight at once and few boxes are opened.
+previous voxel, the best is tight at once and few boxes are opened; inside a leaf, a
+triangle whose bounding sphere is farther than the best is not measured.
 
 The answer is the minimum of the computed distances over every triangle that is
-not skipped, and a triangle is skipped only when its box is farther than the best
+not skipped, and a triangle is skipped only when its box (or sphere) is farther than the best
 by more than ``slack`` (the rounding of either); so every skipped triangle's
 computed distance exceeds the answer, the answer is the minimum over *all*
 triangles, and it does not depend on where the search started or which points
@@ -25,12 +26,15 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rfvol.errors import InvalidParameterError
+
 __all__ = ["DEPTH", "LEAF", "TriangleTree", "compile_kernels", "triangle_tree"]
 
 LEAF = 4
 """Triangles in a leaf, at most."""
 DEPTH = 128
-"""Entries of a query's stack: ample for a median split (depth about log2(f / LEAF))."""
+"""Entries of a query's stack. Median splits make the tree at most ``log2(f) + 1`` deep, and each
+level pops one node and pushes at most two, so the stack never holds more than 65 for any ``f``."""
 
 
 @dataclass(frozen=True)
@@ -70,7 +74,9 @@ def triangle_tree(triangles: ArrayLike) -> TriangleTree:
     """
     tri = np.ascontiguousarray(triangles, dtype=np.float64)
     if tri.ndim != 3 or tri.shape[1:] != (3, 3) or len(tri) == 0:
-        raise ValueError(f"triangles must be (f, 3, 3) with f >= 1, got {tri.shape}")
+        raise InvalidParameterError(
+            f"triangles must be (f, 3, 3) with f >= 1, got {tri.shape}", parameter="triangles", value=tri.shape
+        )
     order, low, high, child, first, count, nodes = _build(tri, LEAF)
     ranked = np.ascontiguousarray(tri[order])
     centre = ranked.mean(axis=1)

@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rfvol.distance import point_triangle_distance
+from rfvol.errors import InvalidParameterError
 from rfvol.triangle_tree import DEPTH, LEAF, TriangleTree, nearest, triangle_tree
 
 
@@ -74,5 +75,8 @@ def test_a_tight_start_opens_few_triangles_far_from_a_fine_sphere() -> None:
 
 
 def test_a_bad_shape_is_refused() -> None:
-    with pytest.raises(ValueError, match=r"triangles must be \(f, 3, 3\) with f >= 1, got \(0, 3, 3\)"):
+    with pytest.raises(
+        InvalidParameterError, match=r"triangles must be \(f, 3, 3\) with f >= 1, got \(0, 3, 3\)"
+    ) as caught:
         triangle_tree(np.zeros((0, 3, 3)))
+    assert caught.value.parameter == "triangles"
