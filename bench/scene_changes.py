@@ -1,8 +1,10 @@
 """Move one obstacle and replan, against a full rebuild and plan, on a 10-obstacle scene.
 
-Run from the repository root: ``.venv/bin/python bench/scene_changes.py [RESOLUTION] [--moves N]``.
+Run from the repository root: ``.venv/bin/python bench/scene_changes.py [RESOLUTION] [--moves N] [--room N]``.
 The scene is a 20 × 20 × 10 box with ten obstacles (icospheres, tori, boxes, cylinders of
 about 1k triangles each); RESOLUTION voxels along x (160 gives 160 × 160 × 80 ≈ 2M voxels).
+With ``--room N`` it is instead ``bench/scale_up.py``'s 20 × 20 × 6 room of N boxes and spheres
+(200 along x gives its 2.4M voxels), planned corner to corner.
 Each move translates one obstacle; the update builds ``Planner(scene, previous=...)`` on the same
 ``--band``, which re-queries the moved obstacle's exact blocks and the blocks others gain, then
 plans. Prints medians and the ratio to a full build.
@@ -20,6 +22,7 @@ import numpy as np
 from rfvol.mesh_io import load_mesh, primitive_mesh
 from rfvol.planner import Planner
 from rfvol.scene import Obstacle, Scene
+from rfvol.scene_file import scene_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
 START, GOAL = [1.0, 1.0, 5.0], [19.0, 19.0, 5.0]
@@ -72,21 +75,30 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("resolution", nargs="?", type=int, default=160)
     parser.add_argument("--moves", type=int, default=5)
+    parser.add_argument("--room", type=int, help="plan in scale_up.py's room of this many obstacles instead")
     parser.add_argument(
         "--band", type=float, default=4.0, help="obstacles exact within this band of where they decide (0: everywhere)"
     )
     args = parser.parse_args()
-    scene = Scene(
-        bounds=np.array([[0, 0, 0], [20, 20, 10]], dtype=float),
-        resolution=args.resolution,
-        obstacles=tuple(obstacles()),
-    )
+    start, goal = START, GOAL
+    if args.room is not None:
+        from scale_up import ROOM, scene_spec  # bench/ is this script's folder, first on the path
+
+        shape = (args.resolution, args.resolution, round(args.resolution * ROOM[2] / ROOM[0]))
+        scene = scene_from_dict(scene_spec(str(args.room), shape))
+        start, goal = [0.5, 0.5, 0.5], [ROOM[0] - 0.5, ROOM[1] - 0.5, ROOM[2] - 0.5]
+    else:
+        scene = Scene(
+            bounds=np.array([[0, 0, 0], [20, 20, 10]], dtype=float),
+            resolution=args.resolution,
+            obstacles=tuple(obstacles()),
+        )
 
     started = time.perf_counter()
     planner = Planner(scene, band=args.band or None)
     build = time.perf_counter() - started
     started = time.perf_counter()
-    planner.plan(START, GOAL)
+    planner.plan(start, goal)
     plan = time.perf_counter() - started
     full = build + plan
 
@@ -100,7 +112,7 @@ def main() -> None:
         planner = Planner(scene, previous=planner, band=args.band or None)
         updates.append(time.perf_counter() - started)
         started = time.perf_counter()
-        result = planner.plan(START, GOAL)
+        result = planner.plan(start, goal)
         replans.append(time.perf_counter() - started)
         stages.append(result.timings)
     update, replan = statistics.median(updates), statistics.median(replans)
