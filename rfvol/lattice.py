@@ -219,6 +219,20 @@ def lattice_distance(
     return np.ascontiguousarray(full[: shape[0], : shape[1], : shape[2]])
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _voxel_point(o, e, blocks, q, v):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The point of voxel ``v`` (C order, 0 … BLOCK³ − 1) of block ``blocks[q]``, in the mesh's frame."""
+    side = BLOCK
+    i = side * blocks[q, 0] + v // (side * side)
+    j = side * blocks[q, 1] + (v // side) % side
+    w = side * blocks[q, 2] + v % side
+    return (
+        o[0] + i * e[0, 0] + j * e[1, 0] + w * e[2, 0],
+        o[1] + i * e[0, 1] + j * e[1, 1] + w * e[2, 1],
+        o[2] + i * e[0, 2] + j * e[1, 2] + w * e[2, 2],
+    )
+
+
 @numba.njit(cache=True, nogil=True)
 def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # noqa: C901 - a compiled loop is kept flat on purpose
     o,
@@ -282,11 +296,7 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
             ranked = np.argsort(near[:k])
             budget = crowded_block * side * side * side
             for v in range(side * side * side):
-                a, b, c = v // (side * side), (v // side) % side, v % side
-                i, j, w = side * blocks[q, 0] + a, side * blocks[q, 1] + b, side * blocks[q, 2] + c
-                px = o[0] + i * e[0, 0] + j * e[1, 0] + w * e[2, 0]
-                py = o[1] + i * e[0, 1] + j * e[1, 1] + w * e[2, 1]
-                pz = o[2] + i * e[0, 2] + j * e[1, 2] + w * e[2, 2]
+                px, py, pz = _voxel_point(o, e, blocks, q, v)
                 r = math.sqrt((px - bx) ** 2 + (py - by) ** 2 + (pz - bz) ** 2)
                 best = np.inf
                 for s in range(k):
@@ -322,11 +332,7 @@ def _tree_blocks(o, e, blocks, tri, centre, radius, low, high, child, first, cou
     start = -1
     for q in part:
         for v in range(side * side * side):
-            a, b, c = v // (side * side), (v // side) % side, v % side
-            i, j, w = side * blocks[q, 0] + a, side * blocks[q, 1] + b, side * blocks[q, 2] + c
-            px = o[0] + i * e[0, 0] + j * e[1, 0] + w * e[2, 0]
-            py = o[1] + i * e[0, 1] + j * e[1, 1] + w * e[2, 1]
-            pz = o[2] + i * e[0, 2] + j * e[1, 2] + w * e[2, 2]
+            px, py, pz = _voxel_point(o, e, blocks, q, v)
             out[q, v], start = nearest(
                 px, py, pz, tri, centre, radius, low, high, child, first, count, start, slack, stack, gap, opened
             )

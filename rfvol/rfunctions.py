@@ -176,7 +176,8 @@ def sorted_and(fields: Iterable[ArrayLike], *, alpha: float = 1.0) -> NDArray[np
         raise InvalidParameterError("sorted_and needs at least one field", parameter="fields", value=[])
     dtype = np.result_type(*arrays, np.float32)
     # (k, …) values per point; + 0 makes every −0.0 a +0.0, so ties sort to one order
-    stack = np.stack(np.broadcast_arrays(*arrays)).astype(dtype) + dtype.type(0.0)
+    stack = np.stack(np.broadcast_arrays(*arrays), dtype=dtype)
+    stack += dtype.type(0.0)
     if alpha == 1.0:
         return stack.min(axis=0)
     stack.sort(axis=0)
