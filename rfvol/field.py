@@ -4,7 +4,8 @@ Per-obstacle distances do not depend on λ, α, the robot or the query, so
 :class:`SceneFields` computes them once and keeps them; a new α or weight only
 re-folds them. Each obstacle keeps its exact distance only in the blocks of voxels
 where it can decide the clearance or ``F_alpha`` (``band``, docs/design.md §1.12),
-its bounding-box distance standing in elsewhere (:class:`rfvol.sparse.BlockField`),
+a smooth interpolation of it a little farther out, and its bounding-box distance
+elsewhere (:class:`rfvol.sparse.BlockField`),
 so the cost and the memory grow with the voxels near obstacles, not with
 obstacles × voxels. Fields are float32.
 
@@ -23,6 +24,7 @@ from collections.abc import Callable, Iterator, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
@@ -30,13 +32,15 @@ from rfvol.grid import Grid, check_points
 from rfvol.lattice import BLOCK, block_distance
 from rfvol.rfunctions import check_alpha, sorted_and
 from rfvol.scene import Obstacle, check_weight
-from rfvol.sparse import BlockField, block_shape
+from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape
 from rfvol.tolerance import TOL
 
-__all__ = ["DEFAULT_BAND", "Progress", "SceneFields", "boundary_distance", "check_band"]
+__all__ = ["DEFAULT_BAND", "EXACT_BAND", "Progress", "SceneFields", "boundary_distance", "check_band"]
 
 DEFAULT_BAND = 4.0
-"""An obstacle is exact where it may be below this many times the clearance of everything else."""
+"""An obstacle's distance is kept where it may be below this many times the clearance of everything else."""
+EXACT_BAND = 1.5
+"""Within this many times (and ``SMOOTH_ERROR`` voxels more) it is exact; out to ``band`` it is smooth."""
 _CHUNK = 2048
 """Blocks computed at once (2048 × 64 voxels)."""
 
@@ -81,13 +85,15 @@ def _same_geometry(a: Obstacle, b: Obstacle) -> bool:
     )
 
 
-def check_band(band: float | None) -> float | None:
+def check_band(band: float | None, *, parameter: str = "band") -> float | None:
     """``band`` after checking it is None (exact everywhere) or a finite number ``>= 1``."""
     if band is not None and (
         isinstance(band, bool) or not (isinstance(band, int | float) and math.isfinite(band) and band >= 1)
     ):
         # below 1 a stand-in could be the nearest and the clearance would no longer be exact
-        raise InvalidParameterError(f"band must be a finite number >= 1, got {band!r}", parameter="band", value=band)
+        raise InvalidParameterError(
+            f"{parameter} must be a finite number >= 1, got {band!r}", parameter=parameter, value=band
+        )
     return None if band is None else float(band)
 
 
@@ -142,12 +148,18 @@ class SceneFields:
     progress : callable, optional
         Called with (fraction, label) while the distance fields are computed.
     band : float or None
-        ``>= 1``: obstacle i's exact distance is kept only in the blocks of voxels
-        where it may be below ``band × (c + h)``, ``c`` the clearance of everything
-        else (docs/design.md §1.12); its bounding-box distance stands in elsewhere.
-        The clearance is exact at every voxel, and ``F_alpha`` is within
-        ``(1 − α) / (2·band) · λ_max / λ_i`` of the clearance per stood-in obstacle.
-        ``None``: exact at every voxel.
+        ``>= 1``: obstacle i's distance is kept only in the blocks of voxels where
+        it may be below ``band × (c + h)``, ``c`` the clearance of everything else
+        (docs/design.md §1.12); its bounding-box distance stands in elsewhere.
+        The clearance is exact at every voxel, and ``F_alpha`` is within about
+        ``(1 − α) / (2·t) · λ_max / λ_i`` of the clearance per stood-in obstacle,
+        ``t`` the band where the box distance stands in, ``exact_band`` where the
+        smooth value does. ``None``: exact at every voxel.
+    exact_band : float or None
+        ``>= 1``: within the band, exact only where the obstacle may be below
+        ``exact_band · (c + h) + SMOOTH_ERROR · h``; the smooth value (within
+        ``SMOOTH_ERROR · h`` of the exact one, :mod:`rfvol.sparse`) out to ``band``.
+        ``None``, or at least ``band``: exact throughout the band.
 
     The fields of a later version of the scene are made from these by
     :meth:`updated`, which reuses what did not change and equals a fresh build.
@@ -170,8 +182,11 @@ class SceneFields:
         backend: Backend = "auto",
         progress: Progress | None = None,
         band: float | None = DEFAULT_BAND,
+        exact_band: float | None = EXACT_BAND,
     ) -> None:
-        self._build(grid, obstacles, backend=backend, progress=progress, previous=None, band=band)
+        self._build(
+            grid, obstacles, backend=backend, progress=progress, previous=None, band=band, exact_band=exact_band
+        )
 
     def updated(
         self,
@@ -181,7 +196,7 @@ class SceneFields:
         backend: Backend = "auto",
         progress: Progress | None = None,
     ) -> SceneFields:
-        """The fields of a later version of the scene (same band), reusing these where nothing changed.
+        """The fields of a later version of the scene (same bands), reusing these where nothing changed.
 
         On the same grid and backend, an obstacle with the same id and geometry keeps
         its acceleration structure (re-queried in its own frame when it moved) and,
@@ -196,7 +211,15 @@ class SceneFields:
         SceneFields
         """
         fields = SceneFields.__new__(SceneFields)
-        fields._build(grid, obstacles, backend=backend, progress=progress, previous=self, band=self.band)
+        fields._build(
+            grid,
+            obstacles,
+            backend=backend,
+            progress=progress,
+            previous=self,
+            band=self.band,
+            exact_band=self.exact_band,
+        )
         return fields
 
     def _build(
@@ -208,9 +231,11 @@ class SceneFields:
         progress: Progress | None,
         previous: SceneFields | None,
         band: float | None,
+        exact_band: float | None,
     ) -> None:
-        """Choose every obstacle's exact blocks and compute (or, from ``previous``, keep) their values."""
+        """Choose every obstacle's exact and smooth blocks and compute (or, from ``previous``, keep) their values."""
         self.band = check_band(band)
+        self.exact_band = check_band(exact_band, parameter="exact_band")
         self.grid = grid
         self.backend = backend
         self.obstacles: dict[str, Obstacle] = {o.id: o for o in sorted(obstacles, key=lambda o: o.id)}
@@ -243,13 +268,13 @@ class SceneFields:
                 )
                 self.provenance[oid] = "computed"
             self._centre_distance.setdefault(oid, np.full(blocks.shape, np.nan, dtype=np.float32))
-        exact = self._exact_blocks(blocks)
-        total = max(1, sum(int(e.sum()) for e in exact.values()))
+        tiers = self._exact_blocks(blocks)
+        total = max(1, sum(int(e.sum()) for e, _ in tiers.values()))
         done = 0
         for oid, obstacle in self.obstacles.items():
             if progress is not None:
                 progress(done / total, f"distance to {oid}")
-            wanted = np.argwhere(exact[oid]).astype(np.int64)  # C order: sorted, x slowest
+            wanted = np.argwhere(tiers[oid][0]).astype(np.int64)  # C order: sorted, x slowest
             values = np.empty((len(wanted), BLOCK, BLOCK, BLOCK), dtype=np.float32)
             todo = np.ones(len(wanted), dtype=bool)
             old = kept.get(oid)
@@ -262,7 +287,10 @@ class SceneFields:
             for first in range(0, len(rows), _CHUNK):  # a chunk at a time: the kernel's float64 temporaries stay small
                 chunk = rows[first : first + _CHUNK]
                 values[chunk] = self._block_values(obstacle, wanted[chunk])
-            self.fields[oid] = BlockField(grid, obstacle.world_bounds(), wanted, values)
+            smooth = np.argwhere(tiers[oid][1]).astype(np.int64)
+            self.fields[oid] = BlockField(
+                grid, obstacle.world_bounds(), wanted, values, smooth, self._centre_distance[oid]
+            )
             done += len(wanted)
         self.clearance = self.boundary.copy()
         """Exact clearance at every voxel centre: min over the boundary and all obstacles (float32)."""
@@ -288,22 +316,25 @@ class SceneFields:
         local = obstacle.to_local(corners) - mesh.centre
         return float(np.abs(mesh.vertices - mesh.centre).max()) + float(np.linalg.norm(local, axis=1).max())
 
-    def _exact_blocks(self, blocks: _Bounds) -> dict[str, NDArray[np.bool_]]:
-        """Per obstacle, the blocks where its exact distance can decide (all of them without a band).
+    def _exact_blocks(self, blocks: _Bounds) -> dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]]:
+        """Per obstacle, its exact blocks and its smooth ones (all exact without a band).
 
         Strategy: an obstacle's box distance ``g`` and, once asked, its distance at a
         block's centre ``d_c`` bound its distance over the block: at least
         ``max(g, d_c − ρ)``, at most ``d_c + ρ``. The clearance of everything but
         obstacle i is below ``u_i``, the least upper bound of the others (and of the
         boundary); obstacle i must be exact where its lower bound is below
-        ``band · (u_i + h)``. The centres asked are, for each block, the obstacle
-        whose box is nearest, then every obstacle whose lower bound is below the
-        least upper bound so far, then every one that may be exact (each answer may
-        save a block's queries). The choice depends on the obstacles alone, never on
-        an earlier version of the scene.
+        ``band · (u_i + h)``: exact where it is also below ``exact_band · (u_i + h)
+        + SMOOTH_ERROR · h``, smooth (:mod:`rfvol.sparse`) in the rest. The centres
+        asked are, for each block, the obstacle whose box is nearest, then every
+        obstacle whose lower bound is below the least upper bound so far, then every
+        one that may be exact (each answer may save a block's queries), then the
+        blocks around every smooth one (its nodes). The choice depends on the
+        obstacles alone, never on an earlier version of the scene.
         """
         if self.band is None:
-            return {oid: np.ones(blocks.shape, dtype=bool) for oid in self.obstacles}
+            every, none = np.ones(blocks.shape, dtype=bool), np.zeros(blocks.shape, dtype=bool)
+            return {oid: (every, none) for oid in self.obstacles}
         band, h = self.band, self.grid.pitch
         ids = list(self.obstacles)
         low = {oid: blocks.box_gap(o.world_bounds()) for oid, o in self.obstacles.items()}
@@ -314,14 +345,7 @@ class SceneFields:
         def ask(k: int, where: NDArray[np.bool_]) -> None:
             """Know obstacle k's centre distance at the blocks ``where``; tighten its bounds there."""
             oid = ids[k]
-            known = self._centre_distance[oid]
-            missing = where & np.isnan(known)
-            if missing.any():
-                points = self.obstacles[oid].to_local(blocks.centre_points(missing))
-                known = known.copy()
-                known[missing] = self.meshes[oid].distance(points)
-                self._centre_distance[oid] = known
-            d = np.where(where, known, np.nan)
+            d = np.where(where, self._ask_centres(oid, blocks, where), np.nan)
             up = np.where(where, d + np.float32(blocks.radius), np.inf).astype(np.float32)
             low[oid] = np.where(where, np.maximum(low[oid], d - np.float32(blocks.radius)), low[oid])
             below = up < lowest
@@ -339,12 +363,32 @@ class SceneFields:
         def others(k: int) -> NDArray[np.float32]:
             return np.where(holder == k, second, lowest)
 
-        exact = {}
         for k, oid in enumerate(ids):
             ask(k, low[oid] < band * (np.maximum(others(k), 0) + h))
+        # exact where the obstacle may be within exact_band of the others (or the smooth
+        # value, SMOOTH_ERROR·h off at most, might fall below exact_band times them)
+        near = band if self.exact_band is None else min(band, self.exact_band)
+        tiers = {}
         for k, oid in enumerate(ids):
-            exact[oid] = low[oid] < band * (np.maximum(others(k), 0) + h)
-        return exact
+            bound = np.maximum(others(k), 0) + h
+            may = low[oid] < band * bound
+            exact = may & (low[oid] < near * bound + (SMOOTH_ERROR * h if near < band else 0.0))
+            tiers[oid] = (exact, may & ~exact)
+        for oid, (_, smooth) in tiers.items():
+            # the smooth values read the nodes of every block around (no bound changes now: the tiers are chosen)
+            self._ask_centres(oid, blocks, ndimage.binary_dilation(smooth, np.ones((3, 3, 3), dtype=bool)))
+        return tiers
+
+    def _ask_centres(self, oid: str, blocks: _Bounds, where: NDArray[np.bool_]) -> NDArray[np.float32]:
+        """Obstacle ``oid``'s distance at the centre of each block, known at least at the blocks ``where``."""
+        known = self._centre_distance[oid]
+        missing = where & np.isnan(known)
+        if missing.any():
+            points = self.obstacles[oid].to_local(blocks.centre_points(missing))
+            known = known.copy()
+            known[missing] = self.meshes[oid].distance(points)
+            self._centre_distance[oid] = known
+        return known
 
     @property
     def distances(self) -> Mapping[str, NDArray[np.float32]]:

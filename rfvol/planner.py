@@ -222,10 +222,12 @@ class Planner:
         the cached fields and zones are carried over where they still hold
         (:meth:`PlannerCaches.carried`). The result equals a planner built from scratch.
     band : float or None
-        Each obstacle is exact only where it may be below ``band`` times the
-        clearance of everything else (see :class:`SceneFields`; default
-        ``DEFAULT_BAND``); the clearance is exact everywhere and ``F_alpha`` is within
-        ``(1 − α) / (2·band) · λ_max / λ_i`` of the clearance per stood-in obstacle.
+        Each obstacle's distance is kept only where it may be below ``band`` times
+        the clearance of everything else, exact within ``EXACT_BAND`` times and
+        smooth (within 3.35 voxels of exact) farther (see :class:`SceneFields`;
+        default ``DEFAULT_BAND``); the clearance is exact everywhere and ``F_alpha``
+        is within about ``(1 − α) / (2·t) · λ_max / λ_i`` of the clearance per
+        stood-in obstacle, ``t`` the band or ``EXACT_BAND`` (docs/design.md §1.12).
         ``None``: every obstacle exact at every voxel.
 
     Attributes

@@ -1,18 +1,24 @@
-"""One obstacle's distances, kept only in the blocks of voxels where they are exact.
+"""One obstacle's distances: exact in the blocks where they decide, smooth or a bound elsewhere.
 
 An obstacle's exact distance matters only near where it can decide the clearance
-or ``F_alpha`` (docs/design.md §1.12); elsewhere its distance to its world bounding
-box, a lower bound that costs nothing to keep, stands in. :class:`BlockField` holds
-the exact values of whole blocks (``BLOCK`` voxels a side, as :mod:`rfvol.lattice`
-computes them) and answers any index box of the grid with exact values where it has
-them and the box distance elsewhere.
+or ``F_alpha`` (docs/design.md §1.12). :class:`BlockField` answers any index box of
+the grid with, per block of ``BLOCK`` voxels a side:
 
-Memory: 4 bytes per exact voxel, plus an int32 per block of the grid (``1/16`` byte a
-voxel) to find a block's values.
+* the exact values (``exact`` blocks, as :mod:`rfvol.lattice` computes them) where the
+  obstacle may be the nearest or nearly so;
+* farther out (``smooth`` blocks), the trilinear interpolation of its distances at the
+  centres of the blocks around (``nodes``), never below the box distance: within
+  ``SMOOTH_ERROR · h`` of the exact value (the distance is 1-Lipschitz) and
+  continuous, so the Laplacian of ``F_alpha`` sees no step there;
+* elsewhere its distance to its world bounding box, a lower bound that costs nothing.
+
+Memory: 4 bytes per exact voxel, a float32 node and an int32 slot per block of the
+grid (``1/8`` byte a voxel).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -22,7 +28,12 @@ from numpy.typing import NDArray
 from rfvol.grid import Grid
 from rfvol.lattice import BLOCK
 
-__all__ = ["BlockField", "block_shape", "box_distance", "compile_kernels"]
+__all__ = ["SMOOTH_ERROR", "BlockField", "block_shape", "box_distance", "compile_kernels"]
+
+SMOOTH_ERROR = BLOCK * math.sqrt(3 * 15 / 64)
+"""Bound, in voxels, of a smooth value's error: ``Σ w_k |x − c_k| ≤ (Σ_axes t(1 − t))^½ · BLOCK·h``, ``t ≤ 3/8``."""
+_SMOOTH = -2
+"""Slot of a smooth block (−1: the box distance)."""
 
 
 def block_shape(grid: Grid) -> tuple[int, int, int]:
@@ -47,7 +58,7 @@ def box_distance(box: NDArray[np.float64], grid: Grid, where: tuple[slice, ...])
 
 @dataclass(frozen=True, eq=False)
 class BlockField:
-    """Exact distances of one obstacle in some blocks of a grid; its box distance elsewhere.
+    """One obstacle's distances over a grid: exact blocks, smooth blocks, its box distance elsewhere.
 
     Attributes
     ----------
@@ -58,38 +69,54 @@ class BlockField:
         The exact blocks, sorted (x slowest).
     values : (n, BLOCK, BLOCK, BLOCK) float32 ndarray
         Their voxels' exact distances (read-only; shared with later versions).
+    smooth : (m, 3) int64 ndarray
+        The smooth blocks, sorted, none of them exact.
+    nodes : float32 ndarray, block-grid-shaped
+        The obstacle's distance at each block's centre (the centre of its voxel
+        centres): known at least at every smooth block and at the blocks of the
+        grid around it, NaN where never asked.
     """
 
     grid: Grid
     box: NDArray[np.float64]
     blocks: NDArray[np.int64]
     values: NDArray[np.float32]
+    smooth: NDArray[np.int64]
+    nodes: NDArray[np.float32]
 
     def __post_init__(self) -> None:
         """Freeze the arrays: they are shared with later versions of the scene."""
-        self.values.flags.writeable = False
-        self.blocks.flags.writeable = False
+        for array in (self.values, self.blocks, self.smooth, self.nodes):
+            array.flags.writeable = False
 
     @property
     def nbytes(self) -> int:
-        """Bytes held: the exact values and their block indices."""
-        return int(self.values.nbytes + self.blocks.nbytes)
+        """Bytes held: the exact values, the block indices and the nodes."""
+        return int(self.values.nbytes + self.blocks.nbytes + self.smooth.nbytes + self.nodes.nbytes)
 
-    def slots(self) -> NDArray[np.int32]:
-        """Block-grid-shaped index of each block's values, −1 where the block is not exact."""
+    def _table(self, *, smooth: bool = True) -> NDArray[np.int32]:
+        """Block-grid-shaped: an exact block's slot in ``values``, ``_SMOOTH`` (if asked) or −1."""
         table = np.full(block_shape(self.grid), -1, dtype=np.int32)
         if len(self.blocks):
             table[tuple(self.blocks.T)] = np.arange(len(self.blocks), dtype=np.int32)
+        if smooth and len(self.smooth):
+            table[tuple(self.smooth.T)] = _SMOOTH
         return table
+
+    def slots(self) -> NDArray[np.int32]:
+        """Block-grid-shaped index of each exact block's values, −1 where the block is not exact."""
+        return self._table(smooth=False)
+
+    def smooth_mask(self) -> NDArray[np.bool_]:
+        """Grid-shaped mask of the voxels holding the smooth value."""
+        return _voxels(self.grid, self._table() == _SMOOTH)
 
     def exact_mask(self) -> NDArray[np.bool_]:
         """Grid-shaped mask of the voxels holding the exact distance."""
-        table = self.slots() >= 0
-        full = np.repeat(np.repeat(np.repeat(table, BLOCK, 0), BLOCK, 1), BLOCK, 2)
-        return np.ascontiguousarray(full[: self.grid.shape[0], : self.grid.shape[1], : self.grid.shape[2]])
+        return _voxels(self.grid, self._table() >= 0)
 
     def window(self, where: tuple[slice, ...] | None = None) -> NDArray[np.float32]:
-        """Values over the index box ``where`` (default the grid): exact in the exact blocks, the box distance elsewhere.
+        """Values over the index box ``where`` (default the grid): exact, smooth or the box distance, by block.
 
         Returns
         -------
@@ -99,25 +126,34 @@ class BlockField:
         if where is None:
             where = tuple(slice(0, n) for n in self.grid.shape)
         out = box_distance(self.box, self.grid, where)
-        if len(self.blocks):
-            lo = np.array([w.start for w in where], dtype=np.int64)
-            # only the blocks along x that reach into the box need a look
-            first = np.searchsorted(self.blocks[:, 0], lo[0] // BLOCK, side="left")
-            last = np.searchsorted(self.blocks[:, 0], (where[0].stop - 1) // BLOCK, side="right")
-            _scatter(out, self.values, self.blocks, first, last, lo)
+        lo = np.array([w.start for w in where], dtype=np.int64)
+        shape = np.array(self.grid.shape, dtype=np.int64)
+        for blocks, values in ((self.smooth, None), (self.blocks, self.values)):
+            if len(blocks):
+                # only the blocks along x that reach into the box need a look
+                first = np.searchsorted(blocks[:, 0], lo[0] // BLOCK, side="left")
+                last = np.searchsorted(blocks[:, 0], (where[0].stop - 1) // BLOCK, side="right")
+                if values is None:
+                    _scatter_smooth(out, self.nodes, shape, blocks, first, last, lo)
+                else:
+                    _scatter(out, values, blocks, first, last, lo)
         return out
 
     def at(self, ijk: NDArray[np.integer]) -> NDArray[np.float32]:
-        """(n,) values at voxel indices ``ijk`` (n, 3): exact where known, the box distance elsewhere."""
+        """(n,) values at voxel indices ``ijk`` (n, 3), the same as :meth:`window` gives there."""
         cells = np.asarray(ijk, dtype=np.int64).reshape(-1, 3)
         points = self.grid.centres(cells)
         gap = np.maximum(np.maximum(self.box[0] - points, points - self.box[1]), 0.0)
         out = np.sqrt((gap**2).sum(axis=1)).astype(np.float32)
-        if len(self.blocks) and len(cells):
-            slot = self.slots()[tuple((cells // BLOCK).T)]
+        if len(cells):
+            slot = self._table()[tuple((cells // BLOCK).T)]
             known = slot >= 0
             inner = cells[known] % BLOCK
             out[known] = self.values[slot[known], inner[:, 0], inner[:, 1], inner[:, 2]]
+            smooth = np.flatnonzero(slot == _SMOOTH)
+            shape = np.array(self.grid.shape, dtype=np.int64)
+            for n in smooth:
+                out[n] = max(out[n], _interpolate(self.nodes, shape, cells[n, 0], cells[n, 1], cells[n, 2]))
         return out
 
     def min_into(self, out: NDArray[np.float32]) -> None:
@@ -146,6 +182,66 @@ def _scatter(out, values, blocks, first, last, lo):  # type: ignore[no-untyped-d
                         out[i, j, k] = values[q, a, b, c]
 
 
+def _voxels(grid: Grid, table: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Grid-shaped mask of the voxels of the blocks ``table`` marks."""
+    full = np.repeat(np.repeat(np.repeat(table, BLOCK, 0), BLOCK, 1), BLOCK, 2)
+    return np.ascontiguousarray(full[: grid.shape[0], : grid.shape[1], : grid.shape[2]])
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _axis_weight(i, n):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Along one axis of ``n`` voxels: voxel ``i``'s block, the neighbour block it leans to, and that one's weight.
+
+    A block's node is the centre of its voxel centres (its last block may be cut by
+    the grid); past the first or last node the value is the nearest node's.
+    """
+    side = BLOCK
+    b = i // side
+    here = 0.5 * (side * b + min(side * b + side - 1, n - 1))
+    other = b - 1 if i < here else b + 1
+    if other < 0 or side * other > n - 1:
+        return b, b, 0.0
+    there = 0.5 * (side * other + min(side * other + side - 1, n - 1))
+    return b, other, (i - here) / (there - here)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _interpolate(nodes, shape, i, j, k):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Trilinear interpolation of the block-centre ``nodes`` at voxel ``(i, j, k)``."""
+    a0, a1, ta = _axis_weight(i, shape[0])
+    b0, b1, tb = _axis_weight(j, shape[1])
+    c0, c1, tc = _axis_weight(k, shape[2])
+    low = (1.0 - tb) * ((1.0 - tc) * nodes[a0, b0, c0] + tc * nodes[a0, b0, c1]) + tb * (
+        (1.0 - tc) * nodes[a0, b1, c0] + tc * nodes[a0, b1, c1]
+    )
+    high = (1.0 - tb) * ((1.0 - tc) * nodes[a1, b0, c0] + tc * nodes[a1, b0, c1]) + tb * (
+        (1.0 - tc) * nodes[a1, b1, c0] + tc * nodes[a1, b1, c1]
+    )
+    return np.float32((1.0 - ta) * low + ta * high)
+
+
+@numba.njit(cache=True, nogil=True)
+def _scatter_smooth(out, nodes, shape, blocks, first, last, lo):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """``out = max(out, interpolated)`` at the voxels of blocks ``first … last − 1`` that fall in the window ``out``."""
+    side = BLOCK
+    nx, ny, nz = out.shape
+    for q in range(first, last):
+        for a in range(side):
+            i = blocks[q, 0] * side + a
+            if i - lo[0] < 0 or i - lo[0] >= nx:
+                continue
+            for b in range(side):
+                j = blocks[q, 1] * side + b
+                if j - lo[1] < 0 or j - lo[1] >= ny:
+                    continue
+                for c in range(side):
+                    k = blocks[q, 2] * side + c
+                    if 0 <= k - lo[2] < nz:
+                        value = _interpolate(nodes, shape, i, j, k)
+                        if value > out[i - lo[0], j - lo[1], k - lo[2]]:
+                            out[i - lo[0], j - lo[1], k - lo[2]] = value
+
+
 @numba.njit(cache=True, nogil=True)
 def _scatter_min(out, values, blocks):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """``out = min(out, values)`` at the voxels of every block that lie in the grid."""
@@ -172,6 +268,10 @@ def compile_kernels() -> None:
     values.flags.writeable = False
     blocks = np.zeros((1, 3), dtype=np.int64)
     blocks.flags.writeable = False
+    nodes = np.zeros((1, 1, 1), dtype=np.float32)
+    nodes.flags.writeable = False
     out = np.zeros((2, 2, 2), dtype=np.float32)
     _scatter(out, values, blocks, 0, 1, np.zeros(3, dtype=np.int64))
+    _scatter_smooth(out, nodes, np.full(3, 2, dtype=np.int64), blocks, 0, 1, np.zeros(3, dtype=np.int64))
+    _interpolate(nodes, np.full(3, 2, dtype=np.int64), 0, 1, 1)
     _scatter_min(out, values, blocks)

@@ -1,8 +1,9 @@
-"""The band (docs/design.md §1.12): exact where an obstacle decides, its box distance elsewhere.
+"""The band (docs/design.md §1.12): exact where an obstacle decides, smooth farther, its box distance beyond.
 
 Against the build exact at every voxel (``band=None``): the clearance equal bit for bit,
-``F_alpha`` within the stated bound per stood-in obstacle, the α = 1 field equal; and a
-scene of 40 obstacles plans a path the independent checker certifies.
+``F_alpha`` within the stated bound per stood-in obstacle, the α = 1 field equal, the
+smooth values within their bound; and a scene of 40 obstacles plans a path the
+independent checker certifies.
 """
 
 from __future__ import annotations
@@ -14,12 +15,14 @@ from conftest import translate
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rfvol.field import SceneFields
+from rfvol.errors import InvalidParameterError
+from rfvol.field import EXACT_BAND, SceneFields
 from rfvol.grid import Grid
 from rfvol.mesh_io import primitive_mesh
 from rfvol.planner import Planner
 from rfvol.rfunctions import r_and
 from rfvol.scene import Obstacle, Scene
+from rfvol.sparse import SMOOTH_ERROR
 
 
 def _obstacle(k: int, kind: str, place: list[float], size: float, weight: float = 1.0) -> Obstacle:
@@ -38,13 +41,21 @@ def _obstacle(k: int, kind: str, place: list[float], size: float, weight: float 
 
 
 def stood_in_bound(fields: SceneFields, exact: SceneFields, alpha: float, lam: np.ndarray) -> np.ndarray:
-    """Per voxel: Σ over the obstacles stood in there of ``(1 − r_and(1, band·λ_i/λ_max)) · |c|``."""
+    """Per voxel: Σ over the obstacles stood in there of ``(1 − r_and(1, t·λ_i/λ_max)) · λ_max · |c|``.
+
+    ``t`` is the band where the box distance stands in and ``EXACT_BAND`` where the
+    smooth value does: both it and the exact value are at least ``t`` times the clearance.
+    """
+    assert fields.band is not None
     lam_max = float(lam.max())
     total = np.zeros(fields.grid.shape)
     for k, oid in enumerate(fields.ids):
-        ratio = fields.band * lam[1 + k] / lam_max
-        loss = 1.0 - float(r_and(np.float64(1.0), np.float64(ratio), alpha=alpha))
-        total += np.where(fields.exact_mask(oid), 0.0, loss)
+        losses = [
+            1.0 - float(r_and(np.float64(1.0), np.float64(t * lam[1 + k] / lam_max), alpha=alpha))
+            for t in (fields.band, min(fields.band, EXACT_BAND))
+        ]
+        smooth = fields.fields[oid].smooth_mask()
+        total += np.where(fields.exact_mask(oid), 0.0, np.where(smooth, losses[1], losses[0]))
     return total * lam_max * np.abs(exact.clearance.astype(np.float64))
 
 
@@ -80,9 +91,14 @@ def test_the_banded_field_is_within_its_bound_of_the_exact_one(
     error = np.abs(banded.combined(alpha=alpha).astype(np.float64) - exact.combined(alpha=alpha))
     bound = stood_in_bound(banded, exact, alpha, lam) + 1e-5
     assert np.all(error <= bound), float((error - bound).max())
-    assert np.array_equal(banded.combined(alpha=1.0), exact.combined(alpha=1.0))  # a stood-in term is never the min
-    for oid in banded.ids:  # the stand-in is a lower bound of the exact distance
-        assert np.all(banded.distances[oid] <= exact.distances[oid] + 1e-6)
+    if max(weights) / min(weights) <= min(band, EXACT_BAND):  # then a stood-in term is never the min
+        assert np.array_equal(banded.combined(alpha=1.0), exact.combined(alpha=1.0))
+    for oid in banded.ids:
+        smooth = banded.fields[oid].smooth_mask()
+        stand_in, truth = banded.distances[oid], exact.distances[oid]
+        assert np.all(stand_in[~smooth] <= truth[~smooth] + 1e-6)  # the box distance is a lower bound
+        off = np.abs(stand_in[smooth].astype(np.float64) - truth[smooth])  # the smooth value is near
+        assert np.all(off <= SMOOTH_ERROR * grid.pitch + 1e-5), float(off.max(initial=0.0))
 
 
 def test_exact_blocks_grow_with_the_band_and_cover_the_nearest() -> None:
@@ -122,3 +138,42 @@ def test_a_40_obstacle_plan_is_certified_end_to_end() -> None:
     result = planner.plan([0.5, 0.5, 3.0], [19.5, 19.5, 3.0], radius=0.2)
     check_path(result.path, world_meshes(planner), scene.bounds, 0.2)
     assert result.min_clearance >= 0.2
+
+
+def test_the_smooth_tier_lies_between_the_exact_and_the_box_tiers() -> None:
+    """With exact_band below the band, some kept blocks turn smooth; without it none do, and the exact ones stay."""
+    obstacles = [_obstacle(k, "sphere", [2.0 + 4 * k, 6.0, 2.0], 0.5) for k in range(3)]
+    grid = Grid.from_bounds([[0, 0, 0], [12, 12, 4]], resolution=48)
+    throughout = SceneFields(grid, obstacles, band=4.0, exact_band=None)
+    tiered = SceneFields(grid, obstacles, band=4.0)
+    same = SceneFields(grid, obstacles, band=4.0, exact_band=4.0)
+    for oid in tiered.ids:
+        kept = throughout.exact_mask(oid)
+        exact, smooth = tiered.exact_mask(oid), tiered.fields[oid].smooth_mask()
+        assert smooth.any() and not (exact & smooth).any()
+        assert np.array_equal(exact | smooth, kept)  # the same blocks are kept, some of them smooth
+        assert not same.fields[oid].smooth_mask().any() and np.array_equal(same.exact_mask(oid), kept)
+        # exact values are the same numbers whichever tier chose them
+        assert np.array_equal(tiered.distances[oid][exact], throughout.distances[oid][exact])
+    assert np.array_equal(tiered.clearance, throughout.clearance)
+
+
+def test_a_voxel_reads_the_same_value_alone_as_in_a_window() -> None:
+    """``BlockField.at`` (the roadmap's labels) gives what ``window`` gives, in every tier."""
+    obstacles = [_obstacle(k, "box" if k else "sphere", [2.0 + 4 * k, 5.0 + k, 2.0], 0.6) for k in range(3)]
+    grid = Grid.from_bounds([[0, 0, 0], [12, 12, 4]], resolution=47)  # blocks cut by the grid's far faces
+    fields = SceneFields(grid, obstacles, band=4.0)
+    cells = np.random.default_rng(3).integers(0, grid.shape, size=(4000, 3))
+    for oid, field in fields.fields.items():
+        assert len(field.smooth) and len(field.blocks)
+        assert np.array_equal(field.at(cells), field.window()[tuple(cells.T)]), oid
+        box = (slice(5, 23), slice(7, 40), slice(3, 16))  # a window that starts inside blocks
+        assert np.array_equal(field.window(box), field.window()[box]), oid
+
+
+@pytest.mark.parametrize("value", [0.5, 0.0, float("inf"), True, "2"])
+def test_an_exact_band_below_one_is_refused(value: object) -> None:
+    grid = Grid.from_bounds([[0, 0, 0], [4, 4, 4]], resolution=8)
+    with pytest.raises(InvalidParameterError, match=r"exact_band must be a finite number >= 1, got") as caught:
+        SceneFields(grid, [], exact_band=value)  # type: ignore[arg-type]
+    assert caught.value.parameter == "exact_band"

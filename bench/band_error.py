@@ -1,0 +1,72 @@
+"""What the band costs in accuracy: ``F_alpha`` and its zone against the build exact at every voxel.
+
+Run from the repository root: ``.venv/bin/python bench/band_error.py [--shape 100 100 30] [--obstacles 40]
+[--alpha 0.9 0.6]``.
+
+On scale_up's room of N boxes and spheres (``bench/scale_up.py``), it builds the fields exact at
+every voxel (``band=None``, the paper's ``F_alpha``) and with each band configuration: the band
+alone (exact throughout it), and the band with its smooth tier from ``exact_band`` out
+(docs/design.md §1.12). For each it prints the exact values kept per voxel, the smooth ones, the
+largest error of ``F_alpha`` as a share of the clearance, and the share of the exact zone's
+voxels (``−ΔF·F ≥ τ``, τ = 0.5) that the banded zone gains or loses, at each α.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+
+from scale_up import scene_spec  # noqa: E402
+
+from rfvol.field import SceneFields  # noqa: E402
+from rfvol.grid import Grid  # noqa: E402
+from rfvol.scene_file import scene_from_dict  # noqa: E402
+from rfvol.zones import medial_zone  # noqa: E402
+
+CONFIGURATIONS = [(4.0, None), (4.0, 2.0), (4.0, 1.5), (2.0, None), (1.5, None)]
+"""(band, exact_band): exact_band None keeps the band exact throughout."""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--shape", nargs=3, type=int, default=[100, 100, 30], metavar=("NX", "NY", "NZ"))
+    parser.add_argument("--obstacles", type=int, default=40)
+    parser.add_argument("--alpha", nargs="+", type=float, default=[0.9, 0.6])
+    args = parser.parse_args()
+    spec = scene_spec(str(args.obstacles), tuple(args.shape))
+    scene = scene_from_dict(spec)
+    grid = Grid.from_bounds(spec["bounds"], pitch=spec["pitch"])
+    exact = SceneFields(grid, scene.obstacles, band=None)
+    clearance = np.maximum(np.abs(exact.clearance.astype(np.float64)), grid.pitch)
+    truth = {alpha: exact.combined(alpha=alpha) for alpha in args.alpha}
+    zones = {alpha: medial_zone(field, pitch=grid.pitch, tau=0.5) for alpha, field in truth.items()}
+    print(f"{args.obstacles} obstacles on {grid.shape[0]} x {grid.shape[1]} x {grid.shape[2]} = {grid.size} voxels")
+    print(
+        "| band | exact_band | exact per voxel | smooth per voxel | "
+        + " | ".join(f"α = {a}: max F error / c | zone voxels changed" for a in args.alpha)
+        + " |"
+    )
+    print("|---" * (4 + 2 * len(args.alpha)) + "|")
+    for band, exact_band in CONFIGURATIONS:
+        fields = SceneFields(grid, scene.obstacles, band=band, exact_band=exact_band)
+        kept = sum(len(f.blocks) for f in fields.fields.values()) * 64 / grid.size
+        smooth = sum(len(f.smooth) for f in fields.fields.values()) * 64 / grid.size
+        cells = []
+        for alpha in args.alpha:
+            field = fields.combined(alpha=alpha)
+            error = float((np.abs(field.astype(np.float64) - truth[alpha]) / clearance).max())
+            zone = medial_zone(field, pitch=grid.pitch, tau=0.5)
+            changed = int((zone ^ zones[alpha]).sum()) / max(1, int(zones[alpha].sum()))
+            cells += [f"{100 * error:.2f}%", f"{100 * changed:.2f}%"]
+        shown = "—" if exact_band is None else f"{exact_band:g}"
+        print(f"| {band:g} | {shown} | {kept:.2f} | {smooth:.2f} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
