@@ -323,9 +323,11 @@ class SceneFields:
         block's centre ``d_c`` bound its distance over the block: at least
         ``max(g, d_c − ρ)``, at most ``d_c + ρ``. The clearance of everything but
         obstacle i is below ``u_i``, the least upper bound of the others (and of the
-        boundary); obstacle i must be exact where its lower bound is below
-        ``band · (u_i + h)``: exact where it is also below ``exact_band · (u_i + h)
-        + SMOOTH_ERROR · h``, smooth (:mod:`rfvol.sparse`) in the rest. The centres
+        boundary); obstacle i is kept where its lower bound is below
+        ``band · (u_i + h)``, and where ``g`` is (the box distance stands in only
+        where it alone keeps to the band): exact where the lower bound is also below
+        ``exact_band · (u_i + h) + SMOOTH_ERROR · h``, smooth (:mod:`rfvol.sparse`)
+        in the rest. The centres
         asked are, for each block, the obstacle whose box is nearest, then every
         obstacle whose lower bound is below the least upper bound so far, then every
         one that may be exact (each answer may save a block's queries), then the
@@ -337,7 +339,8 @@ class SceneFields:
             return {oid: (every, none) for oid in self.obstacles}
         band, h = self.band, self.grid.pitch
         ids = list(self.obstacles)
-        low = {oid: blocks.box_gap(o.world_bounds()) for oid, o in self.obstacles.items()}
+        gap = {oid: blocks.box_gap(o.world_bounds()) for oid, o in self.obstacles.items()}
+        low = dict(gap)
         lowest = blocks.boundary_high.astype(np.float32)
         second = np.full(blocks.shape, np.inf, dtype=np.float32)
         holder = np.full(blocks.shape, -1, dtype=np.int32)
@@ -371,9 +374,11 @@ class SceneFields:
         tiers = {}
         for k, oid in enumerate(ids):
             bound = np.maximum(others(k), 0) + h
-            may = low[oid] < band * bound
-            exact = may & (low[oid] < near * bound + (SMOOTH_ERROR * h if near < band else 0.0))
-            tiers[oid] = (exact, may & ~exact)
+            # kept where it may be within the band, and where the box distance, which is all that
+            # stands in elsewhere, cannot show it is not (the centre's d_c − ρ may have ruled it out)
+            keep = (low[oid] < band * bound) | (gap[oid] < band * bound)
+            exact = keep if near >= band else keep & (low[oid] < near * bound + SMOOTH_ERROR * h)
+            tiers[oid] = (exact, keep & ~exact)
         for oid, (_, smooth) in tiers.items():
             # the smooth values read the nodes of every block around (no bound changes now: the tiers are chosen)
             self._ask_centres(oid, blocks, ndimage.binary_dilation(smooth, np.ones((3, 3, 3), dtype=bool)))

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from checker import check_path, world_meshes
 from conftest import translate
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from rfvol.errors import InvalidParameterError
@@ -60,6 +60,7 @@ def stood_in_bound(fields: SceneFields, exact: SceneFields, alpha: float, lam: n
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@example(seed=74337329, count=3, band=1.0, alpha=0.5, weighted=False)  # d_c − ρ ruled out a block its box did not
 @given(
     seed=st.integers(0, 2**31),
     count=st.integers(1, 6),
