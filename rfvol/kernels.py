@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rfvol import bottleneck, grid, lattice, render, search, sparse, triangle_tree
+from rfvol import bottleneck, grid, lattice, render, search, sparse, triangle_tree, voxel_walk
 from rfvol.distance import open3d_module
 from rfvol.scene import Obstacle, Scene
 
@@ -27,6 +27,7 @@ def compile_kernels() -> None:
     triangle_tree.compile_kernels()
     sparse.compile_kernels()
     grid.compile_kernel()
+    voxel_walk.compile_kernels()
     triangle = Obstacle(id="t", vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]))
     scene = Scene(bounds=np.array([[-1.0, -1, -1], [2, 2, 2]]), obstacles=(triangle,))
     render.render_scene(scene, path=[[0, 0, 1], [1, 1, 1]], start=[0, 0, 1], width=16, height=16)

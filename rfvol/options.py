@@ -144,6 +144,12 @@ class PlanOptions:
     smooth : bool
         Shortcut the voxel path and pull it taut (in zone and skeleton modes, only
         where it runs wider than the clearance cap).
+    stay_in_zone : bool
+        Zone and skeleton modes: the shortcuts and the pulling taut use only segments
+        that pass through voxels of the (weighted) medial zone or of the voxel path
+        itself, so the returned path follows the zone as α and λ shape it (the
+        paper's family). Off: only the clearance rules bind them, for paths up to
+        several percent shorter that leave the zone (docs/method.md, step 5).
 
     Raises
     ------
@@ -179,6 +185,9 @@ class PlanOptions:
         minimum=1.0,
     )
     smooth: bool = _field(True, "Shortcut the voxel path and pull it taut")
+    stay_in_zone: bool = _field(
+        True, "Zone, skeleton: shortcut and pull taut only through voxels of the zone (or of the voxel path)"
+    )
 
     def __post_init__(self) -> None:
         """Check every setting (each error names its parameter) and keep its canonical value."""
@@ -210,6 +219,7 @@ class PlanOptions:
         # the weights' values here; ids the scene does not have when the field is folded (fields.combined)
         object.__setattr__(self, "weights", weights_key(self.weights))
         object.__setattr__(self, "smooth", bool(self.smooth))  # any truth value, as the planner always took it
+        object.__setattr__(self, "stay_in_zone", bool(self.stay_in_zone))
 
     def settings(self) -> dict[str, Any]:
         """The search and smoothing settings a result reports (the rest it reports on its own)."""
@@ -220,6 +230,7 @@ class PlanOptions:
             "suboptimality": self.suboptimality,
             "clearance_cap": self.clearance_cap,
             "smooth": self.smooth,
+            "stay_in_zone": self.stay_in_zone,
             "weights": dict(self.weights),
         }
 

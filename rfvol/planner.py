@@ -474,7 +474,12 @@ class Planner:
         if opts.smooth and mode != "shortest":
             keeps = self.certifier.keeps(radius, lam)
             smoothed = self.simplifier.zone_legs(
-                raw_legs, raw_clearance, bottlenecks, clearance_cap=opts.clearance_cap, keeps=keeps
+                raw_legs,
+                raw_clearance,
+                bottlenecks,
+                clearance_cap=opts.clearance_cap,
+                keeps=keeps,
+                zone=zone if opts.stay_in_zone else None,
             )
         elif opts.smooth:
             smoothed = self.simplifier.shortest_legs(raw_legs, radius)

@@ -4,9 +4,11 @@ As OMPL's ``PathSimplifier`` is apart from its planners, the :class:`PathSimplif
 takes the voxel path of each leg and the certifier's answers and returns the
 smoothed legs: in zone and skeleton modes greedy shortcuts that keep the weighted
 clearance the search achieved (up to the clearance cap) and pulling taut where
-the path runs wider than the cap; in ``shortest`` mode pulling the whole leg taut
-against ``d ≥ r`` (:func:`rfvol.tighten.tighten`). :func:`join_legs` makes one
-path of the legs.
+the path runs wider than the cap, both through segments that stay in the medial
+zone (every voxel they pass through is in it, or on the voxel path itself:
+:mod:`rfvol.voxel_walk`); in ``shortest`` mode pulling the whole leg taut against
+``d ≥ r`` (:func:`rfvol.tighten.tighten`). :func:`join_legs` makes one path of
+the legs.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from rfvol.certify import Certifier, KeepsFn
 from rfvol.results import Leg
 from rfvol.segments import polyline_length
 from rfvol.tighten import farthest_jumps, tighten
+from rfvol.voxel_walk import segments_within, walked_voxels
 
 __all__ = ["TIGHTEN_PIECE", "ZONE_SWEEPS", "PathSimplifier", "drop_repeats", "join_legs"]
 
@@ -53,6 +56,7 @@ class PathSimplifier:
         *,
         clearance_cap: float,
         keeps: KeepsFn,
+        zone: NDArray[np.bool_] | None = None,
     ) -> list[NDArray[np.float64]]:
         """Zone and skeleton legs: shortcuts keeping each vertex's clearance up to ``clearance_cap`` times the leg's bottleneck, then pulled taut where wider.
 
@@ -66,12 +70,37 @@ class PathSimplifier:
         clearance_cap : float
         keeps : KeepsFn
             The certifier's check for the plan's ball and weights.
+        zone : bool ndarray, optional
+            Grid-shaped medial zone: every segment must also pass only through its
+            voxels or the leg's own (its ends attach the sites, which may lie outside).
         """
         slack = self.pitch / 8
-        return [
-            self.pull_wide(self.shortcut(p, np.minimum(c, clearance_cap * b), keeps), clearance_cap * b - slack, keeps)
-            for p, c, b in zip(legs, clearance, bottlenecks, strict=True)
-        ]
+        out = []
+        for p, c, b in zip(legs, clearance, bottlenecks, strict=True):
+            leg_keeps = keeps if zone is None else self.within(zone, p, keeps)
+            out.append(
+                self.pull_wide(
+                    self.shortcut(p, np.minimum(c, clearance_cap * b), leg_keeps), clearance_cap * b - slack, leg_keeps
+                )
+            )
+        return out
+
+    def within(self, zone: NDArray[np.bool_], leg: NDArray[np.float64], keeps: KeepsFn) -> KeepsFn:
+        """``keeps`` for segments that also pass only through voxels of ``zone`` or of the polyline ``leg``.
+
+        The zone test reads the grid alone, so it runs first and ``keeps`` (exact
+        distances) sees only the segments it lets through.
+        """
+        grid = self.certifier.grid
+        own = walked_voxels(grid, leg)
+
+        def zone_keeps(p: NDArray[np.float64], q: NDArray[np.float64], level: NDArray[np.float64]) -> NDArray[np.bool_]:
+            ok = segments_within(grid, zone, own, p, q)
+            if ok.any():
+                ok[ok] = keeps(p[ok], q[ok], level[ok])
+            return ok
+
+        return zone_keeps
 
     def shortest_legs(self, legs: list[NDArray[np.float64]], radius: float) -> list[NDArray[np.float64]]:
         """``shortest`` legs: each pulled taut against ``d ≥ radius`` (it shortcuts first)."""
