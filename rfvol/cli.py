@@ -123,12 +123,13 @@ def _add_query_options(parser: argparse.ArgumentParser) -> None:
 
 def _add_option(parser: argparse.ArgumentParser, option: OptionField) -> None:
     """One flag of :class:`PlanOptions`: its name with dashes, its default and its rule in the help."""
-    if isinstance(option.default, bool):  # a switch that is on: the flag turns it off
+    if isinstance(option.default, bool):  # a switch: the flag turns it from its default
+        on = option.default
         parser.add_argument(
-            f"--no-{option.name.replace('_', '-')}",
+            f"--{'no-' if on else ''}{option.name.replace('_', '-')}",
             dest=option.name,
-            action="store_false",
-            help=f"do not: {option.description}",
+            action="store_false" if on else "store_true",
+            help=f"do not: {option.description}" if on else option.description,
         )
         return
     shown = (

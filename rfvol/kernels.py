@@ -5,14 +5,15 @@ The service calls :func:`warm_up` at start-up and the Docker image
 queries of a scene build (:mod:`rfvol.lattice` through :mod:`rfvol.triangle_tree`) and the scatter of their blocks (:mod:`rfvol.sparse`), the search (:mod:`rfvol.search`) and the
 bottleneck tree (:mod:`rfvol.bottleneck`) with the heap and neighbour steps they share
 (:mod:`rfvol.heap`, :mod:`rfvol.implicit_graph`), the grid's bounds of the clearance for segment
-checks (:mod:`rfvol.grid`) and the snapshot renderer (:mod:`rfvol.render`).
+checks (:mod:`rfvol.grid`), the walk of a segment's voxels (:mod:`rfvol.voxel_walk`), the
+thinning of the topology-safe zones (:mod:`rfvol.topology`) and the snapshot renderer (:mod:`rfvol.render`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from rfvol import bottleneck, grid, lattice, render, search, sparse, triangle_tree, voxel_walk
+from rfvol import bottleneck, grid, lattice, render, search, sparse, topology, triangle_tree, voxel_walk
 from rfvol.distance import open3d_module
 from rfvol.scene import Obstacle, Scene
 
@@ -28,6 +29,7 @@ def compile_kernels() -> None:
     sparse.compile_kernels()
     grid.compile_kernel()
     voxel_walk.compile_kernels()
+    topology.compile_kernels()
     triangle = Obstacle(id="t", vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]))
     scene = Scene(bounds=np.array([[-1.0, -1, -1], [2, 2, 2]]), obstacles=(triangle,))
     render.render_scene(scene, path=[[0, 0, 1], [1, 1, 1]], start=[0, 0, 1], width=16, height=16)

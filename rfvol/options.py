@@ -150,6 +150,12 @@ class PlanOptions:
         itself, so the returned path follows the zone as α and λ shape it (the
         paper's family). Off: only the clearance rules bind them, for paths up to
         several percent shorter that leave the zone (docs/method.md, step 5).
+    keep_topology : bool
+        Zone and skeleton modes: plan in :meth:`Planner.family_zone` instead of the
+        zone itself — the free space thinned down to the zones of every α from 1 to
+        this one, so that the zones of lower α hold those of higher α and every one
+        keeps the free space's components, loops and cavities. Its first plan at
+        each α thins the free space once per step of the ladder (docs/method.md, step 3).
 
     Raises
     ------
@@ -188,6 +194,9 @@ class PlanOptions:
     stay_in_zone: bool = _field(
         True, "Zone, skeleton: shortcut and pull taut only through voxels of the zone (or of the voxel path)"
     )
+    keep_topology: bool = _field(
+        False, "Zone, skeleton: plan in the nested zone with the free space's components and loops (slower first plan)"
+    )
 
     def __post_init__(self) -> None:
         """Check every setting (each error names its parameter) and keep its canonical value."""
@@ -220,6 +229,7 @@ class PlanOptions:
         object.__setattr__(self, "weights", weights_key(self.weights))
         object.__setattr__(self, "smooth", bool(self.smooth))  # any truth value, as the planner always took it
         object.__setattr__(self, "stay_in_zone", bool(self.stay_in_zone))
+        object.__setattr__(self, "keep_topology", bool(self.keep_topology))
 
     def settings(self) -> dict[str, Any]:
         """The search and smoothing settings a result reports (the rest it reports on its own)."""
@@ -231,6 +241,7 @@ class PlanOptions:
             "clearance_cap": self.clearance_cap,
             "smooth": self.smooth,
             "stay_in_zone": self.stay_in_zone,
+            "keep_topology": self.keep_topology,
             "weights": dict(self.weights),
         }
 

@@ -59,7 +59,8 @@ from rfvol.search import SearchWorkspaces, least_cost_path
 from rfvol.segments import polyline_length, sample_polyline
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.smoothing import PathSimplifier, join_legs
-from rfvol.zones import medial_zone
+from rfvol.topology import thin
+from rfvol.zones import FAMILY_LADDER, medial_zone
 
 __all__ = ["MODES", "Leg", "Mode", "PlanOptions", "PlanResult", "Planner", "PlannerCaches"]
 
@@ -162,6 +163,7 @@ class PlannerCaches:
 
     fields: Lru[FieldKey, NDArray[np.float32]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
     zones: Lru[ZoneKey, NDArray[np.bool_]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
+    family: Lru[ZoneKey, NDArray[np.bool_]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
     costs: Lru[CostKey, SearchCosts] = field(default_factory=lambda: Lru(2))
     sums: Lru[SumKey, tuple[NDArray[np.float32], float]] = field(default_factory=lambda: Lru(1))
     trees: Lru[TreeKey, BottleneckTree] = field(default_factory=lambda: Lru(2))
@@ -194,6 +196,8 @@ class PlannerCaches:
             caches.fields.put(key, value)
         for zkey, mask in self.zones.items():
             caches.zones.put(zkey, mask)
+        for zkey, mask in self.family.items():
+            caches.family.put(zkey, mask)
         return caches
 
 
@@ -292,6 +296,29 @@ class Planner:
             (alpha, tau, key),
             lambda: medial_zone(self.combined_field(alpha=alpha, weights=key), pitch=self.grid.pitch, tau=tau),
         )
+
+    def family_zone(
+        self, *, alpha: float, tau: float, weights: Mapping[str, float] | Weights | None = None
+    ) -> NDArray[np.bool_]:
+        """The zone of the nested, topology-safe family (cached): free space thinned down to the zones from α = 1 to ``alpha``.
+
+        Down a ladder of α from 1 (:data:`rfvol.zones.FAMILY_LADDER`, then ``alpha``),
+        each member is the free space (clearance > 0) thinned, lowest clearance first,
+        keeping every voxel of its own α's zone and of the member before it
+        (:func:`rfvol.topology.thin`): so the members are nested, each holds its zone,
+        and each has the free space's components, loops and cavities.
+        """
+        key = weights_key(weights)
+        member = np.zeros(self.grid.shape, dtype=bool)
+        for a in [a for a in FAMILY_LADDER if a > alpha] + [alpha]:
+
+            def make(a: float = a, kept: NDArray[np.bool_] = member) -> NDArray[np.bool_]:
+                free = self.fields.clearance > 0
+                protected = (self.zone(alpha=a, tau=tau, weights=key) | kept) & free
+                return thin(free, protected, self.fields.clearance)
+
+            member = self.caches.family.get((a, tau, key), make)
+        return member
 
     def region(self, radius: float) -> NDArray[np.bool_]:
         """Voxels a ball of ``radius`` may use: ``d ≥ r + h·√3/2``."""
@@ -407,7 +434,8 @@ class Planner:
         site_clearance = self.certifier.check_sites(sites, names, radius)
         lap("validate")
 
-        zone = None if mode == "shortest" else self.zone(alpha=alpha, tau=tau, weights=weights)
+        zone_of = self.family_zone if opts.keep_topology else self.zone
+        zone = None if mode == "shortest" else zone_of(alpha=alpha, tau=tau, weights=weights)
         lap("zone")
         region = self.region(radius)
         use_clearance = mode != "shortest" and opts.clearance_weight > 0
@@ -489,7 +517,7 @@ class Planner:
         voxel_path = join_legs(raw_legs, bottlenecks)[0]
         samples = sample_polyline(path, self.grid.pitch / 4)
         min_clearance = float(self.certifier.clearance(samples).min())
-        report_zone = zone if zone is not None else self.zone(alpha=self.scene.alpha, tau=tau, weights=weights)
+        report_zone = zone if zone is not None else zone_of(alpha=self.scene.alpha, tau=tau, weights=weights)
         in_zone = report_zone[tuple(self.grid.index_of(samples).T)]
         lap("report")
         timings["total"] = time.perf_counter() - begun

@@ -19,7 +19,10 @@ from scipy import ndimage
 
 from rfvol.errors import InvalidParameterError
 
-__all__ = ["crest_measure", "laplacian", "medial_zone"]
+__all__ = ["FAMILY_LADDER", "crest_measure", "laplacian", "medial_zone"]
+
+FAMILY_LADDER = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
+"""The α a nested, topology-safe zone is built down from (``Planner.family_zone``): each member holds the one before."""
 
 
 def laplacian(field: NDArray[np.floating], *, pitch: float) -> NDArray[np.float32]:
