@@ -148,8 +148,8 @@ class PlanOptions:
         Zone and skeleton modes: the shortcuts and the pulling taut use only segments
         that pass through voxels of the (weighted) medial zone or of the voxel path
         itself, so the returned path follows the zone as α and λ shape it (the
-        paper's family). Off: only the clearance rules bind them, for paths up to
-        several percent shorter that leave the zone (docs/method.md, step 5).
+        paper's family). Off (the default): only the clearance rules bind them, for
+        paths 3–25% shorter on OMPL.app's scenes that leave the zone (docs/method.md, step 5).
     keep_topology : bool
         Zone and skeleton modes: plan in :meth:`Planner.family_zone` instead of the
         zone itself — the free space thinned down to the zones of every α from 1 to
@@ -192,7 +192,7 @@ class PlanOptions:
     )
     smooth: bool = _field(True, "Shortcut the voxel path and pull it taut")
     stay_in_zone: bool = _field(
-        True, "Zone, skeleton: shortcut and pull taut only through voxels of the zone (or of the voxel path)"
+        False, "Zone, skeleton: shortcut and pull taut only through voxels of the zone (or of the voxel path)"
     )
     keep_topology: bool = _field(
         False, "Zone, skeleton: plan in the nested zone with the free space's components and loops (slower first plan)"

@@ -71,11 +71,11 @@ def test_the_command_line_takes_every_option_with_its_default() -> None:
     changed = parser.parse_args(
         [
             *["plan", "s.json", "--start", "0", "0", "0", "--goal", "1", "1", "1", "--clearance-cap", "2"],
-            *["--no-smooth", "--no-stay-in-zone", "--keep-topology"],
+            *["--no-smooth", "--stay-in-zone", "--keep-topology"],
         ]
     )
     assert changed.clearance_cap == 2.0 and changed.smooth is False
-    assert changed.stay_in_zone is False and changed.keep_topology is True  # each switch turns from its default
+    assert changed.stay_in_zone is True and changed.keep_topology is True  # each switch turns from its default
 
 
 def test_options_or_keywords_give_the_same_plan(slot_planner: Planner) -> None:

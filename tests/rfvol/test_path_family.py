@@ -3,8 +3,8 @@
 A corridor 3 wide between two walls, A below and B above, floor to ceiling, h = 0.2; start and
 goal on its middle line. λ_A < 1 makes A's distance count less, so the weighted skeleton (where
 λ_A·d_A = d_B) moves away from A: d_A = 3 / (1 + λ_A), 2.31 at λ_A = 0.3; λ_A > 1 moves it
-towards A (1.0 at λ_A = 2). With the shortcuts held to the zone (``stay_in_zone``, the default)
-the returned path follows it; with only the clearance rules it runs straight down the middle,
+towards A (1.0 at λ_A = 2). With the shortcuts held to the zone (``stay_in_zone``) the returned
+path follows it; with only the clearance rules (the default) it runs straight down the middle,
 the shortest way, whatever λ is. Every path is certified by the independent checker.
 """
 
@@ -48,7 +48,8 @@ def _distance_to_a(path: np.ndarray) -> float:
 
 
 def _plan(planner: Planner, **options: Any) -> PlanResult:
-    result = planner.plan(START, GOAL, **options)
+    """A certified plan from START to GOAL, held to the zone unless ``stay_in_zone`` says otherwise."""
+    result = planner.plan(START, GOAL, **{"stay_in_zone": True, **options})
     check_path(result.path, world_meshes(planner), planner.scene.bounds, 0.0)
     return result
 

@@ -154,11 +154,8 @@ def test_clearance_cap_keeps_each_segment_at_the_capped_voxel_clearance() -> Non
     start, goal = [1.0, 4.0, 1.0], [10.0, 6.5, 1.0]
     meshes, bounds, h = world_meshes(planner), planner.grid.bounds, planner.grid.pitch
     results = {}
-    for cap in (
-        1.25,
-        1e6,
-    ):  # the clearance rules alone (the zone binds too by default: tests/rfvol/test_path_family.py)
-        result = planner.plan(start, goal, clearance_cap=cap, stay_in_zone=False)
+    for cap in (1.25, 1e6):
+        result = planner.plan(start, goal, clearance_cap=cap)
         (leg,) = result.legs
         assert leg.bottleneck == pytest.approx(0.3 - h / 2, abs=1e-5)  # the slot's voxel centres
         certify(planner, result, 0.0)
@@ -193,8 +190,7 @@ def test_the_shortcuts_alone_honour_the_cap(monkeypatch: pytest.MonkeyPatch) -> 
     planner = _slot_then_pillar()
     monkeypatch.setattr(PathSimplifier, "pull_wide", lambda self, points, level, keeps: points)
     start, goal = [1.0, 4.0, 1.0], [10.0, 6.5, 1.0]
-    capped = planner.plan(start, goal, stay_in_zone=False)  # the clearance rules alone
-    kept_all = planner.plan(start, goal, clearance_cap=1e6, stay_in_zone=False)
+    capped, kept_all = planner.plan(start, goal), planner.plan(start, goal, clearance_cap=1e6)
     assert capped.length < kept_all.length - 0.1
     meshes, bounds, h = world_meshes(planner), planner.grid.bounds, planner.grid.pitch
     kept = clearance_at(capped.voxel_path, meshes, bounds)

@@ -68,7 +68,7 @@ def test_paths_in_the_family_do_not_lengthen_as_alpha_falls(pillars: Planner) ->
     meshes, bounds = world_meshes(pillars), pillars.scene.bounds
     lengths = []
     for alpha in ALPHAS:
-        result = pillars.plan(START, GOAL, alpha=alpha, keep_topology=True)
+        result = pillars.plan(START, GOAL, alpha=alpha, keep_topology=True, stay_in_zone=True)
         check_path(result.path, meshes, bounds, 0.0)
         assert result.settings["keep_topology"] is True
         assert result.zone_fraction >= 0.85, alpha  # the rest: leaving and joining the corner sites

@@ -213,8 +213,6 @@ def test_plan_from_the_controls_shows_the_services_answer(browser: WebDriver, li
     assert browser.execute_script("return document.getElementById('slice-image').naturalWidth") > 0
     # the ring sits where the path crosses the layer: picture column u (y here) to the right, v (z) upwards;
     # a low corner-to-corner path and a layer near the start, so a flipped axis would put it elsewhere
-    # (shortest mode: a zone path rises towards the medial plane between floor and ceiling)
-    Select(browser.find_element(By.ID, "mode")).select_by_value("shortest")
     _plan_from_page(browser, [1.0, 0.6, 0.4], [9.0, 3.4, 0.4])
     _, plan = live.call(
         "GET", f"/scenes/{scene_id}/plans/{browser.find_element(By.ID, 'result-plan').get_attribute('data-id')}"
