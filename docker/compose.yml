@@ -20,6 +20,8 @@ services:
       RFVOL_BACKEND: ${RFVOL_BACKEND:-auto}          # distance backend: auto | open3d | reference
       RFVOL_FIELD_BAND: ${RFVOL_FIELD_BAND:-4.0}                # obstacles exact within this band of where they decide (0: everywhere)
       RFVOL_MAX_VOXELS: ${RFVOL_MAX_VOXELS:-32000000}           # largest grid a scene may ask for
+      RFVOL_DASK_SCHEDULER: ${RFVOL_DASK_SCHEDULER:-}             # tcp://host:port: builds' distances on that Dask cluster
+      RFVOL_DASK_FALLBACK: ${RFVOL_DASK_FALLBACK:-true}           # the cluster failing mid-build: finish the build here
       RFVOL_SYNC_BUILD_VOXELS: ${RFVOL_SYNC_BUILD_VOXELS:-300000}  # up to this, POST /scenes waits and answers 201
       RFVOL_MAX_UPLOAD_BYTES: ${RFVOL_MAX_UPLOAD_BYTES:-67108864}  # largest mesh upload (multipart body)
       RFVOL_MAX_JSON_BYTES: ${RFVOL_MAX_JSON_BYTES:-4194304}       # largest JSON (non-multipart) body: 413 beyond

@@ -19,6 +19,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from rfvol.block_jobs import dask_client
 from rfvol.errors import InvalidParameterError, RfvolError
 from rfvol.field import DEFAULT_BAND
 from rfvol.grid import DEFAULT_MAX_VOXELS
@@ -62,7 +63,19 @@ def _planner(scene_path: str, args: argparse.Namespace) -> Planner:
     scene = load_scene(scene_path)
     bar = _Bar(enabled=not args.quiet)
     try:
-        return Planner(scene, backend=args.backend, max_voxels=args.max_voxels, progress=bar, band=args.band or None)
+        if args.dask is None:
+            return Planner(
+                scene, backend=args.backend, max_voxels=args.max_voxels, progress=bar, band=args.band or None
+            )
+        with dask_client(args.dask, parameter="--dask") as client:
+            return Planner(
+                scene,
+                backend=args.backend,
+                max_voxels=args.max_voxels,
+                progress=bar,
+                band=args.band or None,
+                executor=client,
+            )
     finally:
         bar.close()
 
@@ -152,6 +165,11 @@ def _add_build_options(parser: argparse.ArgumentParser) -> None:
         "--max-voxels", type=int, default=DEFAULT_MAX_VOXELS, help=f"voxel limit (default {DEFAULT_MAX_VOXELS})"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="compute the scene's distances on this Dask scheduler (tcp://host:port; needs rfvol[dask])",
+    )
     parser.add_argument(
         "--band",
         type=float,

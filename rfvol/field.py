@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from rfvol.block_jobs import CHUNK, BlockJob, MeshPayload, run_jobs
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.grid import Grid, check_points
@@ -41,8 +43,6 @@ DEFAULT_BAND = 4.0
 """An obstacle's distance is kept where it may be below this many times the clearance of everything else."""
 EXACT_BAND = 1.5
 """Within this many times (and ``SMOOTH_ERROR`` voxels more) it is exact; out to ``band`` it is smooth."""
-_CHUNK = 2048
-"""Blocks computed at once (2048 × 64 voxels)."""
 
 Progress = Callable[[float, str], None]
 """Progress callback: fraction done in [0, 1] and a short label of the stage."""
@@ -160,6 +160,12 @@ class SceneFields:
         ``exact_band · (c + h) + SMOOTH_ERROR · h``; the smooth value (within
         ``SMOOTH_ERROR · h`` of the exact one, :mod:`rfvol.sparse`) out to ``band``.
         ``None``, or at least ``band``: exact throughout the band.
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Where the exact blocks are computed, as jobs of :mod:`rfvol.block_jobs`
+        (the same values bit for bit); ``None``: here, on the kernels' threads.
+    fallback : bool
+        With an executor that fails, compute its remaining blocks here (with a
+        warning) instead of raising.
 
     The fields of a later version of the scene are made from these by
     :meth:`updated`, which reuses what did not change and equals a fresh build.
@@ -183,7 +189,11 @@ class SceneFields:
         progress: Progress | None = None,
         band: float | None = DEFAULT_BAND,
         exact_band: float | None = EXACT_BAND,
+        executor: Any = None,
+        fallback: bool = True,
     ) -> None:
+        self.executor = executor
+        self.fallback = fallback
         self._build(
             grid, obstacles, backend=backend, progress=progress, previous=None, band=band, exact_band=exact_band
         )
@@ -195,6 +205,7 @@ class SceneFields:
         *,
         backend: Backend = "auto",
         progress: Progress | None = None,
+        executor: Any = None,
     ) -> SceneFields:
         """The fields of a later version of the scene (same bands), reusing these where nothing changed.
 
@@ -204,13 +215,14 @@ class SceneFields:
         exact are computed. Every voxel's value depends on the voxel, its block and the
         obstacle alone (:mod:`rfvol.lattice`) and the exact blocks on the obstacles
         alone, so the result equals a fresh build bit for bit. On another grid
-        everything is computed anew.
+        everything is computed anew. ``executor`` is as for :class:`SceneFields`.
 
         Returns
         -------
         SceneFields
         """
         fields = SceneFields.__new__(SceneFields)
+        fields.executor, fields.fallback = executor, self.fallback
         fields._build(
             grid,
             obstacles,
@@ -271,27 +283,52 @@ class SceneFields:
         tiers = self._exact_blocks(blocks)
         total = max(1, sum(int(e.sum()) for e, _ in tiers.values()))
         done = 0
-        for oid, obstacle in self.obstacles.items():
-            if progress is not None:
-                progress(done / total, f"distance to {oid}")
-            wanted = np.argwhere(tiers[oid][0]).astype(np.int64)  # C order: sorted, x slowest
-            values = np.empty((len(wanted), BLOCK, BLOCK, BLOCK), dtype=np.float32)
-            todo = np.ones(len(wanted), dtype=bool)
+        wanted: dict[str, NDArray[np.int64]] = {}
+        values: dict[str, NDArray[np.float32]] = {}
+        jobs: list[tuple[str, NDArray[np.intp]]] = []
+        for oid in self.obstacles:
+            wanted[oid] = np.argwhere(tiers[oid][0]).astype(np.int64)  # C order: sorted, x slowest
+            values[oid] = np.empty((len(wanted[oid]), BLOCK, BLOCK, BLOCK), dtype=np.float32)
+            todo = np.ones(len(wanted[oid]), dtype=bool)
             old = kept.get(oid)
-            if old is not None and len(old.blocks) and len(wanted):
-                slot = old.slots()[tuple(wanted.T)]
+            if old is not None and len(old.blocks) and len(wanted[oid]):
+                slot = old.slots()[tuple(wanted[oid].T)]
                 have = slot >= 0
-                values[have] = old.values[slot[have]]
+                values[oid][have] = old.values[slot[have]]
                 todo &= ~have
             rows = np.flatnonzero(todo)
-            for first in range(0, len(rows), _CHUNK):  # a chunk at a time: the kernel's float64 temporaries stay small
-                chunk = rows[first : first + _CHUNK]
-                values[chunk] = self._block_values(obstacle, wanted[chunk])
+            # a chunk at a time: the kernel's float64 temporaries stay small, and a chunk is a job
+            jobs += [(oid, rows[first : first + CHUNK]) for first in range(0, len(rows), CHUNK)]
+        if self.executor is None:
+            for oid, chunk in jobs:
+                if progress is not None:
+                    progress(done / total, f"distance to {oid}")
+                values[oid][chunk] = self._block_values(self.obstacles[oid], wanted[oid][chunk])
+                done += len(chunk)
+        else:
+            ids = list(self.obstacles)
+            payloads = [MeshPayload.of(self.meshes[oid], self.backend) for oid in ids]
+
+            def answered(count: int) -> None:
+                nonlocal done
+                done += count
+                if progress is not None:
+                    progress(done / total, "distances on the executor")
+
+            answers = run_jobs(
+                self.executor,
+                payloads,
+                [(ids.index(oid), self._job(self.obstacles[oid], wanted[oid][chunk])) for oid, chunk in jobs],
+                fallback=self.fallback,
+                progress=answered,
+            )
+            for (oid, chunk), answer in zip(jobs, answers, strict=True):
+                values[oid][chunk] = answer
+        for oid, obstacle in self.obstacles.items():
             smooth = np.argwhere(tiers[oid][1]).astype(np.int64)
             self.fields[oid] = BlockField(
-                grid, obstacle.world_bounds(), wanted, values, smooth, self._centre_distance[oid]
+                grid, obstacle.world_bounds(), wanted[oid], values[oid], smooth, self._centre_distance[oid]
             )
-            done += len(wanted)
         self.clearance = self.boundary.copy()
         """Exact clearance at every voxel centre: min over the boundary and all obstacles (float32)."""
         for field in self.fields.values():
@@ -302,12 +339,16 @@ class SceneFields:
 
     def _block_values(self, obstacle: Obstacle, wanted: NDArray[np.int64]) -> NDArray[np.float64]:
         """Exact distances of ``obstacle`` at every voxel of the blocks ``wanted`` (n, 3)."""
-        mesh = self.meshes[obstacle.id]
+        job = self._job(obstacle, wanted)
+        return block_distance(self.meshes[obstacle.id], job.origin, job.steps, job.blocks, scale=job.scale)
+
+    def _job(self, obstacle: Obstacle, wanted: NDArray[np.int64]) -> BlockJob:
+        """The blocks ``wanted`` (n, 3) of ``obstacle`` as a job: the grid's frame in the obstacle's coordinates."""
         rotation = obstacle.transform[:3, :3]
         origin = obstacle.to_local(self.grid.origin[None])[0]
         steps = self.grid.pitch * rotation  # row a: one voxel along grid axis a, in the obstacle's frame
         # the margins' scale: this obstacle's and the grid's alone, so a voxel's value is its own
-        return block_distance(mesh, origin, steps, wanted, scale=self._reach(obstacle.id))
+        return BlockJob(origin, steps, np.ascontiguousarray(wanted), self._reach(obstacle.id))
 
     def _reach(self, oid: str) -> float:
         """The coordinates obstacle ``oid``'s mesh sees in its recentred frame: its own reach plus the farthest grid corner's."""

@@ -50,6 +50,7 @@ __all__ = [
     "CROWDED_BLOCK",
     "CROWDED_PARENT",
     "GROUP",
+    "THREADS",
     "block_distance",
     "compile_kernel",
     "lattice_distance",
@@ -65,7 +66,8 @@ CROWDED_CANDIDATES = 64
 """So does a block with more candidate triangles than this."""
 CROWDED_BLOCK = 48
 """So does a block whose voxels need more distance evaluations than this, on average."""
-_THREADS = 2
+THREADS = 2
+"""Threads of the kernels by default (the machines this runs on have two cores)."""
 _MARGIN = 1e-5
 """Margin on every reach, as a share of the scale (the centres' query is open3d's, in float32)."""
 _SQRT3 = math.sqrt(3.0)
@@ -79,6 +81,7 @@ def block_distance(
     *,
     scale: float,
     counts: dict[str, int] | None = None,
+    threads: int = THREADS,
 ) -> NDArray[np.float64]:
     """Exact distance from every voxel of the given blocks to ``mesh``, negative inside a watertight mesh.
 
@@ -97,6 +100,8 @@ def block_distance(
         value does not depend on the other blocks asked with it).
     counts : dict, optional
         Receives ``'points'`` and ``'crowded'`` (voxels the triangle tree answered).
+    threads : int
+        Threads of the compiled kernels (the values do not depend on it).
 
     Returns
     -------
@@ -163,7 +168,7 @@ def block_distance(
             unsigned,
         )
 
-    parts = [p for p in np.array_split(np.arange(len(parents), dtype=np.int64), _THREADS) if len(p)]
+    parts = [p for p in np.array_split(np.arange(len(parents), dtype=np.int64), max(1, threads)) if len(p)]
     with ThreadPoolExecutor(len(parts)) as pool:
         list(pool.map(run, parts))
     offsets = np.indices((BLOCK,) * 3).reshape(3, -1).T
@@ -178,8 +183,8 @@ def block_distance(
                 part, slack, unsigned,
             )  # fmt: skip
 
-        with ThreadPoolExecutor(_THREADS) as pool:
-            list(pool.map(fill, [p for p in np.array_split(rows, _THREADS) if len(p)]))
+        with ThreadPoolExecutor(max(1, threads)) as pool:
+            list(pool.map(fill, [p for p in np.array_split(rows, max(1, threads)) if len(p)]))
     if counts is not None:
         counts["points"] = counts.get("points", 0) + unsigned.size
         counts["crowded"] = counts.get("crowded", 0) + int(crowded.sum())

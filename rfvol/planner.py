@@ -233,6 +233,9 @@ class Planner:
         is within about ``(1 − α) / (2·t) · λ_max / λ_i`` of the clearance per
         stood-in obstacle, ``t`` the band or ``EXACT_BAND`` (docs/design.md §1.12).
         ``None``: every obstacle exact at every voxel.
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Where the exact blocks are computed (:mod:`rfvol.block_jobs`; the same
+        values bit for bit); ``None``: here, on the kernels' threads.
 
     Attributes
     ----------
@@ -254,6 +257,7 @@ class Planner:
         progress: Progress | None = None,
         previous: Planner | None = None,
         band: float | None = DEFAULT_BAND,
+        executor: Any = None,
     ) -> None:
         started = time.perf_counter()
         band = check_band(band)
@@ -261,9 +265,13 @@ class Planner:
         self.grid: Grid = scene.grid(max_voxels=max_voxels)
         self.fields: SceneFields
         if previous is not None and previous.fields.band == band:
-            self.fields = previous.fields.updated(self.grid, scene.obstacles, backend=backend, progress=progress)
+            self.fields = previous.fields.updated(
+                self.grid, scene.obstacles, backend=backend, progress=progress, executor=executor
+            )
         else:
-            self.fields = SceneFields(self.grid, scene.obstacles, backend=backend, progress=progress, band=band)
+            self.fields = SceneFields(
+                self.grid, scene.obstacles, backend=backend, progress=progress, band=band, executor=executor
+            )
         self.build_seconds = time.perf_counter() - started
         self.certifier = Certifier(self.fields, self.grid)
         self.simplifier = PathSimplifier(self.certifier)

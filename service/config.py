@@ -44,6 +44,14 @@ class Settings(BaseSettings):
     max_voxels: int = Field(
         default=DEFAULT_MAX_VOXELS, ge=1, description="Largest grid a scene may ask for (checked before allocation)."
     )
+    dask_scheduler: str | None = Field(
+        default=None,
+        description="Address (tcp://host:port) of a Dask scheduler: scene builds compute their exact blocks on its workers (unset: on this process's threads; needs rfvol[dask]).",
+    )
+    dask_fallback: bool = Field(
+        default=True,
+        description="When the Dask cluster fails during a build, compute its remaining blocks here instead of failing the build.",
+    )
     sync_build_voxels: int = Field(
         default=300_000,
         ge=0,
@@ -113,8 +121,8 @@ class Settings(BaseSettings):
             raise ValueError("field_band must be 0 (off) or >= 1: below 1 the clearance would no longer be exact")
         return value
 
-    @field_validator("api_key", mode="before")
+    @field_validator("api_key", "dask_scheduler", mode="before")
     @classmethod
     def _empty_key_is_none(cls, value: object) -> object:
-        """``RFVOL_API_KEY=`` (empty, as compose passes an unset variable) turns the key off."""
+        """``RFVOL_API_KEY=`` or ``RFVOL_DASK_SCHEDULER=`` (empty, as compose passes an unset variable) turns it off."""
         return None if value == "" else value

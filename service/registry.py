@@ -35,7 +35,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from rfvol import Planner, Roadmap, Scene, scene_from_dict
 from rfvol.errors import RfvolError
@@ -113,10 +113,12 @@ class Registry:
         Resolves the meshes of stored scenes.
     """
 
-    def __init__(self, settings: Settings, store: Store, catalogue: MeshCatalogue) -> None:
+    def __init__(self, settings: Settings, store: Store, catalogue: MeshCatalogue, *, executor: Any = None) -> None:
         self.settings = settings
         self.store = store
         self.catalogue = catalogue
+        self.executor = executor
+        """Where builds compute their exact blocks (a ``distributed.Client``; None: the build's own threads)."""
         self._lock = threading.RLock()
         self._states: OrderedDict[str, BuildState] = OrderedDict()
         self._pending = 0
@@ -336,6 +338,7 @@ class Registry:
                 progress=state.report,
                 previous=state.previous,
                 band=self.settings.field_band or None,
+                executor=self.executor,
             )
             if state.cancelled:
                 raise BuildCancelled(state.scene_id)

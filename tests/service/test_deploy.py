@@ -89,9 +89,9 @@ def test_ci_setup_mirrors_the_dockerfile() -> None:
     assert _apt_packages(SETUP) == _apt_packages(DOCKERFILE) | {"nodejs", "npm", "chromium", "chromium-driver"}
     (image,) = _pip_targets(DOCKERFILE)
     (ci,) = _pip_targets(SETUP)
-    assert image == ".[service]" and ci == ".[test]"
-    extras = re.search(r'^test = \[\n  "rfvol\[service\]",', (ROOT / "pyproject.toml").read_text(), flags=re.M)
-    assert extras, "the test extra must include the service extra the image installs"
+    assert image == ".[service,dask]" and ci == ".[test]"
+    extras = re.search(r'^test = \[\n  "rfvol\[service,dask\]",', (ROOT / "pyproject.toml").read_text(), flags=re.M)
+    assert extras, "the test extra must include the service and dask extras the image installs"
 
 
 def test_service_doc_documents_every_setting() -> None:

@@ -1,0 +1,117 @@
+"""Scene builds on other executors (:mod:`rfvol.block_jobs`), each against the build here, bit for bit.
+
+A real Dask ``LocalCluster`` of two worker processes, a thread pool, and an executor that fails.
+"""
+
+from __future__ import annotations
+
+import json
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from distributed import Client, LocalCluster
+
+from rfvol.block_jobs import CHUNK, dask_client
+from rfvol.cli import main
+from rfvol.errors import InvalidParameterError
+from rfvol.field import SceneFields
+from rfvol.grid import Grid
+from rfvol.planner import Planner
+from rfvol.scene_file import scene_from_dict
+
+MESHES = Path(__file__).resolve().parents[2] / "meshes"
+
+ROOM: dict[str, Any] = {
+    "bounds": [[0, 0, 0], [12, 12, 4]],
+    "pitch": 0.1,
+    "obstacles": [
+        {
+            "id": f"o{k}",
+            "primitive": {"type": "sphere", "radius": 0.6} if k % 2 else {"type": "box", "extents": [1.0, 0.8, 2.0]},
+            "transform": [[1, 0, 0, 2 + 2.5 * k], [0, 1, 0, 3 + 1.7 * k], [0, 0, 1, 2], [0, 0, 0, 1]],
+        }
+        for k in range(4)
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def scene_and_local() -> tuple[Grid, SceneFields]:
+    scene = scene_from_dict(ROOM)
+    grid = Grid.from_bounds(np.array(ROOM["bounds"], dtype=float), pitch=0.1)
+    return grid, SceneFields(grid, scene.obstacles)
+
+
+def _same(a: SceneFields, b: SceneFields) -> None:
+    assert a.ids == b.ids
+    for oid in a.ids:
+        assert np.array_equal(a.fields[oid].blocks, b.fields[oid].blocks), oid
+        assert np.array_equal(a.fields[oid].values, b.fields[oid].values), oid
+    assert np.array_equal(a.clearance, b.clearance)
+    assert np.array_equal(a.combined(alpha=0.9), b.combined(alpha=0.9))
+
+
+def test_a_dask_cluster_of_two_processes_builds_the_same_fields(scene_and_local: tuple[Grid, SceneFields]) -> None:
+    grid, local = scene_and_local
+    assert sum(len(f.blocks) for f in local.fields.values()) > CHUNK  # more than one job
+    obstacles = scene_from_dict(ROOM).obstacles
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
+        with Client(cluster) as client:
+            seen: list[float] = []
+            remote = SceneFields(grid, obstacles, executor=client, progress=lambda f, _: seen.append(f))
+            _same(local, remote)
+            assert seen[-1] == 1.0 and seen == sorted(seen)
+            # an update on the cluster equals a fresh build here too
+            shifted = {
+                **ROOM["obstacles"][3],
+                "transform": [[1, 0, 0, 8.0], [0, 1, 0, 9.0], [0, 0, 1, 2], [0, 0, 0, 1]],
+            }
+            moved = scene_from_dict({**ROOM, "obstacles": [*ROOM["obstacles"][:3], shifted]})
+            _same(SceneFields(grid, moved.obstacles), remote.updated(grid, moved.obstacles, executor=client))
+
+
+def test_a_thread_pool_and_the_planner_take_an_executor(scene_and_local: tuple[Grid, SceneFields]) -> None:
+    _, local = scene_and_local
+    with ThreadPoolExecutor(2) as pool:
+        planner = Planner(scene_from_dict(ROOM), executor=pool)
+        _same(local, planner.fields)
+
+
+def test_an_executor_that_fails_is_replaced_here_or_raises(scene_and_local: tuple[Grid, SceneFields]) -> None:
+    grid, local = scene_and_local
+    obstacles = scene_from_dict(ROOM).obstacles
+    closed = ThreadPoolExecutor(1)
+    closed.shutdown()
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"the executor failed \(RuntimeError: .*shutdown.*\); computing its \d+ remaining jobs here",
+    ):
+        _same(local, SceneFields(grid, obstacles, executor=closed))
+    with pytest.raises(RuntimeError, match="shutdown"):
+        SceneFields(grid, obstacles, executor=closed, fallback=False)
+
+
+def test_an_unreachable_scheduler_is_a_clear_error_naming_the_setting() -> None:
+    with pytest.raises(
+        InvalidParameterError, match=r"--dask 'tcp://127\.0\.0\.1:9': no Dask scheduler answered there"
+    ) as caught:
+        with dask_client("tcp://127.0.0.1:9", parameter="--dask", timeout=1.0):
+            pass
+    assert caught.value.parameter == "--dask"
+
+
+def test_the_command_line_names_its_dask_flag_when_no_scheduler_answers(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code = main(
+        [
+            *["plan", str(MESHES / "demo.json"), "--start", "1", "1", "1", "--goal", "9", "5", "3", "--quiet"],
+            *["--dask", "tcp://127.0.0.1:9"],
+        ]
+    )
+    data = json.loads(capsys.readouterr().out)
+    assert code == 1 and data["error"] == "invalid_parameter"
+    assert data["detail"].startswith("--dask 'tcp://127.0.0.1:9': no Dask scheduler answered there within 10 s")
