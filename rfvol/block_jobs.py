@@ -115,6 +115,7 @@ def run_jobs(
     *,
     fallback: bool = True,
     progress: Callable[[int], None] | None = None,
+    meanwhile: Callable[[], None] | None = None,
 ) -> list[NDArray[np.float32]]:
     """Each job's values, computed on ``executor``; ``jobs`` pair a payload's index with a job.
 
@@ -127,6 +128,9 @@ def run_jobs(
         Compute here what the executor failed to answer (with a warning) instead of raising.
     progress : callable, optional
         Called with the number of blocks each answered job held.
+    meanwhile : callable, optional
+        Work of the caller's to do here once the jobs are sent, before waiting for them
+        (called once, whether or not the executor fails).
 
     Returns
     -------
@@ -134,20 +138,32 @@ def run_jobs(
         In the order of ``jobs``.
     """
     results: list[NDArray[np.float32] | None] = [None] * len(jobs)
+    failure: Exception | None = None
+    futures: list[Any] = []
     try:
         scatter = getattr(executor, "scatter", None)
         sent = [scatter(p, broadcast=True) for p in payloads] if callable(scatter) else list(payloads)
         futures = [executor.submit(block_values, sent[m], job) for m, job in jobs]
-        for k, future in enumerate(futures):
-            results[k] = future.result()
-            if progress is not None:
-                progress(len(jobs[k][1].blocks))
-    except Exception as error:  # any failure of the executor: a lost scheduler, a dead worker
+    except Exception as error:  # any failure of the executor: a lost scheduler, a refused connection
+        failure = error
+    if meanwhile is not None:
+        meanwhile()
+    if failure is None:
+        try:
+            for k, future in enumerate(futures):
+                results[k] = future.result()
+                if progress is not None:
+                    progress(len(jobs[k][1].blocks))
+        except Exception as error:  # a worker that died, a scheduler lost mid-build
+            failure = error
+            for future in futures:  # the cluster need not finish what is computed here now
+                future.cancel()
+    if failure is not None:
         if not fallback:
-            raise
+            raise failure
         left = sum(r is None for r in results)
         warnings.warn(
-            f"the executor failed ({type(error).__name__}: {error}); computing its {left} remaining jobs here",
+            f"the executor failed ({type(failure).__name__}: {failure}); computing its {left} remaining jobs here",
             RuntimeWarning,
             stacklevel=2,
         )

@@ -206,6 +206,7 @@ class SceneFields:
         backend: Backend = "auto",
         progress: Progress | None = None,
         executor: Any = None,
+        fallback: bool = True,
     ) -> SceneFields:
         """The fields of a later version of the scene (same bands), reusing these where nothing changed.
 
@@ -215,14 +216,14 @@ class SceneFields:
         exact are computed. Every voxel's value depends on the voxel, its block and the
         obstacle alone (:mod:`rfvol.lattice`) and the exact blocks on the obstacles
         alone, so the result equals a fresh build bit for bit. On another grid
-        everything is computed anew. ``executor`` is as for :class:`SceneFields`.
+        everything is computed anew. ``executor`` and ``fallback`` are as for :class:`SceneFields`.
 
         Returns
         -------
         SceneFields
         """
         fields = SceneFields.__new__(SceneFields)
-        fields.executor, fields.fallback = executor, self.fallback
+        fields.executor, fields.fallback = executor, fallback
         fields._build(
             grid,
             obstacles,
@@ -299,15 +300,17 @@ class SceneFields:
             rows = np.flatnonzero(todo)
             # a chunk at a time: the kernel's float64 temporaries stay small, and a chunk is a job
             jobs += [(oid, rows[first : first + CHUNK]) for first in range(0, len(rows), CHUNK)]
-        if self.executor is None:
+        if self.executor is None or not jobs:
+            self._ask_nodes(tiers, blocks)
             for oid, chunk in jobs:
                 if progress is not None:
                     progress(done / total, f"distance to {oid}")
                 values[oid][chunk] = self._block_values(self.obstacles[oid], wanted[oid][chunk])
                 done += len(chunk)
         else:
-            ids = list(self.obstacles)
-            payloads = [MeshPayload.of(self.meshes[oid], self.backend) for oid in ids]
+            ids = sorted({oid for oid, _ in jobs}, key=list(self.obstacles).index)  # only the meshes jobs need
+            # the backend each mesh resolved here, so a worker answers with the same one or fails
+            payloads = [MeshPayload.of(self.meshes[oid], self.meshes[oid].backend) for oid in ids]
 
             def answered(count: int) -> None:
                 nonlocal done
@@ -321,6 +324,7 @@ class SceneFields:
                 [(ids.index(oid), self._job(self.obstacles[oid], wanted[oid][chunk])) for oid, chunk in jobs],
                 fallback=self.fallback,
                 progress=answered,
+                meanwhile=lambda: self._ask_nodes(tiers, blocks),  # while the workers compute
             )
             for (oid, chunk), answer in zip(jobs, answers, strict=True):
                 values[oid][chunk] = answer
@@ -371,9 +375,9 @@ class SceneFields:
         in the rest. The centres
         asked are, for each block, the obstacle whose box is nearest, then every
         obstacle whose lower bound is below the least upper bound so far, then every
-        one that may be exact (each answer may save a block's queries), then the
-        blocks around every smooth one (its nodes). The choice depends on the
-        obstacles alone, never on an earlier version of the scene.
+        one that may be exact (each answer may save a block's queries); the blocks
+        around every smooth one (its nodes) are asked afterwards (:meth:`_ask_nodes`).
+        The choice depends on the obstacles alone, never on an earlier version of the scene.
         """
         if self.band is None:
             every, none = np.ones(blocks.shape, dtype=bool), np.zeros(blocks.shape, dtype=bool)
@@ -420,10 +424,12 @@ class SceneFields:
             keep = (low[oid] < band * bound) | (gap[oid] < band * bound)
             exact = keep if near >= band else keep & (low[oid] < near * bound + SMOOTH_ERROR * h)
             tiers[oid] = (exact, keep & ~exact)
-        for oid, (_, smooth) in tiers.items():
-            # the smooth values read the nodes of every block around (no bound changes now: the tiers are chosen)
-            self._ask_centres(oid, blocks, ndimage.binary_dilation(smooth, np.ones((3, 3, 3), dtype=bool)))
         return tiers
+
+    def _ask_nodes(self, tiers: dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]], blocks: _Bounds) -> None:
+        """Know every obstacle's distance at the centres of its smooth blocks and of the blocks around them (their nodes)."""
+        for oid, (_, smooth) in tiers.items():
+            self._ask_centres(oid, blocks, ndimage.binary_dilation(smooth, np.ones((3, 3, 3), dtype=bool)))
 
     def _ask_centres(self, oid: str, blocks: _Bounds, where: NDArray[np.bool_]) -> NDArray[np.float32]:
         """Obstacle ``oid``'s distance at the centre of each block, known at least at the blocks ``where``."""

@@ -163,7 +163,7 @@ class PlannerCaches:
 
     fields: Lru[FieldKey, NDArray[np.float32]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
     zones: Lru[ZoneKey, NDArray[np.bool_]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
-    family: Lru[ZoneKey, NDArray[np.bool_]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
+    family: Lru[ZoneKey, NDArray[np.bool_]] = field(default_factory=lambda: Lru(len(FAMILY_LADDER) + _CACHE_SIZE))
     costs: Lru[CostKey, SearchCosts] = field(default_factory=lambda: Lru(2))
     sums: Lru[SumKey, tuple[NDArray[np.float32], float]] = field(default_factory=lambda: Lru(1))
     trees: Lru[TreeKey, BottleneckTree] = field(default_factory=lambda: Lru(2))
@@ -236,6 +236,9 @@ class Planner:
     executor : concurrent.futures.Executor or distributed.Client, optional
         Where the exact blocks are computed (:mod:`rfvol.block_jobs`; the same
         values bit for bit); ``None``: here, on the kernels' threads.
+    fallback : bool
+        With an executor that fails mid-build, compute its remaining blocks here
+        (with a warning) instead of raising.
 
     Attributes
     ----------
@@ -258,6 +261,7 @@ class Planner:
         previous: Planner | None = None,
         band: float | None = DEFAULT_BAND,
         executor: Any = None,
+        fallback: bool = True,
     ) -> None:
         started = time.perf_counter()
         band = check_band(band)
@@ -266,11 +270,17 @@ class Planner:
         self.fields: SceneFields
         if previous is not None and previous.fields.band == band:
             self.fields = previous.fields.updated(
-                self.grid, scene.obstacles, backend=backend, progress=progress, executor=executor
+                self.grid, scene.obstacles, backend=backend, progress=progress, executor=executor, fallback=fallback
             )
         else:
             self.fields = SceneFields(
-                self.grid, scene.obstacles, backend=backend, progress=progress, band=band, executor=executor
+                self.grid,
+                scene.obstacles,
+                backend=backend,
+                progress=progress,
+                band=band,
+                executor=executor,
+                fallback=fallback,
             )
         self.build_seconds = time.perf_counter() - started
         self.certifier = Certifier(self.fields, self.grid)
@@ -313,10 +323,15 @@ class Planner:
         Down a ladder of α from 1 (:data:`rfvol.zones.FAMILY_LADDER`, then ``alpha``),
         each member is the free space (clearance > 0) thinned, lowest clearance first,
         keeping every voxel of its own α's zone and of the member before it
-        (:func:`rfvol.topology.thin`): so the members are nested, each holds its zone,
-        and each has the free space's components, loops and cavities.
+        (:func:`rfvol.topology.thin`): so the ladder's members are nested, the one for
+        ``alpha`` holds every ladder member above it, each holds its zone, and each has
+        the free space's components, loops and cavities. (Two α between the same two
+        steps of the ladder are each built from the step above, not from each other.)
         """
         key = weights_key(weights)
+        for kept in self.caches.family.items():
+            if kept[0] == (alpha, tau, key):
+                return kept[1]
         member = np.zeros(self.grid.shape, dtype=bool)
         for a in [a for a in FAMILY_LADDER if a > alpha] + [alpha]:
 
@@ -442,7 +457,7 @@ class Planner:
         site_clearance = self.certifier.check_sites(sites, names, radius)
         lap("validate")
 
-        zone_of = self.family_zone if opts.keep_topology else self.zone
+        zone_of = self.family_zone if opts.keep_topology and mode != "shortest" else self.zone
         zone = None if mode == "shortest" else zone_of(alpha=alpha, tau=tau, weights=weights)
         lap("zone")
         region = self.region(radius)

@@ -47,24 +47,27 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        cluster = ExitStack()
-        client = None
-        if settings.dask_scheduler is not None:  # first: an unreachable scheduler stops the start, naming its setting
-            opened = dask_client(settings.dask_scheduler, parameter="RFVOL_DASK_SCHEDULER")
-            client = await asyncio.to_thread(cluster.enter_context, opened)
-        store = Store(settings.database, plans_kept=settings.plans_kept)
-        catalogue = MeshCatalogue(settings, store)
-        registry = Registry(settings, store, catalogue, executor=client)
-        app.state.store, app.state.catalogue, app.state.registry = store, catalogue, registry
-        await asyncio.to_thread(registry.resume)  # parses stored specs: not on the event loop
-        await asyncio.to_thread(warm_up)  # the first build and plan wait neither for numba nor for open3d's import
-        try:
-            yield
-        finally:
-            registry.close()
-            catalogue.close()
-            store.close()
-            cluster.close()
+        with ExitStack() as cluster:  # the Dask client, closed however the start or the run ends
+            client = None
+            if (
+                settings.dask_scheduler is not None
+            ):  # first: an unreachable scheduler stops the start, naming its setting
+                opened = dask_client(settings.dask_scheduler, parameter="RFVOL_DASK_SCHEDULER")
+                client = await asyncio.to_thread(cluster.enter_context, opened)
+            store = Store(settings.database, plans_kept=settings.plans_kept)
+            catalogue = MeshCatalogue(settings, store)
+            registry = Registry(settings, store, catalogue, executor=client)
+            app.state.store, app.state.catalogue, app.state.registry = store, catalogue, registry
+            try:
+                await asyncio.to_thread(registry.resume)  # parses stored specs: not on the event loop
+                await asyncio.to_thread(
+                    warm_up
+                )  # the first build and plan wait neither for numba nor for open3d's import
+                yield
+            finally:
+                registry.close()
+                catalogue.close()
+                store.close()
 
     app = FastAPI(title="rfvol", version=rfvol.__version__, description=_DESCRIPTION, lifespan=lifespan)
     app.state.settings = settings

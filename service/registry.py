@@ -339,6 +339,7 @@ class Registry:
                 previous=state.previous,
                 band=self.settings.field_band or None,
                 executor=self.executor,
+                fallback=self.settings.dask_fallback,
             )
             if state.cancelled:
                 raise BuildCancelled(state.scene_id)

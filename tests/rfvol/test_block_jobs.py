@@ -92,6 +92,8 @@ def test_an_executor_that_fails_is_replaced_here_or_raises(scene_and_local: tupl
         _same(local, SceneFields(grid, obstacles, executor=closed))
     with pytest.raises(RuntimeError, match="shutdown"):
         SceneFields(grid, obstacles, executor=closed, fallback=False)
+    with pytest.raises(RuntimeError, match="shutdown"):  # the planner (and the service's setting) pass it on
+        Planner(scene_from_dict(ROOM), executor=closed, fallback=False)
 
 
 def test_an_unreachable_scheduler_is_a_clear_error_naming_the_setting() -> None:

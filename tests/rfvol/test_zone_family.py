@@ -10,6 +10,7 @@ Betti numbers at every α, and the path planned in them does not lengthen as α 
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import pytest
 from checker import check_path, world_meshes
@@ -75,3 +76,23 @@ def test_paths_in_the_family_do_not_lengthen_as_alpha_falls(pillars: Planner) ->
         lengths.append(result.length)
     assert all(b <= a + 1e-9 for a, b in itertools.pairwise(lengths)), lengths
     assert lengths[-1] < lengths[0] - 0.2  # α visibly trades clearance for length
+
+
+def test_a_member_is_thinned_once_then_read_from_the_cache(pillars: Planner, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Down to α = 0.1 the ladder has ten members; asking again (or for a member above) thins nothing."""
+    import rfvol.planner
+
+    calls: list[int] = []
+    real = rfvol.planner.thin
+
+    def counted(*args: Any) -> Any:
+        calls.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(rfvol.planner, "thin", counted)
+    low = pillars.family_zone(alpha=0.1, tau=0.5)
+    first = len(calls)
+    assert first <= 10
+    again = pillars.family_zone(alpha=0.1, tau=0.5)
+    assert len(calls) == first and again is low
+    assert not (pillars.family_zone(alpha=0.9, tau=0.5) & ~low).any() and len(calls) == first
