@@ -24,6 +24,7 @@ from rfvol.errors import InvalidParameterError, RfvolError
 from rfvol.field import DEFAULT_BAND
 from rfvol.grid import DEFAULT_MAX_VOXELS
 from rfvol.options import MODES, OPTION_FIELDS, OptionField, PlanOptions
+from rfvol.path_export import export_path, format_from_suffix
 from rfvol.planner import Planner
 from rfvol.png import encode_png
 from rfvol.render import check_view, render_scene
@@ -119,6 +120,17 @@ def _write_png(planner: Planner, plan: dict[str, Any], args: argparse.Namespace)
         ) from None
 
 
+def _write_path(path: list[list[float]], fmt: str, args: argparse.Namespace) -> None:
+    """Write the planned path to ``args.out`` in ``fmt``."""
+    exported = export_path(path, fmt, spacing=args.spacing)
+    try:
+        Path(args.out).write_bytes(exported.data)
+    except OSError as exc:
+        raise InvalidParameterError(
+            f"cannot write the path to {args.out!r}: {exc.strerror or exc}", parameter="out", value=args.out
+        ) from None
+
+
 def _add_query_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "Z"), required=True)
     parser.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "Z"), required=True)
@@ -185,6 +197,14 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("scene", help="scene JSON file")
     _add_query_options(plan)
     plan.add_argument("--png", metavar="OUT.png", help="also write a snapshot of the scene and the path as PNG")
+    plan.add_argument(
+        "--out",
+        metavar="FILE",
+        help="also write the path to FILE, in the format its extension names: .json .csv .ply .glb .path (OMPL)",
+    )
+    plan.add_argument(
+        "--spacing", type=float, help="with --out: vertices at this even arc length along the path (its ends kept)"
+    )
     plan.add_argument(
         "--png-size",
         nargs=2,
@@ -293,11 +313,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "plan":
             if args.png is not None:
                 check_view(*args.png_size, *args.view)  # before the build and the plan, not after
+            fmt = None if args.out is None else format_from_suffix(Path(args.out).suffix)  # before any work too
+            if args.spacing is not None and fmt is None:
+                raise InvalidParameterError("--spacing needs --out FILE", parameter="spacing", value=args.spacing)
             planner = _planner(args.scene, args)
             data = _plan(planner, args)
             if args.png is not None:
                 _write_png(planner, data, args)
                 data["png"] = args.png
+            if fmt is not None:
+                _write_path(data["path"], fmt, args)
+                data["out"] = args.out
             print(json.dumps(data))
         elif args.command == "simulate":
             _simulate(args)

@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query
 from fastapi import Path as PathParam
 from fastapi.responses import Response
 
+from rfvol.path_export import FORMATS, export_path
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, SettingsDep, StoreDep
 from service.problems import LimitExceeded, NotFound, error_responses
 from service.schemas import PlanOut, PlanRequest, PlanSummary, json_safe
+from service.store import PlanRecord, Store
 from service.views import json_response, plan_list, plan_view
 
 __all__ = ["router"]
@@ -58,9 +60,41 @@ def list_plans(
 
 @router.get("/{plan_id}", response_model=PlanOut, responses=error_responses(404, 422), summary="One stored plan")
 def get_plan(record: SceneDep, store: StoreDep, plan_id: Annotated[str, PathParam(max_length=100)]) -> PlanOut:
-    plan = store.plan(record.id, plan_id)
+    return plan_view(_stored(store, record.id, plan_id))
+
+
+@router.get(
+    "/{plan_id}/path",
+    responses={
+        200: {
+            "description": "The path as a file of the format asked for",
+            "content": {media: {} for media, _ in FORMATS.values()},
+        },
+        **error_responses(404, 422),
+    },
+    response_class=Response,
+    summary="One stored plan's path as a file: JSON, CSV, PLY, glTF binary or OMPL's path text",
+)
+def get_plan_path(
+    record: SceneDep,
+    store: StoreDep,
+    plan_id: Annotated[str, PathParam(max_length=100)],
+    format: Annotated[
+        Literal["json", "csv", "ply", "glb", "ompl"], Query(description="json, csv, ply, glb or ompl")
+    ] = "json",
+    spacing: Annotated[
+        float | None, Query(gt=0, description="Resample the path at this even arc length (its ends kept)")
+    ] = None,
+) -> Response:
+    plan = _stored(store, record.id, plan_id)
+    exported = export_path(plan.result["path"], format, spacing=spacing)
+    disposition = f'attachment; filename="{plan.id}.{exported.extension}"'
+    return Response(exported.data, media_type=exported.media_type, headers={"Content-Disposition": disposition})
+
+
+def _stored(store: Store, scene_id: str, plan_id: str) -> PlanRecord:
+    """The stored plan, or a 404 naming it."""
+    plan = store.plan(scene_id, plan_id)
     if plan is None:
-        raise NotFound(
-            f"scene {record.id!r} has no plan {plan_id!r}", extra={"scene_id": record.id, "plan_id": plan_id}
-        )
-    return plan_view(plan)
+        raise NotFound(f"scene {scene_id!r} has no plan {plan_id!r}", extra={"scene_id": scene_id, "plan_id": plan_id})
+    return plan
