@@ -17,6 +17,7 @@ from rfvol.png import encode_png
 from rfvol.render import render_scene
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import check_tau
+from rfvol.scene_export import scene_glb
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, StoreDep
 from service.problems import Conflict, LimitExceeded, NotFound, error_responses
@@ -138,3 +139,40 @@ async def snapshot(
     png, drawn = await asyncio.wrap_future(registry.render(draw))
     headers = {"X-Rfvol-Version": str(record.version), "X-Rfvol-Plan": drawn.id if drawn is not None else ""}
     return Response(png, media_type="image/png", headers=headers)
+
+
+@router.get(
+    "/export",
+    summary="The scene as one glTF binary: its obstacles named by id, its bounds and a plan's path",
+    responses={
+        200: {"content": {"model/gltf-binary": {}}, "description": "glTF 2.0 binary"},
+        **error_responses(404, 409, 413, 422, 503),
+    },
+)
+async def export(
+    record: SceneDep,
+    registry: RegistryDep,
+    store: StoreDep,
+    plan: Annotated[
+        str | None,
+        Query(max_length=100, description="Plan id (default: the newest of the current version; none: no path)"),
+    ] = None,
+) -> Response:
+    def write() -> tuple[bytes, PlanRecord | None]:
+        drawn = _plan_to_draw(store, record, plan)
+        scene = registry.scene_of(record)
+        triangles = sum(len(o.faces) for o in scene.obstacles)
+        if triangles > MAX_GEOMETRY_TRIANGLES:  # checked before the file is made
+            raise LimitExceeded(
+                f"the scene has {triangles} triangles, over the {MAX_GEOMETRY_TRIANGLES} an export writes",
+                extra={"parameter": "triangles", "limit": MAX_GEOMETRY_TRIANGLES},
+            )
+        return scene_glb(scene, path=None if drawn is None else drawn.result["path"]), drawn
+
+    data, drawn = await asyncio.wrap_future(registry.render(write))
+    headers = {
+        "Content-Disposition": f'attachment; filename="{record.id}-v{record.version}.glb"',
+        "X-Rfvol-Version": str(record.version),
+        "X-Rfvol-Plan": drawn.id if drawn is not None else "",
+    }
+    return Response(data, media_type="model/gltf-binary", headers=headers)
