@@ -33,7 +33,7 @@ from rfvol.errors import InvalidParameterError
 from rfvol.grid import Grid, check_points
 from rfvol.lattice import BLOCK, block_distance
 from rfvol.rfunctions import check_alpha, sorted_and
-from rfvol.scene import Obstacle, check_weight
+from rfvol.scene import Obstacle, check_bounds_mode, check_weight
 from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape
 from rfvol.tolerance import TOL
 
@@ -100,7 +100,7 @@ def check_band(band: float | None, *, parameter: str = "band") -> float | None:
 class _Bounds:
     """Per block of the grid: bounds of the voxel centres it holds, and what the boundary allows there."""
 
-    def __init__(self, grid: Grid) -> None:
+    def __init__(self, grid: Grid, *, far: float | None = None) -> None:
         shape = block_shape(grid)
         self.shape = shape
         self.low: list[NDArray[np.float64]] = []
@@ -120,7 +120,9 @@ class _Bounds:
         self.boundary_high = np.minimum(
             np.minimum(profiles[0][:, None, None], profiles[1][None, :, None]), profiles[2][None, None, :]
         )
-        """Upper bound of the boundary distance over each block."""
+        """Upper bound of the boundary distance over each block (the constant ``far`` when the bounds are no wall)."""
+        if far is not None:
+            self.boundary_high = np.full(shape, far)
         self.centres = [0.5 * (lo + hi) for lo, hi in zip(self.low, self.high, strict=True)]
         self.radius = float(np.sqrt(3) * (BLOCK - 1) / 2 * grid.pitch)
         """No voxel centre of a block is farther than this from the block's centre."""
@@ -166,6 +168,9 @@ class SceneFields:
     fallback : bool
         With an executor that fails, compute its remaining blocks here (with a
         warning) instead of raising.
+    bounds_mode : {'walls', 'centre'}
+        ``'walls'``: the boundary's term is the distance to the bounds' faces.
+        ``'centre'``: the bounds are no wall, and the term is the constant :meth:`far`.
 
     The fields of a later version of the scene are made from these by
     :meth:`updated`, which reuses what did not change and equals a fresh build.
@@ -191,9 +196,11 @@ class SceneFields:
         exact_band: float | None = EXACT_BAND,
         executor: Any = None,
         fallback: bool = True,
+        bounds_mode: str = "walls",
     ) -> None:
         self.executor = executor
         self.fallback = fallback
+        self.bounds_mode = check_bounds_mode(bounds_mode)
         self._build(
             grid, obstacles, backend=backend, progress=progress, previous=None, band=band, exact_band=exact_band
         )
@@ -223,7 +230,7 @@ class SceneFields:
         SceneFields
         """
         fields = SceneFields.__new__(SceneFields)
-        fields.executor, fields.fallback = executor, fallback
+        fields.executor, fields.fallback, fields.bounds_mode = executor, fallback, self.bounds_mode
         fields._build(
             grid,
             obstacles,
@@ -259,11 +266,11 @@ class SceneFields:
         """Per obstacle: its distance at the centre of each block, NaN where not asked."""
         same_grid = previous is not None and previous.grid.same_as(grid) and previous.backend == backend
         self.boundary: NDArray[np.float32] = (
-            previous.boundary if same_grid and previous is not None else _boundary_grid(grid)
+            previous.boundary if same_grid and previous is not None else self._boundary_grid(grid)
         )
         self._distance_scale: float | None = None
         self._box_corners: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-        blocks = _Bounds(grid)
+        blocks = _Bounds(grid, far=None if self.bounds_mode == "walls" else self.far(grid))
         kept: dict[str, BlockField] = {}
         for oid, obstacle in self.obstacles.items():
             before = previous.obstacles.get(oid) if same_grid and previous is not None else None
@@ -340,6 +347,28 @@ class SceneFields:
         self.clearance.flags.writeable = False
         if progress is not None:
             progress(1.0, "distances done")
+
+    @staticmethod
+    def far(grid: Grid) -> float:
+        """The boundary's value when the bounds only confine the centre: the bounds' diagonal.
+
+        A constant term farther than any point of the box is from an obstacle in it:
+        never the nearest unless nothing is within the diagonal, flat (no crest for
+        the zone), and it keeps the clearance finite in an empty box.
+        """
+        return float(np.linalg.norm(grid.bounds[1] - grid.bounds[0]))
+
+    def _boundary_grid(self, grid: Grid) -> NDArray[np.float32]:
+        """The boundary's term over the grid: the distance to the walls, or the constant :meth:`far`."""
+        if self.bounds_mode == "walls":
+            return _boundary_grid(grid)
+        return np.full(grid.shape, self.far(grid), dtype=np.float32)
+
+    def _boundary_at(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The boundary's term at world points, as :meth:`_boundary_grid` has it at voxel centres."""
+        if self.bounds_mode == "walls":
+            return boundary_distance(points, self.grid.bounds)
+        return np.full(len(points), float(np.float32(self.far(self.grid))))
 
     def _block_values(self, obstacle: Obstacle, wanted: NDArray[np.int64]) -> NDArray[np.float64]:
         """Exact distances of ``obstacle`` at every voxel of the blocks ``wanted`` (n, 3)."""
@@ -559,7 +588,7 @@ class SceneFields:
         pts = check_points(points)
         lam = np.asarray(lam, dtype=np.float64)
         stack = np.full((1 + len(self.obstacles), len(pts)), np.inf)
-        stack[0] = lam[0] * boundary_distance(pts, self.grid.bounds)
+        stack[0] = lam[0] * self._boundary_at(pts)
         if not self.obstacles or len(pts) == 0:
             return stack
         if len(self.obstacles) == 1:  # nothing to choose between

@@ -268,7 +268,7 @@ class Planner:
         self.scene = scene
         self.grid: Grid = scene.grid(max_voxels=max_voxels)
         self.fields: SceneFields
-        if previous is not None and previous.fields.band == band:
+        if previous is not None and previous.fields.band == band and previous.fields.bounds_mode == scene.bounds_mode:
             self.fields = previous.fields.updated(
                 self.grid, scene.obstacles, backend=backend, progress=progress, executor=executor, fallback=fallback
             )
@@ -281,6 +281,7 @@ class Planner:
                 band=band,
                 executor=executor,
                 fallback=fallback,
+                bounds_mode=scene.bounds_mode,
             )
         self.build_seconds = time.perf_counter() - started
         self.certifier = Certifier(self.fields, self.grid)

@@ -24,12 +24,14 @@ from rfvol.rfunctions import check_alpha
 from rfvol.tolerance import TOL
 
 __all__ = [
+    "BOUNDS_MODES",
     "COORDINATE_LIMIT",
     "DEFAULT_ALPHA",
     "DEFAULT_TAU",
     "WEIGHT_RANGE",
     "Obstacle",
     "Scene",
+    "check_bounds_mode",
     "check_tau",
     "check_transform",
     "check_weight",
@@ -119,6 +121,11 @@ class Scene:
     boundary_weight : float
         λ of the domain boundary.
     name : str
+    bounds_mode : {'walls', 'centre'}
+        ``'walls'``: the bounds are walls the whole ball stays inside (an obstacle
+        of the field and of the clearance). ``'centre'``: they only confine the
+        robot's centre, as OMPL's do — no obstacle, sites on them are valid, and the
+        clearance and the zone come from the obstacles alone.
     """
 
     bounds: NDArray[np.float64]
@@ -129,6 +136,7 @@ class Scene:
     tau: float = DEFAULT_TAU
     boundary_weight: float = 1.0
     name: str = ""
+    bounds_mode: str = "walls"
 
     def __post_init__(self) -> None:
         """Check the bounds, the ids, α, τ and the boundary weight; sort the obstacles by id."""
@@ -143,6 +151,7 @@ class Scene:
         check_alpha(self.alpha)
         check_tau(self.tau)
         object.__setattr__(self, "boundary_weight", check_weight(self.boundary_weight, parameter="boundary_weight"))
+        check_bounds_mode(self.bounds_mode)
 
     def grid(self, *, max_voxels: int = DEFAULT_MAX_VOXELS) -> Grid:
         """The voxel grid of this scene (checked against ``max_voxels`` before allocation)."""
@@ -162,6 +171,19 @@ class Scene:
     def with_obstacles(self, obstacles: Sequence[Obstacle]) -> Scene:
         """A copy with another list of obstacles."""
         return dataclasses.replace(self, obstacles=tuple(obstacles))
+
+
+BOUNDS_MODES = ("walls", "centre")
+"""What the bounds are: walls the ball stays inside, or a box that confines only its centre."""
+
+
+def check_bounds_mode(mode: object) -> str:
+    """Check ``mode`` is one of :data:`BOUNDS_MODES`."""
+    if not isinstance(mode, str) or mode not in BOUNDS_MODES:
+        raise InvalidParameterError(
+            f"bounds_mode must be one of {list(BOUNDS_MODES)}, got {mode!r}", parameter="bounds_mode", value=mode
+        )
+    return mode
 
 
 def check_tau(tau: float) -> float:

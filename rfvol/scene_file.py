@@ -36,6 +36,7 @@ from rfvol.scene import (
     DEFAULT_TAU,
     Obstacle,
     Scene,
+    check_bounds_mode,
     check_tau,
     check_transform,
     check_weight,
@@ -51,6 +52,7 @@ _SCENE_KEYS = {
     "alpha",
     "tau",
     "boundary_weight",
+    "bounds_mode",
     "obstacles",
     "name",
     "query",
@@ -228,6 +230,7 @@ def scene_from_dict(
         tau=check_tau(data.get("tau", DEFAULT_TAU)),
         boundary_weight=check_weight(data.get("boundary_weight", 1.0), parameter="boundary_weight"),
         name=str(name),
+        bounds_mode=check_bounds_mode(data.get("bounds_mode", "walls")),
     )
     scene.grid(max_voxels=2**62)  # checks resolution / pitch now, allocates nothing
     return scene

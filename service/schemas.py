@@ -145,6 +145,10 @@ class SceneSpec(_Strict):
         None, description="Zone threshold on −ΔF·F (default 0.5)", json_schema_extra={"minimum": 0}
     )
     boundary_weight: float | None = Field(None, description="λ of the domain boundary", json_schema_extra=_WEIGHT_RANGE)
+    bounds_mode: Literal["walls", "centre"] | None = Field(
+        None,
+        description="walls (default): the whole ball stays inside the bounds; centre: they confine the robot's centre only, as OMPL's do",
+    )
     name: Annotated[str, Field(max_length=200)] | None = None
     obstacles: Annotated[list[ObstacleSpec], Field(max_length=10_000)] = []
     query: dict[str, Any] | None = Field(
