@@ -32,131 +32,17 @@ Cfgs without a volume (OMPL.app then takes the bounds from the meshes) are skipp
 from __future__ import annotations
 
 import argparse
-import configparser
 import json
 import sys
-import xml.etree.ElementTree as ElementTree
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import trimesh
-from numpy.typing import ArrayLike, NDArray
+
+from rfvol.ompl_problem import CfgProblem, assimp_frame, parse_cfg, read_world
 
 __all__ = ["CfgProblem", "assimp_frame", "convert", "parse_cfg", "read_world"]
-
-
-@dataclass(frozen=True, eq=False)
-class CfgProblem:
-    """The ``[problem]`` of one OMPL.app cfg: what a point or ball planner needs.
-
-    Attributes
-    ----------
-    name : str
-    world : str
-        The environment mesh's file name, relative to the cfg.
-    start, goal : (3,) float64 ndarray
-        Translations (the cfg's rotations are dropped).
-    bounds : (2, 3) float64 ndarray
-        ``[volume.min, volume.max]``.
-    """
-
-    name: str
-    world: str
-    start: NDArray[np.float64]
-    goal: NDArray[np.float64]
-    bounds: NDArray[np.float64]
-
-
-def parse_cfg(text: str, *, source: str = "cfg") -> CfgProblem:
-    """Read the ``[problem]`` section of an OMPL.app cfg.
-
-    Parameters
-    ----------
-    text : str
-        The cfg file's text (INI; repeated keys in other sections, as ``[planner]`` has, are allowed).
-    source : str
-        Names the cfg in error messages; also the name when ``[problem]`` has no ``name``.
-
-    Raises
-    ------
-    ValueError
-        No ``[problem]`` section, a missing world, start, goal or volume coordinate, a value
-        that is not a number, or a volume whose min is not below its max.
-    """
-    parser = configparser.ConfigParser(strict=False, interpolation=None)
-    try:
-        parser.read_string(text, source=source)
-    except configparser.Error as exc:
-        raise ValueError(f"{source}: not a cfg file: {exc}") from exc
-    if not parser.has_section("problem"):
-        raise ValueError(f"{source}: no [problem] section")
-    problem = parser["problem"]
-
-    def vector(prefix: str) -> NDArray[np.float64]:
-        keys = [f"{prefix}.{axis}" for axis in "xyz"]
-        missing = [k for k in keys if k not in problem]
-        if missing:
-            raise ValueError(f"{source}: [problem] has no {', '.join(missing)}")
-        try:
-            return np.array([float(problem[k]) for k in keys])
-        except ValueError as exc:
-            raise ValueError(f"{source}: [problem] {prefix} is not three numbers: {exc}") from exc
-
-    world = problem.get("world", "").strip()
-    if not world:
-        raise ValueError(f"{source}: [problem] has no world")
-    bounds = np.stack([vector("volume.min"), vector("volume.max")])
-    if not np.all(bounds[0] < bounds[1]):
-        raise ValueError(f"{source}: volume.min {bounds[0].tolist()} must be below volume.max {bounds[1].tolist()}")
-    name = problem.get("name", "").strip() or Path(source).stem
-    return CfgProblem(name=name, world=world, start=vector("start"), goal=vector("goal"), bounds=bounds)
-
-
-def assimp_frame(vertices: ArrayLike, up_axis: str) -> NDArray[np.float64]:
-    """Vertices of a COLLADA file in the frame Assimp (and so OMPL.app) loads them in.
-
-    Parameters
-    ----------
-    vertices : (n, 3) array_like
-        As trimesh reads the file (its own axes).
-    up_axis : {'Z_UP', 'Y_UP'}
-        The file's ``<asset><up_axis>``.
-
-    Returns
-    -------
-    (n, 3) float64 ndarray
-        ``(x, z, −y)`` for Z_UP, unchanged for Y_UP (Assimp's own axes).
-
-    Raises
-    ------
-    ValueError
-        For another up axis (X_UP: none of OMPL.app's files use it).
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    if v.ndim != 2 or v.shape[1] != 3:
-        raise ValueError(f"vertices must be (n, 3), got {v.shape}")
-    if up_axis == "Y_UP":
-        return v.copy()
-    if up_axis == "Z_UP":
-        return np.column_stack([v[:, 0], v[:, 2], -v[:, 1]])
-    raise ValueError(f"up_axis must be 'Z_UP' or 'Y_UP', got {up_axis!r}")
-
-
-def _up_axis(path: Path) -> str:
-    """The COLLADA file's ``<asset><up_axis>``; Y_UP (COLLADA's default) when it has none."""
-    found = ElementTree.parse(path).getroot().find("{*}asset/{*}up_axis")
-    return found.text.strip() if found is not None and found.text else "Y_UP"
-
-
-def read_world(path: Path) -> trimesh.Trimesh:
-    """An OMPL.app world mesh (COLLADA) in OMPL.app's frame, its vertices and faces in the file's order."""
-    loaded = trimesh.load(path, force="mesh", process=False)
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise ValueError(f"{path.name}: no triangles")
-    vertices = assimp_frame(loaded.vertices, _up_axis(path))
-    return trimesh.Trimesh(vertices=vertices, faces=np.asarray(loaded.faces), process=False)
 
 
 def _estimates(mesh: trimesh.Trimesh, problem: CfgProblem, resolution: int) -> dict[str, float]:

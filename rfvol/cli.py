@@ -23,6 +23,7 @@ from rfvol.block_jobs import dask_client
 from rfvol.errors import InvalidParameterError, RfvolError
 from rfvol.field import DEFAULT_BAND
 from rfvol.grid import DEFAULT_MAX_VOXELS
+from rfvol.ompl_problem import import_problem
 from rfvol.options import MODES, OPTION_FIELDS, OptionField, PlanOptions
 from rfvol.path_export import export_path, format_from_suffix
 from rfvol.planner import Planner
@@ -193,6 +194,17 @@ def _add_build_options(parser: argparse.ArgumentParser) -> None:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rfvol", description="3-D path planning on R-function medial zones.")
     sub = parser.add_subparsers(dest="command", required=True)
+    imported = sub.add_parser(
+        "import-ompl", help="make a scene file of an OMPL.app problem (.cfg and the meshes beside it); print it as JSON"
+    )
+    imported.add_argument("cfg", help="the OMPL.app problem (.cfg)")
+    imported.add_argument("--out", required=True, help="the scene file to write (its world PLY goes beside it)")
+    imported.add_argument(
+        "--radius",
+        default="0",
+        help="the ball's radius, or 'bounding' for the robot mesh's bounding sphere about its origin (default 0)",
+    )
+    imported.add_argument("--resolution", type=int, default=128, help="voxels along the bounds' longest side")
     plan = sub.add_parser("plan", help="plan a path in a scene file and print it as JSON")
     plan.add_argument("scene", help="scene JSON file")
     _add_query_options(plan)
@@ -325,6 +337,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                 _write_path(data["path"], fmt, args)
                 data["out"] = args.out
             print(json.dumps(data))
+        elif args.command == "import-ompl":
+            radius: float | str = args.radius
+            if radius != "bounding":
+                try:
+                    radius = float(radius)
+                except ValueError:
+                    raise InvalidParameterError(
+                        f"--radius must be a number or 'bounding', got {args.radius!r}",
+                        parameter="radius",
+                        value=radius,
+                    ) from None
+            spec, _ = import_problem(Path(args.cfg), Path(args.out), radius=radius, resolution=args.resolution)
+            print(json.dumps(spec))
         elif args.command == "simulate":
             _simulate(args)
         elif args.command == "roadmap":
