@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+import io
+from typing import Annotated
+
+from fastapi import APIRouter, File, Form, UploadFile
 from fastapi.responses import Response
 
+from rfvol.errors import SceneFileError
+from rfvol.ompl_problem import parse_cfg, read_world, robot_radius, scene_spec
 from service.bodies import JsonRoute
 from service.changes import new_scene, with_ids
 from service.deps import CatalogueDep, RegistryDep, SceneDep, StoreDep
-from service.problems import error_responses
+from service.problems import LimitExceeded, error_responses
 from service.schemas import SceneOut, SceneSpec, VersionOut
 from service.views import scene_view, version_list
 
@@ -29,6 +34,66 @@ router = APIRouter(prefix="/scenes", tags=["scenes"], route_class=JsonRoute)
 )
 def create_scene(body: SceneSpec, store: StoreDep, registry: RegistryDep, catalogue: CatalogueDep) -> Response:
     return new_scene(with_ids(body.to_library()), store=store, registry=registry, catalogue=catalogue)
+
+
+MAX_CFG_BYTES = 1 << 20
+"""Largest OMPL.app cfg accepted (theirs are a few kilobytes)."""
+
+
+@router.post(
+    "/ompl",
+    status_code=201,
+    response_model=SceneOut,
+    responses={
+        202: {"model": SceneOut, "description": "Accepted: a large scene builds in the background"},
+        **error_responses(400, 413, 422, 503),
+    },
+    summary="Create a scene from an OMPL.app problem: its .cfg, its world mesh (COLLADA), optionally its robot",
+)
+def import_ompl(
+    cfg: Annotated[UploadFile, File(description="The OMPL.app problem (.cfg)")],
+    world: Annotated[UploadFile, File(description="The environment mesh the cfg's world names (.dae)")],
+    store: StoreDep,
+    registry: RegistryDep,
+    catalogue: CatalogueDep,
+    robot: Annotated[UploadFile | None, File(description="The robot mesh (.dae), for radius=bounding")] = None,
+    radius: Annotated[
+        str, Form(max_length=40, description="The ball's radius, or 'bounding': the robot's bounding sphere")
+    ] = "0",
+    resolution: Annotated[int, Form(ge=2, le=100_000, description="Voxels along the bounds' longest side")] = 128,
+) -> Response:
+    text = cfg.file.read(MAX_CFG_BYTES + 1)
+    if len(text) > MAX_CFG_BYTES:
+        raise LimitExceeded(
+            f"the cfg is over {MAX_CFG_BYTES} bytes", extra={"parameter": "cfg", "limit": MAX_CFG_BYTES}
+        )
+    try:
+        decoded = text.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneFileError(f"the cfg is not UTF-8 text: {exc}", parameter="cfg", value=cfg.filename) from None
+    problem = parse_cfg(decoded, source=cfg.filename or "cfg", strict=True)  # the cheap checks before any mesh
+    if radius == "bounding":
+        if robot is None:
+            raise SceneFileError("radius 'bounding' needs the robot mesh (a robot file)", parameter="robot", value=None)
+        ball = robot_radius(catalogue.check(lambda: read_world(robot.filename or "robot.dae", robot.file.read())))
+    else:
+        try:
+            ball = float(radius)
+        except ValueError:
+            ball = float("nan")
+        if not (ball >= 0 and ball < float("inf")):
+            raise SceneFileError(
+                f"radius must be a number >= 0 or 'bounding', got {radius!r}", parameter="radius", value=radius
+            )
+    name = world.filename or problem.world
+    mesh = catalogue.check(lambda: read_world(name, world.file.read()))
+    exported = mesh.export(file_type="ply", encoding="binary")
+    ply = io.BytesIO(exported if isinstance(exported, bytes) else str(exported).encode())
+    record = catalogue.add_upload(
+        ply, filename=f"{problem.name}_world.ply", file_type="ply", name=f"{problem.name} world"
+    )
+    spec = scene_spec(problem, mesh=record.id, radius=ball, resolution=resolution)
+    return new_scene(with_ids(spec), store=store, registry=registry, catalogue=catalogue)
 
 
 @router.get("", response_model=list[SceneOut], summary="List scenes")
