@@ -25,7 +25,7 @@ from rfvol.field import DEFAULT_BAND
 from rfvol.grid import DEFAULT_MAX_VOXELS
 from rfvol.ompl_problem import import_problem
 from rfvol.options import MODES, OPTION_FIELDS, OptionField, PlanOptions
-from rfvol.path_export import export_path, format_from_suffix
+from rfvol.path_export import export_path, format_from_suffix, query_orientation
 from rfvol.planner import Planner
 from rfvol.png import encode_png
 from rfvol.render import check_view, render_scene
@@ -123,7 +123,12 @@ def _write_png(planner: Planner, plan: dict[str, Any], args: argparse.Namespace)
 
 def _write_path(path: list[list[float]], fmt: str, args: argparse.Namespace) -> None:
     """Write the planned path to ``args.out`` in ``fmt``."""
-    exported = export_path(path, fmt, spacing=args.spacing)
+    try:  # an imported OMPL.app problem keeps its poses' rotations in the scene file's query
+        query = json.loads(Path(args.scene).read_text(encoding="utf-8")).get("query")
+    except (OSError, ValueError, AttributeError):
+        query = None
+    orientation = query_orientation(query, args.start, args.goal)
+    exported = export_path(path, fmt, spacing=args.spacing, orientation=orientation)
     try:
         Path(args.out).write_bytes(exported.data)
     except OSError as exc:

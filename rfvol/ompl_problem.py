@@ -53,6 +53,9 @@ class CfgProblem:
     bounds: NDArray[np.float64]
     robot: str = ""
     """The robot mesh's file name (empty when the cfg names none)."""
+    start_rotation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    """The start's rotation as a unit quaternion ``(qx, qy, qz, qw)``, from ``start.theta`` about ``start.axis``."""
+    goal_rotation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
 
 
 PROBLEM_KEYS = frozenset(
@@ -118,6 +121,25 @@ def parse_cfg(text: str, *, source: str = "cfg", strict: bool = False) -> CfgPro
         raise SceneFileError(f"{source}: volume.min {bounds[0].tolist()} must be below volume.max {bounds[1].tolist()}")
     name = problem.get("name", "").strip() or Path(source).stem
     robot = problem.get("robot", "").strip()
+
+    def rotation(end: str) -> tuple[float, float, float, float]:
+        """``end.theta`` (radians, 0 when absent) about ``end.axis`` (x when absent) as a quaternion."""
+        try:
+            theta = float(problem.get(f"{end}.theta", "0"))
+            axis = np.array([float(problem.get(f"{end}.axis.{a}", "1" if a == "x" else "0")) for a in "xyz"])
+        except ValueError as exc:
+            raise SceneFileError(
+                f"{source}: [problem] {end}'s rotation is not numbers: {exc}", parameter=f"{end}.theta", value=None
+            ) from exc
+        norm = float(np.linalg.norm(axis))
+        if not (math.isfinite(theta) and math.isfinite(norm)) or (norm == 0 and theta != 0):
+            raise SceneFileError(
+                f"{source}: [problem] {end}.axis must be a nonzero finite vector", parameter=f"{end}.axis", value=None
+            )
+        half = theta / 2
+        x, y, z = (axis / norm * math.sin(half)) if norm else (0.0, 0.0, 0.0)
+        return float(x), float(y), float(z), float(math.cos(half))
+
     for end in ("start", "goal"):
         at = vector(end)
         if strict and not (np.all(at >= bounds[0]) and np.all(at <= bounds[1])):
@@ -126,7 +148,16 @@ def parse_cfg(text: str, *, source: str = "cfg", strict: bool = False) -> CfgPro
                 parameter=end,
                 value=at.tolist(),
             )
-    return CfgProblem(name=name, world=world, start=vector("start"), goal=vector("goal"), bounds=bounds, robot=robot)
+    return CfgProblem(
+        name=name,
+        world=world,
+        start=vector("start"),
+        goal=vector("goal"),
+        bounds=bounds,
+        robot=robot,
+        start_rotation=rotation("start"),
+        goal_rotation=rotation("goal"),
+    )
 
 
 def assimp_frame(vertices: ArrayLike, up_axis: str) -> NDArray[np.float64]:
@@ -199,7 +230,13 @@ def scene_spec(problem: CfgProblem, *, mesh: str, radius: float, resolution: int
         "bounds_mode": "centre",
         "resolution": resolution,
         "obstacles": [{"id": "world", "mesh": mesh}],
-        "query": {"start": problem.start.tolist(), "goal": problem.goal.tolist(), "radius": radius},
+        "query": {
+            "start": problem.start.tolist(),
+            "goal": problem.goal.tolist(),
+            "radius": radius,
+            # the poses' rotations (qx, qy, qz, qw), which OMPL's path text carries (rfvol plans a ball)
+            "orientation": {"start": list(problem.start_rotation), "goal": list(problem.goal_rotation)},
+        },
     }
 
 

@@ -6,8 +6,10 @@
   trimesh read it).
 * ``glb`` — glTF 2.0 binary with the path as one line primitive (Blender, three.js),
   written by trimesh.
-* ``ompl`` — OMPL.app's ``.path`` text: one SE(3) state per line, ``x y z qx qy qz qw``;
-  rfvol plans a ball, so every state carries the identity rotation ``0 0 0 1``.
+* ``ompl`` — OMPL.app's ``.path`` text: one SE(3) state per line, ``x y z qx qy qz qw``.
+  rfvol plans a ball, so the rotation is the identity ``0 0 0 1``, unless the start's and
+  the goal's are given (an imported OMPL.app problem's): then the states turn from one to
+  the other along the path (spherical interpolation by the share of its length).
 
 Numbers are written with ``repr`` of the float64 values, so a path read back is the
 same path. :func:`resample` spaces the vertices evenly along the path first (many
@@ -17,6 +19,7 @@ controllers want that).
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from rfvol.errors import InvalidParameterError
 from rfvol.grid import check_points
 
-__all__ = ["FORMATS", "PathFile", "export_path", "format_from_suffix", "resample"]
+__all__ = ["FORMATS", "PathFile", "export_path", "format_from_suffix", "query_orientation", "resample"]
 
 
 @dataclass(frozen=True)
@@ -106,8 +109,17 @@ def resample(path: ArrayLike, spacing: float) -> NDArray[np.float64]:
     return out
 
 
-def export_path(path: ArrayLike, fmt: str, *, spacing: float | None = None) -> PathFile:
+def export_path(
+    path: ArrayLike,
+    fmt: str,
+    *,
+    spacing: float | None = None,
+    orientation: tuple[ArrayLike, ArrayLike] | None = None,
+) -> PathFile:
     """The path (n, 3) in format ``fmt`` (one of :data:`FORMATS`), resampled at ``spacing`` first if given.
+
+    ``orientation``: the start's and the goal's rotations (quaternions ``qx, qy, qz,
+    qw``) for the ``ompl`` states; the identity when not given.
 
     Raises
     ------
@@ -120,8 +132,41 @@ def export_path(path: ArrayLike, fmt: str, *, spacing: float | None = None) -> P
         )
     points = check_points(path, parameter="path") if spacing is None else resample(path, spacing)
     media_type, extension = FORMATS[fmt]
-    writers = {"json": _json, "csv": _csv, "ply": _ply, "glb": _glb, "ompl": _ompl}
+    if fmt == "ompl":
+        return PathFile(_ompl(points, _rotations(points, orientation)), media_type, extension)
+    writers = {"json": _json, "csv": _csv, "ply": _ply, "glb": _glb}
     return PathFile(writers[fmt](points), media_type, extension)
+
+
+def _rotations(points: NDArray[np.float64], orientation: tuple[ArrayLike, ArrayLike] | None) -> NDArray[np.float64]:
+    """(n, 4) unit quaternions along the path: slerp from the start's to the goal's by the share of arc length."""
+    if orientation is None:
+        return np.tile([0.0, 0.0, 0.0, 1.0], (len(points), 1))
+    ends = []
+    for name, q in zip(("start", "goal"), orientation, strict=True):
+        quaternion = np.asarray(q, dtype=np.float64).reshape(-1)
+        norm = float(np.linalg.norm(quaternion)) if quaternion.shape == (4,) else 0.0
+        if not (np.isfinite(norm) and norm > 0):
+            raise InvalidParameterError(
+                f"the {name} orientation must be a quaternion [qx, qy, qz, qw], got {np.asarray(q).tolist()!r}",
+                parameter="orientation",
+                value=np.asarray(q).tolist(),
+            )
+        ends.append(quaternion / norm)
+    q0, q1 = ends
+    if np.dot(q0, q1) < 0:  # the shorter way round
+        q1 = -q1
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    share = arc / arc[-1] if len(points) > 1 and arc[-1] > 0 else np.zeros(len(points))
+    angle = math.acos(min(1.0, float(np.dot(q0, q1))))
+    if angle < 1e-12:
+        out = np.tile(q0, (len(points), 1))
+    else:
+        # Strategy: slerp, sin((1 − t)Ω)/sin Ω · q0 + sin(tΩ)/sin Ω · q1, for every share t at once.
+        weights = np.stack([np.sin((1 - share) * angle), np.sin(share * angle)], axis=1) / math.sin(angle)
+        out = weights @ np.stack([q0, q1])
+    out[0], out[-1] = ends[0], q1 if np.dot(ends[0], ends[1]) >= 0 else -q1
+    return np.asarray(out)
 
 
 def _number(value: float) -> str:
@@ -161,5 +206,26 @@ def _glb(points: NDArray[np.float64]) -> bytes:
     return bytes(trimesh.Scene({"path": line}).export(file_type="glb"))
 
 
-def _ompl(points: NDArray[np.float64]) -> bytes:
-    return ("\n".join(" ".join([*(_number(v) for v in p), "0", "0", "0", "1"]) for p in points) + "\n").encode()
+def _ompl(points: NDArray[np.float64], rotations: NDArray[np.float64]) -> bytes:
+    lines = (" ".join(_number(v) for v in (*p, *q)) for p, q in zip(points, rotations, strict=True))
+    return ("\n".join(lines) + "\n").encode()
+
+
+def query_orientation(query: object, start: ArrayLike, goal: ArrayLike) -> tuple[list[float], list[float]] | None:
+    """The start's and goal's rotations a scene's ``query`` keeps (an imported OMPL.app problem), if the plan is its.
+
+    Only a plan between the query's own start and goal takes them: another plan's
+    ends have no pose of their own.
+    """
+    if not isinstance(query, dict) or not isinstance(query.get("orientation"), dict):
+        return None
+    orientation = query["orientation"]
+    try:
+        same = np.array_equal(np.asarray(query["start"], float), np.asarray(start, float)) and np.array_equal(
+            np.asarray(query["goal"], float), np.asarray(goal, float)
+        )
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not same or "start" not in orientation or "goal" not in orientation:
+        return None
+    return orientation["start"], orientation["goal"]

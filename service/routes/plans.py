@@ -8,7 +8,7 @@ from fastapi import APIRouter, Query
 from fastapi import Path as PathParam
 from fastapi.responses import Response
 
-from rfvol.path_export import FORMATS, export_path
+from rfvol.path_export import FORMATS, export_path, query_orientation
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, SettingsDep, StoreDep
 from service.problems import LimitExceeded, NotFound, error_responses
@@ -87,7 +87,9 @@ def get_plan_path(
     ] = None,
 ) -> Response:
     plan = _stored(store, record.id, plan_id)
-    exported = export_path(plan.result["path"], format, spacing=spacing)
+    # an imported OMPL.app problem's poses turn along its own query's path
+    orientation = query_orientation(record.spec.get("query"), plan.request["start"], plan.request["goal"])
+    exported = export_path(plan.result["path"], format, spacing=spacing, orientation=orientation)
     disposition = f'attachment; filename="{plan.id}.{exported.extension}"'
     return Response(exported.data, media_type=exported.media_type, headers={"Content-Disposition": disposition})
 

@@ -115,3 +115,40 @@ def test_the_command_line_reports_a_bad_radius_and_a_missing_cfg(
     assert json.loads(capsys.readouterr().out)["parameter"] == "cfg"
     assert main(["import-ompl", str(tmp_path / "none.cfg"), "--out", str(tmp_path / "s.json"), "--radius", "big"]) == 1
     assert json.loads(capsys.readouterr().out)["detail"] == "--radius must be a number or 'bounding', got 'big'"
+
+
+def test_a_rotated_start_is_carried_into_the_scene_and_the_path_text(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """start.theta about start.axis becomes the query's quaternion, and the .path of the query's plan starts with it."""
+    from rfvol.ompl_problem import parse_cfg
+
+    rotated = PROBLEM.replace(
+        "start.z = 1\n", "start.z = 1\nstart.theta = 1.5707963267948966\nstart.axis.x = 0\nstart.axis.z = 2\n"
+    )
+    problem = parse_cfg(rotated, source="tiny.cfg", strict=True)
+    np.testing.assert_allclose(problem.start_rotation, [0.0, 0.0, np.sqrt(0.5), np.sqrt(0.5)])
+    assert problem.goal_rotation == (0.0, 0.0, 0.0, 1.0)
+    with pytest.raises(SceneFileError, match=r"start\.axis must be a nonzero finite vector"):
+        parse_cfg(rotated.replace("start.axis.z = 2", "start.axis.z = 0"), source="tiny.cfg")
+
+
+@needs_raw
+def test_the_command_lines_path_text_turns_an_imported_start(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    (tmp_path / "Easy.cfg").write_text((RAW / "Easy.cfg").read_text().replace("start.theta = 0", "start.theta = 1.0"))
+    (tmp_path / "Easy_env.dae").symlink_to(RAW / "Easy_env.dae")
+    scene = tmp_path / "easy.json"
+    assert (
+        main(["import-ompl", str(tmp_path / "Easy.cfg"), "--out", str(scene), "--radius", "15", "--resolution", "40"])
+        == 0
+    )
+    query = json.loads(capsys.readouterr().out)["query"]
+    out = tmp_path / "easy.path"
+    ends = [*["--start", *map(str, query["start"])], *["--goal", *map(str, query["goal"])]]
+    assert main(["plan", str(scene), *ends, "--radius", "15", "--quiet", "--out", str(out)]) == 0
+    capsys.readouterr()
+    states = np.loadtxt(out)
+    np.testing.assert_allclose(states[0, 3:], [np.sin(0.5), 0.0, 0.0, np.cos(0.5)])
+    np.testing.assert_allclose(states[-1, 3:], [0.0, 0.0, 0.0, 1.0], atol=1e-12)

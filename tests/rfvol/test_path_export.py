@@ -121,3 +121,33 @@ def test_the_command_line_writes_the_format_its_extension_names(
     assert json.loads(capsys.readouterr().out)["parameter"] == "out"
     assert main([*query, "--spacing", "0.25"]) == 1
     assert json.loads(capsys.readouterr().out)["detail"] == "--spacing needs --out FILE"
+
+
+def test_ompl_states_turn_from_the_starts_rotation_to_the_goals() -> None:
+    half = np.sqrt(0.5)
+    start, goal = [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, half, half]  # 90° about z
+    states = np.array(
+        [line.split() for line in export_path(PATH, "ompl", orientation=(start, goal)).data.decode().splitlines()],
+        dtype=float,
+    )
+    assert np.array_equal(states[:, :3], PATH)
+    assert np.array_equal(states[0, 3:], start) and np.allclose(states[-1, 3:], goal, atol=1e-12)
+    assert np.allclose(np.linalg.norm(states[:, 3:], axis=1), 1.0)
+    # the angle turned grows with the share of the path's length (spherical interpolation)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(PATH, axis=0), axis=1))])
+    turned = 2 * np.arccos(np.clip(states[:, 6], -1, 1))
+    np.testing.assert_allclose(turned, np.pi / 2 * arc / arc[-1], atol=1e-9)
+    with pytest.raises(
+        InvalidParameterError, match=r"the goal orientation must be a quaternion \[qx, qy, qz, qw\], got \[0\.0, 0\.0\]"
+    ):
+        export_path(PATH, "ompl", orientation=(start, [0.0, 0.0]))
+
+
+def test_only_a_plan_between_the_querys_own_ends_takes_its_orientation() -> None:
+    from rfvol.path_export import query_orientation
+
+    query = {"start": [1, 1, 1], "goal": [9, 5, 3], "orientation": {"start": [0, 0, 0, 1], "goal": [1, 0, 0, 0]}}
+    assert query_orientation(query, [1.0, 1.0, 1.0], [9.0, 5.0, 3.0]) == ([0, 0, 0, 1], [1, 0, 0, 0])
+    assert query_orientation(query, [1.0, 1.0, 1.5], [9.0, 5.0, 3.0]) is None
+    assert query_orientation({"start": [1, 1, 1], "goal": [9, 5, 3]}, [1, 1, 1], [9, 5, 3]) is None
+    assert query_orientation(None, [1, 1, 1], [9, 5, 3]) is None

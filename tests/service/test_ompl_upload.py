@@ -86,3 +86,29 @@ def test_bad_uploads_are_a_422_naming_the_key(
     response = client.post("/scenes/ompl", files=_files(cfg, b"not xml"), data=data)
     body = assert_problem(response, 422, "bad_scene", detail=detail)
     assert body["parameter"] == parameter
+
+
+@pytest.mark.skipif(not (RAW / "Easy.cfg").is_file(), reason=f"no OMPL.app raw files at {RAW}")
+def test_the_query_plans_path_text_carries_the_imported_rotations(client: TestClient) -> None:
+    cfg = (RAW / "Easy.cfg").read_text().replace("start.theta = 0", "start.theta = 1.0")
+    created = client.post(
+        "/scenes/ompl",
+        files=_files(cfg.encode(), (RAW / "Easy_env.dae").read_bytes()),
+        data={"radius": "15", "resolution": "40"},
+    )
+    scene = created.json()
+    query = scene["spec"]["query"]
+    rotation = [np.sin(0.5), 0.0, 0.0, np.cos(0.5)]  # 1 rad about x
+    np.testing.assert_allclose(query["orientation"]["start"], rotation)
+
+    def states(start: list[float]) -> np.ndarray:
+        plan = client.post(f"/scenes/{scene['id']}/plans", json={"start": start, "goal": query["goal"], "radius": 15.0})
+        assert plan.status_code == 201, plan.text
+        text = client.get(f"/scenes/{scene['id']}/plans/{plan.json()['id']}/path", params={"format": "ompl"}).text
+        return np.array([line.split() for line in text.splitlines()], dtype=float)
+
+    own = states(query["start"])
+    np.testing.assert_allclose(own[0, 3:], rotation)
+    np.testing.assert_allclose(own[-1, 3:], [0, 0, 0, 1], atol=1e-12)
+    other = states([query["start"][0] + 5.0, *query["start"][1:]])  # not the problem's start: no pose of its own
+    assert np.all(other[:, 3:] == [0, 0, 0, 1])
