@@ -34,14 +34,14 @@ from rfvol.grid import Grid, check_points
 from rfvol.lattice import BLOCK, block_distance
 from rfvol.rfunctions import check_alpha, sorted_and
 from rfvol.scene import Obstacle, check_bounds_mode, check_weight
-from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape
+from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape, range_box_gap
 from rfvol.tolerance import TOL
 
-__all__ = ["DEFAULT_BAND", "EXACT_BAND", "Progress", "SceneFields", "boundary_distance", "check_band"]
+__all__ = ["DEFAULT_BAND", "DEFAULT_EXACT_BAND", "Progress", "SceneFields", "boundary_distance", "check_band"]
 
 DEFAULT_BAND = 4.0
 """An obstacle's distance is kept where it may be below this many times the clearance of everything else."""
-EXACT_BAND = 1.5
+DEFAULT_EXACT_BAND = 1.5
 """Within this many times (and ``SMOOTH_ERROR`` voxels more) it is exact; out to ``band`` it is smooth."""
 
 Progress = Callable[[float, str], None]
@@ -110,6 +110,14 @@ class _Bounds:
             last = np.minimum(first + BLOCK - 1, n - 1)
             self.low.append(grid.origin[a] + first * grid.pitch)
             self.high.append(grid.origin[a] + last * grid.pitch)
+        self.boundary_high = np.full(shape, far) if far is not None else self._walls_high(grid)
+        """Upper bound of the boundary distance over each block (the constant ``far`` when the bounds are no wall)."""
+        self.centres = [0.5 * (lo + hi) for lo, hi in zip(self.low, self.high, strict=True)]
+        self.radius = float(np.sqrt(3) * (BLOCK - 1) / 2 * grid.pitch)
+        """No voxel centre of a block is farther than this from the block's centre."""
+
+    def _walls_high(self, grid: Grid) -> NDArray[np.float64]:
+        """Largest distance to the bounds' faces over each block."""
         # the box distance min(x − lo, hi − x) per axis is concave: its largest value over a
         # block's range is at the point of the range nearest the bounds' middle
         profiles = []
@@ -117,20 +125,13 @@ class _Bounds:
             middle = 0.5 * (grid.bounds[0, a] + grid.bounds[1, a])
             x = np.clip(middle, self.low[a], self.high[a])
             profiles.append(np.minimum(x - grid.bounds[0, a], grid.bounds[1, a] - x))
-        self.boundary_high = np.minimum(
+        return np.minimum(
             np.minimum(profiles[0][:, None, None], profiles[1][None, :, None]), profiles[2][None, None, :]
         )
-        """Upper bound of the boundary distance over each block (the constant ``far`` when the bounds are no wall)."""
-        if far is not None:
-            self.boundary_high = np.full(shape, far)
-        self.centres = [0.5 * (lo + hi) for lo, hi in zip(self.low, self.high, strict=True)]
-        self.radius = float(np.sqrt(3) * (BLOCK - 1) / 2 * grid.pitch)
-        """No voxel centre of a block is farther than this from the block's centre."""
 
     def box_gap(self, box: NDArray[np.float64]) -> NDArray[np.float32]:
         """Distance from each block (its voxel centres' box) to the world box ``box`` (2, 3)."""
-        gaps = [np.maximum(np.maximum(box[0, a] - self.high[a], self.low[a] - box[1, a]), 0.0) ** 2 for a in range(3)]
-        return np.sqrt(gaps[0][:, None, None] + gaps[1][None, :, None] + gaps[2][None, None, :]).astype(np.float32)
+        return range_box_gap(box, self.low, self.high)
 
     def centre_points(self, where: NDArray[np.bool_]) -> NDArray[np.float64]:
         """(n, 3) world centres of the blocks ``where`` (C order)."""
@@ -193,7 +194,7 @@ class SceneFields:
         backend: Backend = "auto",
         progress: Progress | None = None,
         band: float | None = DEFAULT_BAND,
-        exact_band: float | None = EXACT_BAND,
+        exact_band: float | None = DEFAULT_EXACT_BAND,
         executor: Any = None,
         fallback: bool = True,
         bounds_mode: str = "walls",
@@ -315,7 +316,9 @@ class SceneFields:
                 values[oid][chunk] = self._block_values(self.obstacles[oid], wanted[oid][chunk])
                 done += len(chunk)
         else:
-            ids = sorted({oid for oid, _ in jobs}, key=list(self.obstacles).index)  # only the meshes jobs need
+            needed = {oid for oid, _ in jobs}
+            ids = [oid for oid in self.obstacles if oid in needed]  # only the meshes jobs need, in id order
+            slot = {oid: k for k, oid in enumerate(ids)}
             # the backend each mesh resolved here, so a worker answers with the same one or fails
             payloads = [MeshPayload.of(self.meshes[oid], self.meshes[oid].backend) for oid in ids]
 
@@ -328,7 +331,7 @@ class SceneFields:
             answers = run_jobs(
                 self.executor,
                 payloads,
-                [(ids.index(oid), self._job(self.obstacles[oid], wanted[oid][chunk])) for oid, chunk in jobs],
+                [(slot[oid], self._job(self.obstacles[oid], wanted[oid][chunk])) for oid, chunk in jobs],
                 fallback=self.fallback,
                 progress=answered,
                 meanwhile=lambda: self._ask_nodes(tiers, blocks),  # while the workers compute

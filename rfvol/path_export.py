@@ -165,7 +165,7 @@ def _rotations(points: NDArray[np.float64], orientation: tuple[ArrayLike, ArrayL
         # Strategy: slerp, sin((1 − t)Ω)/sin Ω · q0 + sin(tΩ)/sin Ω · q1, for every share t at once.
         weights = np.stack([np.sin((1 - share) * angle), np.sin(share * angle)], axis=1) / math.sin(angle)
         out = weights @ np.stack([q0, q1])
-    out[0], out[-1] = ends[0], q1 if np.dot(ends[0], ends[1]) >= 0 else -q1
+    out[0], out[-1] = ends  # the given rotations themselves at the two ends
     return np.asarray(out)
 
 

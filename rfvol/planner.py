@@ -108,6 +108,14 @@ class Lru(Generic[K, V]):
         self.put(key, value)
         return value
 
+    def peek(self, key: K) -> V | None:
+        """The value under ``key`` if kept (it becomes the most recent), else None; nothing is made."""
+        with self._lock:
+            if key not in self._items:
+                return None
+            self._items.move_to_end(key)
+            return self._items[key]
+
     def put(self, key: K, value: V) -> None:
         """Keep ``value`` under ``key`` (the oldest entries beyond ``size`` go)."""
         with self._lock:
@@ -227,11 +235,11 @@ class Planner:
         (:meth:`PlannerCaches.carried`). The result equals a planner built from scratch.
     band : float or None
         Each obstacle's distance is kept only where it may be below ``band`` times
-        the clearance of everything else, exact within ``EXACT_BAND`` times and
+        the clearance of everything else, exact within ``DEFAULT_EXACT_BAND`` times and
         smooth (within 3.35 voxels of exact) farther (see :class:`SceneFields`;
         default ``DEFAULT_BAND``); the clearance is exact everywhere and ``F_alpha``
         is within about ``(1 − α) / (2·t) · λ_max / λ_i`` of the clearance per
-        stood-in obstacle, ``t`` the band or ``EXACT_BAND`` (docs/design.md §1.12).
+        stood-in obstacle, ``t`` the band or ``DEFAULT_EXACT_BAND`` (docs/design.md §1.12).
         ``None``: every obstacle exact at every voxel.
     executor : concurrent.futures.Executor or distributed.Client, optional
         Where the exact blocks are computed (:mod:`rfvol.block_jobs`; the same
@@ -330,14 +338,14 @@ class Planner:
         steps of the ladder are each built from the step above, not from each other.)
         """
         key = weights_key(weights)
-        for kept in self.caches.family.items():
-            if kept[0] == (alpha, tau, key):
-                return kept[1]
+        cached = self.caches.family.peek((alpha, tau, key))
+        if cached is not None:
+            return cached
+        free = self.fields.clearance > 0
         member = np.zeros(self.grid.shape, dtype=bool)
         for a in [a for a in FAMILY_LADDER if a > alpha] + [alpha]:
 
             def make(a: float = a, kept: NDArray[np.bool_] = member) -> NDArray[np.bool_]:
-                free = self.fields.clearance > 0
                 protected = (self.zone(alpha=a, tau=tau, weights=key) | kept) & free
                 return thin(free, protected, self.fields.clearance)
 

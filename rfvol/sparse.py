@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from rfvol.grid import Grid
 from rfvol.lattice import BLOCK
 
-__all__ = ["SMOOTH_ERROR", "BlockField", "block_shape", "box_distance", "compile_kernels"]
+__all__ = ["SMOOTH_ERROR", "BlockField", "block_shape", "box_distance", "compile_kernels", "range_box_gap"]
 
 SMOOTH_ERROR = BLOCK * math.sqrt(3 * 15 / 64)
 """Bound, in voxels, of a smooth value's error: ``Σ w_k |x − c_k| ≤ (Σ_axes t(1 − t))^½ · BLOCK·h``, ``t ≤ 3/8``."""
@@ -46,12 +46,22 @@ def box_distance(box: NDArray[np.float64], grid: Grid, where: tuple[slice, ...])
 
     A lower bound of the distance to anything inside the box (0 inside it).
     """
+    axes = [axis[where[a]] for a, axis in enumerate(grid.axes())]
+    return range_box_gap(box, axes, axes)
+
+
+def range_box_gap(
+    box: NDArray[np.float64], low: list[NDArray[np.float64]], high: list[NDArray[np.float64]]
+) -> NDArray[np.float32]:
+    """Distance from each cell of a rectilinear lattice of ranges to the world box ``box`` (2, 3).
+
+    Cell ``(i, j, k)`` spans ``low[a][·] … high[a][·]`` along each axis ``a`` (a point
+    when the two are equal); the result is the (len(low[0]), len(low[1]), len(low[2]))
+    float32 distance from its nearest point to the box.
+    """
     # Strategy: the distance to a box is separable: sqrt of the sum over axes of the
     # squared 1-D gap, each a profile along one axis broadcast over the other two.
-    gaps = []
-    for a, axis in enumerate(grid.axes()):
-        x = axis[where[a]]
-        gaps.append(np.maximum(np.maximum(box[0, a] - x, x - box[1, a]), 0.0) ** 2)
+    gaps = [np.maximum(np.maximum(box[0, a] - high[a], low[a] - box[1, a]), 0.0) ** 2 for a in range(3)]
     squared = gaps[0][:, None, None] + gaps[1][None, :, None] + gaps[2][None, None, :]
     return np.sqrt(squared).astype(np.float32)
 

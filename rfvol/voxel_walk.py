@@ -28,12 +28,12 @@ def walked_voxels(grid: Grid, points: NDArray[np.float64]) -> NDArray[np.int64]:
     if len(pts) == 1:
         pts = np.vstack([pts, pts])
     shape = np.asarray(grid.shape, dtype=np.int64)
+    ends = _cell_space(grid, pts)
     # the walk clamps to the grid, so the cells it may visit are those of the clamped ends' span
-    clamped = np.clip(_cell_space(grid, pts), 0.0, shape.astype(np.float64))
-    span = np.abs(np.diff(clamped, axis=0)).sum(axis=1)
+    span = np.abs(np.diff(np.clip(ends, 0.0, shape.astype(np.float64)), axis=0)).sum(axis=1)
     room = int(np.ceil(span).sum()) + 4 * (len(pts) - 1)  # cells a walk may visit: its steps plus its first
     cells = np.empty(room, dtype=np.int64)
-    count = _walk_cells(_cell_space(grid, pts), shape, cells)
+    count = _walk_cells(ends, shape, cells)
     return np.unique(cells[:count])
 
 

@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from rfvol.errors import InvalidParameterError
-from rfvol.field import EXACT_BAND, SceneFields
+from rfvol.field import DEFAULT_EXACT_BAND, SceneFields
 from rfvol.grid import Grid
 from rfvol.mesh_io import primitive_mesh
 from rfvol.planner import Planner
@@ -43,7 +43,7 @@ def _obstacle(k: int, kind: str, place: list[float], size: float, weight: float 
 def stood_in_bound(fields: SceneFields, exact: SceneFields, alpha: float, lam: np.ndarray) -> np.ndarray:
     """Per voxel: Σ over the obstacles stood in there of ``(1 − r_and(1, t·λ_i/λ_max)) · λ_max · |c|``.
 
-    ``t`` is the band where the box distance stands in and ``EXACT_BAND`` where the
+    ``t`` is the band where the box distance stands in and ``DEFAULT_EXACT_BAND`` where the
     smooth value does: both it and the exact value are at least ``t`` times the clearance.
     """
     assert fields.band is not None
@@ -52,7 +52,7 @@ def stood_in_bound(fields: SceneFields, exact: SceneFields, alpha: float, lam: n
     for k, oid in enumerate(fields.ids):
         losses = [
             1.0 - float(r_and(np.float64(1.0), np.float64(t * lam[1 + k] / lam_max), alpha=alpha))
-            for t in (fields.band, min(fields.band, EXACT_BAND))
+            for t in (fields.band, min(fields.band, DEFAULT_EXACT_BAND))
         ]
         smooth = fields.fields[oid].smooth_mask()
         total += np.where(fields.exact_mask(oid), 0.0, np.where(smooth, losses[1], losses[0]))
@@ -92,7 +92,7 @@ def test_the_banded_field_is_within_its_bound_of_the_exact_one(
     error = np.abs(banded.combined(alpha=alpha).astype(np.float64) - exact.combined(alpha=alpha))
     bound = stood_in_bound(banded, exact, alpha, lam) + 1e-5
     assert np.all(error <= bound), float((error - bound).max())
-    if max(weights) / min(weights) <= min(band, EXACT_BAND):  # then a stood-in term is never the min
+    if max(weights) / min(weights) <= min(band, DEFAULT_EXACT_BAND):  # then a stood-in term is never the min
         assert np.array_equal(banded.combined(alpha=1.0), exact.combined(alpha=1.0))
     for oid in banded.ids:
         smooth = banded.fields[oid].smooth_mask()
