@@ -18,6 +18,7 @@ import io
 import json
 import math
 import xml.etree.ElementTree as ElementTree
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.errors import SceneFileError
 
-__all__ = ["CfgProblem", "assimp_frame", "import_problem", "parse_cfg", "read_world", "robot_radius", "scene_spec"]
+__all__ = [
+    "CfgProblem",
+    "assimp_frame",
+    "ball_radius",
+    "import_problem",
+    "parse_cfg",
+    "read_world",
+    "robot_radius",
+    "scene_spec",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -222,6 +232,32 @@ def robot_radius(robot: trimesh.Trimesh) -> float:
     return float(np.linalg.norm(np.asarray(robot.vertices), axis=1).max())
 
 
+def ball_radius(radius: float | str, robot: Callable[[], trimesh.Trimesh], *, text: bool = False) -> float:
+    """The ball's radius: ``radius`` itself if a number >= 0, or with ``'bounding'`` the robot's bounding sphere.
+
+    ``robot`` reads the robot mesh, only when it is needed. With ``text`` a number
+    may also come as its text (a form field).
+
+    Raises
+    ------
+    SceneFileError
+        Anything else, naming ``radius``.
+    """
+    if radius == "bounding":
+        return robot_radius(robot())
+    value = math.nan
+    if not isinstance(radius, bool) and (not isinstance(radius, str) or text):
+        try:
+            value = float(radius)
+        except (TypeError, ValueError):
+            value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise SceneFileError(
+            f"radius must be a number >= 0 or 'bounding', got {radius!r}", parameter="radius", value=radius
+        )
+    return value
+
+
 def scene_spec(problem: CfgProblem, *, mesh: str, radius: float, resolution: int = 128) -> dict[str, Any]:
     """The rfvol scene of a problem: its world (the mesh file ``mesh``), its volume confining the centre, its query."""
     return {
@@ -275,15 +311,10 @@ def import_problem(
     except (OSError, UnicodeDecodeError) as exc:
         raise SceneFileError(f"cannot read the cfg {str(cfg)!r}: {exc}", parameter="cfg", value=str(cfg)) from exc
     problem = parse_cfg(text, source=cfg.name, strict=True)
-    if radius == "bounding":
-        radius = robot_radius(read_world(_beside(cfg, problem.robot, "robot")))
-    if isinstance(radius, str) or isinstance(radius, bool) or not (math.isfinite(radius) and radius >= 0):
-        raise SceneFileError(
-            f"radius must be a number >= 0 or 'bounding', got {radius!r}", parameter="radius", value=radius
-        )
+    ball = ball_radius(radius, lambda: read_world(_beside(cfg, problem.robot, "robot")))
     world = read_world(_beside(cfg, problem.world, "world"))
     ply = out.with_name(f"{out.stem}_world.ply")
-    spec = scene_spec(problem, mesh=ply.name, radius=float(radius), resolution=resolution)
+    spec = scene_spec(problem, mesh=ply.name, radius=ball, resolution=resolution)
     try:
         ply.parent.mkdir(parents=True, exist_ok=True)
         world.export(ply, file_type="ply", encoding="binary")

@@ -35,6 +35,25 @@ ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_DIR = ROOT.parent / "shared" / "scenes" / "ompl"
 RESULTS = ROOT / "bench" / "ompl_results.json"
 
+TINY_PROBLEM = """[problem]
+name = tiny
+world = world.dae
+robot = robot.dae
+start.x = 1
+start.y = 1
+start.z = 1
+goal.x = 9
+goal.y = 9
+goal.z = 9
+volume.min.x = 0
+volume.min.y = 0
+volume.min.z = 0
+volume.max.x = 10
+volume.max.y = 10
+volume.max.z = 10
+"""
+"""A small OMPL.app cfg (its meshes need not exist) that tests of bad cfgs change one key of."""
+
 
 def scenes_dir(environ: Mapping[str, str] | None = None) -> Path:
     """The scenes folder: ``RFVOL_OMPL_SCENES`` if set and not empty, else ``<repository>/../shared/scenes/ompl``."""

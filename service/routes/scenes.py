@@ -5,11 +5,12 @@ from __future__ import annotations
 import io
 from typing import Annotated
 
+import trimesh
 from fastapi import APIRouter, File, Form, UploadFile
 from fastapi.responses import Response
 
 from rfvol.errors import SceneFileError
-from rfvol.ompl_problem import parse_cfg, read_world, robot_radius, scene_spec
+from rfvol.ompl_problem import ball_radius, parse_cfg, read_world, scene_spec
 from service.bodies import JsonRoute
 from service.changes import new_scene, with_ids
 from service.deps import CatalogueDep, RegistryDep, SceneDep, StoreDep
@@ -21,15 +22,18 @@ __all__ = ["router"]
 
 router = APIRouter(prefix="/scenes", tags=["scenes"], route_class=JsonRoute)
 
+_CREATED = {
+    202: {"model": SceneOut, "description": "Accepted: a large scene builds in the background"},
+    **error_responses(400, 413, 422, 503),
+}
+"""The answers of a scene's creation besides its 201 (both ways of creating one)."""
+
 
 @router.post(
     "",
     status_code=201,
     response_model=SceneOut,
-    responses={
-        202: {"model": SceneOut, "description": "Accepted: a large scene builds in the background"},
-        **error_responses(400, 413, 422, 503),
-    },
+    responses=_CREATED,
     summary="Create a scene (the library's scene file)",
 )
 def create_scene(body: SceneSpec, store: StoreDep, registry: RegistryDep, catalogue: CatalogueDep) -> Response:
@@ -44,10 +48,7 @@ MAX_CFG_BYTES = 1 << 20
     "/ompl",
     status_code=201,
     response_model=SceneOut,
-    responses={
-        202: {"model": SceneOut, "description": "Accepted: a large scene builds in the background"},
-        **error_responses(400, 413, 422, 503),
-    },
+    responses=_CREATED,
     summary="Create a scene from an OMPL.app problem: its .cfg, its world mesh (COLLADA), optionally its robot",
 )
 def import_ompl(
@@ -72,19 +73,13 @@ def import_ompl(
     except UnicodeDecodeError as exc:
         raise SceneFileError(f"the cfg is not UTF-8 text: {exc}", parameter="cfg", value=cfg.filename) from None
     problem = parse_cfg(decoded, source=cfg.filename or "cfg", strict=True)  # the cheap checks before any mesh
-    if radius == "bounding":
+
+    def robot_mesh() -> trimesh.Trimesh:
         if robot is None:
             raise SceneFileError("radius 'bounding' needs the robot mesh (a robot file)", parameter="robot", value=None)
-        ball = robot_radius(catalogue.check(lambda: read_world(robot.filename or "robot.dae", robot.file.read())))
-    else:
-        try:
-            ball = float(radius)
-        except ValueError:
-            ball = float("nan")
-        if not (ball >= 0 and ball < float("inf")):
-            raise SceneFileError(
-                f"radius must be a number >= 0 or 'bounding', got {radius!r}", parameter="radius", value=radius
-            )
+        return catalogue.check(lambda: read_world(robot.filename or "robot.dae", robot.file.read()))
+
+    ball = ball_radius(radius, robot_mesh, text=True)
     name = world.filename or problem.world
     mesh = catalogue.check(lambda: read_world(name, world.file.read()))
     exported = mesh.export(file_type="ply", encoding="binary")

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import trimesh
 from checker import check_path
+from ompl_scenes import TINY_PROBLEM as PROBLEM
 from ompl_scenes import scenes_dir
 
 from rfvol.cli import main
@@ -61,25 +62,6 @@ def test_an_imported_problem_plans_a_certified_path(capsys: pytest.CaptureFixtur
     box = scene.bounds
     check_path(result.path, [world], np.array([box[0] - 1e6, box[1] + 1e6]), query["radius"])
     assert np.all(result.path >= box[0]) and np.all(result.path <= box[1])
-
-
-PROBLEM = """[problem]
-name = tiny
-world = world.dae
-robot = robot.dae
-start.x = 1
-start.y = 1
-start.z = 1
-goal.x = 9
-goal.y = 9
-goal.z = 9
-volume.min.x = 0
-volume.min.y = 0
-volume.min.z = 0
-volume.max.x = 10
-volume.max.y = 10
-volume.max.z = 10
-"""
 
 
 @pytest.mark.parametrize(

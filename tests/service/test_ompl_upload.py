@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from checker import check_path
 from fastapi.testclient import TestClient
-from ompl_scenes import scenes_dir
+from ompl_scenes import TINY_PROBLEM, scenes_dir
 from service_helpers import assert_problem
 
 from rfvol.ompl_problem import read_world
@@ -47,33 +47,19 @@ def test_an_uploaded_problem_becomes_a_centre_bounded_scene_that_plans(client: T
     )
 
 
-CFG = b"""[problem]
-world = w.dae
-start.x = 1
-start.y = 1
-start.z = 1
-goal.x = 2
-goal.y = 2
-goal.z = 2
-volume.min.x = 0
-volume.min.y = 0
-volume.min.z = 0
-volume.max.x = 3
-volume.max.y = 3
-volume.max.z = 3
-"""
+CFG = TINY_PROBLEM.encode()
 
 
 @pytest.mark.parametrize(
     ("cfg", "data", "parameter", "detail"),
     [
-        (CFG.replace(b"world = w.dae\n", b""), {}, "world", "[problem] has no world"),
+        (CFG.replace(b"world = world.dae\n", b""), {}, "world", "[problem] has no world"),
         (CFG + b"colour = red\n", {}, "colour", "[problem] has unknown keys ['colour']"),
         (
-            CFG.replace(b"start.x = 1", b"start.x = 9"),
+            CFG.replace(b"start.x = 1", b"start.x = 11"),
             {},
             "start",
-            "[problem] start [9.0, 1.0, 1.0] lies outside the volume",
+            "[problem] start [11.0, 1.0, 1.0] lies outside the volume",
         ),
         (CFG, {"radius": "bounding"}, "robot", "radius 'bounding' needs the robot mesh"),
         (CFG, {"radius": "-1"}, "radius", "radius must be a number >= 0 or 'bounding', got '-1'"),
