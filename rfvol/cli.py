@@ -10,6 +10,7 @@ scene with the planned path (see :mod:`rfvol.render`).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -29,6 +30,7 @@ from rfvol.path_export import export_path, format_from_suffix, query_orientation
 from rfvol.planner import Planner
 from rfvol.png import encode_png
 from rfvol.render import check_view, render_scene
+from rfvol.scene import BOUNDS_MODES
 from rfvol.scene_file import load_scene
 from rfvol.simulation import simulate, trajectories_from_spec
 
@@ -63,6 +65,8 @@ class _Bar:
 
 def _planner(scene_path: str, args: argparse.Namespace) -> Planner:
     scene = load_scene(scene_path)
+    if args.bounds_mode is not None:
+        scene = dataclasses.replace(scene, bounds_mode=args.bounds_mode)
     bar = _Bar(enabled=not args.quiet)
     try:
         if args.dask is None:
@@ -187,6 +191,12 @@ def _add_build_options(parser: argparse.ArgumentParser) -> None:
         "--dask",
         metavar="ADDRESS",
         help="compute the scene's distances on this Dask scheduler (tcp://host:port; needs rfvol[dask])",
+    )
+    parser.add_argument(
+        "--bounds-mode",
+        choices=BOUNDS_MODES,
+        help="walls: the whole ball stays inside the bounds; centre: they confine only the centre, as OMPL's do "
+        "(default: the scene file's, else walls)",
     )
     parser.add_argument(
         "--band",

@@ -83,6 +83,8 @@ Matrix = Annotated[
     list[Annotated[list[float], Field(min_length=4, max_length=4)]],
     Field(min_length=4, max_length=4, description="4×4 rigid transform, row-major"),
 ]
+BoundsMode = Literal["walls", "centre"]
+"""rfvol.scene.BOUNDS_MODES as a type."""
 
 
 _WEIGHT_RANGE: dict[str, Any] = {"minimum": WEIGHT_RANGE[0], "maximum": WEIGHT_RANGE[1]}
@@ -145,7 +147,7 @@ class SceneSpec(_Strict):
         None, description="Zone threshold on −ΔF·F (default 0.5)", json_schema_extra={"minimum": 0}
     )
     boundary_weight: float | None = Field(None, description="λ of the domain boundary", json_schema_extra=_WEIGHT_RANGE)
-    bounds_mode: Literal["walls", "centre"] | None = Field(
+    bounds_mode: BoundsMode | None = Field(
         None,
         description="walls (default): the whole ball stays inside the bounds; centre: they confine the robot's centre only, as OMPL's do",
     )
@@ -370,6 +372,9 @@ class GeometryOut(BaseModel):
     version: int
     name: str
     bounds: list[list[float]]
+    bounds_mode: BoundsMode = Field(
+        description="walls: the whole ball stays inside the bounds; centre: they confine the robot's centre only"
+    )
     alpha: float
     tau: float
     grid: GridOut

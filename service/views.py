@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from fastapi.responses import Response
@@ -26,6 +26,7 @@ from rfvol.slices import Slice
 from service.catalogue import MeshCatalogue, MeshFacts, unknown_mesh
 from service.registry import BuildState, Registry
 from service.schemas import (
+    BoundsMode,
     BuildOut,
     CacheStats,
     GeometryOut,
@@ -287,6 +288,7 @@ def geometry_view(record: SceneRecord, scene: Scene) -> GeometryOut:
         version=record.version,
         name=record.name,
         bounds=json_safe(scene.bounds),
+        bounds_mode=cast(BoundsMode, scene.bounds_mode),
         alpha=scene.alpha,
         tau=scene.tau,
         grid=grid_view(scene.grid(max_voxels=2**62)),  # shape and origin only: nothing is allocated

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 from checker import check_path, world_meshes
 
+from rfvol.cli import main
 from rfvol.errors import InvalidParameterError, PointBlockedError, SceneFileError
 from rfvol.planner import Planner
 from rfvol.scene_file import scene_from_dict
@@ -70,3 +74,22 @@ def test_a_bad_bounds_mode_is_refused_naming_the_key() -> None:
     assert caught.value.parameter == "bounds_mode"
     with pytest.raises(SceneFileError, match="unknown keys"):
         scene_from_dict({**SPEC, "bounds_modes": "centre"})
+
+
+def test_the_command_lines_bounds_mode_overrides_the_scene_files(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    scene = tmp_path / "block.json"
+    scene.write_text(json.dumps(SPEC))  # walls, the default
+    ends = ["--start", *map(str, START), "--goal", *map(str, GOAL), "--radius", "0.2", "--quiet"]
+    assert main(["plan", str(scene), *ends]) == 1
+    refused = json.loads(capsys.readouterr().out)
+    assert refused["error"] == "point_blocked" and "its clearance 0 to the bounds" in refused["detail"]
+    assert main(["plan", str(scene), *ends, "--bounds-mode", "centre"]) == 0
+    path = np.array(json.loads(capsys.readouterr().out)["path"])
+    assert path[0].tolist() == START and path[-1].tolist() == GOAL
+    box = np.array(SPEC["bounds"], dtype=float)
+    assert np.all(path >= box[0]) and np.all(path <= box[1])
+    with pytest.raises(SystemExit):
+        main(["plan", str(scene), *ends, "--bounds-mode", "center"])
+    assert "invalid choice: 'center'" in capsys.readouterr().err

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import json
 from pathlib import Path
 
@@ -151,3 +152,70 @@ def test_only_a_plan_between_the_querys_own_ends_takes_its_orientation() -> None
     assert query_orientation(query, [1.0, 1.0, 1.5], [9.0, 5.0, 3.0]) is None
     assert query_orientation({"start": [1, 1, 1], "goal": [9, 5, 3]}, [1, 1, 1], [9, 5, 3]) is None
     assert query_orientation(None, [1, 1, 1], [9, 5, 3]) is None
+
+
+def test_ompl_reads_the_path_text_back_as_a_valid_se3_path(capfd: pytest.CaptureFixture[str]) -> None:
+    """The ``ompl`` text of a certified plan, read into OMPL's own SE(3) states.
+
+    OMPL prints them back (``printAsMatrix``, the writer of OMPL.app's ``.path`` files) as the
+    same numbers, measures the rotations as we turned them, and its own motion validator, on a
+    validity checker built from the independent clearance checker, accepts every segment.
+    """
+    ob = pytest.importorskip("ompl.base", reason="ompl is in the test extra (wheels for Linux x86-64)")
+    og = pytest.importorskip("ompl.geometric")
+    from checker import clearance_at, world_meshes
+
+    from rfvol.planner import Planner
+    from rfvol.scene_file import load_scene
+
+    planner = Planner(load_scene(MESHES / "demo.json"))
+    radius = 0.1
+    result = planner.plan([1.0, 1.0, 1.0], [9.0, 5.0, 3.0], radius=radius)
+    start = [np.sin(np.pi / 6), 0.0, 0.0, np.cos(np.pi / 6)]  # 60° about x
+    goal = [0.0, 0.0, np.sin(np.pi / 3), np.cos(np.pi / 3)]  # 120° about z
+    text = export_path(result.path, "ompl", orientation=(start, goal)).data.decode()
+    ours = np.array([line.split() for line in text.splitlines()], dtype=float)
+
+    space = ob.SE3StateSpace()
+    box = planner.scene.bounds
+    limits = ob.RealVectorBounds(3)
+    for axis in range(3):
+        limits.setLow(axis, float(box[0][axis]))
+        limits.setHigh(axis, float(box[1][axis]))
+    space.setBounds(limits)
+    information = ob.SpaceInformation(space)
+    meshes = world_meshes(planner)
+    information.setStateValidityChecker(
+        lambda s: bool(clearance_at([s.getX(), s.getY(), s.getZ()], meshes, box)[0] >= radius)
+    )
+    information.setStateValidityCheckingResolution(0.002)
+    information.setup()
+    states = []
+    for x, y, z, qx, qy, qz, qw in ours:
+        state = space.allocState()
+        state.setXYZ(x, y, z)
+        rotation = state.rotation()
+        rotation.x, rotation.y, rotation.z, rotation.w = qx, qy, qz, qw
+        states.append(state)
+    path = og.PathGeometric(information, states)
+
+    capfd.readouterr()
+    path.printAsMatrix()
+    printed = np.array([line.split() for line in capfd.readouterr().out.splitlines() if line.strip()], dtype=float)
+    np.testing.assert_allclose(printed, ours, rtol=1e-5, atol=1e-5)  # OMPL prints 6 significant digits
+
+    # OMPL reads the rotations as turns of 60° and 120° from the identity (its SO(3) distance is half the angle)
+    identity = space.allocState()
+    identity.setXYZ(ours[0, 0], ours[0, 1], ours[0, 2])
+    identity.rotation().setIdentity()
+    assert space.distance(identity, states[0]) == pytest.approx(np.pi / 6)
+    identity.setXYZ(ours[-1, 0], ours[-1, 1], ours[-1, 2])
+    assert space.distance(identity, states[-1]) == pytest.approx(np.pi / 3)
+    # SE(3) length: the centre's path plus each step's rotation angle, acos |q_i · q_i+1|
+    turned = np.arccos(np.clip(np.abs(np.sum(ours[1:, 3:] * ours[:-1, 3:], axis=1)), 0.0, 1.0))
+    assert path.length() == pytest.approx(
+        float(np.linalg.norm(np.diff(ours[:, :3], axis=0), axis=1).sum() + turned.sum())
+    )
+    assert all(space.satisfiesBounds(s) for s in states)
+    assert all(information.checkMotion(a, b) for a, b in itertools.pairwise(states))
+    assert path.check()

@@ -185,6 +185,25 @@ def test_the_scene_is_drawn_in_3d(browser: WebDriver, live: LiveService, scene_i
     assert bluish.sum() > 500 and orangish.sum() > 500, (bluish.sum(), orangish.sum())
     legend = browser.find_element(By.ID, "legend").text
     assert "left — λ 1" in legend and "right — λ 1" in legend
+    assert "bounds — walls: the whole ball stays inside them" in legend
+    assert "bounds walls" in browser.find_element(By.ID, "scene-info").text
+
+
+def test_a_centre_mode_scene_is_drawn_dashed_and_plans_from_its_faces(browser: WebDriver, live: LiveService) -> None:
+    """bounds_mode centre: shown in the legend and the scene line, the box dashed, sites on its faces planned."""
+    status, body = live.call("POST", "/scenes", slot_spec(bounds_mode="centre"))
+    assert status == 201, body
+    _open(browser, live, body["id"])
+    assert (
+        "bounds — centre: they confine the robot's centre only (dashed)" in browser.find_element(By.ID, "legend").text
+    )
+    assert "bounds centre" in browser.find_element(By.ID, "scene-info").text
+    _plan_from_page(browser, [0.0, 1.0, 1.0], [10.0, 3.0, 1.0])  # on the faces x = 0 and x = 10: refused with walls
+    message = browser.find_element(By.ID, "message")
+    assert "error" not in (message.get_attribute("class") or ""), message.text
+    plan_id = browser.find_element(By.ID, "result-plan").get_attribute("data-id")
+    status, plan = live.call("GET", f"/scenes/{body['id']}/plans/{plan_id}")
+    assert status == 200 and plan["path"][0] == [0.0, 1.0, 1.0] and plan["path"][-1] == [10.0, 3.0, 1.0]
 
 
 def test_plan_from_the_controls_shows_the_services_answer(browser: WebDriver, live: LiveService, scene_id: str) -> None:

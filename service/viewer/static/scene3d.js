@@ -84,7 +84,13 @@ export class SceneView {
       this.groups.obstacles.add(mesh);
     }
     disposeGroup(this.groups.bounds);
-    const box = new THREE.LineSegments(new THREE.EdgesGeometry(new THREE.BoxGeometry(size.x, size.y, size.z)), new THREE.LineBasicMaterial({ color: COLOURS.bounds }));
+    // walls: a solid box the whole ball stays inside; centre (OMPL's convention): a dashed box that confines only the centre
+    const material = geometry.bounds_mode === "centre"
+      ? new THREE.LineDashedMaterial({ color: COLOURS.bounds, dashSize: this.diagonal / 80, gapSize: this.diagonal / 80 })
+      : new THREE.LineBasicMaterial({ color: COLOURS.bounds });
+    const box = new THREE.LineSegments(new THREE.EdgesGeometry(new THREE.BoxGeometry(size.x, size.y, size.z)), material);
+    box.computeLineDistances();
+    box.userData = { boundsMode: geometry.bounds_mode };
     box.position.copy(centre);
     this.groups.bounds.add(box);
     this.camera.near = this.diagonal / 1000;

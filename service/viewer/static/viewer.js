@@ -95,6 +95,12 @@ function buildWeightsAndLegend(geometry, kept) {
   weights.className = geometry.obstacles.length ? "" : "muted";
   if (!geometry.obstacles.length) weights.textContent = "no obstacles";
   state.weights = {};
+  const bounds = document.createElement("li");
+  bounds.className = "bounds";
+  bounds.textContent = geometry.bounds_mode === "centre"
+    ? "bounds — centre: they confine the robot's centre only (dashed)"
+    : "bounds — walls: the whole ball stays inside them";
+  legend.append(bounds);
   for (const obstacle of geometry.obstacles) {
     const row = document.createElement("label");
     row.className = "weight-row";
@@ -170,7 +176,7 @@ async function loadScene({ refresh = false } = {}) {
     const scene = await getJson(`/scenes/${encodeURIComponent(sceneId)}`);
     current(ticket);
     state.scene = scene;
-    $("scene-info").textContent = `${scene.name || scene.id} · version ${scene.version} · ${scene.shape.join("×")} voxels, pitch ${scene.pitch.toPrecision(4)} · ${scene.status}`;
+    $("scene-info").textContent = `${scene.name || scene.id} · version ${scene.version} · ${scene.shape.join("×")} voxels, pitch ${scene.pitch.toPrecision(4)} · bounds ${geometry.bounds_mode} · ${scene.status}`;
     if (view) view.setZone(zone);
     slices.setScene(sceneId, geometry.grid);
     await slices.load().catch(sayError);
