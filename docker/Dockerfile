@@ -28,7 +28,7 @@ COPY --from=viewer /viewer/node_modules ./service/viewer/node_modules
 # editable, as in .ci/setup: the service finds the bundled meshes/ beside its package; the
 # package's own bytecode is written now, as /app stays read-only to the service user
 RUN python -m pip install --no-cache-dir --upgrade pip \
- && python -m pip install --no-cache-dir -e '.[service,dask]' \
+ && python -m pip install --no-cache-dir -e '.[service,dask,postgresql]' \
  && python -m compileall -q rfvol service
 
 # numba caches a kernel beside its source only where that folder is writable, and /app is root's:

@@ -15,7 +15,9 @@ services:
     environment:
       RFVOL_HOST: "0.0.0.0"                          # listen address inside the container
       RFVOL_PORT: "8000"                             # listen port inside the container
-      RFVOL_DATABASE: /data/rfvol.sqlite3            # SQLite file: meshes, scenes, versions, plans
+      RFVOL_DATABASE: /data/rfvol.sqlite3            # SQLite file: meshes, scenes, versions, plans (compose.scale.yml: PostgreSQL)
+      RFVOL_DATABASE_POOL: ${RFVOL_DATABASE_POOL:-10}             # most connections to a PostgreSQL database
+      RFVOL_DATABASE_TIMEOUT: ${RFVOL_DATABASE_TIMEOUT:-10.0}     # seconds to wait for PostgreSQL (503 beyond)
       RFVOL_MESHES_DIR: /app/meshes                  # bundled meshes served by GET /meshes
       RFVOL_BACKEND: ${RFVOL_BACKEND:-auto}          # distance backend: auto | open3d | reference
       RFVOL_FIELD_BAND: ${RFVOL_FIELD_BAND:-4.0}                # obstacles exact within this band of where they decide (0: everywhere)
@@ -31,6 +33,7 @@ services:
       RFVOL_MAX_OBSTACLES: ${RFVOL_MAX_OBSTACLES:-64}             # most obstacles in one scene
       RFVOL_MAX_VIA: ${RFVOL_MAX_VIA:-32}                         # most via sites in one plan
       RFVOL_MAX_BUILDS: ${RFVOL_MAX_BUILDS:-1}                    # scene builds running at once
+      RFVOL_BUILD_LEASE: ${RFVOL_BUILD_LEASE:-30.0}               # seconds a build's claim lasts unless renewed
       RFVOL_MAX_QUEUED_BUILDS: ${RFVOL_MAX_QUEUED_BUILDS:-8}      # builds waiting before 503
       RFVOL_PLAN_WORKERS: ${RFVOL_PLAN_WORKERS:-2}                # threads for plans, roadmaps, slices
       RFVOL_SMALL_BUILD_WORKERS: ${RFVOL_SMALL_BUILD_WORKERS:-1}  # threads for builds up to RFVOL_SYNC_BUILD_VOXELS

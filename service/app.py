@@ -26,7 +26,7 @@ from service.limits import BodyLimit
 from service.problems import error_responses, install_problem_handlers
 from service.registry import Registry
 from service.routes import drawing, health, inspect, meshes, obstacles, plans, scenes, viewer
-from service.store import Store
+from service.store import open_store
 
 __all__ = ["create_app"]
 
@@ -54,7 +54,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             ):  # first: an unreachable scheduler stops the start, naming its setting
                 opened = dask_client(settings.dask_scheduler, parameter="RFVOL_DASK_SCHEDULER")
                 client = await asyncio.to_thread(cluster.enter_context, opened)
-            store = Store(settings.database, plans_kept=settings.plans_kept)
+            store = await asyncio.to_thread(
+                open_store,
+                settings.database,
+                plans_kept=settings.plans_kept,
+                pool_size=settings.database_pool,
+                timeout=settings.database_timeout,
+            )  # an unreachable database stops the start, naming RFVOL_DATABASE
+            cluster.callback(store.close)  # after the registry and the catalogue, before the Dask client
             catalogue = MeshCatalogue(settings, store)
             registry = Registry(settings, store, catalogue, executor=client)
             app.state.store, app.state.catalogue, app.state.registry = store, catalogue, registry
@@ -66,8 +73,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 yield
             finally:
                 registry.close()
-                catalogue.close()
-                store.close()
+                catalogue.close()  # the store closes after them (its callback above)
 
     app = FastAPI(title="rfvol", version=rfvol.__version__, description=_DESCRIPTION, lifespan=lifespan)
     app.state.settings = settings

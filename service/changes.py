@@ -44,7 +44,7 @@ def new_scene(spec: dict[str, Any], *, store: Store, registry: Registry, catalog
     """Store a new scene at version 1 and queue its build; 201 once built when small, else 202."""
     scene = catalogue.check(lambda: admit_scene(spec, catalogue=catalogue, limits=registry.settings))
     with registry.reserved() as slot:
-        record = store.add_scene(spec, summary=scene_summary(scene, spec).model_dump())
+        record = store.add_scene(spec, summary=scene_summary(scene, spec).model_dump(), lease=registry.lease())
         state = registry.submit(record, scene, slot)
     return _answer(
         record,
@@ -85,6 +85,7 @@ def new_version(
                 spec=spec,
                 change=change,
                 summary=scene_summary(scene, spec).model_dump(),
+                lease=registry.lease(),
             )
         except VersionConflict:
             raise Conflict(

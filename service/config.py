@@ -29,8 +29,17 @@ class Settings(BaseSettings):
 
     host: str = Field(default="127.0.0.1", description="Address uvicorn listens on.")
     port: int = Field(default=8000, ge=1, le=65535, description="Port uvicorn listens on.")
-    database: Path = Field(
-        default=Path("rfvol.sqlite3"), description="SQLite file holding meshes, scenes, versions and plans."
+    database: str = Field(
+        default="rfvol.sqlite3",
+        description="Where meshes, scenes, versions and plans are kept: a SQLite file path (or sqlite:///path), the embedded default; or postgresql://user:password@host:port/name for a PostgreSQL database that several API processes share (needs rfvol[postgresql]).",
+    )
+    database_pool: int = Field(
+        default=10, ge=1, description="Most connections one process holds open to a PostgreSQL database."
+    )
+    database_timeout: float = Field(
+        default=10.0,
+        gt=0,
+        description="Seconds to wait for a PostgreSQL server at start-up, and for a working connection afterwards (503 beyond).",
     )
     meshes_dir: Path = Field(default=BUNDLED_MESHES, description="Directory of bundled meshes served by GET /meshes.")
     backend: Literal["auto", "open3d", "reference"] = Field(
@@ -79,6 +88,11 @@ class Settings(BaseSettings):
     max_obstacles: int = Field(default=64, ge=1, description="Most obstacles in one scene.")
     max_via: int = Field(default=32, ge=0, description="Most via sites in one plan (each is a leg of search).")
     max_builds: int = Field(default=1, ge=1, description="Scene builds running at once.")
+    build_lease: float = Field(
+        default=30.0,
+        gt=0,
+        description="Seconds a process's claim on a build lasts unless renewed (every third of it while it runs); a process that dies has its builds taken over by another within about 4/3 of this.",
+    )
     max_queued_builds: int = Field(
         default=8, ge=0, description="Builds waiting for a worker before new ones are refused with 503."
     )
@@ -120,6 +134,12 @@ class Settings(BaseSettings):
         if 0 < value < 1:
             raise ValueError("field_band must be 0 (off) or >= 1: below 1 the clearance would no longer be exact")
         return value
+
+    @field_validator("database", mode="before")
+    @classmethod
+    def _path_as_text(cls, value: object) -> object:
+        """A :class:`pathlib.Path` (as the tests pass) is a SQLite file."""
+        return str(value) if isinstance(value, Path) else value
 
     @field_validator("api_key", "dask_scheduler", mode="before")
     @classmethod

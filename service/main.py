@@ -10,6 +10,7 @@ import uvicorn
 
 from service.app import create_app
 from service.config import Settings
+from service.store import without_password
 
 __all__ = ["main"]
 
@@ -27,10 +28,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "rfvol service on http://%s:%d (database %s, meshes %s)",
         settings.host,
         settings.port,
-        settings.database,
+        without_password(settings.database),
         settings.meshes_dir,
     )
-    # One process: scenes' fields live in memory and SQLite is the single writer.
+    # One process per uvicorn: scenes' fields live in its memory; with SQLite it is the single writer.
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, workers=1, log_level="info")
     return 0
 

@@ -35,12 +35,14 @@ from rfvol.errors import (
     SceneFileError,
 )
 from service.schemas import json_safe
+from service.store import StoreUnavailable
 
 __all__ = [
     "LIBRARY_PROBLEMS",
     "PROBLEM_JSON",
     "Busy",
     "Conflict",
+    "DatabaseUnavailable",
     "LimitExceeded",
     "NamedProblemType",
     "NotFound",
@@ -138,6 +140,12 @@ class Conflict(ServiceError):
     status, kind, title = 409, "conflict", "The scene changed meanwhile"
 
 
+class DatabaseUnavailable(ServiceError):
+    """The store's database did not answer (a PostgreSQL server restarting, a pool exhausted)."""
+
+    status, kind, title = 503, "database_unavailable", "The database is unavailable"
+
+
 class LimitExceeded(ServiceError):
     """A request over a configured limit (obstacles, triangles)."""
 
@@ -164,7 +172,8 @@ _WHEN = {
     409: "The scene is building or failed (scene_not_ready), or changed meanwhile (conflict)",
     413: "The request body is over the limit (RFVOL_MAX_JSON_BYTES, RFVOL_MAX_UPLOAD_BYTES for uploads)",
     422: "The request does not match the schema, or the library refuses a value (the problem names it)",
-    503: "Too many builds or drawings queued (busy): retry after Retry-After seconds",
+    503: "Too many builds or drawings queued (busy), or the database did not answer (database_unavailable): "
+    "retry after Retry-After seconds",
 }
 
 
@@ -194,6 +203,7 @@ _SERVICE_ERRORS: tuple[type[ServiceError], ...] = (
     PayloadTooLarge,
     Unauthorized,
     SceneNotReady,
+    DatabaseUnavailable,
     Busy,
     Conflict,
     LimitExceeded,
@@ -334,6 +344,11 @@ def install_problem_handlers(app: FastAPI) -> None:
             headers=exc.headers,
         )
 
+    async def database(request: Request, exc: Exception) -> JSONResponse:
+        assert isinstance(exc, StoreUnavailable)
+        _log.warning("answering %s %s with 503: %s", request.method, request.url.path, exc)
+        return await service(request, DatabaseUnavailable(str(exc), headers={"Retry-After": "1"}))
+
     async def validation(request: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, RequestValidationError)
         errors = [
@@ -405,6 +420,7 @@ def install_problem_handlers(app: FastAPI) -> None:
     handlers: list[tuple[type[Exception], Any]] = [
         (RfvolError, library),
         (ServiceError, service),
+        (StoreUnavailable, database),
         (RequestValidationError, validation),
         (StarletteHTTPException, http),
         (Exception, internal),

@@ -23,7 +23,13 @@ numeric step off the event loop:
   (:class:`service.caches.ByteCache`);
 * a new version of a loaded scene is built from the previous planner: only the
   obstacles that changed geometry or place are queried again (see
-  :class:`rfvol.Planner`'s ``previous``).
+  :class:`rfvol.Planner`'s ``previous``);
+* a version's first build is held under a lease in the store (``build_lease``
+  seconds, renewed every third of that while it runs), so of several processes on
+  one database one builds it; the others answer that it is building, and build
+  their own copy of its fields once it is ready. A lease whose process died
+  expires, and the next process to look (every third of the lease) takes the
+  build over.
 """
 
 from __future__ import annotations
@@ -43,7 +49,7 @@ from service.caches import ByteCache, array_bytes
 from service.catalogue import MeshCatalogue
 from service.config import Settings
 from service.problems import Busy, NotFound, SceneNotReady, ServiceError
-from service.store import BuildStatus, SceneRecord, Store
+from service.store import BuildStatus, SceneRecord, Store, StoreUnavailable, new_id
 
 __all__ = ["BuildCancelled", "BuildState", "Registry", "Slot"]
 
@@ -81,6 +87,8 @@ class BuildState:
     """The planner of an earlier version: its unchanged fields are reused (dropped once built)."""
     nbytes: int = 0
     """The planner's bytes as last measured (:func:`service.caches.array_bytes`)."""
+    leased: bool = False
+    """Whether this process holds the store's lease of this version's first build."""
 
     @property
     def cancelled(self) -> bool:
@@ -133,6 +141,56 @@ class Registry:
         self._plans = ThreadPoolExecutor(max_workers=settings.plan_workers, thread_name_prefix="rfvol-plan")
         self._renders = ThreadPoolExecutor(max_workers=settings.render_workers, thread_name_prefix="rfvol-render")
         self._rendering = 0
+        self.owner = new_id("process")
+        """This process's name on the build leases it holds."""
+        self._stop = threading.Event()
+        self._keeper = threading.Thread(target=self._keep_leases, name="rfvol-leases", daemon=True)
+        self._keeper.start()
+
+    def lease(self) -> tuple[str, float]:
+        """``(owner, seconds)`` of a lease taken by this process (for the store's writes)."""
+        return self.owner, self.settings.build_lease
+
+    def _keep_leases(self) -> None:
+        """Every third of a lease: renew this process's leases, then take over the builds whose process died."""
+        while not self._stop.wait(self.settings.build_lease / 3):
+            try:
+                self._renew()
+                self._take_over()
+            except (StoreUnavailable, RfvolError, ServiceError) as exc:  # the next round tries again
+                _log.warning("build leases not kept this round: %s", exc)
+
+    def _renew(self) -> None:
+        with self._lock:
+            held = {
+                (s.scene_id, s.version): s
+                for s in self._states.values()
+                if s.leased and s.status == BuildStatus.BUILDING and not s.cancelled
+            }
+        if not held:
+            return
+        progress = {key: state.progress for key, state in held.items()}
+        kept = self.store.renew_builds(self.owner, self.settings.build_lease, progress)
+        for key in held.keys() - kept:  # not renewed in time: another process took it over
+            _log.warning("scene %s version %d: build taken over by another process; stopping it here", *key)
+            with self._lock:
+                held[key].leased = False
+                self._cancel(held[key])
+
+    def _take_over(self) -> None:
+        for scene_id, version in self.store.orphaned_builds():
+            with self._lock:
+                state = self._states.get(scene_id)
+                if state is not None and state.version >= version and not state.cancelled:
+                    continue  # building (or built) here
+            record = self.store.scene(scene_id)
+            if record is None or record.version != version or record.status != BuildStatus.BUILDING:
+                continue
+            try:
+                self.rebuild(record)
+                _log.info("scene %s version %d: took over a build whose process stopped", scene_id, version)
+            except (RfvolError, ServiceError) as exc:  # queue full, or claimed meanwhile: a later round
+                _log.debug("scene %s version %d: not taken over now: %s", scene_id, version, exc)
 
     # ------------------------------------------------------------- lifecycle
     def resume(self) -> None:
@@ -145,12 +203,26 @@ class Registry:
                     _log.warning("scene %s not resumed now (built when a request needs it): %s", record.id, exc)
 
     def close(self) -> None:
-        """Cancel every build and wait for the workers to stop."""
+        """Cancel every build, wait for the workers to stop and give back the leases (another process may go on)."""
+        self._stop.set()
         with self._lock:
             for state in self._states.values():
                 self._cancel(state)
         for pool in (self._builds, self._small_builds, self._plans, self._renders):
             pool.shutdown(wait=True, cancel_futures=True)
+        self._keeper.join(timeout=30)
+        for state in list(self._states.values()):
+            self._release(state)
+
+    def _release(self, state: BuildState) -> None:
+        """Give back ``state``'s lease, if this process holds it (a lost database only logs)."""
+        if not state.leased:
+            return
+        state.leased = False
+        try:
+            self.store.release_build(state.scene_id, state.version, self.owner)
+        except StoreUnavailable as exc:  # it expires by itself
+            _log.warning("scene %s version %d: lease not given back: %s", state.scene_id, state.version, exc)
 
     def load(self) -> dict[str, int]:
         """Loaded scenes, builds running / waiting, drawings under way."""
@@ -282,6 +354,10 @@ class Registry:
             if record.id in self._deleted:
                 raise NotFound(f"scene {record.id!r} was deleted meanwhile", extra={"scene_id": record.id})
             state = BuildState(scene_id=record.id, version=record.version, scene=scene)
+            if record.status == BuildStatus.BUILDING:  # its first build: one process holds it
+                if not self.store.claim_build(record.id, record.version, self.owner, self.settings.build_lease):
+                    raise self._elsewhere(record)
+                state.leased = True
             if old is not None:
                 state.previous = old.planner if old.planner is not None else old.previous
             pool = self._small_builds if self.is_small(scene) else self._builds
@@ -297,6 +373,17 @@ class Registry:
             self._states[record.id] = state
             self._states.move_to_end(record.id)
         return state
+
+    def _elsewhere(self, record: SceneRecord) -> SceneNotReady:
+        """The answer for a version another live process is building (its progress from the lease)."""
+        lease = self.store.build_lease(record.id, record.version)
+        progress = lease.progress if lease is not None else 0.0
+        return SceneNotReady(
+            f"scene {record.id!r} is building on another process ({progress:.0%}); "
+            f"retry when GET /scenes/{record.id} says ready",
+            extra={"scene_id": record.id, "scene_status": BuildStatus.BUILDING, "progress": progress},
+            headers={"Retry-After": "2"},
+        )
 
     def rebuild(self, record: SceneRecord) -> BuildState:
         """Queue a build of a stored version that is not in memory."""
@@ -343,7 +430,8 @@ class Registry:
             )
             if state.cancelled:
                 raise BuildCancelled(state.scene_id)
-            self.store.set_status(state.scene_id, state.version, BuildStatus.READY)
+            if state.leased:  # a cache fill of a version already ready writes nothing
+                self.store.set_status(state.scene_id, state.version, BuildStatus.READY)
             nbytes = array_bytes(planner)
             with self._lock:
                 state.nbytes = nbytes
@@ -356,11 +444,12 @@ class Registry:
             message = f"build failed: {type(exc).__name__}: {exc}"
             _log.warning("scene %s version %d: %s", state.scene_id, state.version, message)
             state.status, state.error, state.stage = BuildStatus.FAILED, message, "failed"
-            if not state.cancelled:
+            if not state.cancelled and state.leased:
                 self.store.set_status(state.scene_id, state.version, BuildStatus.FAILED, message)
             planner = None
         finally:
             state.previous = None
+            self._release(state)
             with self._lock:
                 self._running -= 1
                 self._pending -= 1

@@ -2,6 +2,6 @@
 
 from __future__ import annotations
 
-from service_helpers import client, settings, slot_scene
+from service_helpers import client, database, postgres_server, settings, slot_scene
 
-__all__ = ["client", "settings", "slot_scene"]
+__all__ = ["client", "database", "postgres_server", "settings", "slot_scene"]

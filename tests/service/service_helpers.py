@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import os
 import time
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -15,6 +16,7 @@ from checker import check_path
 from conftest import MESHES, translate
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
+from postgres_server import PostgresServer, postgres_binaries
 
 from service.app import create_app
 from service.catalogue import MeshCatalogue
@@ -46,8 +48,8 @@ def slot_spec(**changes: Any) -> dict[str, Any]:
 
 
 def make_settings(tmp_path: Path, **changes: Any) -> Settings:
-    """Settings on a database in ``tmp_path`` (a fresh service per test)."""
-    return Settings(database=tmp_path / "rfvol.sqlite3", **changes)
+    """Settings on a SQLite database in ``tmp_path`` unless ``database`` is given (a fresh service per test)."""
+    return Settings(**{"database": str(tmp_path / "rfvol.sqlite3"), **changes})
 
 
 def _app(client: TestClient) -> FastAPI:
@@ -71,6 +73,29 @@ def registry_of(client: TestClient) -> Registry:
     """The registry (planners, build queue, pools) of the running app a client talks to."""
     registry: Registry = _app(client).state.registry
     return registry
+
+
+@pytest.fixture(scope="session")
+def postgres_server() -> Iterator[PostgresServer]:
+    """A real PostgreSQL server for the session (skipped where Debian's postgresql is missing, outside CI)."""
+    binaries = postgres_binaries()
+    if binaries is None:
+        reason = "no PostgreSQL server binaries: run `sudo apt-get install postgresql` (.ci/setup does as root)"
+        if os.environ.get("CI"):
+            pytest.fail(reason)  # CI's set-up installs it: its absence there is a failure, not a skip
+        pytest.skip(reason)
+    server = PostgresServer(binaries)
+    yield server
+    server.close()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database(request: pytest.FixtureRequest, tmp_path: Path) -> str:
+    """``RFVOL_DATABASE`` for each store: a SQLite file in ``tmp_path``, or a fresh PostgreSQL database."""
+    if request.param == "sqlite":
+        return str(tmp_path / "rfvol.sqlite3")
+    server: PostgresServer = request.getfixturevalue("postgres_server")
+    return server.database()
 
 
 @pytest.fixture

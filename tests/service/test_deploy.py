@@ -85,13 +85,17 @@ def test_dockerfile_is_slim_non_root_with_healthcheck() -> None:
 def test_ci_setup_mirrors_the_dockerfile() -> None:
     # the image's only apt step: open3d's system libraries (test_system_libraries.py checks them against the wheel)
     assert "libusb-1.0-0" in _apt_packages(DOCKERFILE)
-    # the set-up adds npm where it is missing (the image's viewer stage has it) and the test browser
-    assert _apt_packages(SETUP) == _apt_packages(DOCKERFILE) | {"nodejs", "npm", "chromium", "chromium-driver"}
+    # the set-up adds npm where it is missing (the image's viewer stage has it), the test browser and the
+    # PostgreSQL server the store's tests start (the image talks to one; it runs none)
+    tools = {"nodejs", "npm", "chromium", "chromium-driver", "postgresql"}
+    assert _apt_packages(SETUP) == _apt_packages(DOCKERFILE) | tools
     (image,) = _pip_targets(DOCKERFILE)
     (ci,) = _pip_targets(SETUP)
-    assert image == ".[service,dask]" and ci == ".[test]"
-    extras = re.search(r'^test = \[\n  "rfvol\[service,dask\]",', (ROOT / "pyproject.toml").read_text(), flags=re.M)
-    assert extras, "the test extra must include the service and dask extras the image installs"
+    assert image == ".[service,dask,postgresql]" and ci == ".[test]"
+    extras = re.search(
+        r'^test = \[\n  "rfvol\[service,dask,postgresql\]",', (ROOT / "pyproject.toml").read_text(), flags=re.M
+    )
+    assert extras, "the test extra must include the service, dask and postgresql extras the image installs"
 
 
 def test_service_doc_documents_every_setting() -> None:

@@ -9,7 +9,6 @@ and not only the 404 path. Every error must be an RFC 9457 problem.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 import schemathesis
@@ -21,7 +20,7 @@ from service_helpers import PROBLEM, SLOT_SPEC, make_settings
 from service.app import create_app
 from service.config import Settings
 
-schema = schemathesis.openapi.from_asgi("/openapi.json", create_app(Settings(database=Path(":memory:"))))
+schema = schemathesis.openapi.from_asgi("/openapi.json", create_app(Settings(database=":memory:")))
 
 _REAL_SCENE = ("/plans", "/slices", "/roadmap", "/obstacles", "/versions")
 

@@ -174,9 +174,11 @@ def test_a_change_that_loses_the_race_is_409(
     store = store_of(client)
     real = store.add_version
 
-    def racing(scene_id: str, *, after: int, spec: dict, change: dict, summary: dict) -> SceneRecord:
+    def racing(
+        scene_id: str, *, after: int, spec: dict, change: dict, summary: dict, lease: tuple[str, float]
+    ) -> SceneRecord:
         real(scene_id, after=after, spec=spec, change={"op": "patch", "obstacle": "other writer"}, summary=summary)
-        return real(scene_id, after=after, spec=spec, change=change, summary=summary)
+        return real(scene_id, after=after, spec=spec, change=change, summary=summary, lease=lease)
 
     monkeypatch.setattr(store, "add_version", racing)
     sid = slot_scene["id"]
