@@ -161,3 +161,54 @@ def test_numba_cache_is_written_by_the_user_that_runs_the_service() -> None:
     assert [line for line in steps[user:] if line.startswith("USER ")] == ["USER rfvol"], (
         "and the service runs as rfvol"
     )
+
+
+SCALE = yaml.safe_load((ROOT / "docker" / "compose.scale.yml").read_text())
+NGINX = (ROOT / "docker" / "nginx.conf").read_text()
+
+
+def test_the_scaled_compose_file_wires_postgres_dask_and_two_replicas_behind_one_port(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    services = SCALE["services"]
+    assert set(services) == {"db", "scheduler", "worker", "api", "proxy"}
+    assert services["db"]["image"].startswith("postgres:") and services["proxy"]["image"].startswith("nginx:")
+    for name in ("scheduler", "worker", "api"):  # one image, built from the Dockerfile the plain file uses
+        assert services[name]["build"] == COMPOSE["services"]["rfvol"]["build"]
+        assert services[name]["image"] == COMPOSE["services"]["rfvol"]["image"]
+    assert services["api"]["deploy"]["replicas"] == 2 and services["worker"]["deploy"]["replicas"] == 2
+    worker = services["worker"]["command"]
+    assert worker[:3] == ["dask", "worker", "tcp://scheduler:8786"]
+    assert worker[worker.index("--nthreads") + 1] == "1" and worker[worker.index("--nworkers") + 1] == "1"
+    scheduler = services["scheduler"]["command"]
+    assert scheduler[:2] == ["dask", "scheduler"] and scheduler[scheduler.index("--port") + 1] == "8786"
+    assert "ports" not in services["api"]  # reached through the proxy only
+    assert services["proxy"]["ports"] == ["8000:80"]
+
+    environment = services["api"]["environment"]
+    assert set(environment) <= SETTING_VARS
+    for key, value in environment.items():
+        monkeypatch.setenv(key, re.sub(r"\$\{[A-Z_]+:-([^}]*)\}", r"\1", str(value)))
+    settings = Settings()
+    assert settings.database == "postgresql://rfvol:rfvol@db:5432/rfvol"
+    assert settings.dask_scheduler == "tcp://scheduler:8786"
+    db = services["db"]["environment"]
+    assert (db["POSTGRES_USER"], db["POSTGRES_DB"]) == ("rfvol", "rfvol")
+    assert db["POSTGRES_PASSWORD"] == "${RFVOL_DB_PASSWORD:-rfvol}" and "${RFVOL_DB_PASSWORD:-rfvol}@db:5432" in str(
+        environment["RFVOL_DATABASE"]
+    )
+    assert services["api"]["depends_on"] == {
+        "db": {"condition": "service_healthy"},
+        "scheduler": {"condition": "service_healthy"},
+    }
+    assert services["proxy"]["depends_on"] == {"api": {"condition": "service_healthy"}}
+
+    # the proxy: its config is the file beside, it listens where compose publishes and sends to the api replicas
+    (mount,) = services["proxy"]["volumes"]
+    source, target, _ = mount.split(":")
+    assert (ROOT / "docker" / source).resolve() == (ROOT / "docker" / "nginx.conf") and target.startswith("/etc/nginx/")
+    assert re.search(r"^\s*listen 80;", NGINX, flags=re.M)
+    assert re.search(r"upstream (\w+) \{[^}]*server api:8000;", NGINX) and "proxy_pass http://rfvol_api;" in NGINX
+    body = re.search(r"client_max_body_size (\d+)m;", NGINX)
+    assert body and int(body.group(1)) * 2**20 > Settings.model_fields["max_upload_bytes"].default
+    assert "non_idempotent" not in NGINX  # a POST a replica started is never sent to the other
