@@ -10,7 +10,8 @@ the first time it sees the mesh and keeps them for its next jobs.
 :func:`run_jobs` sends them to an executor: a :class:`concurrent.futures.Executor`, or
 a ``distributed.Client`` (anything with ``submit``; with ``scatter`` too, each mesh
 is sent to the workers once). Where the executor fails — a lost scheduler, a worker
-that died, a refused connection — the jobs not yet answered are computed here
+that died, a refused connection, or no answer for :data:`STALL_SECONDS` (every worker
+gone: distributed then waits for new ones) — the jobs not yet answered are computed here
 instead when ``fallback`` is on, with a warning that names the failure, and the
 error is raised otherwise.
 """
@@ -33,7 +34,17 @@ from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.lattice import THREADS, block_distance
 
-__all__ = ["CHUNK", "CONNECT_SECONDS", "BlockJob", "MeshPayload", "block_values", "dask_client", "run_jobs"]
+__all__ = [
+    "CHUNK",
+    "CONNECT_SECONDS",
+    "STALL_SECONDS",
+    "BlockJob",
+    "ExecutorStalled",
+    "MeshPayload",
+    "block_values",
+    "dask_client",
+    "run_jobs",
+]
 
 CHUNK = 2048
 """Blocks a job holds (2048 × 64 voxels: the kernel's float64 temporaries stay near 1 MB)."""
@@ -41,6 +52,16 @@ _KEPT = 16
 """Meshes a worker keeps built (least recently used first out)."""
 CONNECT_SECONDS = 10.0
 """How long :func:`dask_client` waits for a scheduler to answer."""
+STALL_SECONDS = 120.0
+"""How long :func:`run_jobs` waits for the next answer before it counts the executor as failed.
+
+A lost scheduler makes distributed cancel every future at once; a cluster whose workers all
+died, or one cut off without a closed connection, answers nothing and says nothing, and this
+bound turns that silence into a failure (then the fallback, or the error)."""
+
+
+class ExecutorStalled(TimeoutError):
+    """The executor answered no job for :data:`STALL_SECONDS`."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,6 +137,7 @@ def run_jobs(
     fallback: bool = True,
     progress: Callable[[int], None] | None = None,
     meanwhile: Callable[[], None] | None = None,
+    stall: float | None = None,
 ) -> list[NDArray[np.float32]]:
     """Each job's values, computed on ``executor``; ``jobs`` pair a payload's index with a job.
 
@@ -131,6 +153,9 @@ def run_jobs(
     meanwhile : callable, optional
         Work of the caller's to do here once the jobs are sent, before waiting for them
         (called once, whether or not the executor fails).
+    stall : float, optional
+        Seconds without an answer after which the executor counts as failed
+        (:class:`ExecutorStalled`); :data:`STALL_SECONDS` when not given.
 
     Returns
     -------
@@ -140,9 +165,10 @@ def run_jobs(
     results: list[NDArray[np.float32] | None] = [None] * len(jobs)
     failure: Exception | None = None
     futures: list[Any] = []
+    limit = STALL_SECONDS if stall is None else stall
     try:
-        scatter = getattr(executor, "scatter", None)
-        sent = [scatter(p, broadcast=True) for p in payloads] if callable(scatter) else list(payloads)
+        scatter = getattr(executor, "scatter", None)  # a Dask client: it waits this long for a worker at most
+        sent = [scatter(p, broadcast=True, timeout=limit) for p in payloads] if callable(scatter) else list(payloads)
         futures = [executor.submit(block_values, sent[m], job) for m, job in jobs]
     except Exception as error:  # any failure of the executor: a lost scheduler, a refused connection
         failure = error
@@ -151,10 +177,13 @@ def run_jobs(
     if failure is None:
         try:
             for k, future in enumerate(futures):
-                results[k] = future.result()
+                try:  # each wait starts when the previous answer came: no answer for `limit` seconds
+                    results[k] = future.result(timeout=limit)
+                except TimeoutError as error:  # concurrent.futures' and distributed's alike
+                    raise ExecutorStalled(f"the executor answered no job for {limit:g} s") from error
                 if progress is not None:
                     progress(len(jobs[k][1].blocks))
-        except Exception as error:  # a worker that died, a scheduler lost mid-build
+        except Exception as error:  # a worker that died, a scheduler lost mid-build, silence
             failure = error
             for future in futures:  # the cluster need not finish what is computed here now
                 future.cancel()

@@ -5,7 +5,16 @@ A real Dask ``LocalCluster`` of two worker processes, a thread pool, and an exec
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -14,6 +23,7 @@ import numpy as np
 import pytest
 from distributed import Client, LocalCluster
 
+from rfvol import block_jobs
 from rfvol.block_jobs import CHUNK, dask_client
 from rfvol.cli import main
 from rfvol.errors import InvalidParameterError
@@ -117,3 +127,129 @@ def test_the_command_line_names_its_dask_flag_when_no_scheduler_answers(
     data = json.loads(capsys.readouterr().out)
     assert code == 1 and data["error"] == "invalid_parameter"
     assert data["detail"].startswith("--dask 'tcp://127.0.0.1:9': no Dask scheduler answered there within 10 s")
+
+
+class _Cluster:
+    """A Dask scheduler and workers as processes of their own (``dask scheduler``, ``dask worker``), to kill."""
+
+    def __init__(self) -> None:
+        bindir = Path(sys.executable).parent
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        self.address = f"tcp://127.0.0.1:{port}"
+        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "start_new_session": True}
+        self.scheduler = subprocess.Popen(
+            [bindir / "dask", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--dashboard-address", ":0"],
+            **quiet,  # type: ignore[call-overload]
+        )
+        self.workers = subprocess.Popen(
+            [
+                bindir / "dask",
+                "worker",
+                self.address,
+                "--nworkers",
+                "2",
+                "--nthreads",
+                "1",
+                "--dashboard-address",
+                ":0",
+            ],
+            **quiet,  # type: ignore[call-overload]
+        )
+
+    def wait_for_scheduler(self, seconds: float) -> None:
+        host, port = self.address.removeprefix("tcp://").split(":")
+        deadline = time.monotonic() + seconds
+        while True:
+            try:
+                socket.create_connection((host, int(port)), timeout=1).close()
+                return
+            except OSError:
+                assert time.monotonic() < deadline, "the scheduler did not start"
+                time.sleep(0.1)
+
+    @staticmethod
+    def kill(process: subprocess.Popen[bytes]) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)  # the worker command's nannies and workers too
+        process.wait(timeout=30)
+
+    def close(self) -> None:
+        for process in (self.workers, self.scheduler):
+            self.kill(process)
+
+
+def _bounded(work: Any, seconds: float) -> Any:
+    """``work()``, failing the test instead of hanging when it takes longer than ``seconds``."""
+    box: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                box["value"] = work()
+            box["warnings"] = [str(w.message) for w in caught]
+        except Exception as error:
+            box["error"] = error
+
+    thread = threading.Thread(target=run, daemon=True)
+    started = time.monotonic()
+    thread.start()
+    thread.join(seconds)
+    assert not thread.is_alive(), f"still waiting after {seconds} s: a hang"
+    box["seconds"] = time.monotonic() - started
+    return box
+
+
+def test_a_cluster_lost_mid_use_never_hangs_a_build(
+    scene_and_local: tuple[Grid, SceneFields], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Workers all killed mid-build (the scheduler then waits for new ones, silently), then the scheduler.
+
+    Each time the build finishes here (fallback) with the same fields, or fails with the reason,
+    within the stall bound: never a hang.
+    """
+    grid, local = scene_and_local
+    obstacles = scene_from_dict(ROOM).obstacles
+    cluster = _Cluster()
+    try:
+        cluster.wait_for_scheduler(60)
+        opened = dask_client(cluster.address, parameter="--dask")  # as the CLI and the service connect
+        client = opened.__enter__()
+        client.wait_for_workers(2, timeout=60)
+        monkeypatch.setattr(block_jobs, "STALL_SECONDS", 2.0)
+
+        def kill_the_workers(fraction: float, label: str) -> None:
+            if label == "distances on the executor" and cluster.workers.poll() is None:
+                cluster.kill(cluster.workers)  # after the first answer: the rest (and their results) are lost
+
+        kept = _bounded(lambda: SceneFields(grid, obstacles, executor=client, progress=kill_the_workers), 120)
+        assert "error" not in kept, kept
+        _same(local, kept["value"])
+        assert (
+            kept["warnings"]
+            == [
+                f"the executor failed (ExecutorStalled: the executor answered no job for 2 s); "
+                f"computing its {int(w.split('its ')[1].split()[0])} remaining jobs here"
+                for w in kept["warnings"]
+            ]
+            and len(kept["warnings"]) == 1
+        ), kept["warnings"]
+        while client.scheduler_info()["workers"]:  # the scheduler sees their connections close
+            time.sleep(0.05)
+        failed = _bounded(lambda: SceneFields(grid, obstacles, executor=client, fallback=False), 60)
+        assert isinstance(failed.get("error"), TimeoutError) and failed["seconds"] < 15, failed  # no workers
+
+        cluster.kill(cluster.scheduler)  # now the scheduler: distributed cancels what it had at once
+        lost = _bounded(lambda: SceneFields(grid, obstacles, executor=client), 120)
+        assert "error" not in lost, lost
+        _same(local, lost["value"])
+        assert len(lost["warnings"]) == 1 and lost["warnings"][0].startswith("the executor failed ("), lost
+        refused = _bounded(lambda: SceneFields(grid, obstacles, executor=client, fallback=False), 60)
+        assert isinstance(refused.get("error"), Exception) and refused["seconds"] < 15, refused
+        # the first build after the loss waits for the client's reconnection (CONNECT_SECONDS), then falls back
+        assert lost["seconds"] < block_jobs.CONNECT_SECONDS + 20, lost["seconds"]
+        opened.__exit__(None, None, None)
+    finally:
+        cluster.close()
