@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -227,15 +228,12 @@ def test_a_cluster_lost_mid_use_never_hangs_a_build(
         kept = _bounded(lambda: SceneFields(grid, obstacles, executor=client, progress=kill_the_workers), 120)
         assert "error" not in kept, kept
         _same(local, kept["value"])
-        assert (
-            kept["warnings"]
-            == [
-                f"the executor failed (ExecutorStalled: the executor answered no job for 2 s); "
-                f"computing its {int(w.split('its ')[1].split()[0])} remaining jobs here"
-                for w in kept["warnings"]
-            ]
-            and len(kept["warnings"]) == 1
-        ), kept["warnings"]
+        (warned,) = kept["warnings"]
+        assert re.fullmatch(
+            r"the executor failed \(ExecutorStalled: the executor answered no job for 2 s\); "
+            r"computing its \d+ remaining jobs here",
+            warned,
+        ), warned
         while client.scheduler_info()["workers"]:  # the scheduler sees their connections close
             time.sleep(0.05)
         failed = _bounded(lambda: SceneFields(grid, obstacles, executor=client, fallback=False), 60)
