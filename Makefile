@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 PATHS  := rfvol service tests bench meshes
 
-.PHONY: setup check lint test test-all demo serve
+.PHONY: setup check lint test test-all test-postgresql demo serve
 
 setup:
 	bash .ci/setup
@@ -21,8 +21,12 @@ test: setup
 test-all: setup
 	$(BIN)/python -m pytest -q
 
-# what CI runs (.ci/run): the lint and every test, slow ones included
-check: lint test-all
+# the service's tests again with PostgreSQL as their store (a throw-away server, a fresh database per test)
+test-postgresql: setup
+	RFVOL_TEST_DATABASE=postgresql $(BIN)/python -m pytest -q -m "not slow" tests/service
+
+# what CI runs (.ci/run): the lint and every test, slow ones included, and the service's on PostgreSQL too
+check: lint test-all test-postgresql
 
 demo: setup
 	$(BIN)/rfvol demo

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import copy
 import os
 import time
@@ -47,9 +48,36 @@ def slot_spec(**changes: Any) -> dict[str, Any]:
     return spec
 
 
+TEST_DATABASE = os.environ.get("RFVOL_TEST_DATABASE", "sqlite")
+"""The store the service tests run on unless a test names one: ``sqlite`` (the default) or ``postgresql``
+(``make test-postgresql``: each test gets a fresh database on one server started for the run)."""
+
+_SHARED_SERVER: list[PostgresServer] = []
+_DATABASES: dict[Path, str] = {}
+"""The PostgreSQL database of each test's folder: settings made twice for one folder share it, as a file would."""
+
+
+def _postgresql_database(tmp_path: Path) -> str:
+    if tmp_path in _DATABASES:
+        return _DATABASES[tmp_path]
+    if not _SHARED_SERVER:
+        binaries = postgres_binaries()
+        if binaries is None:
+            pytest.fail("RFVOL_TEST_DATABASE=postgresql needs Debian's postgresql (apt-get install postgresql)")
+        _SHARED_SERVER.append(PostgresServer(binaries))
+        atexit.register(_SHARED_SERVER[0].close)
+    _DATABASES[tmp_path] = _SHARED_SERVER[0].database()
+    return _DATABASES[tmp_path]
+
+
 def make_settings(tmp_path: Path, **changes: Any) -> Settings:
-    """Settings on a SQLite database in ``tmp_path`` unless ``database`` is given (a fresh service per test)."""
-    return Settings(**{"database": str(tmp_path / "rfvol.sqlite3"), **changes})
+    """Settings on a fresh database unless ``database`` is given: SQLite in ``tmp_path``, or PostgreSQL (above)."""
+    if "database" not in changes:
+        if TEST_DATABASE == "postgresql":
+            changes["database"] = _postgresql_database(tmp_path)
+        else:
+            changes["database"] = str(tmp_path / "rfvol.sqlite3")
+    return Settings(**changes)
 
 
 def _app(client: TestClient) -> FastAPI:

@@ -9,7 +9,6 @@ expensive one.
 from __future__ import annotations
 
 import json
-import sqlite3
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -28,6 +27,7 @@ import service.catalogue
 import service.registry
 import service.routes.drawing
 from service.app import create_app
+from service.store import open_store
 
 
 def _fail(*_: Any, **__: Any) -> Any:
@@ -216,9 +216,10 @@ def test_unchanged_spec_values_are_stored_once(tmp_path: Path) -> None:
         sid = client.post("/scenes", json=slot_spec(query=query)).json()["id"]
         for weight in (2.0, 3.0, 4.0):
             assert client.patch(f"/scenes/{sid}/obstacles/left", json={"weight": weight}).status_code == 200
-    with sqlite3.connect(settings.database) as db:
-        copies = db.execute("SELECT COUNT(*) FROM spec_parts WHERE body LIKE '%qqqq%'").fetchone()[0]
-        lists = db.execute("SELECT COUNT(*) FROM spec_parts WHERE body LIKE '[{%'").fetchone()[0]
+    store = open_store(settings.database)  # the tables themselves, on either database
+    copies = store._read("SELECT COUNT(*) AS n FROM spec_parts WHERE body LIKE '%qqqq%'")[0]["n"]
+    lists = store._read("SELECT COUNT(*) AS n FROM spec_parts WHERE body LIKE '[{%'")[0]["n"]
+    store.close()
     assert copies == 1 and lists == 4  # the query once; one obstacle list per version
     with TestClient(create_app(settings)) as client:  # and every version reads back whole
         scene = client.get(f"/scenes/{sid}").json()

@@ -248,9 +248,9 @@ def test_echoed_values_are_cut_short(client: TestClient) -> None:
 
 def test_restart_with_lower_limits_keeps_listing_and_resumes(tmp_path: Path) -> None:
     """A scene left building under generous limits is still listed and built after a restart with lower ones."""
-    from service.store_sqlite import SqliteStore
+    from service.store import open_store
 
-    store = SqliteStore(tmp_path / "rfvol.sqlite3")
+    store = open_store(make_settings(tmp_path).database)
     record = store.add_scene(SLOT_SPEC)  # two obstacles, stored mid-build
     store.close()
     with TestClient(create_app(make_settings(tmp_path, max_obstacles=1, sync_build_voxels=0))) as client:
