@@ -1,8 +1,10 @@
 # rfvol scaled out: two API processes behind one port, PostgreSQL as their shared store, and a
 # Dask cluster (a scheduler and two single-threaded workers) computing the builds' distances.
 #   docker compose -f docker/compose.scale.yml up --build      → http://localhost:8000/docs
-# Set RFVOL_DB_PASSWORD (shell or .env) before the first start; every other RFVOL_* setting of
-# docker/compose.yml applies to the api service too. docs/service.md ("Scaled out") explains it.
+# Set RFVOL_DB_PASSWORD (shell or .env) before the first start; it goes into a URL, so write a
+# password with / # ? @ : % percent-encoded (%2F %23 %3F %40 %3A %25). Any other RFVOL_* setting
+# (docker/compose.yml lists them all) can be added to the api service's environment below.
+# docs/service.md ("Scaled out") explains the arrangement.
 name: rfvol-scale
 
 x-rfvol-image: &rfvol-image
@@ -72,7 +74,7 @@ services:
     restart: unless-stopped
 
   proxy:
-    image: nginx:1.27-alpine
+    image: nginx:1.28-alpine
     volumes:
       - ./nginx.conf:/etc/nginx/conf.d/default.conf:ro
     ports:

@@ -20,9 +20,12 @@ from __future__ import annotations
 
 import hashlib
 import threading
+import time
 import warnings
 from collections import OrderedDict
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future
+from concurrent.futures import wait as futures_wait
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
@@ -53,7 +56,7 @@ _KEPT = 16
 CONNECT_SECONDS = 10.0
 """How long :func:`dask_client` waits for a scheduler to answer."""
 STALL_SECONDS = 120.0
-"""How long :func:`run_jobs` waits for the next answer before it counts the executor as failed.
+"""How long :func:`run_jobs` waits without any answer before it counts the executor as failed.
 
 A lost scheduler makes distributed cancel every future at once; a cluster whose workers all
 died, or one cut off without a closed connection, answers nothing and says nothing, and this
@@ -176,13 +179,16 @@ def run_jobs(
         meanwhile()
     if failure is None:
         try:
-            for k, future in enumerate(futures):
-                try:  # each wait starts when the previous answer came: no answer for `limit` seconds
-                    results[k] = future.result(timeout=limit)
-                except TimeoutError as error:  # concurrent.futures' and distributed's alike
-                    raise ExecutorStalled(f"the executor answered no job for {limit:g} s") from error
-                if progress is not None:
-                    progress(len(jobs[k][1].blocks))
+            position = {id(future): k for k, future in enumerate(futures)}
+            pending = list(futures)
+            while pending:  # answers as they come; `limit` seconds without any is a stall
+                for future in _first_done(executor, pending, limit):
+                    k = position[id(future)]
+                    results[k] = future.result()
+                    if progress is not None:
+                        progress(len(jobs[k][1].blocks))
+                answered = {id(f) for f in pending if results[position[id(f)]] is not None}
+                pending = [f for f in pending if id(f) not in answered]
         except Exception as error:  # a worker that died, a scheduler lost mid-build, silence
             failure = error
             for future in futures:  # the cluster need not finish what is computed here now
@@ -202,6 +208,26 @@ def run_jobs(
                 if progress is not None:
                     progress(len(job.blocks))
     return [r for r in results if r is not None]
+
+
+def _first_done(executor: Any, pending: list[Any], limit: float) -> list[Any]:
+    """The futures of ``pending`` done within ``limit`` seconds (at least one), else :class:`ExecutorStalled`."""
+    if isinstance(pending[0], Future):
+        done = futures_wait(pending, timeout=limit, return_when=FIRST_COMPLETED).done
+        if done:
+            return [f for f in pending if f in done]
+    else:  # a Dask client's futures: asked whether done (distributed's wait needs a default client)
+        deadline = time.monotonic() + limit
+        pause = 0.002
+        while True:
+            done_now = [f for f in pending if f.done()]
+            if done_now:
+                return done_now
+            if time.monotonic() >= deadline:
+                break
+            time.sleep(min(pause, max(0.0, deadline - time.monotonic())))
+            pause = min(pause * 2, 0.05)
+    raise ExecutorStalled(f"the executor answered no job for {limit:g} s")
 
 
 @contextmanager

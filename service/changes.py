@@ -45,7 +45,7 @@ def new_scene(spec: dict[str, Any], *, store: Store, registry: Registry, catalog
     scene = catalogue.check(lambda: admit_scene(spec, catalogue=catalogue, limits=registry.settings))
     with registry.reserved() as slot:
         record = store.add_scene(spec, summary=scene_summary(scene, spec).model_dump(), lease=registry.lease())
-        state = registry.submit(record, scene, slot)
+        state = registry.submit(record, scene, slot, leased=True)  # the lease came with the write
     return _answer(
         record,
         state,
@@ -92,7 +92,7 @@ def new_version(
                 f"scene {record.id!r} changed (or was deleted) while this change was made; read it again and retry",
                 extra={"scene_id": record.id, "version": record.version},
             ) from None
-        state = registry.submit(new, scene, slot)
+        state = registry.submit(new, scene, slot, leased=True)  # the lease came with the write
     return _answer(new, state, scene, store=store, registry=registry, catalogue=catalogue, ok=ok, location=location)
 
 

@@ -11,6 +11,7 @@ from service.config import Settings
 from service.gate import key_matches, key_problem
 from service.problems import NotFound
 from service.registry import Registry
+from service.schemas import PRINTABLE
 from service.store import SceneRecord, Store
 
 __all__ = ["CatalogueDep", "RegistryDep", "SceneDep", "SettingsDep", "StoreDep", "require_api_key"]
@@ -53,7 +54,7 @@ def require_api_key(
         raise key_problem(x_api_key)
 
 
-def _scene(store: StoreDep, scene_id: Annotated[str, Path(max_length=100)]) -> SceneRecord:
+def _scene(store: StoreDep, scene_id: Annotated[str, Path(max_length=100, pattern=PRINTABLE)]) -> SceneRecord:
     record = store.scene(scene_id)
     if record is None:
         raise NotFound(f"no scene {scene_id!r}; GET /scenes lists them", extra={"scene_id": scene_id})

@@ -35,7 +35,7 @@ from rfvol.errors import (
     SceneFileError,
 )
 from service.schemas import json_safe
-from service.store import StoreUnavailable
+from service.store import StoreRefused, StoreUnavailable
 
 __all__ = [
     "LIBRARY_PROBLEMS",
@@ -52,6 +52,7 @@ __all__ = [
     "SceneNotReady",
     "ServiceError",
     "Unauthorized",
+    "UnstorableText",
     "allowed_methods",
     "error_responses",
     "install_problem_handlers",
@@ -146,6 +147,12 @@ class DatabaseUnavailable(ServiceError):
     status, kind, title = 503, "database_unavailable", "The database is unavailable"
 
 
+class UnstorableText(ServiceError):
+    """Text the database cannot hold (a NUL character, on PostgreSQL)."""
+
+    status, kind, title = 422, "unstorable_text", "The text cannot be stored"
+
+
 class LimitExceeded(ServiceError):
     """A request over a configured limit (obstacles, triangles)."""
 
@@ -171,7 +178,7 @@ _WHEN = {
     404: "No such scene, obstacle, mesh or plan",
     409: "The scene is building or failed (scene_not_ready), or changed meanwhile (conflict)",
     413: "The request body is over the limit (RFVOL_MAX_JSON_BYTES, RFVOL_MAX_UPLOAD_BYTES for uploads)",
-    422: "The request does not match the schema, or the library refuses a value (the problem names it)",
+    422: "The request does not match the schema, or the library refuses a value (the problem names it), or the database its text",
     503: "Too many builds or drawings queued (busy), or the database did not answer (database_unavailable): "
     "retry after Retry-After seconds",
 }
@@ -204,6 +211,7 @@ _SERVICE_ERRORS: tuple[type[ServiceError], ...] = (
     Unauthorized,
     SceneNotReady,
     DatabaseUnavailable,
+    UnstorableText,
     Busy,
     Conflict,
     LimitExceeded,
@@ -349,6 +357,10 @@ def install_problem_handlers(app: FastAPI) -> None:
         _log.warning("answering %s %s with 503: %s", request.method, request.url.path, exc)
         return await service(request, DatabaseUnavailable(str(exc), headers={"Retry-After": "1"}))
 
+    async def refused(request: Request, exc: Exception) -> JSONResponse:
+        assert isinstance(exc, StoreRefused)
+        return await service(request, UnstorableText(str(exc)))
+
     async def validation(request: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, RequestValidationError)
         errors = [
@@ -421,6 +433,7 @@ def install_problem_handlers(app: FastAPI) -> None:
         (RfvolError, library),
         (ServiceError, service),
         (StoreUnavailable, database),
+        (StoreRefused, refused),
         (RequestValidationError, validation),
         (StarletteHTTPException, http),
         (Exception, internal),

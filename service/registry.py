@@ -89,6 +89,8 @@ class BuildState:
     """The planner's bytes as last measured (:func:`service.caches.array_bytes`)."""
     leased: bool = False
     """Whether this process holds the store's lease of this version's first build."""
+    unsaved: BuildStatus | None = None
+    """A build outcome the store could not take yet (the database was away): the keeper writes it."""
 
     @property
     def cancelled(self) -> bool:
@@ -152,30 +154,43 @@ class Registry:
         return self.owner, self.settings.build_lease
 
     def _keep_leases(self) -> None:
-        """Every third of a lease: renew this process's leases, then take over the builds whose process died."""
+        """Every third of a lease: renew this process's leases, write what could not be written, take over orphans."""
         while not self._stop.wait(self.settings.build_lease / 3):
-            try:
-                self._renew()
-                self._take_over()
-            except (StoreUnavailable, RfvolError, ServiceError) as exc:  # the next round tries again
-                _log.warning("build leases not kept this round: %s", exc)
+            for step in (self._renew, self._save, self._take_over):
+                try:
+                    step()
+                except Exception as exc:  # the keeper's boundary: the next round tries again
+                    _log.warning("build leases: %s failed this round: %s", step.__name__, exc, exc_info=True)
 
     def _renew(self) -> None:
         with self._lock:
             held = {
                 (s.scene_id, s.version): s
                 for s in self._states.values()
-                if s.leased and s.status == BuildStatus.BUILDING and not s.cancelled
+                if s.leased and (s.status == BuildStatus.BUILDING or s.unsaved is not None) and not s.cancelled
             }
         if not held:
             return
         progress = {key: state.progress for key, state in held.items()}
         kept = self.store.renew_builds(self.owner, self.settings.build_lease, progress)
-        for key in held.keys() - kept:  # not renewed in time: another process took it over
-            _log.warning("scene %s version %d: build taken over by another process; stopping it here", *key)
+        for key in held.keys() - kept:
             with self._lock:
-                held[key].leased = False
-                self._cancel(held[key])
+                state = held[key]
+                if not state.leased or state.cancelled or state.status != BuildStatus.BUILDING:
+                    continue  # finished (and given back) meanwhile
+                _log.warning("scene %s version %d: build taken over by another process; stopping it here", *key)
+                state.leased = False
+                self._cancel(state)
+
+    def _save(self) -> None:
+        """Write the build outcomes the database missed (their leases are kept until then)."""
+        with self._lock:
+            unsaved = [s for s in self._states.values() if s.unsaved is not None and s.leased]
+        for state in unsaved:
+            status = state.unsaved
+            assert status is not None
+            self.store.set_status(state.scene_id, state.version, status, state.error, owner=self.owner)
+            state.unsaved, state.leased = None, False
 
     def _take_over(self) -> None:
         for scene_id, version in self.store.orphaned_builds():
@@ -183,18 +198,30 @@ class Registry:
                 state = self._states.get(scene_id)
                 if state is not None and state.version >= version and not state.cancelled:
                     continue  # building (or built) here
+            # claimed before anything is parsed: of the processes that look, one goes on
+            if not self.store.claim_build(scene_id, version, self.owner, self.settings.build_lease):
+                continue
             record = self.store.scene(scene_id)
             if record is None or record.version != version or record.status != BuildStatus.BUILDING:
+                self.store.release_build(scene_id, version, self.owner)
                 continue
-            try:
-                self.rebuild(record)
-                _log.info("scene %s version %d: took over a build whose process stopped", scene_id, version)
-            except (RfvolError, ServiceError) as exc:  # queue full, or claimed meanwhile: a later round
-                _log.debug("scene %s version %d: not taken over now: %s", scene_id, version, exc)
+            self._plans.submit(self._adopt, record)  # its meshes are parsed off the keeper's thread
+
+    def _adopt(self, record: SceneRecord) -> None:
+        """Queue the build of a version this process claimed from a stopped one."""
+        try:
+            scene = self.scene_of(record)
+            with self.reserved() as slot:
+                self.submit(record, scene, slot, leased=True)
+            _log.info("scene %s version %d: took over a build whose process stopped", record.id, record.version)
+        except (RfvolError, ServiceError, StoreUnavailable) as exc:  # queue full: it expires, a later round
+            _log.info("scene %s version %d: not taken over now: %s", record.id, record.version, exc)
 
     # ------------------------------------------------------------- lifecycle
     def resume(self) -> None:
         """Queue again the builds a previous run left unfinished (as far as the queue allows)."""
+        if not self.store.shared:  # one process per SQLite file: its leases are a stopped run's
+            self.store.release_all_builds()
         for record in self.store.scenes():
             if record.status == BuildStatus.BUILDING:
                 try:
@@ -334,11 +361,13 @@ class Registry:
                 with self._lock:
                     self._pending -= 1
 
-    def submit(self, record: SceneRecord, scene: Scene, slot: Slot) -> BuildState:
+    def submit(self, record: SceneRecord, scene: Scene, slot: Slot, *, leased: bool = False) -> BuildState:
         """Queue the build of ``record``'s version in a reserved ``slot``; cancels older builds of the scene.
 
         A version older than the one in memory is not built (its state is returned,
-        and the slot goes back to the queue).
+        and the slot goes back to the queue). A version still building in the store is built
+        under this process's lease: ``leased`` when the caller holds it already (it wrote the
+        version with it, or claimed it), else it is claimed here, before the registry's lock.
 
         Raises
         ------
@@ -347,6 +376,9 @@ class Registry:
         Busy
             When the service is shutting down.
         """
+        if record.status == BuildStatus.BUILDING and not leased:  # its first build: one process holds it
+            if not self._claim(record):
+                raise self._elsewhere(record)
         with self._lock:
             old = self._states.get(record.id)
             if old is not None and old.version > record.version:
@@ -354,10 +386,7 @@ class Registry:
             if record.id in self._deleted:
                 raise NotFound(f"scene {record.id!r} was deleted meanwhile", extra={"scene_id": record.id})
             state = BuildState(scene_id=record.id, version=record.version, scene=scene)
-            if record.status == BuildStatus.BUILDING:  # its first build: one process holds it
-                if not self.store.claim_build(record.id, record.version, self.owner, self.settings.build_lease):
-                    raise self._elsewhere(record)
-                state.leased = True
+            state.leased = record.status == BuildStatus.BUILDING
             if old is not None:
                 state.previous = old.planner if old.planner is not None else old.previous
             pool = self._small_builds if self.is_small(scene) else self._builds
@@ -373,6 +402,10 @@ class Registry:
             self._states[record.id] = state
             self._states.move_to_end(record.id)
         return state
+
+    def _claim(self, record: SceneRecord) -> bool:
+        """Claim the lease of ``record``'s first build for this process (a database call: never under the lock)."""
+        return self.store.claim_build(record.id, record.version, self.owner, self.settings.build_lease)
 
     def _elsewhere(self, record: SceneRecord) -> SceneNotReady:
         """The answer for a version another live process is building (its progress from the lease)."""
@@ -431,7 +464,7 @@ class Registry:
             if state.cancelled:
                 raise BuildCancelled(state.scene_id)
             if state.leased:  # a cache fill of a version already ready writes nothing
-                self.store.set_status(state.scene_id, state.version, BuildStatus.READY)
+                self._record(state, BuildStatus.READY)
             nbytes = array_bytes(planner)
             with self._lock:
                 state.nbytes = nbytes
@@ -445,15 +478,25 @@ class Registry:
             _log.warning("scene %s version %d: %s", state.scene_id, state.version, message)
             state.status, state.error, state.stage = BuildStatus.FAILED, message, "failed"
             if not state.cancelled and state.leased:
-                self.store.set_status(state.scene_id, state.version, BuildStatus.FAILED, message)
+                self._record(state, BuildStatus.FAILED)
             planner = None
         finally:
             state.previous = None
-            self._release(state)
+            if state.unsaved is None:  # an outcome the database missed keeps its lease until written
+                self._release(state)
             with self._lock:
                 self._running -= 1
                 self._pending -= 1
         return planner
+
+    def _record(self, state: BuildState, status: BuildStatus) -> None:
+        """Write a leased build's outcome and give back its lease; if the database is away, the keeper retries."""
+        try:
+            self.store.set_status(state.scene_id, state.version, status, state.error, owner=self.owner)
+            state.leased = False
+        except StoreUnavailable as exc:
+            _log.warning("scene %s version %d: %s not stored yet: %s", state.scene_id, state.version, status, exc)
+            state.unsaved = status
 
     def settle(self, state: BuildState) -> None:
         """Measure ``state``'s planner again (its caches grow with plans) and evict beyond the budgets."""
@@ -514,11 +557,14 @@ class Registry:
                 if record.status == BuildStatus.FAILED:
                     raise _not_ready(record.id, BuildStatus.FAILED, 0.0, record.error)
                 scene = self.scene_of(record)
+                leased = record.status == BuildStatus.BUILDING
+                if leased and not self._claim(record):  # before the lock: a database call
+                    raise self._elsewhere(record)
                 with self._lock:
                     state = self._current(record)
                     if state is None:
                         with self.reserved() as slot:
-                            state = self.submit(record, scene, slot)
+                            state = self.submit(record, scene, slot, leased=leased)
             planner = state.planner
             if planner is None and state.status == BuildStatus.BUILDING and self.is_small(state.scene):
                 planner = self.wait(state)

@@ -85,6 +85,8 @@ Matrix = Annotated[
 ]
 BoundsMode = Literal["walls", "centre"]
 """rfvol.scene.BOUNDS_MODES as a type."""
+PRINTABLE = r"^[^\x00-\x1f\x7f]*$"
+"""Text without control characters (PostgreSQL stores no NUL; none belongs in a name or an id)."""
 
 
 _WEIGHT_RANGE: dict[str, Any] = {"minimum": WEIGHT_RANGE[0], "maximum": WEIGHT_RANGE[1]}
@@ -151,7 +153,7 @@ class SceneSpec(_Strict):
         None,
         description="walls (default): the whole ball stays inside the bounds; centre: they confine the robot's centre only, as OMPL's do",
     )
-    name: Annotated[str, Field(max_length=200)] | None = None
+    name: Annotated[str, Field(max_length=200, pattern=PRINTABLE)] | None = None
     obstacles: Annotated[list[ObstacleSpec], Field(max_length=10_000)] = []
     query: dict[str, Any] | None = Field(
         None, description="A sample query kept with the scene (start, goal, via, radius)"

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import time
 import uuid
 from abc import ABC, abstractmethod
@@ -31,7 +32,6 @@ from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 from typing import Any, Protocol
-from urllib.parse import urlsplit, urlunsplit
 
 __all__ = [
     "BuildStatus",
@@ -40,6 +40,7 @@ __all__ = [
     "PlanRecord",
     "SceneRecord",
     "Store",
+    "StoreRefused",
     "StoreUnavailable",
     "VersionConflict",
     "open_store",
@@ -130,6 +131,10 @@ class StoreUnavailable(RuntimeError):
     """The database cannot be reached (at start-up, or while a request uses it)."""
 
 
+class StoreRefused(ValueError):
+    """The database refuses a value (PostgreSQL stores no NUL character in text)."""
+
+
 class Sql(Protocol):
     """A connection in a transaction: ``execute`` with ``?`` placeholders, rows indexable by column name."""
 
@@ -155,6 +160,8 @@ class Store(ABC):
     """A statement run before unused spec parts are deleted, so no concurrent version can still want one."""
     _now: str
     """SQL for now in seconds since 1970 on the database's clock (leases compare times from one clock)."""
+    shared: bool
+    """Whether several processes may use the database at once (PostgreSQL); SQLite's file has one."""
 
     @abstractmethod
     def _write(self) -> AbstractContextManager[Sql]:
@@ -298,13 +305,32 @@ class Store(ABC):
             scene_id, row["name"], after + 1, spec, BuildStatus.BUILDING, None, row["created"], now, summary
         )
 
-    def set_status(self, scene_id: str, version: int, status: BuildStatus, error: str | None = None) -> None:
-        """Record the build outcome of one version (a no-op if the scene is gone)."""
+    def set_status(
+        self, scene_id: str, version: int, status: BuildStatus, error: str | None = None, *, owner: str | None = None
+    ) -> bool:
+        """Record the build outcome of one version; whether it was written (False: the scene is gone).
+
+        With ``owner``: only while ``owner`` holds the version's build lease (expired or not, as
+        long as no other process claimed it), and the lease is given back in the same transaction,
+        so a process whose build was taken over writes nothing over its successor's.
+        """
         with self._write() as db:
+            if owner is None:
+                return bool(
+                    db.execute(
+                        "UPDATE versions SET status = ?, error = ? WHERE scene_id = ? AND version = ?",
+                        (status.value, error, scene_id, version),
+                    ).rowcount
+                )
+            written = db.execute(
+                "UPDATE versions SET status = ?, error = ? WHERE scene_id = ? AND version = ? AND EXISTS "
+                "(SELECT 1 FROM build_leases l WHERE l.scene_id = ? AND l.version = ? AND l.owner = ?)",
+                (status.value, error, scene_id, version, scene_id, version, owner),
+            ).rowcount
             db.execute(
-                "UPDATE versions SET status = ?, error = ? WHERE scene_id = ? AND version = ?",
-                (status.value, error, scene_id, version),
+                "DELETE FROM build_leases WHERE scene_id = ? AND version = ? AND owner = ?", (scene_id, version, owner)
             )
+            return bool(written)
 
     def delete_scene(self, scene_id: str) -> bool:
         """Delete a scene with its versions and plans; False if there was none."""
@@ -356,6 +382,11 @@ class Store(ABC):
                 if renewed:
                     held.add((scene_id, version))
         return held
+
+    def release_all_builds(self) -> None:
+        """Forget every lease: for a database only this process uses, whose leases a stopped run left."""
+        with self._write() as db:
+            db.execute("DELETE FROM build_leases")
 
     def release_build(self, scene_id: str, version: int, owner: str) -> None:
         """Give up ``owner``'s lease of a build (it finished, failed or was called off)."""
@@ -429,13 +460,19 @@ class Store(ABC):
 
 
 def without_password(url: str) -> str:
-    """``url`` with its password, if any, replaced by ``***`` (for logs and errors)."""
-    parts = urlsplit(url)
-    if parts.password is None:
+    """``url`` with its password, if any, replaced by ``***`` (for logs and errors).
+
+    The user information is everything between ``://`` and the last ``@``, whatever characters
+    an unencoded password holds; a ``password=`` parameter is masked too. Nothing is parsed that
+    could fail on an unusual URL (several hosts, a port that is no number).
+    """
+    scheme, sep, rest = url.partition("://")
+    if not sep:
         return url
-    host = parts.hostname or ""
-    netloc = f"{parts.username}:***@{host}" + (f":{parts.port}" if parts.port else "")
-    return urlunsplit((parts.scheme, netloc, parts.path, parts.query, parts.fragment))
+    at = rest.rfind("@")
+    if at >= 0 and ":" in rest[:at]:
+        rest = rest[: rest.index(":")] + ":***" + rest[at:]
+    return scheme + sep + re.sub(r"(?i)(password=)[^&\s]*", r"\1***", rest)
 
 
 def open_store(

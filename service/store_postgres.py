@@ -9,12 +9,13 @@ moment, not the process: they are answered 503 and later ones get fresh connecti
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
 from service.migrations import migrate
-from service.store import Store, StoreUnavailable, without_password
+from service.store import Store, StoreRefused, StoreUnavailable, without_password
 
 try:
     import psycopg
@@ -26,6 +27,8 @@ except ImportError as error:  # pragma: no cover - the extra is missing
     ) from error
 
 __all__ = ["CONNECT_TIMEOUT", "PostgresStore"]
+
+_log = logging.getLogger("rfvol.service")
 
 CONNECT_TIMEOUT = 10.0
 """Default seconds to wait for the server at start-up, and for a working connection afterwards."""
@@ -71,6 +74,7 @@ class PostgresStore(Store):
     dialect = "postgresql"
     _plan_order = "seq"
     _now = "CAST(extract(epoch FROM clock_timestamp()) AS DOUBLE PRECISION)"
+    shared = True
     _missing_parent = (psycopg.errors.ForeignKeyViolation,)
     # new versions take ROW EXCLUSIVE on spec_parts: the sweep waits for those in flight, then sees them
     _sweep_lock = "LOCK TABLE spec_parts IN SHARE ROW EXCLUSIVE MODE"
@@ -84,7 +88,7 @@ class PostgresStore(Store):
         self._trace: Callable[[str], object] | None = None
         try:  # one direct connection first: its error says why (refused, unknown host, bad password)
             psycopg.connect(url, connect_timeout=max(1, round(timeout))).close()
-        except psycopg.Error as error:
+        except (psycopg.Error, ValueError) as error:
             raise StoreUnavailable(
                 f"RFVOL_DATABASE {without_password(url)!r}: cannot connect to PostgreSQL ({_reason(error)})"
             ) from error
@@ -129,9 +133,12 @@ class PostgresStore(Store):
             with self._pool.connection() as connection:
                 yield connection
         except (psycopg.OperationalError, psycopg.InterfaceError) as error:  # a lost server or connection
-            raise StoreUnavailable(f"the database is unavailable ({_reason(error)})") from error
+            _log.warning("PostgreSQL at %s: %s", self.location(), _reason(error))  # the reason stays in the log
+            raise StoreUnavailable("the database did not answer; retry shortly") from error
         except PoolTimeout as error:
             raise StoreUnavailable(f"no working database connection within {self.timeout:g} s") from error
+        except psycopg.DataError as error:  # text PostgreSQL cannot hold: a NUL character
+            raise StoreRefused(f"the database cannot store or look up this text ({_reason(error)})") from error
 
     @contextmanager
     def _write(self) -> Iterator[_Connection]:
@@ -141,7 +148,9 @@ class PostgresStore(Store):
 
     @contextmanager
     def _reading(self) -> Iterator[_Connection]:
-        with self._connection() as connection:
+        """A read-only snapshot: a scene and its spec's parts are read as of one moment."""
+        with self._connection() as connection, connection.transaction():
+            connection.execute("SET TRANSACTION ISOLATION LEVEL REPEATABLE READ READ ONLY")
             yield _Connection(connection, self._trace)
 
 

@@ -45,6 +45,7 @@ class SqliteStore(Store):
     _plan_order = "rowid"  # the order of insertion under the write lock
     _missing_parent = (sqlite3.IntegrityError,)
     _now = "((julianday('now') - 2440587.5) * 86400.0)"
+    shared = False
 
     def __init__(self, path: str | Path, *, plans_kept: int | None = None) -> None:
         self.plans_kept = plans_kept
@@ -60,8 +61,6 @@ class SqliteStore(Store):
             self._db.execute("PRAGMA synchronous = FULL")
             with self._write() as db:
                 migrate(db, self.dialect, adopt=_adopt)
-                # one process per SQLite file: a lease left in it is a stopped process's, free at once
-                db.execute("DELETE FROM build_leases")
         except (OSError, sqlite3.DatabaseError) as error:
             raise StoreUnavailable(
                 f"RFVOL_DATABASE {self.path!r}: cannot open the SQLite database ({error})"

@@ -12,7 +12,7 @@ from rfvol.mesh_io import MESH_FORMATS
 from service.bodies import JsonRoute
 from service.deps import CatalogueDep, StoreDep
 from service.problems import NotFound, error_responses
-from service.schemas import MeshOut
+from service.schemas import PRINTABLE, MeshOut
 from service.views import bundled_mesh, json_response, mesh_list, uploaded_mesh
 
 __all__ = ["router"]
@@ -31,7 +31,9 @@ def list_meshes(store: StoreDep, catalogue: CatalogueDep) -> list[MeshOut]:
     responses=error_responses(404, 422),
     summary="One mesh, bundled (by file name) or uploaded (by id)",
 )
-def get_mesh(mesh_id: Annotated[str, PathParam(max_length=200)], store: StoreDep, catalogue: CatalogueDep) -> MeshOut:
+def get_mesh(
+    mesh_id: Annotated[str, PathParam(max_length=200, pattern=PRINTABLE)], store: StoreDep, catalogue: CatalogueDep
+) -> MeshOut:
     record = store.mesh(mesh_id)
     if record is not None:
         return uploaded_mesh(record)
@@ -58,7 +60,9 @@ def upload_mesh(
             json_schema_extra={"enum": list(MESH_FORMATS)},
         ),
     ] = None,
-    name: Annotated[str | None, Form(max_length=200, description="A name to show (default the file name)")] = None,
+    name: Annotated[
+        str | None, Form(max_length=200, pattern=PRINTABLE, description="A name to show (default the file name)")
+    ] = None,
 ) -> Response:
     record = catalogue.add_upload(file.file, filename=file.filename or "", file_type=file_type, name=name)
     return json_response(uploaded_mesh(record), status_code=201, headers={"Location": f"/meshes/{record.id}"})

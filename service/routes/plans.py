@@ -12,7 +12,7 @@ from rfvol.path_export import FORMATS, export_path, query_orientation
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, SettingsDep, StoreDep
 from service.problems import LimitExceeded, NotFound, error_responses
-from service.schemas import PlanOut, PlanRequest, PlanSummary, json_safe
+from service.schemas import PRINTABLE, PlanOut, PlanRequest, PlanSummary, json_safe
 from service.store import PlanRecord, Store
 from service.views import json_response, plan_list, plan_view
 
@@ -59,7 +59,9 @@ def list_plans(
 
 
 @router.get("/{plan_id}", response_model=PlanOut, responses=error_responses(404, 422), summary="One stored plan")
-def get_plan(record: SceneDep, store: StoreDep, plan_id: Annotated[str, PathParam(max_length=100)]) -> PlanOut:
+def get_plan(
+    record: SceneDep, store: StoreDep, plan_id: Annotated[str, PathParam(max_length=100, pattern=PRINTABLE)]
+) -> PlanOut:
     return plan_view(_stored(store, record.id, plan_id))
 
 
@@ -78,7 +80,7 @@ def get_plan(record: SceneDep, store: StoreDep, plan_id: Annotated[str, PathPara
 def get_plan_path(
     record: SceneDep,
     store: StoreDep,
-    plan_id: Annotated[str, PathParam(max_length=100)],
+    plan_id: Annotated[str, PathParam(max_length=100, pattern=PRINTABLE)],
     format: Annotated[
         Literal["json", "csv", "ply", "glb", "ompl"], Query(description="json, csv, ply, glb or ompl")
     ] = "json",

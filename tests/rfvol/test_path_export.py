@@ -6,6 +6,7 @@ import csv
 import io
 import itertools
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -161,8 +162,12 @@ def test_ompl_reads_the_path_text_back_as_a_valid_se3_path(capfd: pytest.Capture
     same numbers, measures the rotations as we turned them, and its own motion validator, on a
     validity checker built from the independent clearance checker, accepts every segment.
     """
-    ob = pytest.importorskip("ompl.base", reason="ompl is in the test extra (wheels for Linux x86-64)")
-    og = pytest.importorskip("ompl.geometric")
+    if os.environ.get("CI"):  # the test extra installs it there: missing is a failure, not a skip
+        from ompl import base as ob
+        from ompl import geometric as og
+    else:
+        ob = pytest.importorskip("ompl.base", reason="ompl is in the test extra (wheels for Linux x86-64)")
+        og = pytest.importorskip("ompl.geometric")
     from checker import clearance_at, world_meshes
 
     from rfvol.planner import Planner

@@ -208,7 +208,10 @@ def test_the_scaled_compose_file_wires_postgres_dask_and_two_replicas_behind_one
     source, target, _ = mount.split(":")
     assert (ROOT / "docker" / source).resolve() == (ROOT / "docker" / "nginx.conf") and target.startswith("/etc/nginx/")
     assert re.search(r"^\s*listen 80;", NGINX, flags=re.M)
-    assert re.search(r"upstream (\w+) \{[^}]*server api:8000;", NGINX) and "proxy_pass http://rfvol_api;" in NGINX
+    assert re.search(r"upstream (\w+) \{[^}]*zone \w+ \d+k;[^}]*server api:8000 resolve;", NGINX)
+    assert "resolver 127.0.0.11" in NGINX and "proxy_pass http://rfvol_api;" in NGINX  # replicas found again
+    version = re.fullmatch(r"nginx:(\d+)\.(\d+)-alpine", services["proxy"]["image"])
+    assert version and (int(version.group(1)), int(version.group(2))) >= (1, 28)  # upstream "resolve" (1.27.3)
     body = re.search(r"client_max_body_size (\d+)m;", NGINX)
     assert body and int(body.group(1)) * 2**20 > Settings.model_fields["max_upload_bytes"].default
     assert "non_idempotent" not in NGINX  # a POST a replica started is never sent to the other

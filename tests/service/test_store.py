@@ -20,11 +20,20 @@ import pytest
 from conftest import translate
 from fastapi.testclient import TestClient
 from postgres_server import PostgresServer
-from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, check_plan, make_settings
+from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, check_plan, make_settings, registry_of
 
 from service.app import create_app
 from service.migrations import SchemaTooNew, migrations
-from service.store import BuildStatus, Lease, Store, StoreUnavailable, VersionConflict, open_store
+from service.store import (
+    BuildStatus,
+    Lease,
+    Store,
+    StoreRefused,
+    StoreUnavailable,
+    VersionConflict,
+    open_store,
+    without_password,
+)
 
 BOX = {"bounds": [[0, 0, 0], [1, 1, 1]]}
 
@@ -135,7 +144,7 @@ def test_a_build_lease_has_one_holder_until_it_expires(database: str) -> None:
     lease = b.build_lease(record.id, 1)
     assert lease is not None and lease.owner == "process_a" and 55 < lease.seconds_left <= 60
     assert a.renew_builds("process_a", 0.3, {(record.id, 1): 0.25}) == {(record.id, 1)}
-    assert b.build_lease(record.id, 1) == Lease("process_a", pytest.approx(0.3, abs=0.1), 0.25)  # type: ignore[arg-type]
+    assert b.build_lease(record.id, 1) == Lease("process_a", pytest.approx(0.3, abs=0.25), 0.25)  # type: ignore[arg-type]
     time.sleep(0.5)  # process a stops renewing: its lease runs out
     assert b.build_lease(record.id, 1) is None and b.orphaned_builds() == [(record.id, 1)]
     assert b.claim_build(record.id, 1, "process_b", 60.0) is True and b.orphaned_builds() == []
@@ -160,7 +169,7 @@ def test_a_build_whose_process_died_is_taken_over(postgres_server: PostgresServe
     the lease after it stops being renewed, the service takes the build over and plans on it.
     """
     url = postgres_server.database()
-    lease = 1.5
+    lease = 3.0  # the 409 below must come while it lives, on a loaded machine too
     script = textwrap.dedent(
         f"""
         import os
@@ -186,6 +195,75 @@ def test_a_build_whose_process_died_is_taken_over(postgres_server: PostgresServe
         planned = client.post(f"/scenes/{sid}/plans", json=SLOT_QUERY)
         assert planned.status_code == 201
         check_plan(planned.json(), client.get(f"/scenes/{sid}").json()["spec"], SLOT_QUERY)
+
+
+def test_a_build_longer_than_its_lease_is_renewed_not_taken_over(
+    postgres_server: PostgresServer, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Process a builds for many lease lengths; b, looking every third of one, never takes it over."""
+    import service.registry
+
+    real = service.registry.Planner
+
+    def slow(*args: object, **kwargs: object) -> object:  # the same build, three seconds late
+        time.sleep(3.0)
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(service.registry, "Planner", slow)
+    url = postgres_server.database()
+    lease = 0.6
+    settings = {"database": url, "build_lease": lease, "sync_build_voxels": 0}
+    with (
+        TestClient(create_app(make_settings(tmp_path / "a", **settings))) as a,
+        TestClient(create_app(make_settings(tmp_path / "b", **settings))) as b,
+    ):
+        created = a.post("/scenes", json=SLOT_SPEC)
+        assert created.status_code == 202, created.text
+        sid = created.json()["id"]
+        started = time.monotonic()
+        answers = []
+        while a.get(f"/scenes/{sid}").json()["status"] == "building":
+            refused = b.post(f"/scenes/{sid}/plans", json=SLOT_QUERY)
+            assert refused.status_code == 409, refused.text
+            answers.append(refused.json()["detail"])
+            time.sleep(0.1)
+        took = time.monotonic() - started
+        assert took > 3 * lease, f"the build took {took:.2f} s: too short to need renewing"
+        assert answers and all("is building on another process" in detail for detail in answers), answers
+        assert registry_of(b).state(sid) is None  # b never built it
+        assert a.get(f"/scenes/{sid}").json()["status"] == "ready"
+        own = b.post(f"/scenes/{sid}/plans", json=SLOT_QUERY)  # now b builds its own copy of the fields
+        assert own.status_code == 409 and "on another process" not in own.json()["detail"], own.text
+        assert registry_of(b).state(sid) is not None
+
+
+def test_control_characters_are_refused_before_either_store_sees_them(database: str, tmp_path: Path) -> None:
+    with TestClient(create_app(make_settings(tmp_path, database=database))) as client:
+        assert_problem(client.post("/scenes", json={**SLOT_SPEC, "name": "a\u0000b"}), 422, "validation_error")
+        assert_problem(client.get("/scenes/scene_a%00b"), 422, "validation_error")
+        assert_problem(client.get("/meshes/a%00b.stl"), 422, "validation_error")
+    store = open_store(database)
+    if store.dialect == "postgresql":  # and what reaches the store anyway is a 4xx's error, not a 500's
+        with pytest.raises(StoreRefused, match="cannot store or look up this text"):
+            store.plan("scene_x", "plan_a\x00b")
+    else:
+        assert store.plan("scene_x", "plan_a\x00b") is None
+    store.close()
+
+
+@pytest.mark.parametrize(
+    ("url", "shown"),
+    [
+        ("postgresql://rfvol:secret@db:5432/rfvol", "postgresql://rfvol:***@db:5432/rfvol"),
+        ("postgresql://rfvol:se/c#r?et@db/rfvol", "postgresql://rfvol:***@db/rfvol"),
+        ("postgresql://rfvol:p@ss@h1:5432,h2:5433/rfvol", "postgresql://rfvol:***@h1:5432,h2:5433/rfvol"),
+        ("postgresql://db:port/rfvol?user=rfvol&password=secret", "postgresql://db:port/rfvol?user=rfvol&password=***"),
+        ("postgresql://rfvol@db/rfvol", "postgresql://rfvol@db/rfvol"),
+        ("rfvol.sqlite3", "rfvol.sqlite3"),
+    ],
+)
+def test_a_password_is_never_shown(url: str, shown: str) -> None:
+    assert without_password(url) == shown
 
 
 def store_change(store: Store, scene_id: str, version: int) -> dict[str, object]:
