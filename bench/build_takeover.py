@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from scale_up import scene_spec  # noqa: E402
-from service_processes import Service, _call  # noqa: E402
+from service_processes import Service, _call, throwaway_server  # noqa: E402
 
 
 def _takeover(url: str, lease: float, folder: Path) -> tuple[float, float]:
@@ -63,19 +63,12 @@ def main() -> None:
     parser.add_argument("--database", help="a PostgreSQL URL to use instead of a throw-away server")
     args = parser.parse_args()
     folder = Path(tempfile.mkdtemp(prefix="rfvol-bench-"))
-    server = None
-    if args.database is None:
-        from postgres_server import PostgresServer, postgres_binaries
-
-        binaries = postgres_binaries()
-        if binaries is None:
-            raise SystemExit("no PostgreSQL binaries: apt-get install postgresql, or pass --database")
-        server = PostgresServer(binaries)
+    server = throwaway_server(args.database)
     try:
         results: dict[float, list[tuple[float, float]]] = {lease: [] for lease in args.lease}
         for round_ in range(args.rounds):
             for lease in args.lease:
-                url = args.database or server.database()  # type: ignore[union-attr]
+                url = args.database if server is None else server.database()
                 total, build = _takeover(url, lease, folder)
                 results[lease].append((total, build))
                 print(

@@ -109,6 +109,18 @@ class Service:
         self.log.close()
 
 
+def throwaway_server(database: str | None) -> Any:
+    """A PostgreSQL server of its own (``tests/postgres_server.py``) unless ``database`` names one; None then."""
+    if database is not None:
+        return None
+    from postgres_server import PostgresServer, postgres_binaries
+
+    binaries = postgres_binaries()
+    if binaries is None:
+        raise SystemExit("no PostgreSQL binaries: apt-get install postgresql, or pass --database")
+    return PostgresServer(binaries)
+
+
 def _plans_per_second(services: list[Service], scene_id: str, clients: int, seconds: float) -> float:
     counts = [0] * clients
     stop = time.monotonic() + seconds
@@ -146,17 +158,8 @@ def main() -> None:
     parser.add_argument("--database", help="a PostgreSQL URL to use instead of a throw-away server")
     args = parser.parse_args()
     temporary = Path(tempfile.mkdtemp(prefix="rfvol-bench-"))
-    server = None
-    if args.database is None:
-        from postgres_server import PostgresServer, postgres_binaries
-
-        binaries = postgres_binaries()
-        if binaries is None:
-            raise SystemExit("no PostgreSQL binaries: apt-get install postgresql, or pass --database")
-        server = PostgresServer(binaries)
-        url = server.database()
-    else:
-        url = args.database
+    server = throwaway_server(args.database)
+    url = args.database if server is None else server.database()
     services: dict[str, Service] = {}
     try:
         services["sqlite"] = Service(str(temporary / "bench.sqlite3"), temporary / "sqlite.log")
