@@ -46,7 +46,7 @@ class _Connection:
             self._trace(sql)
         if not args:
             return self._connection.execute(sql)
-        return self._connection.execute(sql.replace("?", "%s"), args)
+        return self._connection.execute(sql.replace("%", "%%").replace("?", "%s"), args)  # a literal % kept
 
 
 class PostgresStore(Store):
