@@ -26,8 +26,9 @@ from rfvol.mesh_size import least_triangles
 from service.caches import ByteCache
 from service.config import Settings
 from service.problems import LimitExceeded
+from service.records import MeshRecord
 from service.schemas import json_safe
-from service.store import MeshRecord, Store
+from service.store import Store
 
 __all__ = ["MeshCatalogue", "MeshFacts", "mesh_facts", "mesh_refs", "unknown_mesh"]
 

@@ -18,8 +18,9 @@ from rfvol import Scene
 from service.admission import admit_scene
 from service.catalogue import MeshCatalogue
 from service.problems import Conflict, NotFound
+from service.records import SceneRecord, VersionConflict
 from service.registry import BuildState, Registry
-from service.store import SceneRecord, Store, VersionConflict
+from service.store import Store
 from service.views import json_response, scene_summary, scene_view
 
 __all__ = ["new_scene", "new_version", "with_ids"]

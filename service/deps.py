@@ -10,9 +10,10 @@ from service.catalogue import MeshCatalogue
 from service.config import Settings
 from service.gate import key_matches, key_problem
 from service.problems import NotFound
+from service.records import SceneRecord
 from service.registry import Registry
 from service.schemas import PRINTABLE
-from service.store import SceneRecord, Store
+from service.store import Store
 
 __all__ = ["CatalogueDep", "RegistryDep", "SceneDep", "SettingsDep", "StoreDep", "require_api_key"]
 

@@ -34,8 +34,8 @@ from rfvol.errors import (
     RfvolError,
     SceneFileError,
 )
+from service.records import StoreRefused, StoreUnavailable
 from service.schemas import json_safe
-from service.store import StoreRefused, StoreUnavailable
 
 __all__ = [
     "LIBRARY_PROBLEMS",

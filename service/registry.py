@@ -49,7 +49,8 @@ from service.caches import ByteCache, array_bytes
 from service.catalogue import MeshCatalogue
 from service.config import Settings
 from service.problems import Busy, NotFound, SceneNotReady, ServiceError
-from service.store import BuildStatus, SceneRecord, Store, StoreUnavailable, new_id
+from service.records import BuildStatus, SceneRecord, StoreUnavailable, new_id
+from service.store import Store
 
 __all__ = ["BuildCancelled", "BuildState", "Registry", "Slot"]
 

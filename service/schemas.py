@@ -20,7 +20,7 @@ from pydantic.json_schema import JsonDict
 
 from rfvol.options import OPTION_FIELDS, OptionField, PlanOptions, Weights
 from rfvol.scene import WEIGHT_RANGE
-from service.store import BuildStatus
+from service.records import BuildStatus
 
 __all__ = [
     "BuildOut",

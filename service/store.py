@@ -1,6 +1,7 @@
 """The scene store: meshes, scenes, their versions and plans, in SQLite or PostgreSQL.
 
-:class:`Store` holds every query (no SQL leaves the store modules); its two
+:class:`Store` holds every query (no SQL leaves the store modules), on the records of
+:mod:`service.records`; its two
 implementations supply the connections and transactions: :class:`service.store_sqlite.SqliteStore`,
 the embedded default (one file, WAL, ``synchronous=FULL``), and
 :class:`service.store_postgres.PostgresStore` (psycopg 3 with a connection pool), for several API
@@ -24,28 +25,24 @@ import hashlib
 import json
 import re
 import time
-import uuid
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from contextlib import AbstractContextManager
-from dataclasses import dataclass
-from enum import StrEnum
 from pathlib import Path
 from typing import Any, Protocol
 
-__all__ = [
-    "BuildStatus",
-    "Lease",
-    "MeshRecord",
-    "PlanRecord",
-    "SceneRecord",
-    "Store",
-    "StoreRefused",
-    "StoreUnavailable",
-    "VersionConflict",
-    "open_store",
-    "without_password",
-]
+from service.records import (
+    BuildStatus,
+    Lease,
+    MeshRecord,
+    PlanRecord,
+    SceneRecord,
+    StoreUnavailable,
+    VersionConflict,
+    new_id,
+)
+
+__all__ = ["Sql", "Store", "open_store", "without_password"]
 
 _CURRENT = (
     "SELECT s.*, v.spec, v.status, v.error, v.summary FROM scenes s "
@@ -60,85 +57,12 @@ _PLAN = "id, scene_id, version, request, result, created"
 """A plan's columns (PostgreSQL's table also has its insertion order, seq)."""
 
 
-class BuildStatus(StrEnum):
-    """Where the build of a scene version stands (a string in JSON and in the database)."""
-
-    BUILDING = "building"
-    READY = "ready"
-    FAILED = "failed"
-
-
-class VersionConflict(Exception):
-    """The scene changed between reading its version and writing the next one."""
-
-
-@dataclass(frozen=True)
-class MeshRecord:
-    """An uploaded mesh (its bytes are read separately with :meth:`Store.mesh_data`)."""
-
-    id: str
-    name: str
-    file_type: str
-    triangles: int
-    bounds: list[list[float]]
-    watertight: bool
-    created: float
-
-
-@dataclass(frozen=True)
-class SceneRecord:
-    """A scene at its current version."""
-
-    id: str
-    name: str
-    version: int
-    spec: dict[str, Any]
-    status: BuildStatus
-    error: str | None
-    created: float
-    updated: float
-    summary: dict[str, Any] | None = None
-    """What listing shows without loading meshes (None for a version stored before summaries)."""
-
-
-@dataclass(frozen=True)
-class PlanRecord:
-    """A plan answered on one version of a scene."""
-
-    id: str
-    scene_id: str
-    version: int
-    request: dict[str, Any]
-    result: dict[str, Any]
-    created: float
-
-
-@dataclass(frozen=True)
-class Lease:
-    """Who builds one version now, and how far they said they were."""
-
-    owner: str
-    seconds_left: float
-    progress: float
-
-
-def new_id(prefix: str) -> str:
-    """A random id such as ``scene_3f2a…`` (16 hex digits)."""
-    return f"{prefix}_{uuid.uuid4().hex[:16]}"
-
-
-class StoreUnavailable(RuntimeError):
-    """The database cannot be reached (at start-up, or while a request uses it)."""
-
-
-class StoreRefused(ValueError):
-    """The database refuses a value (PostgreSQL stores no NUL character in text)."""
-
-
 class Sql(Protocol):
     """A connection in a transaction: ``execute`` with ``?`` placeholders, rows indexable by column name."""
 
-    def execute(self, sql: str, args: tuple[Any, ...] = ..., /) -> Any: ...
+    def execute(self, sql: str, args: tuple[Any, ...] = ..., /) -> Any:
+        """Run one statement; returns its cursor (``fetchone``, ``fetchall``, ``rowcount``)."""
+        ...
 
 
 class Store(ABC):

@@ -15,7 +15,8 @@ from contextlib import contextmanager
 from typing import Any
 
 from service.migrations import migrate
-from service.store import Store, StoreRefused, StoreUnavailable, without_password
+from service.records import StoreRefused, StoreUnavailable
+from service.store import Store, without_password
 
 try:
     import psycopg

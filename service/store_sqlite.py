@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from service.migrations import migrate
-from service.store import Store, StoreUnavailable
+from service.records import StoreUnavailable
+from service.store import Store
 
 __all__ = ["SqliteStore"]
 

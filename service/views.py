@@ -24,6 +24,7 @@ from rfvol.grid import Grid
 from rfvol.render import obstacle_colour
 from rfvol.slices import Slice
 from service.catalogue import MeshCatalogue, MeshFacts, unknown_mesh
+from service.records import BuildStatus, MeshRecord, PlanRecord, SceneRecord
 from service.registry import BuildState, Registry
 from service.schemas import (
     BoundsMode,
@@ -45,7 +46,7 @@ from service.schemas import (
     ZoneOut,
     json_safe,
 )
-from service.store import BuildStatus, MeshRecord, PlanRecord, SceneRecord, Store
+from service.store import Store
 
 __all__ = [
     "bundled_mesh",

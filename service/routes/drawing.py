@@ -21,8 +21,9 @@ from rfvol.scene_export import scene_glb
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, StoreDep
 from service.problems import Conflict, LimitExceeded, NotFound, error_responses
+from service.records import PlanRecord, SceneRecord
 from service.schemas import GeometryOut, ZoneOut
-from service.store import PlanRecord, SceneRecord, Store
+from service.store import Store
 from service.views import geometry_view, json_response, zone_view
 
 __all__ = ["DEFAULT_ZONE_POINTS", "MAX_GEOMETRY_TRIANGLES", "MAX_ZONE_POINTS", "router"]

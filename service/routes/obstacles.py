@@ -12,8 +12,8 @@ from service.bodies import JsonRoute
 from service.changes import new_version, with_ids
 from service.deps import CatalogueDep, RegistryDep, SceneDep, StoreDep
 from service.problems import NotFound, error_responses
+from service.records import SceneRecord
 from service.schemas import ObstacleOut, ObstaclePatch, ObstacleSpec, SceneOut
-from service.store import SceneRecord
 from service.views import obstacle_list
 
 __all__ = ["router"]

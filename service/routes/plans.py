@@ -12,8 +12,9 @@ from rfvol.path_export import FORMATS, export_path, query_orientation
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, SettingsDep, StoreDep
 from service.problems import LimitExceeded, NotFound, error_responses
+from service.records import PlanRecord
 from service.schemas import PRINTABLE, PlanOut, PlanRequest, PlanSummary, json_safe
-from service.store import PlanRecord, Store
+from service.store import Store
 from service.views import json_response, plan_list, plan_view
 
 __all__ = ["router"]

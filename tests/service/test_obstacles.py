@@ -21,7 +21,7 @@ from service_helpers import (
 )
 
 from service.app import create_app
-from service.store import SceneRecord
+from service.records import SceneRecord
 
 BLOCK = {"id": "block", "primitive": {"type": "box", "extents": [0.4, 1.2, 2.2]}, "transform": translate(5, 2.0, 1)}
 

@@ -24,16 +24,8 @@ from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, check_plan, m
 
 from service.app import create_app
 from service.migrations import SchemaTooNew, migrations
-from service.store import (
-    BuildStatus,
-    Lease,
-    Store,
-    StoreRefused,
-    StoreUnavailable,
-    VersionConflict,
-    open_store,
-    without_password,
-)
+from service.records import BuildStatus, Lease, StoreRefused, StoreUnavailable, VersionConflict
+from service.store import Store, open_store, without_password
 
 BOX = {"bounds": [[0, 0, 0], [1, 1, 1]]}
 
