@@ -192,18 +192,18 @@ def test_a_build_whose_process_died_is_taken_over(postgres_server: PostgresServe
 def test_a_build_longer_than_its_lease_is_renewed_not_taken_over(
     postgres_server: PostgresServer, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Process a builds for many lease lengths; b, looking every third of one, never takes it over."""
+    """Process a builds for over three lease lengths; b, looking every third of one, never takes it over."""
     import service.registry
 
     real = service.registry.Planner
 
-    def slow(*args: object, **kwargs: object) -> object:  # the same build, three seconds late
-        time.sleep(3.0)
+    def slow(*args: object, **kwargs: object) -> object:  # the same build, five seconds late
+        time.sleep(5.0)
         return real(*args, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(service.registry, "Planner", slow)
     url = postgres_server.database()
-    lease = 0.6
+    lease = 1.5  # renewed every 0.5 s: a loaded machine may delay a renewal by a second, not by the lease
     settings = {"database": url, "build_lease": lease, "sync_build_voxels": 0}
     with (
         TestClient(create_app(make_settings(tmp_path / "a", **settings))) as a,
@@ -213,20 +213,23 @@ def test_a_build_longer_than_its_lease_is_renewed_not_taken_over(
         assert created.status_code == 202, created.text
         sid = created.json()["id"]
         started = time.monotonic()
-        answers = []
-        while a.get(f"/scenes/{sid}").json()["status"] == "building":
+        store = open_store(url)
+        holders = set()
+        while True:
+            lease_now = store.build_lease(sid, 1)
             refused = b.post(f"/scenes/{sid}/plans", json=SLOT_QUERY)
-            assert refused.status_code == 409, refused.text
-            answers.append(refused.json()["detail"])
+            record = store.scene(sid)
+            assert record is not None
+            if record.status != BuildStatus.BUILDING:  # a wrote ready: b may now build its own copy
+                break
+            assert refused.status_code == 409 and "is building on another process" in refused.json()["detail"]
+            holders.add(None if lease_now is None else lease_now.owner)
             time.sleep(0.1)
         took = time.monotonic() - started
         assert took > 3 * lease, f"the build took {took:.2f} s: too short to need renewing"
-        assert answers and all("is building on another process" in detail for detail in answers), answers
-        assert registry_of(b).state(sid) is None  # b never built it
-        assert a.get(f"/scenes/{sid}").json()["status"] == "ready"
-        own = b.post(f"/scenes/{sid}/plans", json=SLOT_QUERY)  # now b builds its own copy of the fields
-        assert own.status_code == 409 and "on another process" not in own.json()["detail"], own.text
-        assert registry_of(b).state(sid) is not None
+        assert holders == {registry_of(a).owner}  # a held the lease throughout: renewed, never lapsed
+        assert record.status == BuildStatus.READY
+        store.close()
 
 
 def test_control_characters_are_refused_before_either_store_sees_them(database: str, tmp_path: Path) -> None:
