@@ -182,13 +182,14 @@ def run_jobs(
             position = {id(future): k for k, future in enumerate(futures)}
             pending = list(futures)
             while pending:  # answers as they come; `limit` seconds without any is a stall
-                for future in _first_done(executor, pending, limit):
+                done = _first_done(pending, limit)
+                for future in done:
                     k = position[id(future)]
                     results[k] = future.result()
                     if progress is not None:
                         progress(len(jobs[k][1].blocks))
-                answered = {id(f) for f in pending if results[position[id(f)]] is not None}
-                pending = [f for f in pending if id(f) not in answered]
+                finished = {id(f) for f in done}
+                pending = [f for f in pending if id(f) not in finished]
         except Exception as error:  # a worker that died, a scheduler lost mid-build, silence
             failure = error
             for future in futures:  # the cluster need not finish what is computed here now
@@ -210,7 +211,7 @@ def run_jobs(
     return [r for r in results if r is not None]
 
 
-def _first_done(executor: Any, pending: list[Any], limit: float) -> list[Any]:
+def _first_done(pending: list[Any], limit: float) -> list[Any]:
     """The futures of ``pending`` done within ``limit`` seconds (at least one), else :class:`ExecutorStalled`."""
     if isinstance(pending[0], Future):
         done = futures_wait(pending, timeout=limit, return_when=FIRST_COMPLETED).done

@@ -200,7 +200,7 @@ class Registry:
                 if state is not None and state.version >= version and not state.cancelled:
                     continue  # building (or built) here
             # claimed before anything is parsed: of the processes that look, one goes on
-            if not self.store.claim_build(scene_id, version, self.owner, self.settings.build_lease):
+            if not self._claim(scene_id, version):
                 continue
             record = self.store.scene(scene_id)
             if record is None or record.version != version or record.status != BuildStatus.BUILDING:
@@ -372,14 +372,14 @@ class Registry:
 
         Raises
         ------
+        SceneNotReady
+            When another live process holds the version's build.
         NotFound
             When the scene was deleted meanwhile.
         Busy
             When the service is shutting down.
         """
-        if record.status == BuildStatus.BUILDING and not leased:  # its first build: one process holds it
-            if not self._claim(record):
-                raise self._elsewhere(record)
+        leased = leased or self._hold(record)
         with self._lock:
             old = self._states.get(record.id)
             if old is not None and old.version > record.version:
@@ -387,7 +387,7 @@ class Registry:
             if record.id in self._deleted:
                 raise NotFound(f"scene {record.id!r} was deleted meanwhile", extra={"scene_id": record.id})
             state = BuildState(scene_id=record.id, version=record.version, scene=scene)
-            state.leased = record.status == BuildStatus.BUILDING
+            state.leased = leased
             if old is not None:
                 state.previous = old.planner if old.planner is not None else old.previous
             pool = self._small_builds if self.is_small(scene) else self._builds
@@ -404,9 +404,23 @@ class Registry:
             self._states.move_to_end(record.id)
         return state
 
-    def _claim(self, record: SceneRecord) -> bool:
-        """Claim the lease of ``record``'s first build for this process (a database call: never under the lock)."""
-        return self.store.claim_build(record.id, record.version, self.owner, self.settings.build_lease)
+    def _claim(self, scene_id: str, version: int) -> bool:
+        """Claim the lease of a version's first build for this process (a database call: never under the lock)."""
+        return self.store.claim_build(scene_id, version, self.owner, self.settings.build_lease)
+
+    def _hold(self, record: SceneRecord) -> bool:
+        """Whether ``record``'s build is a first build, now under this process's lease.
+
+        Raises
+        ------
+        SceneNotReady
+            When another live process holds it.
+        """
+        if record.status != BuildStatus.BUILDING:
+            return False  # ready (or failed) already: building it here only fills this process's cache
+        if not self._claim(record.id, record.version):
+            raise self._elsewhere(record)
+        return True
 
     def _elsewhere(self, record: SceneRecord) -> SceneNotReady:
         """The answer for a version another live process is building (its progress from the lease)."""
@@ -558,9 +572,7 @@ class Registry:
                 if record.status == BuildStatus.FAILED:
                     raise _not_ready(record.id, BuildStatus.FAILED, 0.0, record.error)
                 scene = self.scene_of(record)
-                leased = record.status == BuildStatus.BUILDING
-                if leased and not self._claim(record):  # before the lock: a database call
-                    raise self._elsewhere(record)
+                leased = self._hold(record)  # before the lock: a database call
                 with self._lock:
                     state = self._current(record)
                     if state is None:

@@ -56,6 +56,9 @@ _MESH_FACTS = "id, name, file_type, triangles, bounds, watertight, created"
 _PLAN = "id, scene_id, version, request, result, created"
 """A plan's columns (PostgreSQL's table also has its insertion order, seq)."""
 
+_RELEASE = "DELETE FROM build_leases WHERE scene_id = ? AND version = ? AND owner = ?"
+"""Give back ``owner``'s lease of one version's build."""
+
 
 class Sql(Protocol):
     """A connection in a transaction: ``execute`` with ``?`` placeholders, rows indexable by column name."""
@@ -238,22 +241,15 @@ class Store(ABC):
         long as no other process claimed it), and the lease is given back in the same transaction,
         so a process whose build was taken over writes nothing over its successor's.
         """
+        sql = "UPDATE versions SET status = ?, error = ? WHERE scene_id = ? AND version = ?"
+        args: tuple[Any, ...] = (status.value, error, scene_id, version)
+        if owner is not None:
+            sql += " AND EXISTS (SELECT 1 FROM build_leases l WHERE l.scene_id = ? AND l.version = ? AND l.owner = ?)"
+            args += (scene_id, version, owner)
         with self._write() as db:
-            if owner is None:
-                return bool(
-                    db.execute(
-                        "UPDATE versions SET status = ?, error = ? WHERE scene_id = ? AND version = ?",
-                        (status.value, error, scene_id, version),
-                    ).rowcount
-                )
-            written = db.execute(
-                "UPDATE versions SET status = ?, error = ? WHERE scene_id = ? AND version = ? AND EXISTS "
-                "(SELECT 1 FROM build_leases l WHERE l.scene_id = ? AND l.version = ? AND l.owner = ?)",
-                (status.value, error, scene_id, version, scene_id, version, owner),
-            ).rowcount
-            db.execute(
-                "DELETE FROM build_leases WHERE scene_id = ? AND version = ? AND owner = ?", (scene_id, version, owner)
-            )
+            written = db.execute(sql, args).rowcount
+            if owner is not None:
+                db.execute(_RELEASE, (scene_id, version, owner))
             return bool(written)
 
     def delete_scene(self, scene_id: str) -> bool:
@@ -266,12 +262,13 @@ class Store(ABC):
             return deleted
 
     # ------------------------------------------------------------------ leases
+    def _lease_insert(self) -> str:
+        """SQL inserting a lease ``(scene_id, version, owner, seconds from now)``."""
+        return f"INSERT INTO build_leases (scene_id, version, owner, expires) VALUES (?, ?, ?, {self._now} + ?)"
+
     def _insert_lease(self, db: Sql, scene_id: str, version: int, lease: tuple[str, float]) -> None:
         owner, seconds = lease
-        db.execute(
-            f"INSERT INTO build_leases (scene_id, version, owner, expires) VALUES (?, ?, ?, {self._now} + ?)",
-            (scene_id, version, owner, float(seconds)),
-        )
+        db.execute(self._lease_insert(), (scene_id, version, owner, float(seconds)))
 
     def claim_build(self, scene_id: str, version: int, owner: str, seconds: float) -> bool:
         """Hold the lease of a version's build for ``seconds``: True when it was free, expired or already ``owner``'s.
@@ -282,8 +279,7 @@ class Store(ABC):
         try:
             with self._write() as db:
                 row = db.execute(
-                    f"INSERT INTO build_leases (scene_id, version, owner, expires) VALUES (?, ?, ?, {self._now} + ?) "
-                    "ON CONFLICT (scene_id, version) DO UPDATE "
+                    self._lease_insert() + " ON CONFLICT (scene_id, version) DO UPDATE "
                     "SET owner = excluded.owner, expires = excluded.expires, progress = 0 "
                     f"WHERE build_leases.owner = excluded.owner OR build_leases.expires < {self._now} "
                     "RETURNING owner",
@@ -315,9 +311,7 @@ class Store(ABC):
     def release_build(self, scene_id: str, version: int, owner: str) -> None:
         """Give up ``owner``'s lease of a build (it finished, failed or was called off)."""
         with self._write() as db:
-            db.execute(
-                "DELETE FROM build_leases WHERE scene_id = ? AND version = ? AND owner = ?", (scene_id, version, owner)
-            )
+            db.execute(_RELEASE, (scene_id, version, owner))
 
     def build_lease(self, scene_id: str, version: int) -> Lease | None:
         """The live lease of a version's build, or None (none, or expired)."""
