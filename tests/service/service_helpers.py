@@ -57,16 +57,27 @@ _DATABASES: dict[Path, str] = {}
 """The PostgreSQL database of each test's folder: settings made twice for one folder share it, as a file would."""
 
 
-def _postgresql_database(tmp_path: Path) -> str:
-    if tmp_path in _DATABASES:
-        return _DATABASES[tmp_path]
+def shared_postgres_server() -> PostgresServer:
+    """The run's one PostgreSQL server, started on first use and stopped when the run ends.
+
+    Skipped where Debian's postgresql is missing, except in CI (whose set-up installs it) and
+    under ``RFVOL_TEST_DATABASE=postgresql``, where its absence fails.
+    """
     if not _SHARED_SERVER:
         binaries = postgres_binaries()
         if binaries is None:
-            pytest.fail("RFVOL_TEST_DATABASE=postgresql needs Debian's postgresql (apt-get install postgresql)")
+            reason = "no PostgreSQL server binaries: run `sudo apt-get install postgresql` (.ci/setup does as root)"
+            if os.environ.get("CI") or TEST_DATABASE == "postgresql":
+                pytest.fail(reason)
+            pytest.skip(reason)
         _SHARED_SERVER.append(PostgresServer(binaries))
         atexit.register(_SHARED_SERVER[0].close)
-    _DATABASES[tmp_path] = _SHARED_SERVER[0].database()
+    return _SHARED_SERVER[0]
+
+
+def _postgresql_database(tmp_path: Path) -> str:
+    if tmp_path not in _DATABASES:
+        _DATABASES[tmp_path] = shared_postgres_server().database()
     return _DATABASES[tmp_path]
 
 
@@ -104,17 +115,9 @@ def registry_of(client: TestClient) -> Registry:
 
 
 @pytest.fixture(scope="session")
-def postgres_server() -> Iterator[PostgresServer]:
-    """A real PostgreSQL server for the session (skipped where Debian's postgresql is missing, outside CI)."""
-    binaries = postgres_binaries()
-    if binaries is None:
-        reason = "no PostgreSQL server binaries: run `sudo apt-get install postgresql` (.ci/setup does as root)"
-        if os.environ.get("CI"):
-            pytest.fail(reason)  # CI's set-up installs it: its absence there is a failure, not a skip
-        pytest.skip(reason)
-    server = PostgresServer(binaries)
-    yield server
-    server.close()
+def postgres_server() -> PostgresServer:
+    """A real PostgreSQL server for the session: :func:`shared_postgres_server`."""
+    return shared_postgres_server()
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])
