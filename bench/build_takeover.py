@@ -28,23 +28,23 @@ sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from scale_up import scene_spec  # noqa: E402
-from service_processes import Service, _call, throwaway_server  # noqa: E402
+from service_processes import start_service, throwaway_server  # noqa: E402
 
 
 def _takeover(url: str, lease: float, folder: Path) -> tuple[float, float]:
     extra = {"RFVOL_BUILD_LEASE": str(lease), "RFVOL_SYNC_BUILD_VOXELS": "0"}
-    a = Service(url, folder / f"a-{lease}.log", extra)
-    b = Service(url, folder / f"b-{lease}.log", extra)
+    a = start_service(folder, url, **extra)
+    b = start_service(folder, url, **extra)
     try:
-        status, body = _call(a.base, "POST", "/scenes", scene_spec("40", (200, 200, 60)))
+        status, body = a.json("POST", "/scenes", scene_spec("40", (200, 200, 60)))
         assert status == 202, body
         scene_id = body["id"]
-        while _call(a.base, "GET", f"/scenes/{scene_id}")[1]["progress"] <= 0.0:
+        while a.json("GET", f"/scenes/{scene_id}")[1]["progress"] <= 0.0:
             time.sleep(0.02)  # A has started building
         a.process.send_signal(signal.SIGKILL)
         killed = time.monotonic()
         while True:
-            scene = _call(b.base, "GET", f"/scenes/{scene_id}")[1]
+            scene = b.json("GET", f"/scenes/{scene_id}")[1]
             if scene["status"] == "ready":
                 break
             assert scene["status"] == "building" and time.monotonic() - killed < 10 * lease + 300, scene

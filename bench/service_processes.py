@@ -17,22 +17,19 @@ cores too.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import socket
 import statistics
-import subprocess
 import sys
 import tempfile
 import threading
 import time
-import urllib.error
-import urllib.request
 from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from hardening import Child  # noqa: E402
 
 SCENE: dict[str, Any] = {
     "name": "ten boxes",
@@ -56,57 +53,12 @@ STARTS = [[0.5, 0.5 + 0.9 * k, 1.0] for k in range(10)]
 GOAL = [9.5, 9.5, 2.0]
 
 
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
+def start_service(folder: Path, database: str, **settings: str) -> Child:
+    """A real ``rfvol-service`` on ``database``: ``bench/hardening.py``'s child process.
 
-
-def _call(base: str, method: str, path: str, body: Any = None, timeout: float = 120) -> tuple[int, Any]:
-    data = None if body is None else json.dumps(body).encode()
-    request = urllib.request.Request(
-        base + path, data=data, method=method, headers={"Content-Type": "application/json"}
-    )
-    try:
-        with urllib.request.urlopen(request, timeout=timeout) as response:
-            return response.status, json.loads(response.read())
-    except urllib.error.HTTPError as error:
-        return error.code, json.loads(error.read())
-
-
-class Service:
-    """One ``rfvol-service`` process on a free port."""
-
-    def __init__(self, database: str, log: Path, settings: dict[str, str] | None = None) -> None:
-        self.port = _free_port()
-        self.base = f"http://127.0.0.1:{self.port}"
-        env = {
-            **os.environ,
-            "RFVOL_DATABASE": database,
-            "RFVOL_PORT": str(self.port),
-            "RFVOL_SYNC_BUILD_VOXELS": "10000000",
-            **(settings or {}),
-        }
-        self.log = log.open("w")
-        self.process = subprocess.Popen(
-            [str(Path(sys.executable).parent / "rfvol-service")], env=env, stdout=self.log, stderr=subprocess.STDOUT
-        )
-        deadline = time.monotonic() + 120
-        while True:
-            try:
-                if _call(self.base, "GET", "/health", timeout=2)[0] == 200:
-                    return
-            except OSError:
-                pass
-            if time.monotonic() > deadline or self.process.poll() is not None:
-                raise RuntimeError(f"the service did not start; see {log}")
-            time.sleep(0.2)
-
-    def stop(self) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-        self.process.wait(timeout=60)
-        self.log.close()
+    Unless ``settings`` say otherwise, scenes are built before POST /scenes answers 201.
+    """
+    return Child(folder, **{"RFVOL_DATABASE": database, "RFVOL_SYNC_BUILD_VOXELS": "10000000", **settings})
 
 
 def throwaway_server(database: str | None) -> Any:
@@ -121,17 +73,17 @@ def throwaway_server(database: str | None) -> Any:
     return PostgresServer(binaries)
 
 
-def _plans_per_second(services: list[Service], scene_id: str, clients: int, seconds: float) -> float:
+def _plans_per_second(services: list[Child], scene_id: str, clients: int, seconds: float) -> float:
     counts = [0] * clients
     stop = time.monotonic() + seconds
     failures: list[str] = []
 
     def client(k: int) -> None:
-        base = services[k % len(services)].base
+        child = services[k % len(services)]
         i = k
         while time.monotonic() < stop:
-            status, body = _call(
-                base, "POST", f"/scenes/{scene_id}/plans", {"start": STARTS[i % len(STARTS)], "goal": GOAL}
+            status, body = child.json(
+                "POST", f"/scenes/{scene_id}/plans", {"start": STARTS[i % len(STARTS)], "goal": GOAL}
             )
             if status != 201:
                 failures.append(f"{status}: {body}")
@@ -160,14 +112,14 @@ def main() -> None:
     temporary = Path(tempfile.mkdtemp(prefix="rfvol-bench-"))
     server = throwaway_server(args.database)
     url = args.database if server is None else server.database()
-    services: dict[str, Service] = {}
+    services: dict[str, Child] = {}
     try:
-        services["sqlite"] = Service(str(temporary / "bench.sqlite3"), temporary / "sqlite.log")
-        services["pg1"] = Service(url, temporary / "pg1.log")
-        services["pg2"] = Service(url, temporary / "pg2.log")
+        services["sqlite"] = start_service(temporary, str(temporary / "bench.sqlite3"))
+        services["pg1"] = start_service(temporary, url)
+        services["pg2"] = start_service(temporary, url)
         scenes = {}
         for name in ("sqlite", "pg1"):
-            status, body = _call(services[name].base, "POST", "/scenes", SCENE)
+            status, body = services[name].json("POST", "/scenes", SCENE)
             assert status == 201, body
             scenes[name] = body["id"]
         arrangements = {
@@ -175,9 +127,9 @@ def main() -> None:
             "PostgreSQL, 1 process": ([services["pg1"]], scenes["pg1"]),
             "PostgreSQL, 2 processes": ([services["pg1"], services["pg2"]], scenes["pg1"]),
         }
-        for name, service in services.items():  # each process builds its own fields before timing
+        for name, child in services.items():  # each process builds its own fields before timing
             scene_id = scenes["sqlite" if name == "sqlite" else "pg1"]
-            status, body = _call(service.base, "POST", f"/scenes/{scene_id}/plans", {"start": STARTS[0], "goal": GOAL})
+            status, body = child.json("POST", f"/scenes/{scene_id}/plans", {"start": STARTS[0], "goal": GOAL})
             assert status == 201, body
         rates: dict[str, list[float]] = {name: [] for name in arrangements}
         for round_ in range(args.rounds):
