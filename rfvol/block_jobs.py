@@ -1,19 +1,22 @@
-"""A scene build's exact blocks as jobs that run anywhere: on local threads, or on a Dask cluster.
+"""A scene build's distance queries as jobs that run anywhere: on local threads, or on a Dask cluster.
 
 The exact values of a block depend on the mesh, the grid's frame in the mesh's
-coordinates and the block's indices alone (:mod:`rfvol.lattice`), so the blocks can
-be computed in any grouping, in any process, and come out the same bit for bit. A
-job carries its mesh by value (:class:`MeshPayload`, hashed once on the client), the
-frame and up to ``CHUNK`` blocks; a worker builds the mesh's acceleration structures
-the first time it sees the mesh and keeps them for its next jobs.
+coordinates and the block's indices alone (:mod:`rfvol.lattice`), and a mesh's
+distance at a point on the mesh and the point alone, so both kinds of job — a
+:class:`BlockJob` of up to ``CHUNK`` blocks, a :class:`CentreJob` of up to ``POINTS``
+block centres — can be computed in any grouping, in any process, and come out the
+same bit for bit. A job's mesh travels by value (:class:`MeshPayload`, hashed once on
+the client); a worker builds the mesh's acceleration structures the first time it
+sees the mesh and keeps them for its next jobs, and computes on one thread.
 
-:func:`run_jobs` sends them to an executor: a :class:`concurrent.futures.Executor`, or
-a ``distributed.Client`` (anything with ``submit``; with ``scatter`` too, each mesh
-is sent to the workers once). Where the executor fails — a lost scheduler, a worker
-that died, a refused connection, or no answer for :data:`STALL_SECONDS` (every worker
-gone: distributed then waits for new ones) — the jobs not yet answered are computed here
-instead when ``fallback`` is on, with a warning that names the failure, and the
-error is raised otherwise.
+A :class:`JobRunner` sends one build's jobs, round after round, to an executor: a
+:class:`concurrent.futures.Executor`, or a ``distributed.Client`` (anything with
+``submit``; with ``scatter`` too, each mesh is sent to the workers once per build).
+Where the executor fails — a lost scheduler, a worker that died, a refused
+connection, or no answer for :data:`STALL_SECONDS` (every worker gone: distributed
+then waits for new ones) — the jobs not yet answered, and every later round, are
+computed here instead when ``fallback`` is on, with one warning that names the
+failure, and the error is raised otherwise.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future
 from concurrent.futures import wait as futures_wait
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -40,23 +43,30 @@ from rfvol.lattice import THREADS, block_distance
 __all__ = [
     "CHUNK",
     "CONNECT_SECONDS",
+    "POINTS",
     "STALL_SECONDS",
     "BlockJob",
+    "CentreJob",
     "ExecutorStalled",
+    "Job",
+    "JobRunner",
     "MeshPayload",
     "block_values",
+    "centre_values",
     "dask_client",
-    "run_jobs",
+    "job_values",
 ]
 
 CHUNK = 2048
 """Blocks a job holds (2048 × 64 voxels: the kernel's float64 temporaries stay near 1 MB)."""
+POINTS = 8192
+"""Block centres a job asks at most (a few tens of milliseconds of queries: the workers share a round evenly)."""
 _KEPT = 16
 """Meshes a worker keeps built (least recently used first out)."""
 CONNECT_SECONDS = 10.0
 """How long :func:`dask_client` waits for a scheduler to answer."""
 STALL_SECONDS = 120.0
-"""How long :func:`run_jobs` waits without any answer before it counts the executor as failed.
+"""How long a :class:`JobRunner` waits without any answer before it counts the executor as failed.
 
 A lost scheduler makes distributed cancel every future at once; a cluster whose workers all
 died, or one cut off without a closed connection, answers nothing and says nothing, and this
@@ -107,6 +117,13 @@ class BlockJob:
     scale: float
 
 
+@dataclass(frozen=True)
+class CentreJob:
+    """Points at which to know one obstacle's distance, (n, 3) float64 in its mesh's frame."""
+
+    points: NDArray[np.float64]
+
+
 _built: OrderedDict[str, MeshDistance] = OrderedDict()
 _built_lock = threading.Lock()
 
@@ -132,83 +149,117 @@ def block_values(payload: MeshPayload, job: BlockJob, threads: int = 1) -> NDArr
     return values.astype(np.float32)
 
 
-def run_jobs(
-    executor: Any,
-    payloads: Sequence[MeshPayload],
-    jobs: Sequence[tuple[int, BlockJob]],
-    *,
-    fallback: bool = True,
-    progress: Callable[[int], None] | None = None,
-    meanwhile: Callable[[], None] | None = None,
-    stall: float | None = None,
-) -> list[NDArray[np.float32]]:
-    """Each job's values, computed on ``executor``; ``jobs`` pair a payload's index with a job.
+def centre_values(payload: MeshPayload, job: CentreJob, threads: int = 1) -> NDArray[np.float32]:
+    """The mesh's distance at the job's points, (n,) float32 (as the build keeps its block centres')."""
+    return _mesh(payload).distance(job.points, threads=threads).astype(np.float32)
+
+
+Job = BlockJob | CentreJob
+
+
+def job_values(payload: MeshPayload, job: Job, threads: int = 1) -> NDArray[np.float32]:
+    """A job's values, whichever its kind (:func:`block_values`, :func:`centre_values`)."""
+    if isinstance(job, BlockJob):
+        return block_values(payload, job, threads)
+    return centre_values(payload, job, threads)
+
+
+class JobRunner:
+    """The jobs of one scene build on one executor: each mesh sent once, a failure met once.
 
     Parameters
     ----------
     executor : concurrent.futures.Executor or distributed.Client
-    payloads : sequence of MeshPayload
-    jobs : sequence of (int, BlockJob)
     fallback : bool
-        Compute here what the executor failed to answer (with a warning) instead of raising.
-    progress : callable, optional
-        Called with the number of blocks each answered job held.
-    meanwhile : callable, optional
-        Work of the caller's to do here once the jobs are sent, before waiting for them
-        (called once, whether or not the executor fails).
+        Compute here what the executor failed to answer (with one warning, at the
+        first failure; every later run is computed here) instead of raising.
     stall : float, optional
         Seconds without an answer after which the executor counts as failed
         (:class:`ExecutorStalled`); :data:`STALL_SECONDS` when not given.
-
-    Returns
-    -------
-    list of float32 ndarray
-        In the order of ``jobs``.
     """
-    results: list[NDArray[np.float32] | None] = [None] * len(jobs)
-    failure: Exception | None = None
-    futures: list[Any] = []
-    limit = STALL_SECONDS if stall is None else stall
-    try:
-        scatter = getattr(executor, "scatter", None)  # a Dask client: it waits this long for a worker at most
-        sent = [scatter(p, broadcast=True, timeout=limit) for p in payloads] if callable(scatter) else list(payloads)
-        futures = [executor.submit(block_values, sent[m], job) for m, job in jobs]
-    except Exception as error:  # any failure of the executor: a lost scheduler, a refused connection
-        failure = error
-    if meanwhile is not None:
-        meanwhile()
-    if failure is None:
-        try:
-            position = {id(future): k for k, future in enumerate(futures)}
-            pending = list(futures)
-            while pending:  # answers as they come; `limit` seconds without any is a stall
-                done = _first_done(pending, limit)
-                for future in done:
-                    k = position[id(future)]
-                    results[k] = future.result()
-                    if progress is not None:
-                        progress(len(jobs[k][1].blocks))
-                finished = {id(f) for f in done}
-                pending = [f for f in pending if id(f) not in finished]
-        except Exception as error:  # a worker that died, a scheduler lost mid-build, silence
-            failure = error
-            for future in futures:  # the cluster need not finish what is computed here now
-                future.cancel()
-    if failure is not None:
-        if not fallback:
-            raise failure
-        left = sum(r is None for r in results)
-        warnings.warn(
-            f"the executor failed ({type(failure).__name__}: {failure}); computing its {left} remaining jobs here",
-            RuntimeWarning,
-            stacklevel=2,
-        )
-        for k, (m, job) in enumerate(jobs):
+
+    def __init__(self, executor: Any, *, fallback: bool = True, stall: float | None = None) -> None:
+        self.executor = executor
+        self.fallback = fallback
+        self.limit = STALL_SECONDS if stall is None else stall
+        self.failure: Exception | None = None
+        """The executor's first failure, once it failed (with ``fallback``)."""
+        self._sent: dict[str, Any] = {}
+        self._scatter = getattr(executor, "scatter", None)  # a Dask client: each mesh to every worker, once
+
+    def run(
+        self, jobs: Sequence[tuple[MeshPayload, Job]], progress: Callable[[int], None] | None = None
+    ) -> list[NDArray[np.float32]]:
+        """Each job's values, in the order of ``jobs``; ``progress`` is called with each answered job's index."""
+        results: list[NDArray[np.float32] | None] = [None] * len(jobs)
+        futures: list[Any] = []
+        failure: Exception | None = None
+        if self.failure is None and jobs:
+            try:
+                futures = self._submit(jobs)
+                position = {id(future): k for k, future in enumerate(futures)}
+                pending = list(futures)
+                while pending:  # answers as they come; `limit` seconds without any is a stall
+                    done = _first_done(pending, self.limit)
+                    for future in done:
+                        k = position[id(future)]
+                        results[k] = future.result()
+                        if progress is not None:
+                            progress(k)
+                    finished = {id(f) for f in done}
+                    pending = [f for f in pending if id(f) not in finished]
+            except Exception as error:  # a lost scheduler, a refused connection, a worker that died, silence
+                failure = error
+                for future in futures:  # the cluster need not finish what is computed here now
+                    future.cancel()
+        if failure is not None:
+            if not self.fallback:
+                raise failure
+            self.failure = failure
+            left = sum(r is None for r in results)
+            warnings.warn(
+                f"the executor failed ({type(failure).__name__}: {failure}); computing its {left} remaining jobs here",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        for k, (payload, job) in enumerate(jobs):
             if results[k] is None:
-                results[k] = block_values(payloads[m], job, threads=THREADS)
+                results[k] = job_values(payload, job, threads=THREADS)
                 if progress is not None:
-                    progress(len(job.blocks))
-    return [r for r in results if r is not None]
+                    progress(k)
+        return [r for r in results if r is not None]
+
+    def _submit(self, jobs: Sequence[tuple[MeshPayload, Job]]) -> list[Any]:
+        """The jobs' futures, in order; the meshes this runner has not yet sent go first, in one message."""
+        if not callable(self._scatter):  # an executor of this process: the payloads as they are
+            return [self.executor.submit(job_values, payload, job) for payload, job in jobs]
+        new = list({p.key: p for p, _ in jobs if p.key not in self._sent}.values())
+        if new:
+            sent = self._scatter(new, broadcast=True, timeout=self.limit)
+            self._sent.update({p.key: future for p, future in zip(new, sent, strict=True)})
+        futures: list[Any] = [None] * len(jobs)
+        # one task per job, named by its function; the jobs' indices and points travel in the
+        # graph (tens of MB for a big build). Scattering them first was slower where measured
+        # (bench/dask_build.py's 16.8M-voxel room on two workers: 16.7 s against 16.0 s, medians
+        # of 3 taking turns), so distributed's warning about a large graph is not wanted here
+        with _large_graphs_expected():
+            for function, kind in ((block_values, BlockJob), (centre_values, CentreJob)):
+                rows = [k for k, (_, job) in enumerate(jobs) if isinstance(job, kind)]
+                if rows:
+                    meshes = [self._sent[jobs[k][0].key] for k in rows]
+                    mapped = self.executor.map(function, meshes, [jobs[k][1] for k in rows], pure=False)
+                    for k, future in zip(rows, mapped, strict=True):
+                        futures[k] = future
+        return futures
+
+
+def _large_graphs_expected() -> AbstractContextManager[Any]:
+    """Dask's configuration with no warning for a graph under 1 GiB (a no-op without dask)."""
+    try:
+        import dask
+    except ImportError:  # an executor with ``scatter`` that is not Dask's
+        return nullcontext()
+    return dask.config.set({"distributed.admin.large-graph-warning-threshold": "1GiB"})
 
 
 def _first_done(pending: list[Any], limit: float) -> list[Any]:

@@ -272,13 +272,15 @@ class MeshDistance:
         """The bounding-box tree of the faces, in the mesh's frame (:mod:`rfvol.triangle_tree`), built once."""
         return triangle_tree(self.triangles)
 
-    def distance(self, points: ArrayLike) -> NDArray[np.float64]:
+    def distance(self, points: ArrayLike, threads: int = 0) -> NDArray[np.float64]:
         """Distance from ``points`` to the surface; negative inside a watertight mesh.
 
         Parameters
         ----------
         points : (n, 3) array_like
             Query points in the mesh's frame.
+        threads : int
+            Threads open3d may use (0: all the machine's); the values do not depend on it.
 
         Returns
         -------
@@ -286,7 +288,7 @@ class MeshDistance:
         """
         pts = check_points(points)
         if self.backend == "open3d":
-            return self._distance_open3d(pts)
+            return self._distance_open3d(pts, threads)
         return self._distance_reference(pts)
 
     def _distance_reference(self, pts: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -298,12 +300,12 @@ class MeshDistance:
             dist[inside] *= -1.0
         return dist
 
-    def _distance_open3d(self, pts: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _distance_open3d(self, pts: NDArray[np.float64], threads: int) -> NDArray[np.float64]:
         o3d: Any = open3d_module()
         query = o3d.core.Tensor((pts - self.centre).astype(np.float32))
         if self.watertight:
             # open3d: negative inside, as rfvol; three rays vote on the inside test
-            values = self._scene.compute_signed_distance(query, nsamples=3)
+            values = self._scene.compute_signed_distance(query, nthreads=threads, nsamples=3)
         else:
-            values = self._scene.compute_distance(query)
+            values = self._scene.compute_distance(query, nthreads=threads)
         return values.numpy().astype(np.float64)

@@ -20,14 +20,14 @@ obstacles × voxels. Fields are float32.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from rfvol.block_jobs import CHUNK, BlockJob, MeshPayload, run_jobs
+from rfvol.block_jobs import CHUNK, POINTS, BlockJob, CentreJob, JobRunner, MeshPayload
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.grid import Grid, check_points
@@ -289,9 +289,10 @@ class SceneFields:
                 )
                 self.provenance[oid] = "computed"
             self._centre_distance.setdefault(oid, np.full(blocks.shape, np.nan, dtype=np.float32))
-        tiers = self._exact_blocks(blocks)
+        runner = None if self.executor is None else JobRunner(self.executor, fallback=self.fallback)
+        payloads: dict[str, MeshPayload] = {}
+        tiers = self._exact_blocks(blocks, runner, payloads)
         total = max(1, sum(int(e.sum()) for e, _ in tiers.values()))
-        done = 0
         wanted: dict[str, NDArray[np.int64]] = {}
         values: dict[str, NDArray[np.float32]] = {}
         jobs: list[tuple[str, NDArray[np.intp]]] = []
@@ -308,36 +309,7 @@ class SceneFields:
             rows = np.flatnonzero(todo)
             # a chunk at a time: the kernel's float64 temporaries stay small, and a chunk is a job
             jobs += [(oid, rows[first : first + CHUNK]) for first in range(0, len(rows), CHUNK)]
-        if self.executor is None or not jobs:
-            self._ask_nodes(tiers, blocks)
-            for oid, chunk in jobs:
-                if progress is not None:
-                    progress(done / total, f"distance to {oid}")
-                values[oid][chunk] = self._block_values(self.obstacles[oid], wanted[oid][chunk])
-                done += len(chunk)
-        else:
-            needed = {oid for oid, _ in jobs}
-            ids = [oid for oid in self.obstacles if oid in needed]  # only the meshes jobs need, in id order
-            slot = {oid: k for k, oid in enumerate(ids)}
-            # the backend each mesh resolved here, so a worker answers with the same one or fails
-            payloads = [MeshPayload.of(self.meshes[oid], self.meshes[oid].backend) for oid in ids]
-
-            def answered(count: int) -> None:
-                nonlocal done
-                done += count
-                if progress is not None:
-                    progress(done / total, "distances on the executor")
-
-            answers = run_jobs(
-                self.executor,
-                payloads,
-                [(slot[oid], self._job(self.obstacles[oid], wanted[oid][chunk])) for oid, chunk in jobs],
-                fallback=self.fallback,
-                progress=answered,
-                meanwhile=lambda: self._ask_nodes(tiers, blocks),  # while the workers compute
-            )
-            for (oid, chunk), answer in zip(jobs, answers, strict=True):
-                values[oid][chunk] = answer
+        self._compute(jobs, wanted, values, self._node_jobs(tiers), blocks, runner, payloads, progress, total)
         for oid, obstacle in self.obstacles.items():
             smooth = np.argwhere(tiers[oid][1]).astype(np.int64)
             self.fields[oid] = BlockField(
@@ -350,6 +322,44 @@ class SceneFields:
         self.clearance.flags.writeable = False
         if progress is not None:
             progress(1.0, "distances done")
+
+    def _compute(
+        self,
+        jobs: list[tuple[str, NDArray[np.intp]]],
+        wanted: dict[str, NDArray[np.int64]],
+        values: dict[str, NDArray[np.float32]],
+        nodes: dict[str, NDArray[np.bool_]],
+        blocks: _Bounds,
+        runner: JobRunner | None,
+        payloads: dict[str, MeshPayload],
+        progress: Progress | None,
+        total: int,
+    ) -> None:
+        """Fill ``values[oid][rows]`` for each job (obstacle id, rows of its blocks ``wanted``), and know the ``nodes``' centres."""
+        done = 0
+        if runner is None:
+            self._know_centres(blocks, nodes, None, payloads)
+            for oid, chunk in jobs:
+                if progress is not None:
+                    progress(done / total, f"distance to {oid}")
+                values[oid][chunk] = self._block_values(self.obstacles[oid], wanted[oid][chunk])
+                done += len(chunk)
+            return
+        # the blocks and the smooth tier's nodes in one round: the workers never wait for this process
+        block_jobs = [
+            (self._payload(oid, payloads), self._job(self.obstacles[oid], wanted[oid][chunk])) for oid, chunk in jobs
+        ]
+
+        def answered(k: int) -> None:
+            nonlocal done
+            if k < len(block_jobs):
+                done += len(jobs[k][1])
+                if progress is not None:
+                    progress(done / total, "distances on the executor")
+
+        answers = self._know_centres(blocks, nodes, runner, payloads, before=block_jobs, progress=answered)
+        for (oid, chunk), answer in zip(jobs, answers, strict=True):
+            values[oid][chunk] = answer
 
     @staticmethod
     def far(grid: Grid) -> float:
@@ -393,7 +403,15 @@ class SceneFields:
         local = obstacle.to_local(corners) - mesh.centre
         return float(np.abs(mesh.vertices - mesh.centre).max()) + float(np.linalg.norm(local, axis=1).max())
 
-    def _exact_blocks(self, blocks: _Bounds) -> dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]]:
+    def _payload(self, oid: str, payloads: dict[str, MeshPayload]) -> MeshPayload:
+        """Obstacle ``oid``'s mesh as jobs carry it (made once per build), with the backend it resolved here."""
+        if oid not in payloads:
+            payloads[oid] = MeshPayload.of(self.meshes[oid], self.meshes[oid].backend)
+        return payloads[oid]
+
+    def _exact_blocks(
+        self, blocks: _Bounds, runner: JobRunner | None, payloads: dict[str, MeshPayload]
+    ) -> dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]]:
         """Per obstacle, its exact blocks and its smooth ones (all exact without a band).
 
         Strategy: an obstacle's box distance ``g`` and, once asked, its distance at a
@@ -404,12 +422,14 @@ class SceneFields:
         ``band · (u_i + h)``, and where ``g`` is (the box distance stands in only
         where it alone keeps to the band): exact where the lower bound is also below
         ``exact_band · (u_i + h) + SMOOTH_ERROR · h``, smooth (:mod:`rfvol.sparse`)
-        in the rest. The centres
-        asked are, for each block, the obstacle whose box is nearest, then every
-        obstacle whose lower bound is below the least upper bound so far, then every
-        one that may be exact (each answer may save a block's queries); the blocks
-        around every smooth one (its nodes) are asked afterwards (:meth:`_ask_nodes`).
-        The choice depends on the obstacles alone, never on an earlier version of the scene.
+        in the rest. The centres are asked in three rounds, each one batch of queries
+        over every obstacle (jobs on ``runner``'s executor, when there is one): for
+        each block the obstacle whose box is nearest; then every obstacle whose lower
+        bound is below the least upper bound after the first round; then every one
+        that may be within the band of the others after the second (each answer may
+        save a block's queries). The blocks around every smooth one (its nodes) are
+        asked afterwards (:meth:`_node_jobs`). The choice depends on the obstacles
+        alone, never on an earlier version of the scene nor on where it is computed.
         """
         if self.band is None:
             every, none = np.ones(blocks.shape, dtype=bool), np.zeros(blocks.shape, dtype=bool)
@@ -422,10 +442,10 @@ class SceneFields:
         second = np.full(blocks.shape, np.inf, dtype=np.float32)
         holder = np.full(blocks.shape, -1, dtype=np.int32)
 
-        def ask(k: int, where: NDArray[np.bool_]) -> None:
-            """Know obstacle k's centre distance at the blocks ``where``; tighten its bounds there."""
+        def tighten(k: int, where: NDArray[np.bool_]) -> None:
+            """Tighten obstacle k's bounds at the blocks ``where``, whose centre distances are known."""
             oid = ids[k]
-            d = np.where(where, self._ask_centres(oid, blocks, where), np.nan)
+            d = np.where(where, self._centre_distance[oid], np.nan)
             up = np.where(where, d + np.float32(blocks.radius), np.inf).astype(np.float32)
             low[oid] = np.where(where, np.maximum(low[oid], d - np.float32(blocks.radius)), low[oid])
             below = up < lowest
@@ -433,18 +453,20 @@ class SceneFields:
             lowest[...] = np.where(below, up, lowest)
             holder[below] = k
 
-        if ids:
-            nearest_box = np.argmin(np.stack([low[oid] for oid in ids]), axis=0)
-            for k, oid in enumerate(ids):
-                ask(k, (nearest_box == k) & (low[oid] < lowest))
-            for k, oid in enumerate(ids):
-                ask(k, low[oid] < lowest)
+        def ask(wheres: list[NDArray[np.bool_]]) -> None:
+            """One round: know every obstacle's centre distance at its blocks ``wheres[k]``, then tighten in id order."""
+            self._know_centres(blocks, dict(zip(ids, wheres, strict=True)), runner, payloads)
+            for k, where in enumerate(wheres):
+                tighten(k, where)
 
         def others(k: int) -> NDArray[np.float32]:
             return np.where(holder == k, second, lowest)
 
-        for k, oid in enumerate(ids):
-            ask(k, low[oid] < band * (np.maximum(others(k), 0) + h))
+        if ids:
+            nearest_box = np.argmin(np.stack([low[oid] for oid in ids]), axis=0)
+            ask([(nearest_box == k) & (low[oid] < lowest) for k, oid in enumerate(ids)])
+            ask([low[oid] < lowest for oid in ids])
+            ask([low[oid] < band * (np.maximum(others(k), 0) + h) for k, oid in enumerate(ids)])
         # exact where the obstacle may be within exact_band of the others (or the smooth
         # value, SMOOTH_ERROR·h off at most, might fall below exact_band times them)
         near = band if self.exact_band is None else min(band, self.exact_band)
@@ -458,21 +480,48 @@ class SceneFields:
             tiers[oid] = (exact, keep & ~exact)
         return tiers
 
-    def _ask_nodes(self, tiers: dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]], blocks: _Bounds) -> None:
-        """Know every obstacle's distance at the centres of its smooth blocks and of the blocks around them (their nodes)."""
-        for oid, (_, smooth) in tiers.items():
-            self._ask_centres(oid, blocks, ndimage.binary_dilation(smooth, np.ones((3, 3, 3), dtype=bool)))
+    @staticmethod
+    def _node_jobs(tiers: dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]]) -> dict[str, NDArray[np.bool_]]:
+        """Per obstacle, the blocks whose centres its smooth ones interpolate: each smooth block and the blocks around it."""
+        return {
+            oid: ndimage.binary_dilation(smooth, np.ones((3, 3, 3), dtype=bool)) for oid, (_, smooth) in tiers.items()
+        }
 
-    def _ask_centres(self, oid: str, blocks: _Bounds, where: NDArray[np.bool_]) -> NDArray[np.float32]:
-        """Obstacle ``oid``'s distance at the centre of each block, known at least at the blocks ``where``."""
-        known = self._centre_distance[oid]
-        missing = where & np.isnan(known)
-        if missing.any():
-            points = self.obstacles[oid].to_local(blocks.centre_points(missing))
-            known = known.copy()
-            known[missing] = self.meshes[oid].distance(points)
+    def _know_centres(
+        self,
+        blocks: _Bounds,
+        wanted: dict[str, NDArray[np.bool_]],
+        runner: JobRunner | None,
+        payloads: dict[str, MeshPayload],
+        *,
+        before: Sequence[tuple[MeshPayload, BlockJob]] = (),
+        progress: Callable[[int], None] | None = None,
+    ) -> list[NDArray[np.float32]]:
+        """Know each obstacle's distance at the centres of its blocks ``wanted``, in one batch.
+
+        Here without ``runner``; else as :class:`rfvol.block_jobs.CentreJob` s of up to
+        ``POINTS`` centres on its executor, after the jobs ``before`` (sent in the same
+        round, their values returned; ``progress`` is called with each answered job's index).
+        """
+        missing = {oid: where & np.isnan(self._centre_distance[oid]) for oid, where in wanted.items()}
+        missing = {oid: where for oid, where in missing.items() if where.any()}
+        points = {oid: self.obstacles[oid].to_local(blocks.centre_points(where)) for oid, where in missing.items()}
+        if runner is None:
+            answers = [self.meshes[oid].distance(p) for oid, p in points.items()]
+            extra: list[NDArray[np.float32]] = []
+        else:
+            parts = [(oid, first) for oid, p in points.items() for first in range(0, len(p), POINTS)]
+            queries = [(self._payload(oid, payloads), CentreJob(points[oid][f : f + POINTS])) for oid, f in parts]
+            values = runner.run([*before, *queries], progress=progress)
+            extra, values = values[: len(before)], values[len(before) :]
+            answers = []
+            for oid in points:
+                answers.append(np.concatenate([v for (o, _), v in zip(parts, values, strict=True) if o == oid]))
+        for (oid, where), answer in zip(missing.items(), answers, strict=True):
+            known = self._centre_distance[oid].copy()
+            known[where] = answer
             self._centre_distance[oid] = known
-        return known
+        return extra
 
     @property
     def distances(self) -> Mapping[str, NDArray[np.float32]]:

@@ -74,6 +74,8 @@ def test_a_dask_cluster_of_two_processes_builds_the_same_fields(scene_and_local:
             seen: list[float] = []
             remote = SceneFields(grid, obstacles, executor=client, progress=lambda f, _: seen.append(f))
             _same(local, remote)
+            ran = client.run_on_scheduler(lambda dask_scheduler: sorted(dask_scheduler.task_prefixes))
+            assert {"block_values", "centre_values"} <= set(ran), ran  # the blocks' centres ran there too
             assert seen[-1] == 1.0 and seen == sorted(seen)
             # an update on the cluster equals a fresh build here too
             shifted = {
@@ -105,6 +107,44 @@ def test_an_executor_that_fails_is_replaced_here_or_raises(scene_and_local: tupl
         SceneFields(grid, obstacles, executor=closed, fallback=False)
     with pytest.raises(RuntimeError, match="shutdown"):  # the planner (and the service's setting) pass it on
         Planner(scene_from_dict(ROOM), executor=closed, fallback=False)
+
+
+class _FailingAfter(ThreadPoolExecutor):
+    """A thread pool that refuses every job from its ``after``-th on, as a cluster lost mid-build does."""
+
+    def __init__(self, after: int) -> None:
+        super().__init__(2)
+        self.after = after
+        self.asked = 0
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> Any:
+        self.asked += 1
+        if self.asked > self.after:
+            raise RuntimeError("the pool is lost")
+        return super().submit(fn, *args, **kwargs)
+
+
+def test_an_executor_lost_between_rounds_warns_once_and_is_not_asked_again(
+    scene_and_local: tuple[Grid, SceneFields],
+) -> None:
+    """Lost after its first round of centre queries: one warning, every later round here, the same fields."""
+    grid, local = scene_and_local
+    obstacles = scene_from_dict(ROOM).obstacles
+    first_round = len(obstacles)  # one centre job per obstacle whose box is nearest somewhere
+    with _FailingAfter(first_round) as pool:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            built = SceneFields(grid, obstacles, executor=pool)
+        _same(local, built)
+        messages = [str(w.message) for w in caught]
+        assert len(messages) == 1, messages
+        assert re.fullmatch(
+            r"the executor failed \(RuntimeError: the pool is lost\); computing its \d+ remaining jobs here",
+            messages[0],
+        )
+        assert pool.asked == first_round + 1  # the refused job, and nothing after it
+        with pytest.raises(RuntimeError, match="the pool is lost"):
+            SceneFields(grid, obstacles, executor=pool, fallback=False)
 
 
 def test_an_unreachable_scheduler_is_a_clear_error_naming_the_setting() -> None:
@@ -229,11 +269,16 @@ def test_a_cluster_lost_mid_use_never_hangs_a_build(
         assert "error" not in kept, kept
         _same(local, kept["value"])
         (warned,) = kept["warnings"]
+        # Either the stall bound ran out first, or the scheduler noticed first that the scattered
+        # mesh died with the workers and cancelled the jobs that needed it (its reason varies with
+        # the moment: "already forgotten", "unknown"): both are the executor failing.
         assert re.fullmatch(
-            r"the executor failed \(ExecutorStalled: the executor answered no job for 2 s\); "
+            r"the executor failed \((ExecutorStalled: the executor answered no job for 2 s"
+            r"|FutureCancelledError: (block|centre)_values-[\w-]+ cancelled for reason: [\w ]+\.)\); "
             r"computing its \d+ remaining jobs here",
             warned,
         ), warned
+        assert kept["seconds"] < 60, kept["seconds"]  # the stall bound, not the 120 s guard
         while client.scheduler_info()["workers"]:  # the scheduler sees their connections close
             time.sleep(0.05)
         failed = _bounded(lambda: SceneFields(grid, obstacles, executor=client, fallback=False), 60)

@@ -57,8 +57,11 @@ def test_fast_agrees_with_reference_to_1e_6_of_scale(name: str) -> None:
     scale = float(np.linalg.norm(world[1] - world[0] + 1.0))
     local = obstacle.to_local(points)
     ref = MeshDistance(mesh.vertices, mesh.faces, watertight=obstacle.watertight, backend="reference").distance(local)
-    fast = MeshDistance(mesh.vertices, mesh.faces, watertight=obstacle.watertight, backend="open3d").distance(local)
+    fast_mesh = MeshDistance(mesh.vertices, mesh.faces, watertight=obstacle.watertight, backend="open3d")
+    fast = fast_mesh.distance(local)
     assert np.abs(fast - ref).max() <= 1e-6 * scale
+    # one thread (a Dask worker's) gives the same values bit for bit as all of them
+    assert np.array_equal(fast_mesh.distance(local, threads=1), fast)
     # and the reference agrees with trimesh's own (positive-inside) signed distance
     placed = trimesh.Trimesh(vertices=obstacle.world_vertices(), faces=mesh.faces, process=False)
     if obstacle.watertight:

@@ -29,7 +29,7 @@ def test_scene_builds_run_on_the_cluster_and_plan_as_they_do_here(tmp_path: Path
             remote = _plan(client)
         with Client(cluster) as probe:
             ran = probe.run_on_scheduler(lambda dask_scheduler: sorted(dask_scheduler.task_prefixes))
-        assert "block_values" in ran  # the blocks were computed by the workers
+        assert {"block_values", "centre_values"} <= set(ran)  # the workers computed the blocks and centres
     with TestClient(create_app(make_settings(tmp_path / "here"))) as client:
         here = _plan(client)
     assert remote["path"] == here["path"] and remote["length"] == here["length"]
