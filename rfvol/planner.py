@@ -55,7 +55,7 @@ from rfvol.results import Leg, PlanResult
 from rfvol.rfunctions import check_alpha
 from rfvol.roadmap import Roadmap, build_roadmap
 from rfvol.scene import Scene, check_tau
-from rfvol.search import SearchWorkspaces, least_cost_path
+from rfvol.search import COARSE_VOXELS, CoarseGrid, SearchWorkspaces, least_cost_path
 from rfvol.segments import polyline_length, sample_polyline
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.smoothing import PathSimplifier, join_legs
@@ -79,6 +79,7 @@ ZoneKey = tuple[float, float, Weights]
 CostKey = tuple[float, str, float, float, Weights, float, bool]
 """``(radius, mode, α, τ, weights, outside_penalty, clearance term on)`` of the search's cost parts."""
 SumKey = tuple[CostKey, float, float]
+CoarseKey = tuple[SumKey, float | None]
 """A cost key with the clearance weight and the leg's bottleneck margin: one leg's cost factor."""
 TreeKey = tuple[float, Weights]
 """``(radius, weights)`` of a bottleneck tree."""
@@ -167,6 +168,9 @@ class PlannerCaches:
         than making it, as the search reads it at random and fresh pages made its time vary
         by a third from plan to plan.
     trees : Lru of TreeKey to BottleneckTree
+    coarse : Lru of CoarseKey to CoarseGrid
+        The bricks of the last legs' regions (the whole one, and the bottleneck's ``None``-less
+        fraction of it) and cost factor, on grids searched coarse to fine.
     """
 
     fields: Lru[FieldKey, NDArray[np.float32]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
@@ -175,6 +179,7 @@ class PlannerCaches:
     costs: Lru[CostKey, SearchCosts] = field(default_factory=lambda: Lru(2))
     sums: Lru[SumKey, tuple[NDArray[np.float32], float]] = field(default_factory=lambda: Lru(1))
     trees: Lru[TreeKey, BottleneckTree] = field(default_factory=lambda: Lru(2))
+    coarse: Lru[CoarseKey, CoarseGrid] = field(default_factory=lambda: Lru(2))
 
     def carried(self, old: SceneFields, new: SceneFields, *, boundary_weight: tuple[float, float]) -> PlannerCaches:
         """These caches (of fields ``old``) for fields ``new`` of the next version on the same grid, where they still hold.
@@ -247,6 +252,10 @@ class Planner:
     fallback : bool
         With an executor that fails mid-build, compute its remaining blocks here
         (with a warning) instead of raising.
+    coarse_from : int
+        Grids of at least this many voxels are searched coarse to fine (over bricks
+        of 2³ voxels first, then in a corridor around that path: ``coarse`` of
+        :func:`rfvol.search.least_cost_path`); default ``COARSE_VOXELS`` (8M).
 
     Attributes
     ----------
@@ -270,8 +279,14 @@ class Planner:
         band: float | None = DEFAULT_BAND,
         executor: Any = None,
         fallback: bool = True,
+        coarse_from: int = COARSE_VOXELS,
     ) -> None:
         started = time.perf_counter()
+        if isinstance(coarse_from, bool) or not isinstance(coarse_from, int) or coarse_from < 1:
+            raise InvalidParameterError(
+                f"coarse_from must be an integer >= 1, got {coarse_from!r}", parameter="coarse_from", value=coarse_from
+            )
+        self.coarse_from = coarse_from
         band = check_band(band)
         self.scene = scene
         self.grid: Grid = scene.grid(max_voxels=max_voxels)
@@ -510,14 +525,18 @@ class Planner:
                 suboptimality=opts.suboptimality,
                 workspaces=self.workspaces,
             )
+            sum_key = (key, opts.clearance_weight, margin)
             found = None
             if margin > 0 and opts.bottleneck_fraction > 0:
                 # the voxels that keep the fraction of the bottleneck still join the ends
                 wide = region & (weighted >= np.float32(opts.bottleneck_fraction * bottleneck))
+                coarse = self._bricks(
+                    sum_key, opts.bottleneck_fraction, wide, cost
+                )  # before the ends: they vary by leg
                 wide[a_ijk] = wide[b_ijk] = True
-                found = search(wide)
+                found = search(wide, coarse=coarse)
             if found is None:
-                found = search(region)
+                found = search(region, coarse=self._bricks(sum_key, None, region, cost))
             lap("search")
             if found is None:
                 raise self._no_path(leg, names, region, a_ijk, b_ijk, radius)
@@ -639,6 +658,14 @@ class Planner:
             part = base / (margin * margin)
             floors = (floors[0], float(part[region].min()))
         return SearchCosts(base=base, clearance_part=part, floors=floors)
+
+    def _bricks(
+        self, key: SumKey, fraction: float | None, mask: NDArray[np.bool_], cost: NDArray[np.float32]
+    ) -> CoarseGrid | None:
+        """The bricks of a leg's ``mask`` (the region, or its bottleneck ``fraction``) and cost, where the grid is searched coarse to fine."""
+        if self.grid.size < self.coarse_from:
+            return None
+        return self.caches.coarse.get((key, fraction), lambda: CoarseGrid.of(mask, cost))
 
     def _no_path(
         self,

@@ -46,7 +46,21 @@ from rfvol.implicit_graph import check_ends, neighbour_steps
 _SQRT2 = math.sqrt(2.0)
 _SQRT3 = math.sqrt(3.0)
 
-__all__ = ["SearchResult", "SearchWorkspace", "SearchWorkspaces", "compile_kernels", "least_cost_path"]
+__all__ = [
+    "COARSE_VOXELS",
+    "CORRIDOR_WIDTH",
+    "CoarseGrid",
+    "SearchResult",
+    "SearchWorkspace",
+    "SearchWorkspaces",
+    "compile_kernels",
+    "least_cost_path",
+]
+
+COARSE_VOXELS = 8_000_000
+"""Grids of at least this many voxels are searched coarse to fine by the planner (:class:`CoarseGrid`)."""
+CORRIDOR_WIDTH = 2
+"""Bricks on each side of the coarse path that the fine search may use."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -260,6 +274,58 @@ class SearchWorkspaces:
                 del self._idle[self.kept :]
 
 
+@dataclass(frozen=True, eq=False)
+class CoarseGrid:
+    """A region and its cost factors pooled over bricks of 2 × 2 × 2 voxels: the guide of a coarse-to-fine search.
+
+    Attributes
+    ----------
+    region : (mx, my, mz) bool ndarray
+        Bricks with at least one voxel of the fine region (``m = ⌈n / 2⌉`` per axis).
+    cost : (mx, my, mz) float32 ndarray
+        Least cost factor of each brick's region voxels (infinite where it has none).
+    shape : tuple of 3 int
+        The fine grid's shape.
+    """
+
+    region: NDArray[np.bool_]
+    cost: NDArray[np.float32]
+    shape: tuple[int, int, int]
+
+    @classmethod
+    def of(cls, region: NDArray[np.bool_], cost: NDArray[np.floating]) -> CoarseGrid:
+        """The bricks of a fine ``region`` (nx, ny, nz) and cost factor (nx, ny, nz)."""
+        shape = tuple(int(n) for n in region.shape)
+        coarse = tuple((n + 1) // 2 for n in shape)
+        pooled_region = np.zeros(coarse, dtype=bool)
+        pooled_cost = np.full(coarse, np.inf, dtype=np.float32)
+        # Strategy: the eight voxels of every brick are the eight strided views region[a::2, b::2, c::2];
+        # each is OR-ed (region) and min-ed (cost, infinite outside the region) into the corner of
+        # the brick arrays it covers (a view is one shorter on an odd axis when its offset is 1).
+        for a in (0, 1):
+            for b in (0, 1):
+                for c in (0, 1):
+                    inside = region[a::2, b::2, c::2]
+                    part = tuple(slice(0, m) for m in inside.shape)
+                    pooled_region[part] |= inside
+                    values = np.where(inside, cost[a::2, b::2, c::2], np.float32(np.inf)).astype(np.float32)
+                    np.minimum(pooled_cost[part], values, out=pooled_cost[part])
+        return cls(pooled_region, pooled_cost, shape)  # type: ignore[arg-type]
+
+    def corridor(self, path: NDArray[np.intp], width: int) -> NDArray[np.intp]:
+        """Flat fine indices of the voxels of every brick within ``width`` bricks (per axis) of the brick ``path`` (m, 3)."""
+        steps = np.arange(-width, width + 1)
+        offsets = np.stack(np.meshgrid(steps, steps, steps, indexing="ij"), axis=-1).reshape(-1, 3)
+        bricks = (path[:, None, :] + offsets[None, :, :]).reshape(-1, 3)
+        bricks = bricks[np.all((bricks >= 0) & (bricks < np.array(self.region.shape)), axis=1)]
+        bricks = np.unique(np.ravel_multi_index(tuple(bricks.T), self.region.shape))
+        corner = 2 * np.stack(np.unravel_index(bricks, self.region.shape), axis=1)
+        octants = np.stack(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij"), axis=-1).reshape(-1, 3)
+        voxels = (corner[:, None, :] + octants[None, :, :]).reshape(-1, 3)
+        voxels = voxels[np.all(voxels < np.array(self.shape), axis=1)]
+        return np.asarray(np.ravel_multi_index(tuple(voxels.T), self.shape), dtype=np.intp)
+
+
 def least_cost_path(
     region: NDArray[np.bool_],
     cost: NDArray[np.floating],
@@ -270,6 +336,7 @@ def least_cost_path(
     cost_floor: float | None = None,
     suboptimality: float = 0.0,
     workspaces: SearchWorkspaces | None = None,
+    coarse: CoarseGrid | None = None,
 ) -> SearchResult | None:
     """A least-cost path from voxel ``source`` to voxel ``target`` through ``region``.
 
@@ -294,6 +361,12 @@ def least_cost_path(
     workspaces : SearchWorkspaces, keyword-only, optional
         The pool that lends the search its per-voxel arrays (see :class:`SearchWorkspaces`);
         None: a workspace of its own, dropped afterwards.
+    coarse : CoarseGrid, keyword-only, optional
+        ``CoarseGrid.of(region, cost)``: search coarse to fine. A least-cost path over
+        the bricks first, then the least-cost path through the voxels of the region
+        within :data:`CORRIDOR_WIDTH` bricks of it; the whole region only where that
+        corridor does not join the ends. The path is then the least costly in its
+        corridor, not always in the region (docs/benchmarks.md measures the difference).
 
     Returns
     -------
@@ -313,7 +386,44 @@ def least_cost_path(
             value=suboptimality,
         )
     floor = float(cost[region].min()) if cost_floor is None else float(cost_floor)
-    floor *= 1.0 + suboptimality
+    if coarse is not None:
+        if coarse.shape != region.shape:
+            raise InvalidParameterError(
+                f"coarse is the brick grid of a {coarse.shape} grid, not of this {region.shape} one",
+                parameter="coarse",
+                value=coarse.shape,
+            )
+        ends = [(int(source[0]) // 2, int(source[1]) // 2, int(source[2]) // 2)]
+        ends.append((int(target[0]) // 2, int(target[1]) // 2, int(target[2]) // 2))
+        bricks, brick_cost = coarse.region, coarse.cost
+        if not (bricks[ends[0]] and bricks[ends[1]]):  # ends added to a region after its bricks were made
+            bricks, brick_cost = bricks.copy(), brick_cost.copy()
+            for brick, voxel in zip(ends, (source, target), strict=True):
+                bricks[brick] = True
+                brick_cost[brick] = min(brick_cost[brick], cost[voxel])
+        guide = _search(bricks, brick_cost, ends[0], ends[1], 2.0 * pitch, floor * (1.0 + suboptimality), workspaces)
+        if guide is not None:
+            inside = coarse.corridor(guide.ijk, CORRIDOR_WIDTH)
+            narrow = np.zeros(region.size, dtype=bool)  # only reserved: pages are touched where the corridor is
+            narrow[inside] = region.reshape(-1)[inside]
+            found = _search(
+                narrow.reshape(region.shape), cost, source, target, pitch, floor * (1.0 + suboptimality), workspaces
+            )
+            if found is not None:
+                return SearchResult(found.ijk, found.cost, found.expanded + guide.expanded)
+    return _search(region, cost, source, target, pitch, floor * (1.0 + suboptimality), workspaces)
+
+
+def _search(
+    region: NDArray[np.bool_],
+    cost: NDArray[np.floating],
+    source: tuple[int, int, int],
+    target: tuple[int, int, int],
+    pitch: float,
+    floor: float,
+    workspaces: SearchWorkspaces | None,
+) -> SearchResult | None:
+    """:func:`least_cost_path` on checked arguments, with the heuristic's scale ``floor`` (inflated already)."""
     nx, ny, nz = region.shape
     flat_source = int(np.ravel_multi_index(source, region.shape))
     flat_target = int(np.ravel_multi_index(target, region.shape))

@@ -259,6 +259,24 @@ def test_suboptimal_search_still_returns_a_certified_path(slot_planner: Planner)
     assert loose.settings["suboptimality"] == 1.0
 
 
+@pytest.mark.parametrize("radius", [0.0, 0.2])
+def test_a_grid_searched_coarse_to_fine_plans_a_certified_path_through_the_slot(radius: float) -> None:
+    """Searched over bricks first (``coarse_from`` 1 here; 8M voxels by default), then in the corridor around that path."""
+    guided = Planner(slot_scene(96), coarse_from=1)
+    exact = Planner(slot_scene(96), coarse_from=10**9)
+    via = [[5.0, 2.0, 1.0]]
+    found, full = guided.plan(START, GOAL, via=via, radius=radius), exact.plan(START, GOAL, via=via, radius=radius)
+    assert certify(guided, found, radius) >= radius
+    np.testing.assert_array_equal(found.path[[0, -1]], [START, GOAL])
+    assert len(guided.caches.coarse.items()) >= 1 and not exact.caches.coarse.items()  # the bricks were made and kept
+    # through the slot, as the search of the whole grid: every voxel of the wall's plane in the slot
+    crossing = found.voxel_path[np.argmin(np.abs(found.voxel_path[:, 0] - 5.0))]
+    assert 1.5 + radius < crossing[1] < 2.5 - radius
+    assert found.length == pytest.approx(full.length, rel=0.02)
+    with pytest.raises(InvalidParameterError, match=r"coarse_from must be an integer >= 1, got 0"):
+        Planner(slot_scene(), coarse_from=0)
+
+
 def test_via_sites_are_visited_in_order(slot_planner: Planner) -> None:
     via = [[2.0, 3.5, 1.0], [7.0, 0.5, 1.0]]
     result = slot_planner.plan(START, GOAL, via=via, radius=0.1)

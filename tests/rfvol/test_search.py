@@ -14,7 +14,7 @@ from scipy.sparse import csgraph
 
 from rfvol.errors import InvalidParameterError
 from rfvol.graph import OFFSETS, build_voxel_graph
-from rfvol.search import SearchWorkspaces, least_cost_path
+from rfvol.search import CoarseGrid, SearchWorkspaces, least_cost_path
 
 
 def _reference_cost(
@@ -265,3 +265,96 @@ def test_costs_that_add_nothing_or_block_are_told_apart() -> None:
 def test_a_pool_keeps_a_whole_number_of_workspaces(kept: object) -> None:
     with pytest.raises(InvalidParameterError, match=r"kept must be an integer >= 0, got"):
         SearchWorkspaces(kept=kept)  # type: ignore[arg-type]
+
+
+def _bricks_by_loops(region: np.ndarray, cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The slow reference of :meth:`CoarseGrid.of`: each brick of 2³ voxels visited one by one."""
+    shape = tuple((n + 1) // 2 for n in region.shape)
+    pooled, least = np.zeros(shape, dtype=bool), np.full(shape, np.inf, dtype=np.float32)
+    for brick in itertools.product(*(range(m) for m in shape)):
+        part = tuple(slice(2 * b, 2 * b + 2) for b in brick)
+        inside = region[part]
+        pooled[brick] = inside.any()
+        if inside.any():
+            least[brick] = np.float32(cost[part][inside].min())
+    return pooled, least
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    shape=st.tuples(st.integers(1, 9), st.integers(1, 9), st.integers(1, 9)),
+    density=st.floats(0.0, 1.0),
+)
+def test_the_bricks_pool_the_region_and_its_least_cost_as_a_loop_does(
+    seed: int, shape: tuple[int, int, int], density: float
+) -> None:
+    rng = np.random.default_rng(seed)
+    region = rng.random(shape) < density
+    cost = rng.uniform(1.0, 9.0, size=shape).astype(np.float32)
+    coarse = CoarseGrid.of(region, cost)
+    pooled, least = _bricks_by_loops(region, cost)
+    assert coarse.shape == shape
+    np.testing.assert_array_equal(coarse.region, pooled)
+    np.testing.assert_array_equal(coarse.cost, least)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    shape=st.tuples(st.integers(2, 14), st.integers(2, 14), st.integers(1, 9)),
+    density=st.floats(0.4, 1.0),
+)
+def test_a_coarse_to_fine_search_finds_a_path_whenever_one_exists_never_cheaper_than_the_least(
+    seed: int, shape: tuple[int, int, int], density: float
+) -> None:
+    """Where the corridor joins the ends its path is a real one of the region; elsewhere the whole region is searched."""
+    rng = np.random.default_rng(seed)
+    region = rng.random(shape) < density
+    voxels = np.argwhere(region)
+    if len(voxels) == 0:
+        return
+    cost = rng.uniform(1.0, 6.0, size=shape)
+    source, target = (_voxel(v) for v in voxels[rng.integers(len(voxels), size=2)])
+    exact = least_cost_path(region, cost, source, target, pitch=0.5)
+    guided = least_cost_path(region, cost, source, target, pitch=0.5, coarse=CoarseGrid.of(region, cost))
+    if exact is None:
+        assert guided is None
+        return
+    assert guided is not None
+    _assert_is_a_path_of_cost(guided, region, cost, source, target, 0.5)
+    assert guided.cost >= exact.cost * (1 - 1e-12)
+
+
+def test_a_corridor_that_misses_the_only_gap_falls_back_to_the_whole_region() -> None:
+    """A one-voxel wall inside a column of bricks: the bricks see no wall, the corridor holds no gap."""
+    region = np.ones((30, 7, 1), dtype=bool)
+    region[:, 3, :] = False  # the wall, y = 3 (bricks of y 2–3 still hold free voxels)
+    region[29, 3, 0] = True  # its only gap, far along x
+    cost = np.ones(region.shape, dtype=np.float32)
+    coarse = CoarseGrid.of(region, cost)
+    assert coarse.region.all()  # the bricks alone would walk straight through the wall
+    found = least_cost_path(region, cost, (0, 0, 0), (0, 6, 0), pitch=1.0, coarse=coarse)
+    exact = least_cost_path(region, cost, (0, 0, 0), (0, 6, 0), pitch=1.0)
+    assert found is not None and exact is not None
+    assert found.cost == exact.cost and (29, 3, 0) in {_voxel(v) for v in found.ijk}
+    _assert_is_a_path_of_cost(found, region, cost, (0, 0, 0), (0, 6, 0), 1.0)
+
+
+def test_ends_the_bricks_lack_are_added_and_a_foreign_brick_grid_is_refused() -> None:
+    region = np.zeros((8, 8, 8), dtype=bool)
+    region[2:6, 2:6, 2:6] = True
+    cost = np.full(region.shape, 2.0, dtype=np.float32)
+    coarse = CoarseGrid.of(region, cost)
+    region[0, 0, 0] = region[7, 7, 7] = True  # ends added after the bricks, as a planner's leg does
+    region[1, 1, 1] = region[6, 6, 6] = True
+    found = least_cost_path(region, cost, (0, 0, 0), (7, 7, 7), pitch=1.0, coarse=coarse)
+    exact = least_cost_path(region, cost, (0, 0, 0), (7, 7, 7), pitch=1.0)
+    assert found is not None and exact is not None and found.cost == pytest.approx(exact.cost, rel=1e-12)
+    assert not coarse.region[0, 0, 0]  # the cached bricks were not changed
+    with pytest.raises(
+        InvalidParameterError, match=r"coarse is the brick grid of a \(8, 8, 8\) grid, not of this \(8, 8, 9\) one"
+    ):
+        least_cost_path(
+            np.ones((8, 8, 9), dtype=bool), np.ones((8, 8, 9)), (0, 0, 0), (1, 1, 1), pitch=1.0, coarse=coarse
+        )
