@@ -2,7 +2,7 @@
 
 The exact values of a block depend on the mesh, the grid's frame in the mesh's
 coordinates and the block's indices alone (:mod:`rfvol.lattice`), and a mesh's
-distance at a point on the mesh and the point alone, so both kinds of job — a
+distance at a point depends on the mesh and the point alone, so both kinds of job — a
 :class:`BlockJob` of up to ``CHUNK`` blocks, a :class:`CentreJob` of up to ``POINTS``
 block centres — can be computed in any grouping, in any process, and come out the
 same bit for bit. A job's mesh travels by value (:class:`MeshPayload`, hashed once on
@@ -190,29 +190,55 @@ class JobRunner:
     def run(
         self, jobs: Sequence[tuple[MeshPayload, Job]], progress: Callable[[int], None] | None = None
     ) -> list[NDArray[np.float32]]:
-        """Each job's values, in the order of ``jobs``; ``progress`` is called with each answered job's index."""
+        """Each job's values, computed on the executor (here, once it has failed).
+
+        Parameters
+        ----------
+        jobs : sequence of (MeshPayload, BlockJob or CentreJob)
+        progress : callable, optional
+            Called with each answered job's index into ``jobs``. What it raises (a
+            cancelled build, say) cancels the executor's futures and propagates; it is
+            not the executor's failure.
+
+        Returns
+        -------
+        list of float32 ndarray
+            In the order of ``jobs``: (n, BLOCK, BLOCK, BLOCK) for a block job, (n,) for a centre job.
+
+        Any exception of the executor's — its own, or one a job raised there (a job that
+        fails there fails here too, and then raises from here) — counts as its failure.
+        """
         results: list[NDArray[np.float32] | None] = [None] * len(jobs)
         futures: list[Any] = []
         failure: Exception | None = None
-        if self.failure is None and jobs:
-            try:
-                futures = self._submit(jobs)
+        try:
+            if self.failure is None and jobs:
+                try:
+                    self._submit(jobs, futures)
+                except Exception as error:  # a lost scheduler, a refused connection, a closed pool
+                    failure = error
                 position = {id(future): k for k, future in enumerate(futures)}
-                pending = list(futures)
+                pending = [] if failure is not None else list(futures)
                 while pending:  # answers as they come; `limit` seconds without any is a stall
-                    done = _first_done(pending, self.limit)
-                    for future in done:
-                        k = position[id(future)]
-                        results[k] = future.result()
+                    try:
+                        done = _first_done(pending, self.limit)
+                        answers = [(position[id(f)], f.result()) for f in done]
+                    except Exception as error:  # a worker that died, a scheduler lost mid-build, silence
+                        failure = error
+                        break
+                    for k, values in answers:
+                        results[k] = values
                         if progress is not None:
                             progress(k)
                     finished = {id(f) for f in done}
                     pending = [f for f in pending if id(f) not in finished]
-            except Exception as error:  # a lost scheduler, a refused connection, a worker that died, silence
-                failure = error
-                for future in futures:  # the cluster need not finish what is computed here now
-                    future.cancel()
+        except BaseException:  # the caller's own (a cancelled build): the cluster need not go on
+            for future in futures:
+                future.cancel()
+            raise
         if failure is not None:
+            for future in futures:  # the cluster need not finish what is computed here now
+                future.cancel()
             if not self.fallback:
                 raise failure
             self.failure = failure
@@ -229,28 +255,35 @@ class JobRunner:
                     progress(k)
         return [r for r in results if r is not None]
 
-    def _submit(self, jobs: Sequence[tuple[MeshPayload, Job]]) -> list[Any]:
-        """The jobs' futures, in order; the meshes this runner has not yet sent go first, in one message."""
+    def _submit(self, jobs: Sequence[tuple[MeshPayload, Job]], futures: list[Any]) -> None:
+        """Append the jobs' futures to ``futures``, in order (those made before a failure stay there to cancel).
+
+        The meshes this runner has not yet sent go first, in one message.
+        """
         if not callable(self._scatter):  # an executor of this process: the payloads as they are
-            return [self.executor.submit(job_values, payload, job) for payload, job in jobs]
+            for payload, job in jobs:
+                futures.append(self.executor.submit(job_values, payload, job))
+            return
         new = list({p.key: p for p, _ in jobs if p.key not in self._sent}.values())
         if new:
             sent = self._scatter(new, broadcast=True, timeout=self.limit)
             self._sent.update({p.key: future for p, future in zip(new, sent, strict=True)})
-        futures: list[Any] = [None] * len(jobs)
+        ordered: list[Any] = [None] * len(jobs)
         # one task per job, named by its function; the jobs' indices and points travel in the
         # graph (tens of MB for a big build). Scattering them first was slower where measured
         # (bench/dask_build.py's 16.8M-voxel room on two workers: 16.7 s against 16.0 s, medians
         # of 3 taking turns), so distributed's warning about a large graph is not wanted here
-        with _large_graphs_expected():
-            for function, kind in ((block_values, BlockJob), (centre_values, CentreJob)):
-                rows = [k for k, (_, job) in enumerate(jobs) if isinstance(job, kind)]
-                if rows:
-                    meshes = [self._sent[jobs[k][0].key] for k in rows]
-                    mapped = self.executor.map(function, meshes, [jobs[k][1] for k in rows], pure=False)
-                    for k, future in zip(rows, mapped, strict=True):
-                        futures[k] = future
-        return futures
+        try:
+            with _large_graphs_expected():
+                for function, kind in ((block_values, BlockJob), (centre_values, CentreJob)):
+                    rows = [k for k, (_, job) in enumerate(jobs) if isinstance(job, kind)]
+                    if rows:
+                        meshes = [self._sent[jobs[k][0].key] for k in rows]
+                        mapped = self.executor.map(function, meshes, [jobs[k][1] for k in rows], pure=False)
+                        for k, future in zip(rows, mapped, strict=True):
+                            ordered[k] = future
+        finally:
+            futures.extend(f for f in ordered if f is not None)  # complete, or what to cancel
 
 
 def _large_graphs_expected() -> AbstractContextManager[Any]:

@@ -164,11 +164,13 @@ class SceneFields:
         ``SMOOTH_ERROR · h`` of the exact one, :mod:`rfvol.sparse`) out to ``band``.
         ``None``, or at least ``band``: exact throughout the band.
     executor : concurrent.futures.Executor or distributed.Client, optional
-        Where the exact blocks are computed, as jobs of :mod:`rfvol.block_jobs`
-        (the same values bit for bit); ``None``: here, on the kernels' threads.
+        Where the distance queries are computed — the three rounds at the blocks'
+        centres, the exact blocks and the smooth blocks' nodes — as jobs of
+        :mod:`rfvol.block_jobs` (the same values bit for bit); ``None``: here, on the
+        kernels' threads.
     fallback : bool
-        With an executor that fails, compute its remaining blocks here (with a
-        warning) instead of raising.
+        With an executor that fails, compute its remaining jobs and every later
+        round here (with one warning) instead of raising.
     bounds_mode : {'walls', 'centre'}
         ``'walls'``: the boundary's term is the distance to the bounds' faces.
         ``'centre'``: the bounds are no wall, and the term is the constant :meth:`far`.
@@ -501,7 +503,12 @@ class SceneFields:
 
         Here without ``runner``; else as :class:`rfvol.block_jobs.CentreJob` s of up to
         ``POINTS`` centres on its executor, after the jobs ``before`` (sent in the same
-        round, their values returned; ``progress`` is called with each answered job's index).
+        round; ``progress`` is called with each answered job's index).
+
+        Returns
+        -------
+        list of (n, BLOCK, BLOCK, BLOCK) float32 ndarray
+            The values of the jobs ``before``, in their order.
         """
         missing = {oid: where & np.isnan(self._centre_distance[oid]) for oid, where in wanted.items()}
         missing = {oid: where for oid, where in missing.items() if where.any()}

@@ -76,11 +76,12 @@ FieldKey = tuple[float, Weights]
 """``(α, weights)`` of an ``F_alpha``."""
 ZoneKey = tuple[float, float, Weights]
 """``(α, τ, weights)`` of a zone."""
-CostKey = tuple[float, str, float, float, Weights, float, bool]
-"""``(radius, mode, α, τ, weights, outside_penalty, clearance term on)`` of the search's cost parts."""
+CostKey = tuple[float, str, float, float, Weights, float, bool, bool]
+"""``(radius, mode, α, τ, weights, outside_penalty, clearance term on, topology kept)`` of the search's cost parts."""
 SumKey = tuple[CostKey, float, float]
-CoarseKey = tuple[SumKey, float | None]
 """A cost key with the clearance weight and the leg's bottleneck margin: one leg's cost factor."""
+CoarseKey = tuple[SumKey, float | None]
+"""A leg's cost key with its region's bottleneck fraction (``None``: the whole region): the bricks of a leg."""
 TreeKey = tuple[float, Weights]
 """``(radius, weights)`` of a bottleneck tree."""
 
@@ -169,8 +170,9 @@ class PlannerCaches:
         by a third from plan to plan.
     trees : Lru of TreeKey to BottleneckTree
     coarse : Lru of CoarseKey to CoarseGrid
-        The bricks of the last legs' regions (the whole one, and the bottleneck's ``None``-less
-        fraction of it) and cost factor, on grids searched coarse to fine.
+        On grids searched coarse to fine, the bricks of the last legs' regions (the whole
+        region, and its voxels that keep the bottleneck fraction) and cost factors: two
+        per leg, four kept (a plan of more legs makes those of its first legs again).
     """
 
     fields: Lru[FieldKey, NDArray[np.float32]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
@@ -179,7 +181,7 @@ class PlannerCaches:
     costs: Lru[CostKey, SearchCosts] = field(default_factory=lambda: Lru(2))
     sums: Lru[SumKey, tuple[NDArray[np.float32], float]] = field(default_factory=lambda: Lru(1))
     trees: Lru[TreeKey, BottleneckTree] = field(default_factory=lambda: Lru(2))
-    coarse: Lru[CoarseKey, CoarseGrid] = field(default_factory=lambda: Lru(2))
+    coarse: Lru[CoarseKey, CoarseGrid] = field(default_factory=lambda: Lru(4))
 
     def carried(self, old: SceneFields, new: SceneFields, *, boundary_weight: tuple[float, float]) -> PlannerCaches:
         """These caches (of fields ``old``) for fields ``new`` of the next version on the same grid, where they still hold.
@@ -247,11 +249,12 @@ class Planner:
         stood-in obstacle, ``t`` the band or ``DEFAULT_EXACT_BAND`` (docs/design.md §1.12).
         ``None``: every obstacle exact at every voxel.
     executor : concurrent.futures.Executor or distributed.Client, optional
-        Where the exact blocks are computed (:mod:`rfvol.block_jobs`; the same
-        values bit for bit); ``None``: here, on the kernels' threads.
+        Where the build's distance queries are computed — the blocks' centres and
+        the exact blocks (:mod:`rfvol.block_jobs`; the same values bit for bit);
+        ``None``: here, on the kernels' threads.
     fallback : bool
-        With an executor that fails mid-build, compute its remaining blocks here
-        (with a warning) instead of raising.
+        With an executor that fails mid-build, compute its remaining jobs and later
+        rounds here (with a warning) instead of raising.
     coarse_from : int
         Grids of at least this many voxels are searched coarse to fine (over bricks
         of 2³ voxels first, then in a corridor around that path: ``coarse`` of
@@ -282,11 +285,11 @@ class Planner:
         coarse_from: int = COARSE_VOXELS,
     ) -> None:
         started = time.perf_counter()
-        if isinstance(coarse_from, bool) or not isinstance(coarse_from, int) or coarse_from < 1:
+        if isinstance(coarse_from, bool) or not isinstance(coarse_from, (int, np.integer)) or coarse_from < 1:
             raise InvalidParameterError(
                 f"coarse_from must be an integer >= 1, got {coarse_from!r}", parameter="coarse_from", value=coarse_from
             )
-        self.coarse_from = coarse_from
+        self.coarse_from: int = int(coarse_from)
         band = check_band(band)
         self.scene = scene
         self.grid: Grid = scene.grid(max_voxels=max_voxels)
@@ -309,7 +312,7 @@ class Planner:
         self.build_seconds = time.perf_counter() - started
         self.certifier = Certifier(self.fields, self.grid)
         self.simplifier = PathSimplifier(self.certifier)
-        self.workspaces = SearchWorkspaces()
+        self.workspaces = SearchWorkspaces(kept=3)  # a fine and a brick workspace per plan, and one spare
         self.caches = PlannerCaches()
         if previous is not None and previous.grid.same_as(self.grid):
             self.caches = previous.caches.carried(
@@ -487,7 +490,9 @@ class Planner:
         region = self.region(radius)
         use_clearance = mode != "shortest" and opts.clearance_weight > 0
         weighted = self._weighted(weights)
-        key: CostKey = (radius, mode, alpha, tau, weights, opts.outside_penalty, use_clearance)
+        # the zone is the family's member where the topology is kept: another zone, other costs
+        topology = opts.keep_topology and mode != "shortest"
+        key: CostKey = (radius, mode, alpha, tau, weights, opts.outside_penalty, use_clearance, topology)
         costs = self.caches.costs.get(
             key,
             lambda: self._search_costs(region, zone, weighted if use_clearance else None, radius, opts.outside_penalty),
@@ -512,9 +517,8 @@ class Planner:
                 bottleneck = max(self._bottlenecks(radius, weights, weighted, region)(a_ijk, b_ijk), radius)
                 margin = bottleneck - radius
             lap("bottleneck")
-            cost, floor = self.caches.sums.get(
-                (key, opts.clearance_weight, margin), partial(costs.with_reference, opts.clearance_weight, margin)
-            )
+            sum_key: SumKey = (key, opts.clearance_weight, margin)
+            cost, floor = self.caches.sums.get(sum_key, partial(costs.with_reference, opts.clearance_weight, margin))
             search = partial(
                 least_cost_path,
                 cost=cost,
@@ -525,14 +529,11 @@ class Planner:
                 suboptimality=opts.suboptimality,
                 workspaces=self.workspaces,
             )
-            sum_key = (key, opts.clearance_weight, margin)
             found = None
             if margin > 0 and opts.bottleneck_fraction > 0:
                 # the voxels that keep the fraction of the bottleneck still join the ends
                 wide = region & (weighted >= np.float32(opts.bottleneck_fraction * bottleneck))
-                coarse = self._bricks(
-                    sum_key, opts.bottleneck_fraction, wide, cost
-                )  # before the ends: they vary by leg
+                coarse = self._bricks(sum_key, opts.bottleneck_fraction, wide, cost)  # the ends vary by leg: not in it
                 wide[a_ijk] = wide[b_ijk] = True
                 found = search(wide, coarse=coarse)
             if found is None:

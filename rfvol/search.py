@@ -310,10 +310,24 @@ class CoarseGrid:
                     pooled_region[part] |= inside
                     values = np.where(inside, cost[a::2, b::2, c::2], np.float32(np.inf)).astype(np.float32)
                     np.minimum(pooled_cost[part], values, out=pooled_cost[part])
+        pooled_region.flags.writeable = False  # shared by the plans that reuse them
+        pooled_cost.flags.writeable = False
         return cls(pooled_region, pooled_cost, shape)  # type: ignore[arg-type]
 
     def corridor(self, path: NDArray[np.intp], width: int) -> NDArray[np.intp]:
-        """Flat fine indices of the voxels of every brick within ``width`` bricks (per axis) of the brick ``path`` (m, 3)."""
+        """The voxels of every brick within ``width`` bricks (per axis) of the bricks ``path``.
+
+        Parameters
+        ----------
+        path : (m, 3) intp ndarray
+            Brick indices.
+        width : int
+
+        Returns
+        -------
+        (k,) intp ndarray
+            Flat indices into the fine grid, each once.
+        """
         steps = np.arange(-width, width + 1)
         offsets = np.stack(np.meshgrid(steps, steps, steps, indexing="ij"), axis=-1).reshape(-1, 3)
         bricks = (path[:, None, :] + offsets[None, :, :]).reshape(-1, 3)
@@ -357,7 +371,8 @@ def least_cost_path(
         ``ε − 1 >= 0`` for weighted A*: the heuristic is inflated by ``ε``, so the
         path costs at most ``ε`` times the least cost (nodes are never reopened,
         which keeps that bound for a consistent heuristic; Likhachev, Gordon &
-        Thrun 2003) and far fewer nodes are searched. 0: a least-cost path.
+        Thrun 2003) and far fewer nodes are searched. 0: a least-cost path. With
+        ``coarse``, both bounds hold within the corridor searched, not the region.
     workspaces : SearchWorkspaces, keyword-only, optional
         The pool that lends the search its per-voxel arrays (see :class:`SearchWorkspaces`);
         None: a workspace of its own, dropped afterwards.
@@ -385,7 +400,9 @@ def least_cost_path(
             parameter="suboptimality",
             value=suboptimality,
         )
-    floor = float(cost[region].min()) if cost_floor is None else float(cost_floor)
+    # the heuristic's scale: a lower bound of the cost over the region, inflated for weighted A*
+    floor = (float(cost[region].min()) if cost_floor is None else float(cost_floor)) * (1.0 + suboptimality)
+    spent = 0  # nodes settled by searches whose answer is not the one returned
     if coarse is not None:
         if coarse.shape != region.shape:
             raise InvalidParameterError(
@@ -401,17 +418,18 @@ def least_cost_path(
             for brick, voxel in zip(ends, (source, target), strict=True):
                 bricks[brick] = True
                 brick_cost[brick] = min(brick_cost[brick], cost[voxel])
-        guide = _search(bricks, brick_cost, ends[0], ends[1], 2.0 * pitch, floor * (1.0 + suboptimality), workspaces)
+        guide, settled = _search(bricks, brick_cost, ends[0], ends[1], 2.0 * pitch, floor, workspaces)
+        spent += settled
         if guide is not None:
             inside = coarse.corridor(guide.ijk, CORRIDOR_WIDTH)
             narrow = np.zeros(region.size, dtype=bool)  # only reserved: pages are touched where the corridor is
             narrow[inside] = region.reshape(-1)[inside]
-            found = _search(
-                narrow.reshape(region.shape), cost, source, target, pitch, floor * (1.0 + suboptimality), workspaces
-            )
+            found, settled = _search(narrow.reshape(region.shape), cost, source, target, pitch, floor, workspaces)
             if found is not None:
-                return SearchResult(found.ijk, found.cost, found.expanded + guide.expanded)
-    return _search(region, cost, source, target, pitch, floor * (1.0 + suboptimality), workspaces)
+                return SearchResult(found.ijk, found.cost, found.expanded + spent)
+            spent += settled
+    found, _ = _search(region, cost, source, target, pitch, floor, workspaces)
+    return found if found is None else SearchResult(found.ijk, found.cost, found.expanded + spent)
 
 
 def _search(
@@ -422,8 +440,11 @@ def _search(
     pitch: float,
     floor: float,
     workspaces: SearchWorkspaces | None,
-) -> SearchResult | None:
-    """:func:`least_cost_path` on checked arguments, with the heuristic's scale ``floor`` (inflated already)."""
+) -> tuple[SearchResult | None, int]:
+    """:func:`least_cost_path` on checked arguments, with the heuristic's scale ``floor`` (inflated already).
+
+    Returns the path (None when the target cannot be reached) and the nodes settled.
+    """
     nx, ny, nz = region.shape
     flat_source = int(np.ravel_multi_index(source, region.shape))
     flat_target = int(np.ravel_multi_index(target, region.shape))
@@ -455,9 +476,9 @@ def _search(
             value=floor,
         )
     if len(path) == 0:
-        return None
+        return None, int(expanded)
     ijk = np.stack(np.unravel_index(path[::-1], region.shape), axis=1).astype(np.intp)
-    return SearchResult(ijk=ijk, cost=float(total), expanded=int(expanded))
+    return SearchResult(ijk=ijk, cost=float(total), expanded=int(expanded)), int(expanded)
 
 
 def compile_kernels() -> None:

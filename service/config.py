@@ -55,11 +55,11 @@ class Settings(BaseSettings):
     )
     dask_scheduler: str | None = Field(
         default=None,
-        description="Address (tcp://host:port) of a Dask scheduler: scene builds compute their exact blocks on its workers (unset: on this process's threads; needs rfvol[dask]).",
+        description="Address (tcp://host:port) of a Dask scheduler: scene builds compute their distance queries (the blocks' centres, the exact blocks) on its workers (unset: on this process's threads; needs rfvol[dask]).",
     )
     dask_fallback: bool = Field(
         default=True,
-        description="When the Dask cluster fails during a build, compute its remaining blocks here instead of failing the build.",
+        description="When the Dask cluster fails during a build, compute its remaining jobs and later rounds here instead of failing the build.",
     )
     sync_build_voxels: int = Field(
         default=300_000,

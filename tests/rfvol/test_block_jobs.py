@@ -65,15 +65,33 @@ def _same(a: SceneFields, b: SceneFields) -> None:
     assert np.array_equal(a.combined(alpha=0.9), b.combined(alpha=0.9))
 
 
+class _CountingScatters:
+    """A real Dask client that notes the key of every mesh it scatters."""
+
+    def __init__(self, client: Client) -> None:
+        self.client = client
+        self.scattered: list[str] = []
+
+    def scatter(self, data: list[Any], **options: Any) -> Any:
+        self.scattered += [payload.key for payload in data]
+        return self.client.scatter(data, **options)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.client, name)
+
+
 def test_a_dask_cluster_of_two_processes_builds_the_same_fields(scene_and_local: tuple[Grid, SceneFields]) -> None:
     grid, local = scene_and_local
     assert sum(len(f.blocks) for f in local.fields.values()) > CHUNK  # more than one job
     obstacles = scene_from_dict(ROOM).obstacles
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
-        with Client(cluster) as client:
+        with Client(cluster) as real:
+            client = _CountingScatters(real)
             seen: list[float] = []
             remote = SceneFields(grid, obstacles, executor=client, progress=lambda f, _: seen.append(f))
             _same(local, remote)
+            meshes = {(o.vertices.tobytes(), o.faces.tobytes()) for o in obstacles}  # the room repeats two shapes
+            assert len(client.scattered) == len(set(client.scattered)) == len(meshes)  # each once, over four rounds
             ran = client.run_on_scheduler(lambda dask_scheduler: sorted(dask_scheduler.task_prefixes))
             assert {"block_values", "centre_values"} <= set(ran), ran  # the blocks' centres ran there too
             assert seen[-1] == 1.0 and seen == sorted(seen)
@@ -130,7 +148,18 @@ def test_an_executor_lost_between_rounds_warns_once_and_is_not_asked_again(
     """Lost after its first round of centre queries: one warning, every later round here, the same fields."""
     grid, local = scene_and_local
     obstacles = scene_from_dict(ROOM).obstacles
-    first_round = len(obstacles)  # one centre job per obstacle whose box is nearest somewhere
+    rounds: list[int] = []
+    run = block_jobs.JobRunner.run
+
+    def counted(self: block_jobs.JobRunner, jobs: Any, progress: Any = None) -> Any:
+        rounds.append(len(jobs))
+        return run(self, jobs, progress)
+
+    with pytest.MonkeyPatch.context() as patch, ThreadPoolExecutor(2) as healthy:
+        patch.setattr(block_jobs.JobRunner, "run", counted)
+        _same(local, SceneFields(grid, obstacles, executor=healthy))
+    assert len(rounds) == 4 and rounds[-1] > CHUNK // 1000  # three rounds of centres, then blocks and nodes
+    first_round = rounds[0]
     with _FailingAfter(first_round) as pool:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -145,6 +174,27 @@ def test_an_executor_lost_between_rounds_warns_once_and_is_not_asked_again(
         assert pool.asked == first_round + 1  # the refused job, and nothing after it
         with pytest.raises(RuntimeError, match="the pool is lost"):
             SceneFields(grid, obstacles, executor=pool, fallback=False)
+
+
+class _Stop(Exception):
+    """What a caller's progress callback raises to stop a build (the service's cancellation)."""
+
+
+def test_a_build_stopped_by_its_progress_callback_stops_without_blaming_the_executor(
+    scene_and_local: tuple[Grid, SceneFields],
+) -> None:
+    grid, _ = scene_and_local
+    obstacles = scene_from_dict(ROOM).obstacles
+
+    def stop(fraction: float, label: str) -> None:
+        if label == "distances on the executor":
+            raise _Stop
+
+    with ThreadPoolExecutor(2) as pool, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(_Stop):
+            SceneFields(grid, obstacles, executor=pool, progress=stop)
+    assert [str(w.message) for w in caught] == []  # no "the executor failed", no job computed here
 
 
 def test_an_unreachable_scheduler_is_a_clear_error_naming_the_setting() -> None:

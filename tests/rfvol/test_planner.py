@@ -10,6 +10,7 @@ from checker import check_path, clearance_at, sampled_min_clearance, world_meshe
 from conftest import slot_scene, translate
 from numpy.typing import ArrayLike, NDArray
 
+from rfvol import search as search_module
 from rfvol.errors import (
     GridTooLargeError,
     InvalidParameterError,
@@ -260,12 +261,25 @@ def test_suboptimal_search_still_returns_a_certified_path(slot_planner: Planner)
 
 
 @pytest.mark.parametrize("radius", [0.0, 0.2])
-def test_a_grid_searched_coarse_to_fine_plans_a_certified_path_through_the_slot(radius: float) -> None:
+def test_a_grid_searched_coarse_to_fine_plans_a_certified_path_through_the_slot(
+    radius: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """Searched over bricks first (``coarse_from`` 1 here; 8M voxels by default), then in the corridor around that path."""
-    guided = Planner(slot_scene(96), coarse_from=1)
+    guided = Planner(slot_scene(96), coarse_from=np.int64(1))  # type: ignore[arg-type]  # numpy's integers too
     exact = Planner(slot_scene(96), coarse_from=10**9)
     via = [[5.0, 2.0, 1.0]]
-    found, full = guided.plan(START, GOAL, via=via, radius=radius), exact.plan(START, GOAL, via=via, radius=radius)
+    shapes: list[tuple[int, ...]] = []
+    original = search_module._search
+
+    def counted(region: NDArray[np.bool_], *rest: object) -> object:
+        shapes.append(region.shape)
+        return original(region, *rest)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(search_module, "_search", counted)
+    found = guided.plan(START, GOAL, via=via, radius=radius)
+    bricks = tuple((n + 1) // 2 for n in guided.grid.shape)
+    assert shapes.count(bricks) >= 2 and shapes.count(guided.grid.shape) >= 2  # each leg: bricks, then voxels
+    full = exact.plan(START, GOAL, via=via, radius=radius)
     assert certify(guided, found, radius) >= radius
     np.testing.assert_array_equal(found.path[[0, -1]], [START, GOAL])
     assert len(guided.caches.coarse.items()) >= 1 and not exact.caches.coarse.items()  # the bricks were made and kept

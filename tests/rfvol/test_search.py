@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import numpy as np
 import pytest
@@ -12,6 +15,7 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 from scipy.sparse import csgraph
 
+from rfvol import search as search_module
 from rfvol.errors import InvalidParameterError
 from rfvol.graph import OFFSETS, build_voxel_graph
 from rfvol.search import CoarseGrid, SearchWorkspaces, least_cost_path
@@ -267,6 +271,31 @@ def test_a_pool_keeps_a_whole_number_of_workspaces(kept: object) -> None:
         SearchWorkspaces(kept=kept)  # type: ignore[arg-type]
 
 
+@contextlib.contextmanager
+def _searches_counted() -> Iterator[list[tuple[int, ...]]]:
+    """The grid shapes of the searches :func:`least_cost_path` runs meanwhile, in order (bricks, corridor, whole)."""
+    shapes: list[tuple[int, ...]] = []
+    original = search_module._search
+
+    def counted(region: np.ndarray, *rest: Any) -> Any:
+        shapes.append(region.shape)
+        return original(region, *rest)
+
+    search_module._search = counted  # type: ignore[assignment]
+    try:
+        yield shapes
+    finally:
+        search_module._search = original
+
+
+def least_cost_path_of_bricks(coarse: CoarseGrid, source: tuple[int, ...], target: tuple[int, ...]) -> np.ndarray:
+    """The bricks' own least-cost path between the ends' bricks (as the coarse-to-fine search finds it first)."""
+    ends = [tuple(i // 2 for i in source), tuple(i // 2 for i in target)]
+    found = least_cost_path(coarse.region, coarse.cost, ends[0], ends[1], pitch=1.0)  # type: ignore[arg-type]
+    assert found is not None
+    return found.ijk
+
+
 def _bricks_by_loops(region: np.ndarray, cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The slow reference of :meth:`CoarseGrid.of`: each brick of 2³ voxels visited one by one."""
     shape = tuple((n + 1) // 2 for n in region.shape)
@@ -317,11 +346,17 @@ def test_a_coarse_to_fine_search_finds_a_path_whenever_one_exists_never_cheaper_
     cost = rng.uniform(1.0, 6.0, size=shape)
     source, target = (_voxel(v) for v in voxels[rng.integers(len(voxels), size=2)])
     exact = least_cost_path(region, cost, source, target, pitch=0.5)
-    guided = least_cost_path(region, cost, source, target, pitch=0.5, coarse=CoarseGrid.of(region, cost))
+    coarse = CoarseGrid.of(region, cost)
+    with _searches_counted() as searched:
+        guided = least_cost_path(region, cost, source, target, pitch=0.5, coarse=coarse)
+    assert searched[0] == coarse.region.shape  # the bricks first, always
     if exact is None:
         assert guided is None
         return
     assert guided is not None
+    if len(searched) == 2:  # the corridor joined the ends: its path lies in it
+        corridor = set(coarse.corridor(least_cost_path_of_bricks(coarse, source, target), 2).tolist())
+        assert set(np.ravel_multi_index(tuple(guided.ijk.T), shape).tolist()) <= corridor
     _assert_is_a_path_of_cost(guided, region, cost, source, target, 0.5)
     assert guided.cost >= exact.cost * (1 - 1e-12)
 
@@ -334,7 +369,9 @@ def test_a_corridor_that_misses_the_only_gap_falls_back_to_the_whole_region() ->
     cost = np.ones(region.shape, dtype=np.float32)
     coarse = CoarseGrid.of(region, cost)
     assert coarse.region.all()  # the bricks alone would walk straight through the wall
-    found = least_cost_path(region, cost, (0, 0, 0), (0, 6, 0), pitch=1.0, coarse=coarse)
+    with _searches_counted() as searched:
+        found = least_cost_path(region, cost, (0, 0, 0), (0, 6, 0), pitch=1.0, coarse=coarse)
+    assert searched == [(15, 4, 1), (30, 7, 1), (30, 7, 1)]  # bricks, a corridor without the gap, the whole region
     exact = least_cost_path(region, cost, (0, 0, 0), (0, 6, 0), pitch=1.0)
     assert found is not None and exact is not None
     assert found.cost == exact.cost and (29, 3, 0) in {_voxel(v) for v in found.ijk}
@@ -348,7 +385,9 @@ def test_ends_the_bricks_lack_are_added_and_a_foreign_brick_grid_is_refused() ->
     coarse = CoarseGrid.of(region, cost)
     region[0, 0, 0] = region[7, 7, 7] = True  # ends added after the bricks, as a planner's leg does
     region[1, 1, 1] = region[6, 6, 6] = True
-    found = least_cost_path(region, cost, (0, 0, 0), (7, 7, 7), pitch=1.0, coarse=coarse)
+    with _searches_counted() as searched:
+        found = least_cost_path(region, cost, (0, 0, 0), (7, 7, 7), pitch=1.0, coarse=coarse)
+    assert searched == [(4, 4, 4), (8, 8, 8)]  # the bricks with the ends added, then the corridor
     exact = least_cost_path(region, cost, (0, 0, 0), (7, 7, 7), pitch=1.0)
     assert found is not None and exact is not None and found.cost == pytest.approx(exact.cost, rel=1e-12)
     assert not coarse.region[0, 0, 0]  # the cached bricks were not changed
