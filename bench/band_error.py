@@ -1,7 +1,7 @@
 """What the band costs in accuracy: ``F_alpha`` and its zone against the build exact at every voxel.
 
 Run from the repository root: ``.venv/bin/python bench/band_error.py [--shape 100 100 30] [--obstacles 40]
-[--alpha 0.9 0.6]``.
+[--alpha 0.9 0.6] [--drop-far]``.
 
 On scale_up's room of N boxes and spheres (``bench/scale_up.py``), it builds the fields exact at
 every voxel (``band=None``, the paper's ``F_alpha``) and with each band configuration: the band
@@ -9,6 +9,11 @@ alone (exact throughout it), and the band with its smooth tier from ``exact_band
 (docs/design.md §1.12). For each it prints the exact values kept per voxel, the smooth ones, the
 largest error of ``F_alpha`` as a share of the clearance, and the share of the exact zone's
 voxels (``−ΔF·F ≥ τ``, τ = 0.5) that the banded zone gains or loses, at each α.
+
+``--drop-far`` adds, for each configuration, the fold that leaves out every stood-in term (an
+obstacle beyond its band counts as infinitely far, ``r_and(a, ∞) = a``): what a local ``F_alpha``
+would cost in accuracy, and the terms a voxel would fold instead of all of them (docs/design.md
+§1.12).
 """
 
 from __future__ import annotations
@@ -26,8 +31,37 @@ from scale_up import scene_spec  # noqa: E402
 
 from rfvol.field import SceneFields  # noqa: E402
 from rfvol.grid import Grid  # noqa: E402
+from rfvol.lattice import BLOCK  # noqa: E402
+from rfvol.rfunctions import r_and  # noqa: E402
 from rfvol.scene_file import scene_from_dict  # noqa: E402
 from rfvol.zones import medial_zone  # noqa: E402
+
+
+def _kept(fields: SceneFields, oid: str) -> np.ndarray:
+    """Grid-shaped: the voxels of obstacle ``oid``'s exact and smooth blocks (where its own value is folded)."""
+    field, shape = fields.fields[oid], fields.grid.shape
+    blocks = np.zeros(tuple(-(-n // BLOCK) for n in shape), dtype=bool)
+    for rows in (field.blocks, field.smooth):
+        if len(rows):
+            blocks[tuple(rows.T)] = True
+    voxels = blocks.repeat(BLOCK, 0).repeat(BLOCK, 1).repeat(BLOCK, 2)
+    return voxels[: shape[0], : shape[1], : shape[2]]
+
+
+def _dropped_fold(fields: SceneFields, alpha: float) -> tuple[np.ndarray, float]:
+    """``F_alpha`` folding at each voxel only the boundary and the terms kept there, and the mean count of those."""
+    # Strategy: a stood-in term is +inf; sorted, the finite ones come first, and each fold step
+    # applies only where its term is finite (r_and(a, inf) = a, which the formula itself cannot give)
+    terms = [fields.boundary.astype(np.float64)]
+    for oid in fields.ids:
+        terms.append(np.where(_kept(fields, oid), fields.fields[oid].window().astype(np.float64), np.inf))
+    stack = np.sort(np.stack(terms) + 0.0, axis=0)
+    out = stack[0]
+    for term in stack[1:]:
+        finite = np.isfinite(term)
+        out = np.where(finite, r_and(out, np.where(finite, term, 0.0), alpha=alpha), out)
+    return out, float(np.isfinite(stack).sum(axis=0).mean())
+
 
 CONFIGURATIONS = [(4.0, None), (4.0, 2.0), (4.0, 1.5), (2.0, None), (1.5, None)]
 """(band, exact_band): exact_band None keeps the band exact throughout."""
@@ -38,6 +72,7 @@ def main() -> None:
     parser.add_argument("--shape", nargs=3, type=int, default=[100, 100, 30], metavar=("NX", "NY", "NZ"))
     parser.add_argument("--obstacles", type=int, default=40)
     parser.add_argument("--alpha", nargs="+", type=float, default=[0.9, 0.6])
+    parser.add_argument("--drop-far", action="store_true", help="also fold without the stood-in terms")
     args = parser.parse_args()
     spec = scene_spec(str(args.obstacles), tuple(args.shape))
     scene = scene_from_dict(spec)
@@ -48,24 +83,32 @@ def main() -> None:
     zones = {alpha: medial_zone(field, pitch=grid.pitch, tau=0.5) for alpha, field in truth.items()}
     print(f"{args.obstacles} obstacles on {grid.shape[0]} x {grid.shape[1]} x {grid.shape[2]} = {grid.size} voxels")
     print(
-        "| band | exact_band | exact per voxel | smooth per voxel | "
+        "| band | exact_band | fold | terms per voxel | exact per voxel | smooth per voxel | "
         + " | ".join(f"α = {a}: max F error / c | zone voxels changed" for a in args.alpha)
         + " |"
     )
-    print("|---" * (4 + 2 * len(args.alpha)) + "|")
+    print("|---" * (6 + 2 * len(args.alpha)) + "|")
     for band, exact_band in CONFIGURATIONS:
         fields = SceneFields(grid, scene.obstacles, band=band, exact_band=exact_band)
         kept = sum(len(f.blocks) for f in fields.fields.values()) * 64 / grid.size
         smooth = sum(len(f.smooth) for f in fields.fields.values()) * 64 / grid.size
-        cells = []
-        for alpha in args.alpha:
-            field = fields.combined(alpha=alpha)
-            error = float((np.abs(field.astype(np.float64) - truth[alpha]) / clearance).max())
-            zone = medial_zone(field, pitch=grid.pitch, tau=0.5)
-            changed = int((zone ^ zones[alpha]).sum()) / max(1, int(zones[alpha].sum()))
-            cells += [f"{100 * error:.2f}%", f"{100 * changed:.2f}%"]
         shown = "—" if exact_band is None else f"{exact_band:g}"
-        print(f"| {band:g} | {shown} | {kept:.2f} | {smooth:.2f} | " + " | ".join(cells) + " |")
+        folds = ["all terms", "stood-in dropped"] if args.drop_far else ["all terms"]
+        for fold in folds:
+            cells = []
+            count = 1.0 + len(fields.ids)
+            for alpha in args.alpha:
+                if fold == "all terms":
+                    field = fields.combined(alpha=alpha).astype(np.float64)
+                else:
+                    field, count = _dropped_fold(fields, alpha)
+                error = float((np.abs(field - truth[alpha]) / clearance).max())
+                zone = medial_zone(field.astype(np.float32), pitch=grid.pitch, tau=0.5)
+                changed = int((zone ^ zones[alpha]).sum()) / max(1, int(zones[alpha].sum()))
+                cells += [f"{100 * error:.2f}%", f"{100 * changed:.2f}%"]
+            print(
+                f"| {band:g} | {shown} | {fold} | {count:.2f} | {kept:.2f} | {smooth:.2f} | " + " | ".join(cells) + " |"
+            )
 
 
 if __name__ == "__main__":
