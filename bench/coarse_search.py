@@ -1,7 +1,7 @@
 """Warm plans on 16.8M-voxel grids, searched coarse to fine against the search of the whole grid.
 
 Run from the repository root: ``.venv/bin/python bench/coarse_search.py [--repeat 5] [--resolution 256]
-[--radius 0]``.
+[--radius 0] [--rows]``.
 
 Scenes: the 40-obstacle room of ``bench/scale_up.py`` at 382 × 382 × 115 (corner to corner), and,
 with the OMPL.app scenes folder (``tests/ompl_scenes.py``), each OMPL.app scene at 256 voxels along
@@ -11,6 +11,11 @@ planned ``--repeat`` times each way, taking turns: coarse to fine (forced here; 
 on grids of 8M voxels and more, ``Planner.coarse_from``, and the table says which grids that is) and
 over the whole grid. Each row prints the median warm plan of each, their ratio, and the returned
 path's length and minimum clearance both ways.
+
+``--rows`` instead plans, once each way, every row that ``bench/compare.py`` plans against OMPL on
+each OMPL.app scene (its settings, for a point and for OMPL's ball), and prints each row whose
+returned path differs between the two searches, with the largest relative differences of length
+and minimum clearance over all rows.
 """
 
 from __future__ import annotations
@@ -21,6 +26,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
@@ -60,13 +67,61 @@ def _plan(planner: Planner, coarse_from: int, start: Any, goal: Any, radius: flo
     return time.perf_counter() - started, result
 
 
+def _rows(resolution: int) -> None:
+    """Every row of bench/compare.py planned both ways: the rows that differ, and the largest differences."""
+    from compare import SETTINGS
+    from ompl_scenes import load_results
+
+    results = load_results()
+    worst = {"length": 0.0, "clearance": 0.0}
+    planned = differ = 0
+    for name, entry in load_scenes().items():
+        planner = Planner(env_scene(entry, resolution), max_voxels=64_000_000)
+        for robot, radius in (("point", 0.0), ("ball", float(results[name]["ball_radius"]))):
+            for setting, options in SETTINGS.items():
+                answers = []
+                for coarse_from in (1, WHOLE):
+                    planner.coarse_from = coarse_from
+                    try:
+                        answers.append(planner.plan(entry["start"], entry["goal"], radius=radius, **options))
+                    except NoPathError:
+                        answers.append(None)
+                a, b = answers
+                planned += 1
+                if a is None or b is None:
+                    if (a is None) != (b is None):
+                        differ += 1
+                        print(f"| {name} | {robot} | {setting} | one way found no path |")
+                    continue
+                length = abs(a.length - b.length) / b.length
+                clearance = abs(a.min_clearance - b.min_clearance) / max(abs(b.min_clearance), 1e-12)
+                worst["length"], worst["clearance"] = max(worst["length"], length), max(worst["clearance"], clearance)
+                if not np.array_equal(a.path, b.path):
+                    differ += 1
+                    print(
+                        f"| {name} at {resolution} ({planner.grid.size / 1e6:.2f}M) | {robot} | {setting} |"
+                        f" {a.length:.6g} / {b.length:.6g} | {a.min_clearance:.6g} / {b.min_clearance:.6g} |",
+                        flush=True,
+                    )
+    print(
+        f"{planned} rows, {differ} with another path; largest relative difference: length {worst['length']:.2e},"
+        f" minimum clearance {worst['clearance']:.2e}"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--resolution", type=int, default=256)
     parser.add_argument("--radius", type=float, default=0.0)
+    parser.add_argument("--rows", action="store_true", help="compare every row of bench/compare.py, once each way")
     args = parser.parse_args()
     warm_up()
+    if args.rows:
+        print("| scene | robot | setting | length, coarse to fine / whole grid | min clearance |")
+        print("|---|---|---|---|---|")
+        _rows(args.resolution)
+        return
     print(
         "| scene | voxels | default | warm plan s, coarse to fine | whole grid | ratio | length, coarse to fine |"
         " whole grid | min clearance, coarse to fine | whole grid |"
