@@ -29,7 +29,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future
 from concurrent.futures import wait as futures_wait
-from contextlib import AbstractContextManager, contextmanager, nullcontext
+from contextlib import AbstractContextManager, contextmanager, nullcontext, suppress
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -219,13 +219,18 @@ class JobRunner:
                     failure = error
                 position = {id(future): k for k, future in enumerate(futures)}
                 pending = [] if failure is not None else list(futures)
-                while pending:  # answers as they come; `limit` seconds without any is a stall
+                while pending and failure is None:  # answers as they come; `limit` seconds without any is a stall
                     try:
                         done = _first_done(pending, self.limit)
-                        answers = [(position[id(f)], f.result()) for f in done]
-                    except Exception as error:  # a worker that died, a scheduler lost mid-build, silence
-                        failure = error
-                        break
+                    except Exception as error:  # silence, a scheduler lost mid-build
+                        failure, done = error, []
+                    answers = []
+                    for future in done:
+                        try:
+                            answers.append((position[id(future)], future.result()))
+                        except Exception as error:  # a worker that died: the answers before it are kept
+                            failure = error
+                            break
                     for k, values in answers:
                         results[k] = values
                         if progress is not None:
@@ -233,12 +238,10 @@ class JobRunner:
                     finished = {id(f) for f in done}
                     pending = [f for f in pending if id(f) not in finished]
         except BaseException:  # the caller's own (a cancelled build): the cluster need not go on
-            for future in futures:
-                future.cancel()
+            self._cancel(futures)
             raise
         if failure is not None:
-            for future in futures:  # the cluster need not finish what is computed here now
-                future.cancel()
+            self._cancel(futures)  # the cluster need not finish what is computed here now
             if not self.fallback:
                 raise failure
             self.failure = failure
@@ -254,6 +257,22 @@ class JobRunner:
                 if progress is not None:
                     progress(k)
         return [r for r in results if r is not None]
+
+    def _cancel(self, futures: list[Any]) -> None:
+        """Ask the executor to drop ``futures`` — one message to a Dask scheduler — at best effort.
+
+        A closed client or pool has nothing left to drop and may raise saying so; that must
+        neither hide the failure being handled nor replace the caller's own exception. A
+        thread or process pool cannot stop a job already running: it finishes unread.
+        """
+        if not futures:
+            return
+        with suppress(Exception):
+            if callable(self._scatter) and callable(getattr(self.executor, "cancel", None)):
+                self.executor.cancel(futures)
+            else:
+                for future in futures:
+                    future.cancel()
 
     def _submit(self, jobs: Sequence[tuple[MeshPayload, Job]], futures: list[Any]) -> None:
         """Append the jobs' futures to ``futures``, in order (those made before a failure stay there to cancel).
@@ -282,6 +301,8 @@ class JobRunner:
                         mapped = self.executor.map(function, meshes, [jobs[k][1] for k in rows], pure=False)
                         for k, future in zip(rows, mapped, strict=True):
                             ordered[k] = future
+            if any(f is None for f in ordered):  # the results would shift against the jobs
+                raise TypeError("every job must be a BlockJob or a CentreJob")
         finally:
             futures.extend(f for f in ordered if f is not None)  # complete, or what to cancel
 
