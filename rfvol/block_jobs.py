@@ -155,13 +155,17 @@ def centre_values(payload: MeshPayload, job: CentreJob, threads: int = 1) -> NDA
 
 
 Job = BlockJob | CentreJob
+_KINDS: tuple[tuple[Callable[..., NDArray[np.float32]], type], ...] = (
+    (block_values, BlockJob),
+    (centre_values, CentreJob),
+)
+"""Each kind of job with the function that answers it (a Dask task is named after it)."""
 
 
 def job_values(payload: MeshPayload, job: Job, threads: int = 1) -> NDArray[np.float32]:
     """A job's values, whichever its kind (:func:`block_values`, :func:`centre_values`)."""
-    if isinstance(job, BlockJob):
-        return block_values(payload, job, threads)
-    return centre_values(payload, job, threads)
+    function = next(f for f, kind in _KINDS if isinstance(job, kind))
+    return function(payload, job, threads)
 
 
 class JobRunner:
@@ -218,7 +222,7 @@ class JobRunner:
                 except Exception as error:  # a lost scheduler, a refused connection, a closed pool
                     failure = error
                 position = {id(future): k for k, future in enumerate(futures)}
-                pending = [] if failure is not None else list(futures)
+                pending = list(futures)
                 while pending and failure is None:  # answers as they come; `limit` seconds without any is a stall
                     try:
                         done = _first_done(pending, self.limit)
@@ -294,7 +298,7 @@ class JobRunner:
         # of 3 taking turns), so distributed's warning about a large graph is not wanted here
         try:
             with _large_graphs_expected():
-                for function, kind in ((block_values, BlockJob), (centre_values, CentreJob)):
+                for function, kind in _KINDS:
                     rows = [k for k, (_, job) in enumerate(jobs) if isinstance(job, kind)]
                     if rows:
                         meshes = [self._sent[jobs[k][0].key] for k in rows]

@@ -311,7 +311,7 @@ class SceneFields:
             rows = np.flatnonzero(todo)
             # a chunk at a time: the kernel's float64 temporaries stay small, and a chunk is a job
             jobs += [(oid, rows[first : first + CHUNK]) for first in range(0, len(rows), CHUNK)]
-        self._compute(jobs, wanted, values, self._node_jobs(tiers), blocks, runner, payloads, progress, total)
+        self._compute(jobs, wanted, values, self._nodes(tiers), blocks, runner, payloads, progress, total)
         for oid, obstacle in self.obstacles.items():
             smooth = np.argwhere(tiers[oid][1]).astype(np.int64)
             self.fields[oid] = BlockField(
@@ -430,7 +430,7 @@ class SceneFields:
         bound is below the least upper bound after the first round; then every one
         that may be within the band of the others after the second (each answer may
         save a block's queries). The blocks around every smooth one (its nodes) are
-        asked afterwards (:meth:`_node_jobs`). The choice depends on the obstacles
+        asked afterwards (:meth:`_nodes`). The choice depends on the obstacles
         alone, never on an earlier version of the scene nor on where it is computed.
         """
         if self.band is None:
@@ -483,7 +483,7 @@ class SceneFields:
         return tiers
 
     @staticmethod
-    def _node_jobs(tiers: dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]]) -> dict[str, NDArray[np.bool_]]:
+    def _nodes(tiers: dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]]) -> dict[str, NDArray[np.bool_]]:
         """Per obstacle, the blocks whose centres its smooth ones interpolate: each smooth block and the blocks around it."""
         return {
             oid: ndimage.binary_dilation(smooth, np.ones((3, 3, 3), dtype=bool)) for oid, (_, smooth) in tiers.items()
@@ -520,10 +520,9 @@ class SceneFields:
             parts = [(oid, first) for oid, p in points.items() for first in range(0, len(p), POINTS)]
             queries = [(self._payload(oid, payloads), CentreJob(points[oid][f : f + POINTS])) for oid, f in parts]
             values = runner.run([*before, *queries], progress=progress)
-            extra, values = values[: len(before)], values[len(before) :]
-            answers = []
-            for oid in points:
-                answers.append(np.concatenate([v for (o, _), v in zip(parts, values, strict=True) if o == oid]))
+            extra, chunks = values[: len(before)], iter(values[len(before) :])
+            # the chunks come back in the order of ``parts``: each obstacle's together, in order
+            answers = [np.concatenate([next(chunks) for _ in range(0, len(p), POINTS)]) for p in points.values()]
         for (oid, where), answer in zip(missing.items(), answers, strict=True):
             known = self._centre_distance[oid].copy()
             known[where] = answer

@@ -410,8 +410,7 @@ def least_cost_path(
                 parameter="coarse",
                 value=coarse.shape,
             )
-        ends = [(int(source[0]) // 2, int(source[1]) // 2, int(source[2]) // 2)]
-        ends.append((int(target[0]) // 2, int(target[1]) // 2, int(target[2]) // 2))
+        ends = [(int(v[0]) // 2, int(v[1]) // 2, int(v[2]) // 2) for v in (source, target)]  # their bricks
         bricks, brick_cost = coarse.region, coarse.cost
         if not (bricks[ends[0]] and bricks[ends[1]]):  # ends added to a region after its bricks were made
             bricks, brick_cost = bricks.copy(), brick_cost.copy()

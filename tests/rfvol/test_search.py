@@ -29,6 +29,21 @@ def _reference_cost(
     return float(dist[int(np.ravel_multi_index(target, region.shape))])
 
 
+def _random_search(
+    seed: int, shape: tuple[int, int, int], density: float, spread: float
+) -> tuple[np.ndarray, np.ndarray, tuple[int, int, int], tuple[int, int, int]] | None:
+    """A random region (voxels free with probability ``density``), costs in [1, spread) and two of its voxels; None if empty."""
+    rng = np.random.default_rng(seed)
+    region = rng.random(shape) < density
+    voxels = np.argwhere(region)
+    if len(voxels) == 0:
+        return None
+    cost = rng.uniform(1.0, spread, size=shape)
+    source = _voxel(voxels[rng.integers(len(voxels))])
+    target = _voxel(voxels[rng.integers(len(voxels))])
+    return region, cost, source, target
+
+
 def _edge_cost(u: np.ndarray, v: np.ndarray, cost: np.ndarray, pitch: float) -> float:
     return 0.5 * (pitch * float(np.linalg.norm(v - u))) * (cost[tuple(u)] + cost[tuple(v)])
 
@@ -54,16 +69,12 @@ def _assert_is_a_path_of_cost(found, region: np.ndarray, cost: np.ndarray, sourc
 def test_astar_cost_equals_dijkstra(
     seed: int, shape: tuple[int, int, int], density: float, spread: float, pitch: float
 ) -> None:
-    rng = np.random.default_rng(seed)
-    region = rng.random(shape) < density
-    voxels = np.argwhere(region)
-    if len(voxels) == 0:
+    problem = _random_search(seed, shape, density, spread)
+    if problem is None:
         return
-    cost = rng.uniform(1.0, spread, size=shape)
-    source = tuple(int(v) for v in voxels[rng.integers(len(voxels))])
-    target = tuple(int(v) for v in voxels[rng.integers(len(voxels))])
+    region, cost, source, target = problem
     expected = _reference_cost(region, cost, source, target, pitch)
-    found = least_cost_path(region, cost, source, target, pitch=pitch)  # type: ignore[arg-type]
+    found = least_cost_path(region, cost, source, target, pitch=pitch)
     if not np.isfinite(expected):
         assert found is None
         return
@@ -338,13 +349,10 @@ def test_a_coarse_to_fine_search_finds_a_path_whenever_one_exists_never_cheaper_
     seed: int, shape: tuple[int, int, int], density: float
 ) -> None:
     """Where the corridor joins the ends its path is a real one of the region; elsewhere the whole region is searched."""
-    rng = np.random.default_rng(seed)
-    region = rng.random(shape) < density
-    voxels = np.argwhere(region)
-    if len(voxels) == 0:
+    problem = _random_search(seed, shape, density, 6.0)
+    if problem is None:
         return
-    cost = rng.uniform(1.0, 6.0, size=shape)
-    source, target = (_voxel(v) for v in voxels[rng.integers(len(voxels), size=2)])
+    region, cost, source, target = problem
     exact = least_cost_path(region, cost, source, target, pitch=0.5)
     coarse = CoarseGrid.of(region, cost)
     with _searches_counted() as searched:
