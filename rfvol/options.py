@@ -156,6 +156,12 @@ class PlanOptions:
         this one, so that the zones of lower α hold those of higher α and every one
         keeps the free space's components, loops and cavities. Its first plan at
         each α thins the free space once per step of the ladder (docs/method.md, step 3).
+    certified_shell : bool
+        A ball (``radius > 0``) also uses, in the gaps, the voxels whose clearance lies between
+        ``r + h/4`` and ``r + h·√3/2`` (the shell), through edges certified one by one as the
+        searches meet them (:mod:`rfvol.shell`), so it passes gaps to within ``h/4`` of their
+        limit. Off, and always for a point robot (the result's settings say so): only the
+        voxels with ``d ≥ r + h·√3/2``, whose edges are free without a check.
 
     Raises
     ------
@@ -197,6 +203,9 @@ class PlanOptions:
     keep_topology: bool = _field(
         False, "Zone, skeleton: plan in the nested zone with the free space's components and loops (slower first plan)"
     )
+    certified_shell: bool = _field(
+        True, "A ball (r > 0) also passes gaps to within h/4 of their limit, through edges certified one by one"
+    )
 
     def __post_init__(self) -> None:
         """Check every setting (each error names its parameter) and keep its canonical value."""
@@ -230,6 +239,7 @@ class PlanOptions:
         object.__setattr__(self, "smooth", bool(self.smooth))  # any truth value, as the planner always took it
         object.__setattr__(self, "stay_in_zone", bool(self.stay_in_zone))
         object.__setattr__(self, "keep_topology", bool(self.keep_topology))
+        object.__setattr__(self, "certified_shell", bool(self.certified_shell))
 
     def settings(self) -> dict[str, Any]:
         """The search and smoothing settings a result reports (the rest it reports on its own)."""
@@ -242,6 +252,7 @@ class PlanOptions:
             "smooth": self.smooth,
             "stay_in_zone": self.stay_in_zone,
             "keep_topology": self.keep_topology,
+            "certified_shell": self.certified_shell,
             "weights": dict(self.weights),
         }
 

@@ -5,7 +5,9 @@ query-independent part). ``Planner.plan(start, goal, ...)`` then:
 
 1. folds the cached fields into ``F_alpha`` and finds the medial zone;
 2. keeps the clearance region of the ball, ``d ≥ r + h·√3/2`` (every
-   26-neighbour edge between two such voxels is collision-free);
+   26-neighbour edge between two such voxels is collision-free), and in the
+   gaps the shell ``d ≥ r + h/4``, whose edges are certified lazily as the
+   searches meet them (:mod:`rfvol.shell`; ``certified_shell``);
 3. attaches each site (start, via sites, goal) to a region voxel it can reach
    along a certified segment;
 4. runs A* (:mod:`rfvol.search`) leg by leg on the voxel graph, with per-voxel cost
@@ -31,7 +33,7 @@ clearance region only: no zone, no clearance term, shortcuts keep ``d ≥ r``).
 
 from __future__ import annotations
 
-import math
+import dataclasses
 import threading
 import time
 from collections import OrderedDict
@@ -55,14 +57,20 @@ from rfvol.results import Leg, PlanResult
 from rfvol.rfunctions import check_alpha
 from rfvol.roadmap import Roadmap, build_roadmap
 from rfvol.scene import Scene, check_tau
-from rfvol.search import COARSE_VOXELS, CoarseGrid, SearchWorkspaces, least_cost_path
+from rfvol.search import COARSE_VOXELS, CoarseGrid, SearchResult, SearchWorkspaces, least_cost_path
 from rfvol.segments import polyline_length, sample_polyline
+from rfvol.shell import ShellEdges, lazy_least_cost_path, shell_floor, shell_margin
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.smoothing import PathSimplifier, join_legs
 from rfvol.topology import thin
 from rfvol.zones import FAMILY_LADDER, medial_zone
 
 __all__ = ["MODES", "Leg", "Mode", "PlanOptions", "PlanResult", "Planner", "PlannerCaches"]
+
+
+class _ShellGaveUp(Exception):
+    """A leg's lazy search ran out of rounds (:data:`rfvol.shell.LAZY_ROUNDS`): the plan is made again without the shell."""
+
 
 _ATTACH_WINDOW = (1, 2, 4, 8)
 """Half-widths (voxels) of the windows searched, in turn, to attach a site to the region."""
@@ -76,14 +84,14 @@ FieldKey = tuple[float, Weights]
 """``(α, weights)`` of an ``F_alpha``."""
 ZoneKey = tuple[float, float, Weights]
 """``(α, τ, weights)`` of a zone."""
-CostKey = tuple[float, str, float, float, Weights, float, bool, bool]
-"""``(radius, mode, α, τ, weights, outside_penalty, clearance term on, topology kept)`` of the search's cost parts."""
+CostKey = tuple[float, str, float, float, Weights, float, bool, bool, bool]
+"""``(radius, mode, α, τ, weights, outside_penalty, clearance term on, topology kept, shell used)`` of the search's cost parts."""
 SumKey = tuple[CostKey, float, float]
 """A cost key with the clearance weight and the leg's bottleneck margin: one leg's cost factor."""
 CoarseKey = tuple[SumKey, float | None]
 """A leg's cost key with its region's bottleneck fraction (``None``: the whole region): the bricks of a leg."""
-TreeKey = tuple[float, Weights]
-"""``(radius, weights)`` of a bottleneck tree."""
+TreeKey = tuple[float, Weights, bool]
+"""``(radius, weights, shell used)`` of a bottleneck tree."""
 
 
 class Lru(Generic[K, V]):
@@ -173,6 +181,8 @@ class PlannerCaches:
         On grids searched coarse to fine, the bricks of the last legs' regions (the whole
         region, and its voxels that keep the bottleneck fraction) and cost factors: two
         per leg, four kept (a plan of more legs makes those of its first legs again).
+    shells : Lru of float to ShellEdges
+        By radius, the ball's region with its shell, and the shell edges certified and found blocked (:mod:`rfvol.shell`).
     """
 
     fields: Lru[FieldKey, NDArray[np.float32]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
@@ -182,6 +192,7 @@ class PlannerCaches:
     sums: Lru[SumKey, tuple[NDArray[np.float32], float]] = field(default_factory=lambda: Lru(1))
     trees: Lru[TreeKey, BottleneckTree] = field(default_factory=lambda: Lru(2))
     coarse: Lru[CoarseKey, CoarseGrid] = field(default_factory=lambda: Lru(4))
+    shells: Lru[float, ShellEdges] = field(default_factory=lambda: Lru(2))
 
     def carried(self, old: SceneFields, new: SceneFields, *, boundary_weight: tuple[float, float]) -> PlannerCaches:
         """These caches (of fields ``old``) for fields ``new`` of the next version on the same grid, where they still hold.
@@ -371,8 +382,16 @@ class Planner:
         return member
 
     def region(self, radius: float) -> NDArray[np.bool_]:
-        """Voxels a ball of ``radius`` may use: ``d ≥ r + h·√3/2``."""
-        return self.fields.clearance >= radius + self.grid.pitch * math.sqrt(3) / 2
+        """Voxels whose every edge is free for a ball of ``radius``: ``d ≥ r + h·√3/2``."""
+        return self.fields.clearance >= radius + shell_margin(self.grid.pitch)
+
+    def ball_region(self, radius: float, *, shell: bool) -> NDArray[np.bool_]:
+        """Voxels a ball of ``radius`` may use: with the ``shell``, :meth:`region` and the shell in its gaps (:class:`~rfvol.shell.ShellEdges`), else :meth:`region`."""
+        return self.shell_edges(radius).region if shell else self.region(radius)
+
+    def shell_edges(self, radius: float) -> ShellEdges:
+        """The shell of a ball of ``radius``: its region and the edges certified so far (cached)."""
+        return self.caches.shells.get(radius, partial(ShellEdges, self.certifier, radius))
 
     def roadmap(self, *, tau: float | None = None, weights: Mapping[str, float] | None = None) -> Roadmap:
         """The skeleton graph (paper §2.3): the α = 1 zone thinned and segmented into branches."""
@@ -457,6 +476,26 @@ class Planner:
         ------
         PointOutsideBoundsError, PointBlockedError, NoPathError, InvalidParameterError
         """
+        begun = time.perf_counter()
+        if options is not None and keywords:
+            raise InvalidParameterError(
+                f"give options or keywords, not both (got {sorted(keywords)})",
+                parameter="options",
+                value=sorted(keywords),
+            )
+        opts = options if options is not None else PlanOptions(**keywords)
+        if opts.radius == 0 and opts.certified_shell:  # a point robot plans without the shell (docs/method.md, step 4)
+            opts = dataclasses.replace(opts, certified_shell=False)
+        try:
+            return self._plan(start, goal, via, opts, begun)
+        except _ShellGaveUp:
+            # a leg's lazy search found no path whose shell edges hold in its rounds: plan without the shell
+            return self._plan(start, goal, via, dataclasses.replace(opts, certified_shell=False), begun)
+
+    def _plan(
+        self, start: ArrayLike, goal: ArrayLike, via: Sequence[ArrayLike], opts: PlanOptions, begun: float
+    ) -> PlanResult:
+        """:meth:`plan` with its options made; ``begun`` is when the call began (its total time counts from there)."""
         timings: dict[str, float] = {}
         clock = time.perf_counter()
 
@@ -466,15 +505,7 @@ class Planner:
             timings[stage] = timings.get(stage, 0.0) + now - clock
             clock = now
 
-        begun = clock
-        if options is not None and keywords:
-            raise InvalidParameterError(
-                f"give options or keywords, not both (got {sorted(keywords)})",
-                parameter="options",
-                value=sorted(keywords),
-            )
-        opts = options if options is not None else PlanOptions(**keywords)
-        mode, radius, weights = opts.mode, opts.radius, opts.weights
+        mode, radius, weights, shell = opts.mode, opts.radius, opts.weights, opts.certified_shell
         alpha = 1.0 if mode == "skeleton" else check_alpha(self.scene.alpha if opts.alpha is None else opts.alpha)
         tau = check_tau(self.scene.tau if opts.tau is None else opts.tau)
         if not isinstance(via, Sequence) or isinstance(via, str):
@@ -487,12 +518,13 @@ class Planner:
         zone_of = self.family_zone if opts.keep_topology and mode != "shortest" else self.zone
         zone = None if mode == "shortest" else zone_of(alpha=alpha, tau=tau, weights=weights)
         lap("zone")
-        region = self.region(radius)
+        region = self.ball_region(radius, shell=shell)
+        edges = self.shell_edges(radius) if shell else None
         use_clearance = mode != "shortest" and opts.clearance_weight > 0
         weighted = self._weighted(weights)
         # the zone is the family's member where the topology is kept: another zone, other costs
         topology = opts.keep_topology and mode != "shortest"
-        key: CostKey = (radius, mode, alpha, tau, weights, opts.outside_penalty, use_clearance, topology)
+        key: CostKey = (radius, mode, alpha, tau, weights, opts.outside_penalty, use_clearance, topology, shell)
         costs = self.caches.costs.get(
             key,
             lambda: self._search_costs(region, zone, weighted if use_clearance else None, radius, opts.outside_penalty),
@@ -500,7 +532,7 @@ class Planner:
         lap("costs")
 
         attach = [
-            self._attach(site, name, clr, radius, region)
+            self._attach(site, name, clr, radius, region, shell)
             for site, name, clr in zip(sites, names, site_clearance, strict=True)
         ]
         lap("attach")
@@ -514,13 +546,14 @@ class Planner:
             a_ijk, b_ijk = attach[leg], attach[leg + 1]
             margin = 0.0
             if use_clearance:
-                bottleneck = max(self._bottlenecks(radius, weights, weighted, region)(a_ijk, b_ijk), radius)
+                bottleneck = max(self._bottlenecks(radius, weights, shell, weighted, region)(a_ijk, b_ijk), radius)
                 margin = bottleneck - radius
             lap("bottleneck")
             sum_key: SumKey = (key, opts.clearance_weight, margin)
             cost, floor = self.caches.sums.get(sum_key, partial(costs.with_reference, opts.clearance_weight, margin))
             search = partial(
-                least_cost_path,
+                self._search,
+                edges,
                 cost=cost,
                 source=a_ijk,
                 target=b_ijk,
@@ -540,7 +573,7 @@ class Planner:
                 found = search(region, coarse=self._bricks(sum_key, None, region, cost))
             lap("search")
             if found is None:
-                raise self._no_path(leg, names, region, a_ijk, b_ijk, radius)
+                raise self._no_path(leg, names, region, a_ijk, b_ijk, radius, shell)
             centres = self.grid.centres(found.ijk)
             voxel_clear = weighted[tuple(found.ijk.T)].astype(np.float64)
             raw_legs.append(np.vstack([sites[leg], centres, sites[leg + 1]]))
@@ -591,11 +624,31 @@ class Planner:
         )
 
     # --------------------------------------------------------------- helpers
+    def _search(self, edges: ShellEdges | None, region: NDArray[np.bool_], **arguments: Any) -> SearchResult | None:
+        """:func:`least_cost_path` in ``region``; with a shell's ``edges``, lazily, through certified shell edges only.
+
+        Raises
+        ------
+        _ShellGaveUp
+            The lazy search found no path whose shell edges hold in its rounds.
+        """
+        if edges is None:
+            return least_cost_path(region, **arguments)
+        outcome = lazy_least_cost_path(lambda cut: least_cost_path(region, blocked=cut, **arguments), edges)
+        if not outcome.complete:
+            raise _ShellGaveUp
+        return outcome.found
+
     def _bottlenecks(
-        self, radius: float, weights: Weights, weighted: NDArray[np.float32], region: NDArray[np.bool_]
+        self, radius: float, weights: Weights, shell: bool, weighted: NDArray[np.float32], region: NDArray[np.bool_]
     ) -> BottleneckTree:
-        """The widest-path answers of ``F₁`` over the ball's region (cached: one pass answers every leg and query)."""
-        return self.caches.trees.get((radius, weights), lambda: bottleneck_tree(weighted, region))
+        """The widest-path answers of ``F₁`` over the ball's region (cached: one pass answers every leg and query).
+
+        With the shell, the tree reads every edge of its voxels as free, so its answer
+        bounds the certified graph's from above (a search kept to the voxels above a
+        share of it may then fail, and the whole region is searched).
+        """
+        return self.caches.trees.get((radius, weights, shell), lambda: bottleneck_tree(weighted, region))
 
     def _weighted(self, weights: Weights) -> NDArray[np.float32]:
         """``F₁ = min(λ_B d_B, λ_i d_i)`` on the grid (cached with the fields)."""
@@ -608,8 +661,9 @@ class Planner:
         clearance: float,
         radius: float,
         region: NDArray[np.bool_],
+        shell: bool,
     ) -> tuple[int, int, int]:
-        """The nearest region voxel that ``site`` reaches along a certified segment."""
+        """The nearest voxel of the ball's ``region`` (with the ``shell`` or without) that ``site`` reaches along a certified segment."""
         centre = self.grid.index_of(site)[0]
         shape = np.asarray(self.grid.shape)
         tried = 0
@@ -627,10 +681,14 @@ class Planner:
                 if self.certifier.segment_is_free(site, points[k], radius):
                     x, y, z = ijk[k]
                     return int(x), int(y), int(z)
+        level = (
+            f"r + h/4 = {radius + shell_floor(self.grid.pitch):.6g}"
+            if shell
+            else f"r + h·√3/2 = {radius + shell_margin(self.grid.pitch):.6g}"
+        )
         raise PointBlockedError(
             f"{name} {site.tolist()} has clearance {clearance:.6g} (radius {radius:.6g}) but reaches no grid voxel "
-            f"with clearance ≥ r + h·√3/2 = {radius + self.grid.pitch * math.sqrt(3) / 2:.6g} within "
-            f"{_ATTACH_WINDOW[-1]} voxels ({tried} tried); use a finer resolution",
+            f"with clearance ≥ {level} within {_ATTACH_WINDOW[-1]} voxels ({tried} tried); use a finer resolution",
             parameter=name,
             value=site.tolist(),
             clearance=clearance,
@@ -676,9 +734,10 @@ class Planner:
         a: tuple[int, ...],
         b: tuple[int, ...],
         radius: float,
+        shell: bool,
     ) -> NoPathError:
         separated = not same_component(region, a, b)  # type: ignore[arg-type]
-        point_region = self.region(0.0)
+        point_region = self.ball_region(0.0, shell=shell)
         hint = ""
         if radius > 0 and same_component(point_region, a, b):  # type: ignore[arg-type]
             hint = "; a point robot (radius 0) could pass, so the passage is narrower than the ball"

@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from rfvol.errors import InvalidParameterError
 from rfvol.heap import grown, pop, sift_up
-from rfvol.implicit_graph import check_ends, neighbour_steps
+from rfvol.implicit_graph import BlockedEdges, blocked_bits, check_ends, neighbour_steps
 
 _SQRT2 = math.sqrt(2.0)
 _SQRT3 = math.sqrt(3.0)
@@ -97,7 +97,9 @@ def _lattice_length(a, b, c):  # type: ignore[no-untyped-def]  # pragma: no cove
 
 
 @numba.njit(cache=True, nogil=True)
-def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, where, stamp, keys, nodes):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _astar(  # type: ignore[no-untyped-def]  # pragma: no cover
+    cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, where, stamp, keys, nodes, blocked_nodes, blocked
+):
     """A* over the implicit graph; returns (flat node path from target back to source, cost, expanded, the heap's arrays).
 
     The open set is an indexed binary heap with decrease-key (``where[v]``: v's heap
@@ -107,7 +109,9 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, wher
     ``stamp + 1`` (settled), so nothing is cleared between searches. No predecessors
     are stored: the path is traced back from the target through settled neighbours
     whose ``g`` plus the edge gives the voxel's ``g`` exactly (the same float64 sum
-    that set it), so it strictly falls to the source.
+    that set it), so it strictly falls to the source. The edges of ``blocked_nodes`` and
+    ``blocked`` (a :class:`~rfvol.implicit_graph.BlockedEdges`) are not taken: each
+    voxel's bits are looked up once, when it is expanded.
     """
     di, dj, dk, step, half = neighbour_steps(ny, nz, pitch)
     ti, rest = divmod(target, ny * nz)
@@ -137,7 +141,10 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, wher
         inner = 0 < ui < nx - 1 and 0 < uj < ny - 1 and 0 < uk < nz - 1  # all 26 neighbours on the grid
         if size + 26 > len(keys):
             keys, nodes = grown(keys, nodes, size)
+        cut = blocked_bits(blocked_nodes, blocked, u)
         for e in range(26):
+            if cut and (cut >> e) & 1:
+                continue
             vi = ui + di[e]
             vj = uj + dj[e]
             vk = uk + dk[e]
@@ -166,7 +173,7 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, wher
     trace = [target]
     v = target
     while v != source:
-        v = _predecessor(cost, nx, ny, nz, v, g, mark, settled, di, dj, dk, step, half)
+        v = _predecessor(cost, nx, ny, nz, v, g, mark, settled, di, dj, dk, step, half, blocked_nodes, blocked)
         if v < 0:  # only where an edge adds nothing to g: a cost factor of 0, or one swamped by rounding
             return np.empty(0, dtype=np.int64), -1.0, expanded, keys, nodes
         trace.append(v)
@@ -174,11 +181,14 @@ def _astar(cost, region, nx, ny, nz, source, target, pitch, scale, mark, g, wher
 
 
 @numba.njit(cache=True, nogil=True)
-def _predecessor(cost, nx, ny, nz, v, g, mark, settled, di, dj, dk, step, half):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """A settled neighbour ``u`` of ``v`` with ``g[u] < g[v] == g[u] + edge(u, v)``: the one whose relaxation set ``g[v]``, or one as good; −1 if none."""
+def _predecessor(cost, nx, ny, nz, v, g, mark, settled, di, dj, dk, step, half, blocked_nodes, blocked):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """A settled neighbour ``u`` of ``v`` with ``g[u] < g[v] == g[u] + edge(u, v)`` over an edge not blocked: the one whose relaxation set ``g[v]``, or one as good; −1 if none."""
     vi, rest = divmod(v, ny * nz)
     vj, vk = divmod(rest, nz)
+    cut = blocked_bits(blocked_nodes, blocked, v)
     for e in range(26):
+        if cut and (cut >> (25 - e)) & 1:  # u = v − step[e]: from v, slot 25 − e
+            continue
         ui = vi - di[e]
         uj = vj - dj[e]
         uk = vk - dk[e]
@@ -351,6 +361,7 @@ def least_cost_path(
     suboptimality: float = 0.0,
     workspaces: SearchWorkspaces | None = None,
     coarse: CoarseGrid | None = None,
+    blocked: BlockedEdges | None = None,
 ) -> SearchResult | None:
     """A least-cost path from voxel ``source`` to voxel ``target`` through ``region``.
 
@@ -382,6 +393,9 @@ def least_cost_path(
         within :data:`CORRIDOR_WIDTH` bricks of it; the whole region only where that
         corridor does not join the ends. The path is then the least costly in its
         corridor, not always in the region (docs/benchmarks.md measures the difference).
+    blocked : BlockedEdges, keyword-only, optional
+        Edges between region voxels the path may not take (the bricks ignore them:
+        they only guide).
 
     Returns
     -------
@@ -423,11 +437,13 @@ def least_cost_path(
             inside = coarse.corridor(guide.ijk, CORRIDOR_WIDTH)
             narrow = np.zeros(region.size, dtype=bool)  # only reserved: pages are touched where the corridor is
             narrow[inside] = region.reshape(-1)[inside]
-            found, settled = _search(narrow.reshape(region.shape), cost, source, target, pitch, floor, workspaces)
+            found, settled = _search(
+                narrow.reshape(region.shape), cost, source, target, pitch, floor, workspaces, blocked
+            )
             if found is not None:
                 return SearchResult(found.ijk, found.cost, found.expanded + spent)
             spent += settled
-    found, _ = _search(region, cost, source, target, pitch, floor, workspaces)
+    found, _ = _search(region, cost, source, target, pitch, floor, workspaces, blocked)
     return found if found is None else SearchResult(found.ijk, found.cost, found.expanded + spent)
 
 
@@ -439,12 +455,14 @@ def _search(
     pitch: float,
     floor: float,
     workspaces: SearchWorkspaces | None,
+    blocked: BlockedEdges | None = None,
 ) -> tuple[SearchResult | None, int]:
     """:func:`least_cost_path` on checked arguments, with the heuristic's scale ``floor`` (inflated already).
 
     Returns the path (None when the target cannot be reached) and the nodes settled.
     """
     nx, ny, nz = region.shape
+    cut = BlockedEdges.none() if blocked is None else blocked
     flat_source = int(np.ravel_multi_index(source, region.shape))
     flat_target = int(np.ravel_multi_index(target, region.shape))
     pool = (
@@ -467,6 +485,8 @@ def _search(
             stamp,
             space.keys,
             space.nodes,
+            cut.nodes,
+            cut.bits,
         )
     if total < 0:
         raise InvalidParameterError(

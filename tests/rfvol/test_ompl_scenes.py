@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import pytest
 from checker import check_path, sampled_min_clearance, world_meshes
-from ompl_scenes import env_scene, load_scenes, missing_reason, scenes_dir
+from ompl_scenes import env_scene, load_results, load_scenes, missing_reason, scenes_dir
 
+from rfvol.errors import NoPathError
 from rfvol.planner import Planner
 
 SCENES = scenes_dir()
@@ -34,6 +35,21 @@ def test_bugtrap_narrow_passage_is_found_at_128_voxels(entries: dict[str, dict])
     lowest = sampled_min_clearance(result.path, meshes, planner.grid.bounds, planner.grid.pitch / 8)
     assert lowest >= 0.75 * entry["bottleneck_radius_estimate"]
     assert result.legs[0].bottleneck <= entry["bottleneck_radius_estimate"] + planner.grid.pitch
+
+
+@pytest.mark.slow
+def test_bugtraps_ball_gets_out_at_128_voxels_through_the_certified_shell(entries: dict[str, dict]) -> None:
+    """OMPL's ball (r = 0.422) in the trap's mouth (r* ≈ 0.84): no voxel keeps r + h·√3/2 = 0.855 there, but the shell's do."""
+    entry = entries["bugtrap"]
+    radius = float(load_results()["bugtrap"]["ball_radius"])
+    planner = Planner(env_scene(entry, 128))
+    meshes = world_meshes(planner)
+    for mode in ("zone", "shortest"):
+        result = planner.plan(entry["start"], entry["goal"], radius=radius, mode=mode)
+        check_path(result.path, meshes, planner.grid.bounds, radius)
+        assert result.settings["certified_shell"] is True
+    with pytest.raises(NoPathError, match="different free components"):
+        planner.plan(entry["start"], entry["goal"], radius=radius, certified_shell=False)
 
 
 @pytest.mark.slow

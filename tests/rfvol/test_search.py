@@ -18,6 +18,7 @@ from scipy.sparse import csgraph
 from rfvol import search as search_module
 from rfvol.errors import InvalidParameterError
 from rfvol.graph import OFFSETS, build_voxel_graph
+from rfvol.implicit_graph import BlockedEdges, direction_of
 from rfvol.search import CoarseGrid, SearchWorkspaces, least_cost_path
 
 
@@ -82,6 +83,63 @@ def test_astar_cost_equals_dijkstra(
     assert found.cost == pytest.approx(expected, rel=1e-9)
     _assert_is_a_path_of_cost(found, region, cost, source, target, pitch)
     assert 1 <= found.expanded <= region.sum()
+
+
+def _random_edges(rng: np.random.Generator, region: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` random 26-neighbour pairs (u, v) of region voxels, each (count', 3) (repeats possible)."""
+    voxels = np.argwhere(region)
+    u = voxels[rng.integers(len(voxels), size=count)]
+    v = u + OFFSETS[rng.integers(26, size=count)]
+    inside = np.all((v >= 0) & (v < np.array(region.shape)), axis=1)
+    u, v = u[inside], v[inside]
+    keep = region[tuple(v.T)]
+    return u[keep], v[keep]
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    shape=st.tuples(st.integers(1, 8), st.integers(1, 8), st.integers(1, 8)),
+    density=st.floats(0.4, 1.0),
+    share=st.floats(0.0, 3.0),
+)
+def test_astar_avoiding_blocked_edges_costs_what_dijkstra_does_without_them(
+    seed: int, shape: tuple[int, int, int], density: float, share: float
+) -> None:
+    """Blocked edges, each carried at both ends, are the reference graph with those slots at ``inf``."""
+    problem = _random_search(seed, shape, density, 5.0)
+    if problem is None:
+        return
+    region, cost, source, target = problem
+    rng = np.random.default_rng(seed + 1)
+    u, v = _random_edges(rng, region, int(share * region.sum()))
+    blocked = BlockedEdges.of(shape, u, v)
+    graph, _ = build_voxel_graph(region, cost, pitch=0.5)
+    data = graph.matrix.data.reshape(-1, 26)
+    flat_u, flat_v = np.ravel_multi_index(tuple(u.T), shape), np.ravel_multi_index(tuple(v.T), shape)
+    data[flat_u, direction_of(v - u)] = np.inf  # the reference: both directions of each edge taken out
+    data[flat_v, direction_of(u - v)] = np.inf
+    start = int(np.ravel_multi_index(source, shape))
+    expected = float(csgraph.dijkstra(graph.matrix, directed=True, indices=start)[np.ravel_multi_index(target, shape)])
+    found = least_cost_path(region, cost, source, target, pitch=0.5, blocked=blocked)
+    if not np.isfinite(expected):
+        assert found is None
+        return
+    assert found is not None and found.cost == pytest.approx(expected, rel=1e-9)
+    _assert_is_a_path_of_cost(found, region, cost, source, target, 0.5)
+    taken = {frozenset(pair) for pair in zip(map(tuple, found.ijk[:-1]), map(tuple, found.ijk[1:]), strict=True)}
+    assert not taken & {frozenset(pair) for pair in zip(map(tuple, u), map(tuple, v), strict=True)}
+
+
+def test_blocked_edges_carry_each_edge_at_both_ends_in_opposite_slots() -> None:
+    assert direction_of(OFFSETS).tolist() == list(range(26))
+    assert direction_of(-OFFSETS).tolist() == list(range(25, -1, -1))  # the opposite of slot e is 25 − e
+    u, v = np.array([[1, 1, 1], [1, 1, 1]]), np.array([[2, 2, 2], [1, 1, 0]])
+    blocked = BlockedEdges.of((3, 3, 3), u, v)
+    centre, corner, below = 13, 26, 12  # flat indices of (1, 1, 1), (2, 2, 2), (1, 1, 0)
+    assert blocked.nodes.tolist() == [below, centre, corner] and len(blocked) == 3
+    assert blocked.bits.tolist() == [1 << 13, (1 << 25) | (1 << 12), 1 << 0]
+    assert len(BlockedEdges.of((3, 3, 3), np.empty((0, 3), np.intp), np.empty((0, 3), np.intp))) == 0
 
 
 def test_a_floor_below_the_minimum_keeps_the_optimum_and_a_better_one_expands_less() -> None:

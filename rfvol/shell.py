@@ -1,0 +1,267 @@
+"""The ball's shell: voxels within ``h·√3/2`` of touching, used through edges certified one by one.
+
+The clearance region of a ball of radius ``r`` is the voxels whose centre keeps
+``d ≥ r + h·√3/2``: every point of a 26-neighbour edge between two of them lies
+within ``h·√3/2`` of an end, so the edge is free without a check (the clearance is
+1-Lipschitz). That margin costs gaps: a slot whose middle keeps ``d = r + 0.1 h``
+holds the ball but no voxel of the region. The *shell* is the voxels with
+``r ≤ d < r + h·√3/2``; an edge with a shell end is free only if the certifier
+proves it (:meth:`~rfvol.certify.Certifier.segments_are_free`: covering balls,
+exact distances near the radius).
+
+Certifying every shell edge up front would cost millions of segment checks per
+radius, so they are certified lazily, as in Lazy PRM and LazySP (Bohlin & Kavraki
+2000; Dellin & Srinivasa 2016): :func:`lazy_least_cost_path` searches with the
+edges not yet found blocked, certifies the unchecked shell edges of the path it
+gets, and searches again without the ones that failed, until a path's edges all
+hold. Every graph it searches holds every free edge, so that path is a least-cost
+one of the certified graph. :class:`ShellEdges` keeps what was learnt for one
+radius, for the plans after.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from rfvol.certify import Certifier
+from rfvol.graph import OFFSETS
+from rfvol.implicit_graph import BlockedEdges
+from rfvol.search import SearchResult
+
+__all__ = [
+    "FLOOD_EDGES",
+    "GAP_REACH",
+    "LAZY_ROUNDS",
+    "SHELL_FLOOR",
+    "SURFACE_SLOPE",
+    "LazySearch",
+    "ShellEdges",
+    "lazy_least_cost_path",
+    "shell_floor",
+    "shell_margin",
+]
+
+SHELL_FLOOR = 0.25
+"""The shell's voxels keep ``d ≥ r + SHELL_FLOOR·h``: a gap passes where its clearance is a quarter voxel above the radius.
+
+At 0 the shell reaches down to the radius, and a point robot hugs every surface: on OMPL.app's scenes at
+128 voxels ``shortest`` point plans then met thousands of edges that dip into the mesh between two
+voxels that touch it, and took 8–70 s to certify them instead of 0.2 s. A quarter voxel keeps the
+ends of every shell edge off the surface, so such dips are rare."""
+LAZY_ROUNDS = 4
+"""Searches one lazy search may run before it gives up on the shell (the caller then searches without it)."""
+SURFACE_SLOPE = 0.5
+"""A shell voxel from which a neighbour's clearance rises at least this fast (per unit of length) lies by an open surface.
+
+Straight off a plane the clearance rises at slope 1 (at least 0.89 along the nearest of the 26 directions), out
+of a concave edge of two planes at right angles at 0.71 and out of a corner of three at 0.58, so those are
+surfaces too; a wedge narrower than 60° (slope ``sin(θ/2)``) and the middle of a slot are gaps."""
+GAP_REACH = 2
+"""Steps (voxels, through the shell) the shell reaches from the voxels of a gap, to join it to the core at its mouths."""
+FLOOD_EDGES = 200_000
+"""Edges one check certifies at most while it spreads from an edge that fails (:meth:`ShellEdges.check`)."""
+
+
+def shell_margin(pitch: float) -> float:
+    """``h·√3/2``: how far above the radius a voxel centre's clearance frees every edge it has."""
+    return pitch * math.sqrt(3) / 2
+
+
+def shell_floor(pitch: float) -> float:
+    """``SHELL_FLOOR·h``: how far above the radius a shell voxel's centre keeps its clearance."""
+    return SHELL_FLOOR * pitch
+
+
+def _steepest_rise(clearance: NDArray[np.float32], voxels: NDArray[np.intp], pitch: float) -> NDArray[np.float64]:
+    """(k,) the largest ``(d_v − d_u) / |v − u|`` over the 26 neighbours ``v`` of each flat voxel ``u`` of ``voxels`` (k,)."""
+    shape = clearance.shape
+    ijk = np.stack(np.unravel_index(voxels, shape), axis=1)
+    here = clearance.reshape(-1)[voxels].astype(np.float64)
+    steepest = np.full(len(voxels), -np.inf)
+    for offset in OFFSETS:
+        there = ijk + offset
+        inside = np.all((there >= 0) & (there < np.array(shape)), axis=1)
+        rise = (clearance[tuple(there[inside].T)] - here[inside]) / (pitch * float(np.linalg.norm(offset)))
+        steepest[inside] = np.maximum(steepest[inside], rise)
+    return steepest
+
+
+class ShellEdges:
+    """One ball's region with its shell in the gaps, and what is known of the shell's edges: certified free or found blocked.
+
+    The shell is used only in the gaps: its voxels within :data:`GAP_REACH` steps
+    (through the shell) of one from which no neighbour's clearance rises as fast as
+    :data:`SURFACE_SLOPE` per unit of length. Beside an open surface the clearance rises
+    at slope 1 straight out of it (and at ``cos θ`` along a neighbour's direction θ off
+    the normal; the 26 directions come within 27° of any), so the shell there is dropped:
+    it would only let paths hug the surface, and beside a thin sheet (a fin, a wall thinner
+    than a voxel) it would add a sheet of edges across it, every one of which fails its
+    check. On the middle of a gap the clearance rises in no direction but slowly out of
+    its mouths, so the shell is kept there and, through its reach, out to the core.
+
+    Thread-safe: plans of one radius on several threads share it.
+
+    Parameters
+    ----------
+    certifier : Certifier
+    radius : float
+
+    Attributes
+    ----------
+    region : (nx, ny, nz) bool ndarray
+        The voxels the ball may use: the core (``d ≥ r + h·√3/2``) and the shell in the gaps (shared: not to be changed).
+    """
+
+    def __init__(self, certifier: Certifier, radius: float) -> None:
+        self.certifier = certifier
+        self.radius = float(radius)
+        grid = certifier.grid
+        self.shape: tuple[int, int, int] = grid.shape
+        self.core_level = np.float32(radius + shell_margin(grid.pitch))
+        self.floor_level = np.float32(radius + shell_floor(grid.pitch))
+        clearance = certifier.fields.clearance
+        core = clearance >= self.core_level
+        shell = (clearance >= self.floor_level) & ~core
+        # the gap seeds: the shell voxels the clearance rises from in no direction as it does off a
+        # surface; the shell kept is the seeds grown GAP_REACH steps within the shell
+        seeds = np.zeros(self.shape, dtype=bool)
+        inner = np.flatnonzero(shell)
+        seeds.reshape(-1)[inner[_steepest_rise(clearance, inner, grid.pitch) < SURFACE_SLOPE]] = True
+        cube = np.ones((3, 3, 3), dtype=bool)
+        gaps = (
+            ndimage.binary_dilation(seeds, structure=cube, iterations=GAP_REACH, mask=shell) if seeds.any() else seeds
+        )
+        self.region: NDArray[np.bool_] = core | gaps  # writeable: numba compiles read-only arrays apart
+        self._known: set[int] = set()  # edges certified or found blocked, as min · n + max of their flat ends
+        self._free_count = 0
+        self._blocked: list[NDArray[np.intp]] = []  # (k, 2, 3) voxel pairs
+        self._snapshot = BlockedEdges.none()
+        self._lock = threading.Lock()
+
+    @property
+    def blocked(self) -> BlockedEdges:
+        """The edges found blocked so far."""
+        with self._lock:
+            return self._snapshot
+
+    @property
+    def counts(self) -> tuple[int, int]:
+        """Shell edges certified free and found blocked so far."""
+        with self._lock:
+            return self._free_count, sum(len(b) for b in self._blocked)
+
+    def check(self, ijk: NDArray[np.intp]) -> int:
+        """Certify the shell edges of the voxel path ``ijk`` (m, 3) not checked yet; the number found blocked (0: the path holds).
+
+        Where one fails, the shell edges around it are certified too, spreading from
+        the ends of every edge that fails until none does (see :meth:`_flood`): a
+        thin obstacle with shell voxels on both sides blocks a whole sheet of edges,
+        which the searches would otherwise find one crossing at a time.
+        """
+        if len(ijk) < 2:
+            return 0
+        bad = self._certify(ijk[:-1], ijk[1:])
+        if len(bad):
+            self._flood(bad)
+        return len(bad)
+
+    def _certify(self, u: NDArray[np.intp], v: NDArray[np.intp]) -> NDArray[np.intp]:
+        """Certify the edges ``u[k] → v[k]`` ((n, 3) neighbours) with a shell end not yet known; the (k, 3) ends of those that fail."""
+        clearance = self.certifier.fields.clearance
+        du, dv = clearance[tuple(u.T)], clearance[tuple(v.T)]
+        # the edges with an end in the shell; two core ends need no check
+        unsure = np.flatnonzero((du < self.core_level) | (dv < self.core_level))
+        if len(unsure) == 0:
+            return np.empty((0, 3), dtype=np.intp)
+        fu = np.ravel_multi_index(tuple(u[unsure].T), self.shape)
+        fv = np.ravel_multi_index(tuple(v[unsure].T), self.shape)
+        keys = np.minimum(fu, fv) * np.int64(self.certifier.grid.size) + np.maximum(fu, fv)
+        keys, first = np.unique(keys, return_index=True)
+        with self._lock:
+            todo = np.array([k not in self._known for k in keys.tolist()], dtype=bool)
+        keys, picked = keys[todo], unsure[first[todo]]
+        if len(picked) == 0:
+            return np.empty((0, 3), dtype=np.intp)
+        grid = self.certifier.grid
+        free = self.certifier.segments_are_free(
+            grid.centres(u[picked]), grid.centres(v[picked]), np.full(len(picked), self.radius)
+        )
+        failed = picked[~free]
+        with self._lock:
+            self._known.update(keys.tolist())
+            self._free_count += int(free.sum())
+            if len(failed):
+                self._blocked.append(np.stack([u[failed], v[failed]], axis=1))
+                pairs = np.concatenate(self._blocked)
+                self._snapshot = BlockedEdges.of(self.shape, pairs[:, 0], pairs[:, 1])
+        return np.concatenate([u[failed], v[failed]])
+
+    def _flood(self, seeds: NDArray[np.intp]) -> None:
+        """Certify every shell edge of the voxels ``seeds`` (k, 3), then of the ends of those that fail, until none does or :data:`FLOOD_EDGES` are checked."""
+        seen: set[int] = set()
+        frontier = seeds
+        checked = 0
+        while len(frontier) and checked < FLOOD_EDGES:
+            flat = np.unique(np.ravel_multi_index(tuple(frontier.T), self.shape))
+            flat = np.array([f for f in flat.tolist() if f not in seen], dtype=np.intp)
+            if len(flat) == 0:
+                return
+            seen.update(flat.tolist())
+            u = np.stack(np.unravel_index(flat, self.shape), axis=1)
+            # Strategy: every voxel of the frontier with each of its 26 neighbours, kept where
+            # the neighbour is on the grid and holds the ball at its centre (an edge of the graph).
+            u = np.repeat(u, 26, axis=0)
+            v = u + np.tile(OFFSETS, (len(flat), 1))
+            inside = np.all((v >= 0) & (v < np.array(self.shape)), axis=1)
+            u, v = u[inside], v[inside]
+            edge = self.region[tuple(v.T)]
+            u, v = u[edge], v[edge]
+            checked += len(u)
+            frontier = self._certify(u, v)
+
+
+@dataclass(frozen=True)
+class LazySearch:
+    """How a lazy search ended.
+
+    Attributes
+    ----------
+    found : SearchResult or None
+        A least-cost path of the certified graph, or None where none joins the ends (or ``complete`` is False).
+    rounds : int
+        Searches run.
+    complete : bool
+        False where it stopped after :data:`LAZY_ROUNDS` searches without a path that holds.
+    """
+
+    found: SearchResult | None
+    rounds: int
+    complete: bool
+
+
+def lazy_least_cost_path(
+    search: Callable[[BlockedEdges], SearchResult | None], edges: ShellEdges, *, rounds: int = LAZY_ROUNDS
+) -> LazySearch:
+    """Search with the shell edges not yet found blocked until the path found holds (see the module's note).
+
+    Parameters
+    ----------
+    search : callable
+        ``search(blocked)``: a least-cost path that avoids ``blocked`` edges, or None.
+    edges : ShellEdges
+        The radius's shell edges; what this search learns is kept there.
+    rounds : int
+        Searches allowed.
+    """
+    for done in range(1, rounds + 1):
+        found = search(edges.blocked)
+        if found is None or edges.check(found.ijk) == 0:
+            return LazySearch(found, done, True)
+    return LazySearch(None, rounds, False)

@@ -1,0 +1,186 @@
+"""The ball at the geometric limit (paper Fig. 9, 12): gaps pass up to their clearance, through a certified shell.
+
+A wall across x = 5 (0.4 thick, floor to ceiling) leaves a slot 0.8 wide, so a ball of radius up to
+0.4 fits, and a wider way round (1.2 wide, against the bounds) 2 longer. h = 0.2. Without the
+shell the ball may use only voxels with ``d ≥ r + h·√3/2`` and loses the slot from r = 0.23; with it,
+the voxels with ``d ≥ r + h/4`` in the gaps join through edges certified one by one, so the slot
+passes up to r = 0.35, within h/4 of its limit. Every path is certified by the independent checker.
+"""
+
+from __future__ import annotations
+
+import itertools
+from functools import partial
+from typing import Any
+
+import numpy as np
+import pytest
+from checker import check_path, world_meshes
+
+from rfvol import planner as planner_module
+from rfvol.errors import PointBlockedError
+from rfvol.graph import OFFSETS
+from rfvol.implicit_graph import BlockedEdges
+from rfvol.planner import Planner
+from rfvol.scene_file import scene_from_dict
+from rfvol.search import least_cost_path
+from rfvol.shell import ShellEdges, lazy_least_cost_path, shell_margin
+
+SLOT = 0.8
+"""The slot's width: a ball of up to half of it passes."""
+
+
+def _box(oid: str, low: list[float], high: list[float]) -> dict[str, object]:
+    lo, hi = np.array(low), np.array(high)
+    centre = (lo + hi) / 2
+    transform = np.eye(4)
+    transform[:3, 3] = centre
+    return {"id": oid, "primitive": {"type": "box", "extents": (hi - lo).tolist()}, "transform": transform.tolist()}
+
+
+def _slot_planner(middle: float) -> Planner:
+    """The wall with its slot centred at y = ``middle`` (voxel centres lie at y = 0.1 + 0.2k)."""
+    half = SLOT / 2
+    spec = {
+        "bounds": [[0, 0, 0], [10, 6, 2]],
+        "pitch": 0.2,
+        "obstacles": [
+            _box("low", [4.8, -0.5, -0.5], [5.2, middle - half, 2.5]),
+            _box("high", [4.8, middle + half, -0.5], [5.2, 4.8, 2.5]),
+        ],
+    }
+    return Planner(scene_from_dict(spec))
+
+
+@pytest.fixture(scope="module")
+def slot() -> Planner:
+    return _slot_planner(2.5)  # on a row of voxel centres
+
+
+def _through(planner: Planner, radius: float, middle: float = 2.5, **options: Any) -> bool:
+    """Whether the certified plan from one side of the wall to the other takes the slot (length 8) or goes round."""
+    result = planner.plan([1, middle, 1], [9, middle, 1], radius=radius, **options)
+    check_path(result.path, world_meshes(planner), planner.scene.bounds, radius)
+    assert result.min_clearance >= radius
+    return result.length < 8.5
+
+
+def test_the_ball_passes_a_slot_up_to_its_geometric_limit(slot: Planner) -> None:
+    """Up to r = 0.35 of the limit 0.4 (within h/4) the slot is taken; without the shell only up to 0.2."""
+    for radius in (0.1, 0.25, 0.34):
+        assert _through(slot, radius, mode="shortest"), radius
+        assert _through(slot, radius, mode="skeleton", clearance_weight=0.0), radius
+    assert not _through(slot, 0.37, mode="shortest")  # d = 0.4 < r + h/4: the shell stops a quarter voxel short
+    assert _through(slot, 0.2, mode="shortest", certified_shell=False)
+    assert not _through(slot, 0.25, mode="shortest", certified_shell=False)  # d = 0.4 < r + h·√3/2 = 0.42
+
+
+def test_the_clearance_term_still_trades_a_narrow_slot_for_a_wide_way_round(slot: Planner) -> None:
+    """With the default clearance term the ball takes the slot while its margin there is not too thin."""
+    assert _through(slot, 0.25, mode="skeleton")  # was lost without the shell
+    assert not _through(slot, 0.35, mode="skeleton")  # margin 0.05 against 0.15 round the wall: the wider way
+
+
+def test_a_slot_between_rows_of_voxel_centres_passes_to_its_best_centres(slot: Planner) -> None:
+    """The graph's nodes are voxel centres: half a pitch off the middle they keep 0.3, so the ball passes up to 0.25."""
+    off = _slot_planner(2.6)
+    assert _through(off, 0.24, middle=2.6, mode="shortest")
+    assert not _through(off, 0.27, middle=2.6, mode="shortest")
+
+
+def _plate_scene() -> tuple[Planner, float]:
+    """A room 4 × 4 and 0.5 high, two voxels of h = 0.25, crossed at x = 2 by a plate 0.02 thick open only at y > 3; r = 0.05.
+
+    No voxel keeps r + h·√3/2 = 0.27 under the low ceiling, so the whole room is a gap, in the
+    shell. The voxels next to the plate keep d = 0.115 on both sides, so every edge across it has
+    two shell ends and fails its check.
+    """
+    spec = {
+        "bounds": [[0, 0, 0], [4, 4, 0.5]],
+        "pitch": 0.25,
+        "obstacles": [_box("plate", [1.99, -0.1, -0.1], [2.01, 3.0, 0.6])],
+    }
+    return Planner(scene_from_dict(spec)), 0.05
+
+
+def _every_shell_edge(planner: Planner, radius: float, region: np.ndarray) -> BlockedEdges:
+    """The slow reference: every edge with a shell end, certified one by one; those that fail."""
+    grid = planner.grid
+    core = planner.region(radius)
+    voxels = np.argwhere(region)
+    u_all, v_all = [], []
+    for offset in OFFSETS[13:]:  # one direction of each edge
+        v = voxels + offset
+        inside = np.all((v >= 0) & (v < np.array(grid.shape)), axis=1)
+        u, v = voxels[inside], v[inside]
+        keep = region[tuple(v.T)] & ~(core[tuple(u.T)] & core[tuple(v.T)])
+        u_all.append(u[keep])
+        v_all.append(v[keep])
+    u, v = np.concatenate(u_all), np.concatenate(v_all)
+    free = planner.certifier.segments_are_free(grid.centres(u), grid.centres(v), np.full(len(u), radius))
+    return BlockedEdges.of(grid.shape, u[~free], v[~free])
+
+
+def test_the_lazy_search_finds_the_least_cost_path_of_the_eagerly_certified_graph() -> None:
+    planner, radius = _plate_scene()
+    region = planner.ball_region(radius, shell=True)
+    cost = np.ones(planner.grid.shape, dtype=np.float32)
+    pairs = [((1, 1, 0), (14, 1, 1)), ((1, 8, 1), (14, 8, 0)), ((1, 1, 0), (6, 6, 1)), ((14, 14, 1), (1, 1, 0))]
+    eager = _every_shell_edge(planner, radius, region)
+    assert len(eager) > 0  # the edges across the plate
+    edges = ShellEdges(planner.certifier, radius)
+    rounds = []
+    for source, target in pairs:
+        expected = least_cost_path(region, cost, source, target, pitch=planner.grid.pitch, blocked=eager)
+        search = partial(least_cost_path, region, cost, source, target, pitch=planner.grid.pitch)
+        outcome = lazy_least_cost_path(lambda cut: search(blocked=cut), edges)  # noqa: B023 - called here, in the loop
+        assert outcome.complete and outcome.found is not None and expected is not None
+        assert outcome.found.cost == pytest.approx(expected.cost, rel=1e-12)
+        centres = planner.grid.centres(outcome.found.ijk)
+        check_path(centres, world_meshes(planner), planner.scene.bounds, radius)  # every edge, the checker's own way
+        rounds.append(outcome.rounds)
+    free, blocked = edges.counts
+    assert free > 0 and blocked > 0 and max(rounds) > 1  # the lazy search did meet edges that fail …
+    assert max(rounds) <= 3  # … and certified the plate's sheet of them at the first, not one crossing a round
+
+
+def test_the_shell_lies_in_the_gaps_between_a_quarter_voxel_and_the_margin_above_the_radius(slot: Planner) -> None:
+    """In the slot and at its mouths, not along the open faces of the wall."""
+    radius, h = 0.25, slot.grid.pitch
+    shell = slot.ball_region(radius, shell=True) & ~slot.region(radius)
+    values = slot.fields.clearance[shell]
+    assert values.min() >= radius + h / 4 and values.max() < radius + shell_margin(h)
+    x = slot.grid.centres(np.argwhere(shell))[:, 0]
+    assert shell.sum() > 0 and np.all(np.abs(x - 5.0) <= 0.2 + 3 * h)  # the wall's half-thickness and the mouths
+    every = (slot.fields.clearance >= radius + h / 4) & ~slot.region(radius)
+    assert shell.sum() < every.sum() / 20  # the rest lies along the walls and the bounds
+    assert np.array_equal(slot.ball_region(radius, shell=False), slot.region(radius))
+
+
+def test_a_lazy_search_out_of_rounds_plans_again_without_the_shell(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Cut to one round, the lazy search gives up at the plate; planned again without the shell, the low room has no voxel for the ball."""
+    planner, radius = _plate_scene()
+    start, goal = [0.5, 0.5, 0.25], [3.5, 0.5, 0.25]  # the first voxel path crosses the plate
+    original = planner_module.lazy_least_cost_path
+    calls = itertools.count()
+
+    def one_round(search, edges):  # type: ignore[no-untyped-def]
+        next(calls)
+        return original(search, edges, rounds=1)
+
+    monkeypatch.setattr(planner_module, "lazy_least_cost_path", one_round)
+    with pytest.raises(PointBlockedError, match=r"reaches no grid voxel with clearance ≥ r \+ h·√3/2 = 0\.2665"):
+        planner.plan(start, goal, radius=radius, mode="shortest")
+    assert next(calls) == 1
+    monkeypatch.undo()
+    full = planner.plan(start, goal, radius=radius, mode="shortest")  # all the rounds it needs: round the plate
+    assert full.settings["certified_shell"] is True and full.path[:, 1].max() > 3.0
+    check_path(full.path, world_meshes(planner), planner.scene.bounds, radius)
+
+
+def test_a_point_robot_plans_without_the_shell(slot: Planner) -> None:
+    """At r = 0: the core alone (d ≥ h·√3/2), the same path as with the option off, and the settings say so."""
+    point = slot.plan([1, 2.5, 1], [9, 2.5, 1], radius=0.0, mode="shortest")
+    off = slot.plan([1, 2.5, 1], [9, 2.5, 1], radius=0.0, mode="shortest", certified_shell=False)
+    assert point.settings["certified_shell"] is False and np.array_equal(point.path, off.path)
+    assert slot.caches.shells.peek(0.0) is None
