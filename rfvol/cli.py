@@ -27,7 +27,7 @@ from rfvol.grid import DEFAULT_MAX_VOXELS
 from rfvol.ompl_problem import import_problem
 from rfvol.options import MODES, OPTION_FIELDS, OptionField, PlanOptions
 from rfvol.path_export import export_path, format_from_suffix, query_orientation
-from rfvol.planner import Planner
+from rfvol.planner import MAX_ALTERNATIVES, Planner
 from rfvol.png import encode_png
 from rfvol.render import check_view, render_scene
 from rfvol.scene import BOUNDS_MODES
@@ -94,9 +94,31 @@ def _options(args: argparse.Namespace) -> PlanOptions:
     return PlanOptions(**{f.name: getattr(args, f.name) for f in _CLI_OPTIONS})
 
 
+def _check_alternatives(args: argparse.Namespace) -> None:
+    """Refuse ``--alternatives`` out of its range or with ``--via`` sites, before the scene is built."""
+    count = args.alternatives
+    if not 1 <= count <= MAX_ALTERNATIVES:
+        raise InvalidParameterError(
+            f"alternatives must be an integer from 1 to {MAX_ALTERNATIVES}, got {count}",
+            parameter="alternatives",
+            value=count,
+        )
+    if count > 1 and args.via:
+        raise InvalidParameterError(
+            f"--alternatives {count} takes a start and a goal only, got {len(args.via)} --via sites",
+            parameter="alternatives",
+            value=count,
+        )
+
+
 def _plan(planner: Planner, args: argparse.Namespace) -> dict[str, Any]:
-    result = planner.plan(args.start, args.goal, via=args.via or [], options=_options(args))
-    out = result.as_dict()
+    """The plan as JSON; with ``--alternatives K`` above 1, the first alternative's, and every one under ``alternatives``."""
+    count = getattr(args, "alternatives", 1)
+    if count == 1:
+        out = planner.plan(args.start, args.goal, via=args.via or [], options=_options(args)).as_dict()
+    else:
+        found = planner.alternatives(args.start, args.goal, count, options=_options(args))
+        out = {**found[0].result.as_dict(), "alternatives": [a.as_dict() for a in found]}
     out["timings"] = {"build": planner.build_seconds, **out["timings"]}
     return out
 
@@ -151,6 +173,13 @@ def _add_query_options(parser: argparse.ArgumentParser) -> None:
         metavar=("X", "Y", "Z"),
         action="append",
         help="a site to visit on the way; repeat for several, in order",
+    )
+    parser.add_argument(
+        "--alternatives",
+        type=int,
+        default=1,
+        metavar="K",
+        help=f"up to K (1–{MAX_ALTERNATIVES}) certified paths in distinct homotopy classes, shortest first (no --via)",
     )
     for option in _CLI_OPTIONS:
         _add_option(parser, option)
@@ -343,6 +372,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             fmt = None if args.out is None else format_from_suffix(Path(args.out).suffix)  # before any work too
             if args.spacing is not None and fmt is None:
                 raise InvalidParameterError("--spacing needs --out FILE", parameter="spacing", value=args.spacing)
+            _check_alternatives(args)
             planner = _planner(args.scene, args)
             data = _plan(planner, args)
             if args.png is not None:

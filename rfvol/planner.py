@@ -44,7 +44,9 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 
+from rfvol.alternatives import Alternative, branch_graph, passes_of, route_voxels
 from rfvol.bottleneck import BottleneckTree, bottleneck_tree
 from rfvol.certify import Certifier
 from rfvol.distance import Backend
@@ -62,10 +64,29 @@ from rfvol.segments import polyline_length, sample_polyline
 from rfvol.shell import ShellEdges, lazy_least_cost_path, shell_floor, shell_margin
 from rfvol.slices import Slice, check_axis, check_quantity, take_slice
 from rfvol.smoothing import PathSimplifier, join_legs
-from rfvol.topology import thin
+from rfvol.topology import betti, curve_skeleton, thin
+from rfvol.voxel_walk import walked_voxels
 from rfvol.zones import FAMILY_LADDER, medial_zone
 
-__all__ = ["MODES", "Leg", "Mode", "PlanOptions", "PlanResult", "Planner", "PlannerCaches"]
+__all__ = [
+    "CORRIDOR_VOXELS",
+    "MAX_ALTERNATIVES",
+    "MODES",
+    "Alternative",
+    "Leg",
+    "Mode",
+    "PlanOptions",
+    "PlanResult",
+    "Planner",
+    "PlannerCaches",
+]
+
+
+def _kept_to(zone: NDArray[np.bool_] | None, within: NDArray[np.bool_] | None) -> NDArray[np.bool_] | None:
+    """The mask the smoothing keeps to: the zone, the corridor, both, or neither."""
+    if within is None:
+        return zone
+    return within if zone is None else zone & within
 
 
 class _ShellGaveUp(Exception):
@@ -76,6 +97,11 @@ _ATTACH_WINDOW = (1, 2, 4, 8)
 """Half-widths (voxels) of the windows searched, in turn, to attach a site to the region."""
 
 _CACHE_SIZE = 4
+
+MAX_ALTERNATIVES = 8
+"""The most alternatives one request may ask for."""
+CORRIDOR_VOXELS = 3
+"""How far (voxels, per axis) an alternative's corridor reaches round its route where its retraction set would hold a loop."""
 
 K = TypeVar("K", bound=Hashable)
 V = TypeVar("V")
@@ -394,24 +420,47 @@ class Planner:
         return self.caches.shells.get(radius, partial(ShellEdges, self.certifier, radius))
 
     def roadmap(self, *, tau: float | None = None, weights: Mapping[str, float] | None = None) -> Roadmap:
-        """The skeleton graph (paper §2.3): the α = 1 zone thinned and segmented into branches."""
+        """The skeleton graph (paper §2.3, Fig. 6), with the free space's loops: junctions, ends and the branches between.
+
+        The free space (``d ≥ h·√3/2``) is thinned to a curve skeleton that keeps its
+        components and loops (:func:`rfvol.topology.curve_skeleton`, lowest clearance
+        first), holding the ends of the α = 1 zone's widest spanning forest
+        (:func:`rfvol.roadmap.build_roadmap`, its short spurs pruned) so the branches out
+        to the medial axis's ends stay; its branches make the graph
+        (:meth:`rfvol.alternatives.BranchGraph.roadmap`): a way round either side of an
+        obstacle is two branches of it.
+        """
         tau = check_tau(self.scene.tau if tau is None else tau)
         weights = dict(weights or {})
-        skeleton = self.zone(alpha=1.0, tau=tau, weights=weights) & self.region(0.0)
-        lam = self.fields.weights_of(weights, self.scene.boundary_weight)
+        free = self.region(0.0)
+        labels = ["bounds", *self.fields.ids]
+        weighted_at = self._weighted_at(weights)
+        forest = build_roadmap(
+            self.zone(alpha=1.0, tau=tau, weights=weights) & free,
+            grid=self.grid,
+            weighted_at=weighted_at,
+            labels=labels,
+            clearance=self.fields.clearance,
+        )
+        kept = np.zeros(self.grid.shape, dtype=bool)
+        ends = [data["position"] for _, data in forest.graph.nodes(data=True) if data["kind"] == "end"]
+        if ends:
+            kept[tuple(self.grid.index_of(np.array(ends)).T)] = True
+        skeleton = curve_skeleton(free, kept & free, self.fields.clearance)
+        branches = branch_graph(
+            skeleton, grid=self.grid, clearance=self.fields.clearance, weighted_at=weighted_at, labels=labels
+        )
+        return branches.roadmap(grid=self.grid, clearance=self.fields.clearance, weighted_at=weighted_at, labels=labels)
+
+    def _weighted_at(self, weights: Mapping[str, float]) -> Callable[[NDArray[np.intp]], NDArray[np.float64]]:
+        """``weighted_at(ijk)``: the (1 + obstacles, n) ``λ_k d_k`` at voxels (n, 3), the boundary first, then each obstacle by id."""
+        lam = self.fields.weights_of(dict(weights), self.scene.boundary_weight)
 
         def weighted_at(ijk: NDArray[np.intp]) -> NDArray[np.float64]:
-            """(1 + obstacles, n) ``λ_k d_k`` at the voxels ``ijk``: the boundary, then each obstacle by id."""
             rows = [self.fields.boundary[tuple(ijk.T)]] + [f.at(ijk) for f in self.fields.fields.values()]
             return lam[:, None] * np.stack(rows).astype(np.float64)
 
-        return build_roadmap(
-            skeleton,
-            grid=self.grid,
-            weighted_at=weighted_at,
-            labels=["bounds", *self.fields.ids],
-            clearance=self.fields.clearance,
-        )
+        return weighted_at
 
     def slice(
         self,
@@ -493,9 +542,19 @@ class Planner:
             return self._plan(start, goal, via, dataclasses.replace(opts, certified_shell=False), begun)
 
     def _plan(
-        self, start: ArrayLike, goal: ArrayLike, via: Sequence[ArrayLike], opts: PlanOptions, begun: float
+        self,
+        start: ArrayLike,
+        goal: ArrayLike,
+        via: Sequence[ArrayLike],
+        opts: PlanOptions,
+        begun: float,
+        within: NDArray[np.bool_] | None = None,
     ) -> PlanResult:
-        """:meth:`plan` with its options made; ``begun`` is when the call began (its total time counts from there)."""
+        """:meth:`plan` with its options made; ``begun`` is when the call began (its total time counts from there).
+
+        ``within``: a grid mask the path must keep to — its voxel path, and every
+        shortcut and slide of the smoothing (a corridor of :meth:`alternatives`).
+        """
         timings: dict[str, float] = {}
         clock = time.perf_counter()
 
@@ -518,7 +577,8 @@ class Planner:
         zone_of = self.family_zone if opts.keep_topology and mode != "shortest" else self.zone
         zone = None if mode == "shortest" else zone_of(alpha=alpha, tau=tau, weights=weights)
         lap("zone")
-        region = self.ball_region(radius, shell=shell)
+        full = self.ball_region(radius, shell=shell)
+        region = full if within is None else full & within
         edges = self.shell_edges(radius) if shell else None
         use_clearance = mode != "shortest" and opts.clearance_weight > 0
         weighted = self._weighted(weights)
@@ -527,7 +587,7 @@ class Planner:
         key: CostKey = (radius, mode, alpha, tau, weights, opts.outside_penalty, use_clearance, topology, shell)
         costs = self.caches.costs.get(
             key,
-            lambda: self._search_costs(region, zone, weighted if use_clearance else None, radius, opts.outside_penalty),
+            lambda: self._search_costs(full, zone, weighted if use_clearance else None, radius, opts.outside_penalty),
         )
         lap("costs")
 
@@ -546,7 +606,7 @@ class Planner:
             a_ijk, b_ijk = attach[leg], attach[leg + 1]
             margin = 0.0
             if use_clearance:
-                bottleneck = max(self._bottlenecks(radius, weights, shell, weighted, region)(a_ijk, b_ijk), radius)
+                bottleneck = max(self._bottlenecks(radius, weights, shell, weighted, full)(a_ijk, b_ijk), radius)
                 margin = bottleneck - radius
             lap("bottleneck")
             sum_key: SumKey = (key, opts.clearance_weight, margin)
@@ -566,11 +626,12 @@ class Planner:
             if margin > 0 and opts.bottleneck_fraction > 0:
                 # the voxels that keep the fraction of the bottleneck still join the ends
                 wide = region & (weighted >= np.float32(opts.bottleneck_fraction * bottleneck))
-                coarse = self._bricks(sum_key, opts.bottleneck_fraction, wide, cost)  # the ends vary by leg: not in it
+                # the ends vary by leg: not in the bricks; a corridor's are its own (not cached)
+                coarse = self._bricks(sum_key, opts.bottleneck_fraction, wide, cost, cached=within is None)
                 wide[a_ijk] = wide[b_ijk] = True
                 found = search(wide, coarse=coarse)
             if found is None:
-                found = search(region, coarse=self._bricks(sum_key, None, region, cost))
+                found = search(region, coarse=self._bricks(sum_key, None, region, cost, cached=within is None))
             lap("search")
             if found is None:
                 raise self._no_path(leg, names, region, a_ijk, b_ijk, radius, shell)
@@ -592,10 +653,10 @@ class Planner:
                 bottlenecks,
                 clearance_cap=opts.clearance_cap,
                 keeps=keeps,
-                zone=zone if opts.stay_in_zone else None,
+                zone=_kept_to(zone if opts.stay_in_zone else None, within),
             )
         elif opts.smooth:
-            smoothed = self.simplifier.shortest_legs(raw_legs, radius)
+            smoothed = self.simplifier.shortest_legs(raw_legs, radius, within=within)
         lap("smooth")
 
         path, legs = join_legs(smoothed, bottlenecks)
@@ -623,7 +684,173 @@ class Planner:
             settings=opts.settings(),
         )
 
+    def alternatives(
+        self,
+        start: ArrayLike,
+        goal: ArrayLike,
+        count: int,
+        *,
+        options: PlanOptions | None = None,
+        **keywords: Any,
+    ) -> list[Alternative]:
+        """Up to ``count`` certified paths from ``start`` to ``goal``, each in a homotopy class of its own, shortest first.
+
+        The ball's region (with its shell, as :meth:`plan` uses it) is thinned to a
+        curve skeleton that keeps its loops, with the two ends kept
+        (:func:`rfvol.topology.curve_skeleton`); its branches make a graph with the
+        free space's loops (:mod:`rfvol.alternatives`), whose ``count`` shortest
+        simple routes are distinct classes. Each is planned as :meth:`plan` would,
+        inside its corridor (the region that retracts onto the route,
+        :meth:`_corridor`), the smoothing kept to the corridor too, so the path stays
+        in its route's class; :meth:`plan`'s own path stands for the route whose
+        corridor holds it. A route whose corridor holds no path is left out.
+
+        Parameters
+        ----------
+        start, goal : (3,) array_like
+        count : int
+            ``1 <= count <= MAX_ALTERNATIVES``.
+        options, **keywords
+            As for :meth:`plan`.
+
+        Returns
+        -------
+        list of Alternative
+            At least one, ordered by length.
+
+        Raises
+        ------
+        PointOutsideBoundsError, PointBlockedError, NoPathError, InvalidParameterError
+        """
+        begun = time.perf_counter()
+        if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= MAX_ALTERNATIVES:
+            raise InvalidParameterError(
+                f"alternatives must be an integer from 1 to {MAX_ALTERNATIVES}, got {count!r}",
+                parameter="alternatives",
+                value=count,
+            )
+        if options is not None and keywords:
+            raise InvalidParameterError(
+                f"give options or keywords, not both (got {sorted(keywords)})",
+                parameter="options",
+                value=sorted(keywords),
+            )
+        opts = options if options is not None else PlanOptions(**keywords)
+        if opts.radius == 0 and opts.certified_shell:
+            opts = dataclasses.replace(opts, certified_shell=False)
+        sites = [self.grid.require_inside(p, parameter=n) for p, n in ((start, "start"), (goal, "goal"))]
+        clearances = self.certifier.check_sites(sites, ["start", "goal"], opts.radius)
+        region = self.ball_region(opts.radius, shell=opts.certified_shell)
+        ends = [
+            self._attach(site, name, clr, opts.radius, region, opts.certified_shell)
+            for site, name, clr in zip(sites, ["start", "goal"], clearances, strict=True)
+        ]
+        kept = np.zeros(self.grid.shape, dtype=bool)
+        for end in ends:
+            kept[end] = True
+        skeleton = curve_skeleton(region, kept, self.fields.clearance)
+        source, target = (int(np.ravel_multi_index(end, self.grid.shape)) for end in ends)
+        branches = branch_graph(
+            skeleton,
+            grid=self.grid,
+            clearance=self.fields.clearance,
+            weighted_at=self._weighted_at(dict(opts.weights)),
+            labels=["bounds", *self.fields.ids],
+            sites=(source, target),
+        )
+        found: list[Alternative] = []
+        nearest = self._nearest_skeleton_voxel(skeleton)
+        # the plan's own path, as plan() gives it, stands for the class of the route whose corridor holds it
+        own: PlanResult | None = None
+        try:
+            own = self._plan(start, goal, (), opts, begun)
+        except (NoPathError, _ShellGaveUp):
+            pass
+        walked = walked_voxels(self.grid, own.path) if own is not None else None
+        spurs = sorted(branches.off_loops())
+        corridors: list[NDArray[np.bool_]] = []
+        # twice the routes asked for: where the roadmap keeps a loop the free space lacks, two routes may share a class
+        for route in branches.routes(source, target, 2 * count):
+            if len(found) == count:
+                break
+            # the route's branches and every branch on no loop: the set retracts onto the route still
+            corridor = self._corridor(
+                route_voxels(branches.branches, route),
+                route_voxels(branches.branches, spurs),
+                ends,
+                nearest,
+                region,
+            )
+            if own is not None and walked is not None and self._holds_no_new_loop(corridor, walked):
+                result, own = own, None  # corridors of two classes cannot both hold one path
+            else:
+                try:  # each result's timings are its own plan's
+                    result = self._plan(start, goal, (), opts, time.perf_counter(), within=corridor)
+                except (NoPathError, _ShellGaveUp):
+                    continue
+            path_voxels = walked_voxels(self.grid, result.path)
+            if any(self._holds_no_new_loop(kept, path_voxels) for kept in corridors):
+                continue  # in the class of one found already
+            corridors.append(corridor)
+            found.append(Alternative(result, tuple(route), passes_of(branches.branches, route)))
+        if not found:
+            raise NoPathError(
+                f"no path from start to goal for radius {opts.radius:.6g}: they are not joined in the roadmap of "
+                f"the clearance region at pitch {self.grid.pitch:.6g}",
+                leg=0,
+                separated=True,
+            )
+        return sorted(found, key=lambda alternative: alternative.result.length)
+
     # --------------------------------------------------------------- helpers
+    def _nearest_skeleton_voxel(self, skeleton: NDArray[np.bool_]) -> NDArray[np.intp]:
+        """(grid) the flat index of the skeleton voxel nearest each voxel (Euclidean)."""
+        indices = ndimage.distance_transform_edt(~skeleton, return_distances=False, return_indices=True)
+        return np.asarray(np.ravel_multi_index(tuple(indices), self.grid.shape), dtype=np.intp)
+
+    def _corridor(
+        self,
+        route: NDArray[np.intp],
+        spurs: NDArray[np.intp],
+        ends: Sequence[tuple[int, int, int]],
+        nearest: NDArray[np.intp],
+        region: NDArray[np.bool_],
+    ) -> NDArray[np.bool_]:
+        """The voxels of ``region`` a route's path may use: those nearest its skeleton voxels or its ``spurs``', if that holds no loop.
+
+        That is the free space that retracts onto the route and the branches on no
+        loop: the full width of its passages, and the dead ends beside them. Where a
+        thin obstacle lets the nearest skeleton voxel lie across it, that set may close
+        a loop; then the region within :data:`CORRIDOR_VOXELS` of the route is used
+        instead (in both, the 26-component that holds the route).
+        """
+        cube = np.ones((3, 3, 3), dtype=bool)
+        tube = np.zeros(self.grid.shape, dtype=bool)
+        tube[tuple(route.T)] = True
+        for end in ends:
+            tube[end] = True
+        owners = tube.copy()
+        owners[tuple(spurs.T)] = True
+        flat = np.ravel_multi_index(tuple(np.argwhere(owners).T), self.grid.shape)
+        narrow = ndimage.binary_dilation(tube, structure=cube, iterations=CORRIDOR_VOXELS) & region
+        for corridor in (region & (np.isin(nearest, flat) | narrow), narrow):
+            labels, _ = ndimage.label(corridor, structure=cube)
+            kept = labels == labels[ends[0]]
+            if labels[ends[0]] and betti(kept)[1] == 0:
+                return kept
+        return narrow
+
+    @staticmethod
+    def _holds_no_new_loop(corridor: NDArray[np.bool_], walked: NDArray[np.int64]) -> bool:
+        """Whether a path through the voxels ``walked`` (flat) is in the class of a corridor's route: with them, the corridor has no loop.
+
+        Both paths join the same ends inside the union, which then holds no loop
+        between them.
+        """
+        union = corridor.copy()
+        union.reshape(-1)[walked] = True
+        return betti(union)[1] == 0
+
     def _search(self, edges: ShellEdges | None, region: NDArray[np.bool_], **arguments: Any) -> SearchResult | None:
         """:func:`least_cost_path` in ``region``; with a shell's ``edges``, lazily, through certified shell edges only.
 
@@ -719,11 +946,19 @@ class Planner:
         return SearchCosts(base=base, clearance_part=part, floors=floors)
 
     def _bricks(
-        self, key: SumKey, fraction: float | None, mask: NDArray[np.bool_], cost: NDArray[np.float32]
+        self,
+        key: SumKey,
+        fraction: float | None,
+        mask: NDArray[np.bool_],
+        cost: NDArray[np.float32],
+        *,
+        cached: bool = True,
     ) -> CoarseGrid | None:
         """The bricks of a leg's ``mask`` (the region, or its bottleneck ``fraction``) and cost, where the grid is searched coarse to fine."""
         if self.grid.size < self.coarse_from:
             return None
+        if not cached:
+            return CoarseGrid.of(mask, cost)
         return self.caches.coarse.get((key, fraction), lambda: CoarseGrid.of(mask, cost))
 
     def _no_path(

@@ -14,8 +14,10 @@ voxelisation, the classic medial-axis pruning rule. On the pruned curves:
   meet there (those among the two nearest, by weighted distance, on at least
   half of the branch's voxels; 'bounds' stands for the domain boundary).
 
-Being a forest, the roadmap holds one route per pair of places: a way around
-the other side of an obstacle is left to the voxel search.
+Being a forest, it holds one route per pair of places. :meth:`rfvol.planner.Planner.roadmap`
+uses its end points only: it keeps them in a curve skeleton of the free space that has the
+free space's loops (:mod:`rfvol.alternatives`), so a way round either side of an obstacle is
+two branches of the graph it returns.
 """
 
 from __future__ import annotations

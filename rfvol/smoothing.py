@@ -13,6 +13,8 @@ the legs.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -102,13 +104,37 @@ class PathSimplifier:
 
         return zone_keeps
 
-    def shortest_legs(self, legs: list[NDArray[np.float64]], radius: float) -> list[NDArray[np.float64]]:
-        """``shortest`` legs: each pulled taut against ``d ≥ radius`` (it shortcuts first)."""
+    def shortest_legs(
+        self, legs: list[NDArray[np.float64]], radius: float, *, within: NDArray[np.bool_] | None = None
+    ) -> list[NDArray[np.float64]]:
+        """``shortest`` legs: each pulled taut against ``d ≥ radius`` (it shortcuts first), through voxels of ``within`` (or of the leg) if given."""
 
         def free(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:
             return self.certifier.segments_are_free(p, q, np.full(len(p), radius))
 
-        return [tighten(p, free, piece=TIGHTEN_PIECE * self.pitch) for p in legs]
+        out = []
+        for leg in legs:
+            check = free if within is None else self._within_free(within, leg, free)
+            out.append(tighten(leg, check, piece=TIGHTEN_PIECE * self.pitch))
+        return out
+
+    def _within_free(
+        self,
+        within: NDArray[np.bool_],
+        leg: NDArray[np.float64],
+        free: Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.bool_]],
+    ) -> Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.bool_]]:
+        """``free`` for segments that also pass only through voxels of ``within`` or of the polyline ``leg`` (the grid test first)."""
+        grid = self.certifier.grid
+        own = walked_voxels(grid, leg)
+
+        def check(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:
+            ok = segments_within(grid, within, own, p, q)
+            if ok.any():
+                ok[ok] = free(p[ok], q[ok])
+            return ok
+
+        return check
 
     def shortcut(
         self, points: NDArray[np.float64], clearance: NDArray[np.float64], keeps: KeepsFn

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-__all__ = ["betti", "compile_kernels", "euler_characteristic", "thin"]
+__all__ = ["betti", "compile_kernels", "curve_skeleton", "euler_characteristic", "thin"]
 
 
 def euler_characteristic(mask: NDArray[np.bool_]) -> int:
@@ -93,6 +93,49 @@ def thin(mask: NDArray[np.bool_], protected: NDArray[np.bool_], priority: NDArra
     rank[order] = np.arange(len(order))
     _thin(keep, guard.reshape(-1), order, rank)
     return keep
+
+
+def curve_skeleton(
+    mask: NDArray[np.bool_], protected: NDArray[np.bool_], priority: NDArray[np.floating]
+) -> NDArray[np.bool_]:
+    """A curve skeleton of ``mask``: :func:`thin`, with every cavity's closed sheet punctured and thinned away.
+
+    :func:`thin` keeps a closed sheet round each cavity (an obstacle that floats in
+    the free space); removing one voxel of the sheet next to the cavity joins the
+    cavity to the outside and turns the sheet into a disk, which thins down to a
+    curve. A puncture changes ``β2`` only, so the skeleton has the components and
+    the independent loops of ``mask`` and no cavity.
+
+    Parameters
+    ----------
+    mask, protected : (nx, ny, nz) bool ndarray
+    priority : (nx, ny, nz) float ndarray
+        The order of removal; each puncture takes the sheet's lowest-priority voxel beside its cavity.
+
+    Returns
+    -------
+    (nx, ny, nz) bool ndarray
+        A subset of ``mask`` holding ``mask & protected``, with ``β0``, ``β1`` of ``mask`` and ``β2 = 0``.
+    """
+    six = ndimage.generate_binary_structure(3, 1)
+    values = np.asarray(priority)
+    skeleton = thin(mask, protected, values)
+    while True:
+        labels, count = ndimage.label(np.pad(~skeleton, 1, constant_values=True), structure=six)
+        outside = labels[0, 0, 0]
+        labels = labels[1:-1, 1:-1, 1:-1]
+        cavities = [c for c in range(1, count + 1) if c != outside and (labels == c).any()]
+        if not cavities:
+            return skeleton
+        for cavity in cavities:
+            beside = np.argwhere(ndimage.binary_dilation(labels == cavity, structure=six) & skeleton & ~protected)
+            if len(beside) == 0:  # a sheet of protected voxels only: it stays
+                continue
+            skeleton[tuple(beside[np.argmin(values[tuple(beside.T)])])] = False
+        thinner = thin(skeleton, protected, values)
+        if thinner.sum() == skeleton.sum():
+            return skeleton
+        skeleton = thinner
 
 
 @numba.njit(cache=True, nogil=True)

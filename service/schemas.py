@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 from pydantic.json_schema import JsonDict
 
 from rfvol.options import OPTION_FIELDS, OptionField, PlanOptions, Weights
+from rfvol.planner import MAX_ALTERNATIVES
 from rfvol.scene import WEIGHT_RANGE
 from service.records import BuildStatus
 
@@ -193,6 +194,14 @@ class _PlanSites(_Strict):
     start: Point
     goal: Point
     via: Annotated[list[Point], Field(max_length=256)] = []
+    alternatives: int = Field(
+        default=1,
+        description=(
+            "Up to this many certified paths in distinct homotopy classes, shortest first (1–8; more than 1 "
+            "takes no via sites)"
+        ),
+        json_schema_extra={"minimum": 1, "maximum": MAX_ALTERNATIVES},
+    )
 
     def to_options(self) -> PlanOptions:
         """The library's options of this query (checked: a value out of range raises, naming it)."""
@@ -332,6 +341,13 @@ class PlanOut(BaseModel):
     pitch: float
     shape: list[int]
     settings: dict[str, Any]
+    alternatives: list[dict[str, Any]] = Field(
+        default_factory=list,
+        description=(
+            "With alternatives > 1: each path planned (the first is the one above), with its own figures, "
+            "its roadmap route and the pairs of obstacles it passes between (passes)"
+        ),
+    )
 
 
 class PlanSummary(BaseModel):

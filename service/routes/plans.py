@@ -8,6 +8,7 @@ from fastapi import APIRouter, Query
 from fastapi import Path as PathParam
 from fastapi.responses import Response
 
+from rfvol.errors import InvalidParameterError
 from rfvol.path_export import FORMATS, export_path, query_orientation
 from service.bodies import JsonRoute
 from service.deps import RegistryDep, SceneDep, SettingsDep, StoreDep
@@ -39,9 +40,19 @@ def create_plan(
         )
     planner, state = registry.planner(record)
     options = body.to_options()  # after the scene is known to be ready: a 409 comes before a 422 on an option
-    result = registry.run(lambda: planner.plan(body.start, body.goal, via=body.via, options=options))
+    if body.alternatives == 1:
+        result = registry.run(lambda: planner.plan(body.start, body.goal, via=body.via, options=options)).as_dict()
+    else:
+        if body.via:
+            raise InvalidParameterError(
+                f"alternatives ({body.alternatives}) take a start and a goal only, got {len(body.via)} via sites",
+                parameter="alternatives",
+                value=body.alternatives,
+            )
+        found = registry.run(lambda: planner.alternatives(body.start, body.goal, body.alternatives, options=options))
+        result = {**found[0].result.as_dict(), "alternatives": [a.as_dict() for a in found]}
     registry.settle(state)  # the planner's caches grew: measure it again against loaded_bytes
-    plan = store.add_plan(record.id, state.version, json_safe(body.model_dump()), json_safe(result.as_dict()))
+    plan = store.add_plan(record.id, state.version, json_safe(body.model_dump()), json_safe(result))
     if plan is None:
         raise NotFound(f"scene {record.id!r} was deleted while the plan was computed", extra={"scene_id": record.id})
     return json_response(plan_view(plan), status_code=201, headers={"Location": f"/scenes/{record.id}/plans/{plan.id}"})

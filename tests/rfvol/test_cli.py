@@ -250,3 +250,36 @@ def test_plan_png_size_out_of_range_is_an_error_object(
         "parameter": "width",
     }
     assert not out.exists()
+
+
+def test_plan_alternatives_prints_each_certified_path_with_its_route(capsys: pytest.CaptureFixture[str]) -> None:
+    query = ["--start", "1", "1", "1", "--goal", "9", "5", "3", "--radius", "0.1", "--quiet"]
+    code, data = _run(capsys, "plan", str(MESHES / "demo.json"), *query, "--alternatives", "3")
+    assert code == 0 and len(data["alternatives"]) == 3
+    scene = load_scene(MESHES / "demo.json")
+    import trimesh
+
+    meshes = [trimesh.Trimesh(vertices=o.world_vertices(), faces=o.faces, process=False) for o in scene.obstacles]
+    assert data["path"] == data["alternatives"][0]["path"]  # the first is the plan's own
+    for alternative in data["alternatives"]:
+        check_path(alternative["path"], meshes, scene.bounds, 0.1)
+        assert alternative["passes"] and all(len(pair) == 2 for pair in alternative["passes"])
+    assert len({tuple(a["route"]) for a in data["alternatives"]}) == 3
+    lengths = [a["length"] for a in data["alternatives"]]
+    assert lengths == sorted(lengths)
+
+
+@pytest.mark.parametrize(
+    ("extra", "detail"),
+    [
+        (["--alternatives", "0"], "alternatives must be an integer from 1 to 8, got 0"),
+        (["--alternatives", "2", "--via", "2.5", "5", "2"], "--alternatives 2 takes a start and a goal only, got 1"),
+    ],
+)
+def test_plan_alternatives_out_of_range_or_with_via_sites_is_an_error_object(
+    capsys: pytest.CaptureFixture[str], extra: list[str], detail: str
+) -> None:
+    query = ["--start", "1", "1", "1", "--goal", "9", "5", "3", "--quiet"]
+    code, data = _run(capsys, "plan", str(MESHES / "demo.json"), *query, *extra)
+    assert code == 1 and data["error"] == "invalid_parameter" and data["parameter"] == "alternatives"
+    assert data["detail"].startswith(detail)

@@ -8,13 +8,15 @@ import networkx as nx
 import numpy as np
 
 from rfvol.planner import Planner
+from rfvol.topology import betti
 
 
 def test_roadmap_branches_and_labels(demo_planner: Planner) -> None:
     roadmap = demo_planner.roadmap()
     graph = roadmap.graph
     assert graph.number_of_edges() > 0
-    assert nx.is_forest(graph)
+    loops = graph.number_of_edges() - graph.number_of_nodes() + nx.number_connected_components(graph)
+    assert loops == betti(demo_planner.region(0.0))[1]  # the free space's loops, each a cycle of the graph
     labels = {"bounds", *demo_planner.fields.ids}
     clearance = demo_planner.fields.clearance
     for u, v, data in graph.edges(data=True):
@@ -24,6 +26,7 @@ def test_roadmap_branches_and_labels(demo_planner: Planner) -> None:
         assert 0 < data["clearance"] <= float(clearance.max())
     for node, data in graph.nodes(data=True):
         assert data["kind"] == ("end" if graph.degree(node) == 1 else "junction")
+        assert set(data["obstacles"]) <= labels
         ijk = demo_planner.grid.index_of(data["position"])[0]
         assert clearance[tuple(ijk)] > 0, "roadmap nodes lie in free space"
 

@@ -235,8 +235,9 @@ def test_plans_on_an_evicted_scene_share_one_rebuild(tmp_path: Path) -> None:
 
 
 def test_plan_request_fields_are_the_plan_options() -> None:
-    """The body is the sites, then every option of PlanOptions in order: none left out, none added."""
-    assert list(PlanRequest.model_fields) == ["start", "goal", "via", *(option.name for option in OPTION_FIELDS)]
+    """The body is the sites and the number of alternatives, then every option of PlanOptions in order: none left out, none added."""
+    expected = ["start", "goal", "via", "alternatives", *(option.name for option in OPTION_FIELDS)]
+    assert list(PlanRequest.model_fields) == expected
     request = PlanRequest.model_validate(
         {**SLOT_QUERY, "radius": 0.1, "mode": "shortest", "weights": {"left": 2.0}, "smooth": False}
     )

@@ -345,3 +345,37 @@ def test_a_keyed_service_asks_for_the_key_and_then_draws(browser: WebDriver, tmp
         assert stored == ["sesame", None]
     finally:
         keyed.stop()
+
+
+def test_alternatives_are_listed_drawn_and_picked(browser: WebDriver, live: LiveService) -> None:
+    """Three pillars: three alternatives listed shortest first, the others drawn thin in their colour, a click shows one."""
+    pillars = [
+        {
+            "id": oid,
+            "primitive": {"type": "box", "extents": [0.6, 0.6, 3.0]},
+            "transform": [[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, 1.5], [0, 0, 0, 1]],
+        }
+        for oid, (x, y) in {"a": (2.5, 2.0), "b": (5.0, 4.0), "c": (5.5, 1.8)}.items()
+    ]
+    status, body = live.call("POST", "/scenes", {"bounds": [[0, 0, 0], [8, 6, 3]], "pitch": 0.2, "obstacles": pillars})
+    assert status == 201, body
+    _open(browser, live, body["id"])
+    _type(browser, "alternatives", "3")
+    _plan_from_page(browser, [0.5, 0.5, 1.5], [7.5, 5.5, 1.5])
+    items = browser.find_elements(By.CSS_SELECTOR, "#alternatives-list li")
+    _, plan = live.call(
+        "GET", f"/scenes/{body['id']}/plans/{browser.find_element(By.ID, 'result-plan').get_attribute('data-id')}"
+    )
+    assert len(items) == len(plan["alternatives"]) == 3
+    assert [float(i.get_attribute("data-length") or "nan") for i in items] == [
+        a["length"] for a in plan["alternatives"]
+    ]
+    assert items[0].get_attribute("class") == "picked"
+    browser.find_element(By.ID, "show-zone").click()
+    browser.find_element(By.ID, "show-plane").click()
+    purple = np.all(np.abs(_canvas_pixels(browser) - np.array([0x8E, 0x6B, 0xBF])) <= 12, axis=-1).sum()
+    assert purple > 50, purple
+    items[1].click()
+    second = plan["alternatives"][1]
+    assert browser.find_element(By.ID, "result-length").text == f"{second['length']:.4f}"
+    assert browser.find_elements(By.CSS_SELECTOR, "#alternatives-list li")[1].get_attribute("class") == "picked"

@@ -8,7 +8,7 @@ const BACKGROUND = PALETTE.background;
 // the zone's voxels and the slice plane are the viewer's own (snapshots draw neither)
 const COLOURS = {
   path: PALETTE.path, voxelPath: PALETTE.voxel_path, start: PALETTE.start, goal: PALETTE.goal, via: PALETTE.via, bounds: PALETTE.bounds,
-  zone: 0x2148a8, plane: 0xf2c14e,
+  zone: 0x2148a8, plane: 0xf2c14e, alternative: 0x8e6bbf,
 };
 
 function disposeGroup(group) {
@@ -39,7 +39,7 @@ export class SceneView {
     this.light = new THREE.DirectionalLight(0xffffff, 1.6);
     this.scene.add(this.light, this.light.target);
     this.groups = {};
-    for (const name of ["obstacles", "bounds", "zone", "sites", "path", "voxelPath", "plane"]) {
+    for (const name of ["obstacles", "bounds", "zone", "sites", "path", "voxelPath", "alternatives", "plane"]) {
       this.groups[name] = new THREE.Group();
       this.scene.add(this.groups[name]);
     }
@@ -157,6 +157,19 @@ export class SceneView {
     if (voxelPath && voxelPath.length >= 2) {
       const points = new THREE.BufferGeometry().setFromPoints(voxelPath.map((p) => new THREE.Vector3(...p)));
       this.groups.voxelPath.add(new THREE.Line(points, new THREE.LineBasicMaterial({ color: COLOURS.voxelPath })));
+    }
+    this.render();
+  }
+
+  // The alternatives not picked: thinner tubes of their own colour.
+  setAlternatives(paths) {
+    disposeGroup(this.groups.alternatives);
+    for (const path of paths) {
+      if (path.length < 2) continue;
+      const curve = new THREE.CurvePath();
+      for (let i = 0; i + 1 < path.length; i++) curve.add(new THREE.LineCurve3(new THREE.Vector3(...path[i]), new THREE.Vector3(...path[i + 1])));
+      const tube = new THREE.TubeGeometry(curve, Math.min(4000, path.length * 8), this.diagonal * 0.0018, 6, false);
+      this.groups.alternatives.add(new THREE.Mesh(tube, new THREE.MeshBasicMaterial({ color: COLOURS.alternative })));
     }
     this.render();
   }

@@ -39,18 +39,37 @@ const slices = new SlicePanel(
   sayError,
 );
 
-function showPlan(plan) {
+// A plan with alternatives shows the one picked in the list (the first at first) and draws the others thin.
+function showPlan(plan, picked = 0) {
   state.plan = plan;
+  const others = plan && plan.alternatives && plan.alternatives.length ? plan.alternatives : [];
+  const shown = others.length ? { ...plan, ...others[Math.min(picked, others.length - 1)] } : plan;
   const total = plan && plan.timings ? plan.timings.total ?? 0 : 0;
-  $("result-length").textContent = plan ? plan.length.toFixed(4) : "–";
-  $("result-length").dataset.value = plan ? String(plan.length) : "";
-  $("result-clearance").textContent = plan ? plan.min_clearance.toFixed(4) : "–";
+  $("result-length").textContent = shown ? shown.length.toFixed(4) : "–";
+  $("result-length").dataset.value = shown ? String(shown.length) : "";
+  $("result-clearance").textContent = shown ? shown.min_clearance.toFixed(4) : "–";
   $("result-time").textContent = plan ? `${(total * 1000).toFixed(0)} ms` : "–";
   $("result-plan").textContent = plan ? `${plan.id} (version ${plan.version})` : "–";
   $("result-plan").dataset.id = plan ? plan.id : "";
+  listAlternatives(others, picked);
   if (!view) return;
-  view.setPath(plan ? plan.path : null, plan && $("show-voxel-path").checked ? plan.voxel_path : null, plan ? plan.radius : 0);
-  slices.setPath(plan ? plan.path : []);
+  view.setPath(shown ? shown.path : null, shown && $("show-voxel-path").checked ? shown.voxel_path : null, shown ? shown.radius : 0);
+  view.setAlternatives(others.filter((_, k) => k !== picked).map((a) => a.path));
+  slices.setPath(shown ? shown.path : []);
+}
+
+function listAlternatives(alternatives, picked) {
+  const list = $("alternatives-list");
+  list.replaceChildren();
+  alternatives.forEach((alternative, k) => {
+    const item = document.createElement("li");
+    const between = alternative.passes.map((pair) => pair.join("|")).join(", ");
+    item.textContent = `${alternative.length.toFixed(3)} at ${alternative.min_clearance.toFixed(3)}: ${between}`;
+    item.dataset.length = String(alternative.length);
+    item.className = k === picked ? "picked" : "";
+    item.addEventListener("click", () => showPlan(state.plan, k));
+    list.appendChild(item);
+  });
 }
 
 function showSites() {
@@ -68,6 +87,7 @@ function fillControls(query) {
   $("radius").value = String(query.radius ?? 0);
   if (query.mode) $("mode").value = query.mode;
   $("alpha").value = query.alpha ?? "";
+  $("alternatives").value = String(query.alternatives ?? 1);
   for (const [id, value] of Object.entries(query.weights || {})) setWeight(id, Number(value));
   showSites();
 }
@@ -209,6 +229,8 @@ function requestFromControls() {
   };
   if ($("alpha").value !== "") body.alpha = Number($("alpha").value);
   if (Object.keys(state.weights).length) body.weights = { ...state.weights };
+  const alternatives = Number($("alternatives").value || 1);
+  if (alternatives !== 1) body.alternatives = alternatives;
   return body;
 }
 
