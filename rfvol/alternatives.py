@@ -10,12 +10,14 @@ chains between junctions and ends are the branches: each with its length, its le
 clearance and the obstacles whose weighted distances tie along it, the pair it runs
 between (§2.5; 'bounds' is the domain's boundary).
 
-The branch graph then has the free space's independent loops, no more
-(:attr:`BranchGraph.loops` against :func:`rfvol.topology.betti`), so two routes that
-differ as simple paths of it differ in their homology class, hence in their homotopy
-class: the loop one makes with the other goes round some obstacle. The k shortest
-simple routes (Yen's algorithm, :func:`networkx.shortest_simple_paths`) are the
-alternatives' classes; the planner then plans each inside a corridor round its route.
+The reduction aims at a graph with the free space's independent loops and no more
+(:attr:`BranchGraph.loops` against :func:`rfvol.topology.betti`). Where it gets there
+(three pillars, the demo, OMPL.app's scenes at 64 voxels), two routes that differ as
+simple paths of it go round some obstacle differently; where a bounding cycle of the voxel
+graph survives (Home and bugtrap at 128 voxels: docs/benchmarks.md), two routes may share a
+class, and the planner drops the paths it can tell share one. The k shortest simple
+routes (Yen's algorithm, :func:`networkx.shortest_simple_paths`) are the candidates; the
+planner plans each inside a corridor round its route.
 """
 
 from __future__ import annotations

@@ -82,6 +82,18 @@ __all__ = [
 ]
 
 
+def _plan_options(options: PlanOptions | None, keywords: Mapping[str, Any]) -> PlanOptions:
+    """The options of a plan, given whole or by keyword (not both); a point robot plans without the shell (docs/method.md, step 4)."""
+    if options is not None and keywords:
+        raise InvalidParameterError(
+            f"give options or keywords, not both (got {sorted(keywords)})", parameter="options", value=sorted(keywords)
+        )
+    opts = options if options is not None else PlanOptions(**keywords)
+    if opts.radius == 0 and opts.certified_shell:
+        opts = dataclasses.replace(opts, certified_shell=False)
+    return opts
+
+
 def _kept_to(zone: NDArray[np.bool_] | None, within: NDArray[np.bool_] | None) -> NDArray[np.bool_] | None:
     """The mask the smoothing keeps to: the zone, the corridor, both, or neither."""
     if within is None:
@@ -526,15 +538,7 @@ class Planner:
         PointOutsideBoundsError, PointBlockedError, NoPathError, InvalidParameterError
         """
         begun = time.perf_counter()
-        if options is not None and keywords:
-            raise InvalidParameterError(
-                f"give options or keywords, not both (got {sorted(keywords)})",
-                parameter="options",
-                value=sorted(keywords),
-            )
-        opts = options if options is not None else PlanOptions(**keywords)
-        if opts.radius == 0 and opts.certified_shell:  # a point robot plans without the shell (docs/method.md, step 4)
-            opts = dataclasses.replace(opts, certified_shell=False)
+        opts = _plan_options(options, keywords)
         try:
             return self._plan(start, goal, via, opts, begun)
         except _ShellGaveUp:
@@ -729,15 +733,7 @@ class Planner:
                 parameter="alternatives",
                 value=count,
             )
-        if options is not None and keywords:
-            raise InvalidParameterError(
-                f"give options or keywords, not both (got {sorted(keywords)})",
-                parameter="options",
-                value=sorted(keywords),
-            )
-        opts = options if options is not None else PlanOptions(**keywords)
-        if opts.radius == 0 and opts.certified_shell:
-            opts = dataclasses.replace(opts, certified_shell=False)
+        opts = _plan_options(options, keywords)
         sites = [self.grid.require_inside(p, parameter=n) for p, n in ((start, "start"), (goal, "goal"))]
         clearances = self.certifier.check_sites(sites, ["start", "goal"], opts.radius)
         region = self.ball_region(opts.radius, shell=opts.certified_shell)
@@ -781,12 +777,14 @@ class Planner:
                 nearest,
                 region,
             )
+            if corridor is None:
+                continue
             if own is not None and walked is not None and self._holds_no_new_loop(corridor, walked):
                 result, own = own, None  # corridors of two classes cannot both hold one path
             else:
                 try:  # each result's timings are its own plan's
-                    result = self._plan(start, goal, (), opts, time.perf_counter(), within=corridor)
-                except (NoPathError, _ShellGaveUp):
+                    result = self._corridor_plan(start, goal, opts, corridor)
+                except (NoPathError, PointBlockedError):
                     continue
             path_voxels = walked_voxels(self.grid, result.path)
             if any(self._holds_no_new_loop(kept, path_voxels) for kept in corridors):
@@ -808,6 +806,16 @@ class Planner:
         indices = ndimage.distance_transform_edt(~skeleton, return_distances=False, return_indices=True)
         return np.asarray(np.ravel_multi_index(tuple(indices), self.grid.shape), dtype=np.intp)
 
+    def _corridor_plan(
+        self, start: ArrayLike, goal: ArrayLike, opts: PlanOptions, corridor: NDArray[np.bool_]
+    ) -> PlanResult:
+        """:meth:`plan` kept to ``corridor``; as :meth:`plan` does, without the shell where its lazy search gives up."""
+        try:
+            return self._plan(start, goal, (), opts, time.perf_counter(), within=corridor)
+        except _ShellGaveUp:
+            plain = dataclasses.replace(opts, certified_shell=False)
+            return self._plan(start, goal, (), plain, time.perf_counter(), within=corridor & self.region(opts.radius))
+
     def _corridor(
         self,
         route: NDArray[np.intp],
@@ -815,14 +823,15 @@ class Planner:
         ends: Sequence[tuple[int, int, int]],
         nearest: NDArray[np.intp],
         region: NDArray[np.bool_],
-    ) -> NDArray[np.bool_]:
+    ) -> NDArray[np.bool_] | None:
         """The voxels of ``region`` a route's path may use: those nearest its skeleton voxels or its ``spurs``', if that holds no loop.
 
         That is the free space that retracts onto the route and the branches on no
         loop: the full width of its passages, and the dead ends beside them. Where a
         thin obstacle lets the nearest skeleton voxel lie across it, that set may close
         a loop; then the region within :data:`CORRIDOR_VOXELS` of the route is used
-        instead (in both, the 26-component that holds the route).
+        instead (in both, the 26-component that holds the route). None where neither
+        holds both ends without a loop: the route is not tried.
         """
         cube = np.ones((3, 3, 3), dtype=bool)
         tube = np.zeros(self.grid.shape, dtype=bool)
@@ -836,9 +845,9 @@ class Planner:
         for corridor in (region & (np.isin(nearest, flat) | narrow), narrow):
             labels, _ = ndimage.label(corridor, structure=cube)
             kept = labels == labels[ends[0]]
-            if labels[ends[0]] and betti(kept)[1] == 0:
+            if labels[ends[0]] and labels[ends[0]] == labels[ends[1]] and betti(kept)[1] == 0:
                 return kept
-        return narrow
+        return None
 
     @staticmethod
     def _holds_no_new_loop(corridor: NDArray[np.bool_], walked: NDArray[np.int64]) -> bool:
@@ -972,7 +981,7 @@ class Planner:
         shell: bool,
     ) -> NoPathError:
         separated = not same_component(region, a, b)  # type: ignore[arg-type]
-        point_region = self.ball_region(0.0, shell=shell)
+        point_region = self.region(0.0)  # a point robot plans without the shell
         hint = ""
         if radius > 0 and same_component(point_region, a, b):  # type: ignore[arg-type]
             hint = "; a point robot (radius 0) could pass, so the passage is narrower than the ball"

@@ -140,6 +140,7 @@ class ShellEdges:
         )
         self.region: NDArray[np.bool_] = core | gaps  # writeable: numba compiles read-only arrays apart
         self._known: set[int] = set()  # edges certified or found blocked, as min · n + max of their flat ends
+        self._blocked_keys: set[int] = set()  # those found blocked
         self._free_count = 0
         self._blocked: list[NDArray[np.intp]] = []  # (k, 2, 3) voxel pairs
         self._snapshot = BlockedEdges.none()
@@ -186,9 +187,12 @@ class ShellEdges:
         keys, first = np.unique(keys, return_index=True)
         with self._lock:
             todo = np.array([k not in self._known for k in keys.tolist()], dtype=bool)
+            # found blocked by another plan since this one's search took its snapshot: they fail here too
+            stale = np.array([k in self._blocked_keys for k in keys.tolist()], dtype=bool)
+        old = unsure[first[stale]]
         keys, picked = keys[todo], unsure[first[todo]]
         if len(picked) == 0:
-            return np.empty((0, 3), dtype=np.intp)
+            return np.concatenate([u[old], v[old]])
         grid = self.certifier.grid
         free = self.certifier.segments_are_free(
             grid.centres(u[picked]), grid.centres(v[picked]), np.full(len(picked), self.radius)
@@ -196,11 +200,13 @@ class ShellEdges:
         failed = picked[~free]
         with self._lock:
             self._known.update(keys.tolist())
+            self._blocked_keys.update(keys[~free].tolist())
             self._free_count += int(free.sum())
             if len(failed):
                 self._blocked.append(np.stack([u[failed], v[failed]], axis=1))
                 pairs = np.concatenate(self._blocked)
                 self._snapshot = BlockedEdges.of(self.shape, pairs[:, 0], pairs[:, 1])
+        failed = np.concatenate([failed, old])
         return np.concatenate([u[failed], v[failed]])
 
     def _flood(self, seeds: NDArray[np.intp]) -> None:

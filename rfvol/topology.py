@@ -119,23 +119,25 @@ def curve_skeleton(
     """
     six = ndimage.generate_binary_structure(3, 1)
     values = np.asarray(priority)
-    skeleton = thin(mask, protected, values)
+    guard = np.asarray(protected, dtype=bool)
+    skeleton = thin(mask, guard, values)
+    sealed: set[tuple[int, int, int]] = set()  # a voxel of each cavity whose sheet is all protected: left as it is
     while True:
+        # one puncture per labelling: two cavities beside one wall, both punctured at once, would open a loop
         labels, count = ndimage.label(np.pad(~skeleton, 1, constant_values=True), structure=six)
         outside = labels[0, 0, 0]
         labels = labels[1:-1, 1:-1, 1:-1]
-        cavities = [c for c in range(1, count + 1) if c != outside and (labels == c).any()]
-        if not cavities:
+        cavities = [c for c in range(1, count + 1) if c != outside]
+        cavity = next((c for c in cavities if not any(labels[v] == c for v in sealed)), None)
+        if cavity is None:
             return skeleton
-        for cavity in cavities:
-            beside = np.argwhere(ndimage.binary_dilation(labels == cavity, structure=six) & skeleton & ~protected)
-            if len(beside) == 0:  # a sheet of protected voxels only: it stays
-                continue
-            skeleton[tuple(beside[np.argmin(values[tuple(beside.T)])])] = False
-        thinner = thin(skeleton, protected, values)
-        if thinner.sum() == skeleton.sum():
-            return skeleton
-        skeleton = thinner
+        inside = labels == cavity
+        beside = np.argwhere(ndimage.binary_dilation(inside, structure=six) & skeleton & ~guard)
+        if len(beside) == 0:
+            sealed.add(tuple(int(i) for i in np.argwhere(inside)[0]))  # type: ignore[arg-type]
+            continue
+        skeleton[tuple(beside[np.argmin(values[tuple(beside.T)])])] = False
+        skeleton = thin(skeleton, guard, values)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -74,6 +74,11 @@ def translate(x: float, y: float, z: float) -> list[list[float]]:
     return np.array([[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, z], [0, 0, 0, 1]], dtype=float).tolist()
 
 
+def pillar(oid: str, x: float, y: float) -> dict[str, object]:
+    """A 0.6 × 0.6 pillar at (x, y), floor to ceiling of a room 3 high (z from 0 to 3)."""
+    return {"id": oid, "primitive": {"type": "box", "extents": [0.6, 0.6, 3.0]}, "transform": translate(x, y, 1.5)}
+
+
 def slot_scene(resolution: int = 48, **extra: object) -> Scene:
     """A 10 × 4 × 2 box cut across at x = 5 by a wall with a slot at 1.5 < y < 2.5 (full height)."""
     return scene_from_dict(

@@ -13,6 +13,7 @@ import networkx as nx
 import numpy as np
 import pytest
 from checker import check_path, world_meshes
+from conftest import pillar
 
 from rfvol.alternatives import branch_graph
 from rfvol.errors import InvalidParameterError, NoPathError
@@ -24,20 +25,12 @@ PILLARS = {"a": (2.5, 2.0), "b": (5.0, 4.0), "c": (5.5, 1.8)}
 START, GOAL = [0.5, 0.5, 1.5], [7.5, 5.5, 1.5]
 
 
-def _pillar(oid: str, x: float, y: float) -> dict[str, object]:
-    return {
-        "id": oid,
-        "primitive": {"type": "box", "extents": [0.6, 0.6, 3.0]},
-        "transform": [[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, 1.5], [0, 0, 0, 1]],
-    }
-
-
 @pytest.fixture(scope="module")
 def pillars() -> Planner:
     spec = {
         "bounds": [[0, 0, 0], [8, 6, 3]],
         "pitch": 0.2,
-        "obstacles": [_pillar(oid, x, y) for oid, (x, y) in PILLARS.items()]
+        "obstacles": [pillar(oid, x, y) for oid, (x, y) in PILLARS.items()]
         + [{"id": "ball", "primitive": {"type": "sphere", "radius": 0.5}, "transform": _at(2.0, 4.5, 1.5)}],
     }
     return Planner(scene_from_dict(spec))

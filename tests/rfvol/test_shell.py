@@ -184,3 +184,13 @@ def test_a_point_robot_plans_without_the_shell(slot: Planner) -> None:
     off = slot.plan([1, 2.5, 1], [9, 2.5, 1], radius=0.0, mode="shortest", certified_shell=False)
     assert point.settings["certified_shell"] is False and np.array_equal(point.path, off.path)
     assert slot.caches.shells.peek(0.0) is None
+
+
+def test_an_edge_found_blocked_fails_again_on_a_path_searched_before_it_was() -> None:
+    """Two plans on one radius: a path found with an older snapshot still fails on the edge the other found blocked."""
+    planner, radius = _plate_scene()
+    edges = ShellEdges(planner.certifier, radius)
+    across = np.array([[7, 1, 0], [8, 1, 0]])  # x = 1.875 → 2.125: through the plate
+    assert edges.check(across) > 0  # the first plan finds it blocked …
+    assert edges.check(across) > 0  # … and a second plan's stale path through it is refused, not taken as known
+    assert len(edges.blocked) > 0

@@ -14,6 +14,7 @@ from typing import Any
 
 import pytest
 from checker import check_path, world_meshes
+from conftest import pillar
 
 from rfvol.planner import Planner
 from rfvol.scene_file import scene_from_dict
@@ -23,20 +24,12 @@ ALPHAS = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5)
 START, GOAL = [0.5, 0.5, 1.5], [7.5, 5.5, 1.5]
 
 
-def _pillar(oid: str, x: float, y: float) -> dict[str, object]:
-    return {
-        "id": oid,
-        "primitive": {"type": "box", "extents": [0.6, 0.6, 3.0]},
-        "transform": [[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, 1.5], [0, 0, 0, 1]],
-    }
-
-
 @pytest.fixture(scope="module")
 def pillars() -> Planner:
     spec = {
         "bounds": [[0, 0, 0], [8, 6, 3]],
         "pitch": 0.2,
-        "obstacles": [_pillar("a", 2.5, 2.0), _pillar("b", 5.0, 4.0), _pillar("c", 5.5, 1.8)],
+        "obstacles": [pillar("a", 2.5, 2.0), pillar("b", 5.0, 4.0), pillar("c", 5.5, 1.8)],
     }
     return Planner(scene_from_dict(spec))
 
