@@ -80,21 +80,20 @@ class BranchGraph:
         Independent loops of the branch graph (edges − nodes + components).
     node_of : dict of int to (str, int)
         The graph node of each skeleton voxel that is a junction or an end (flat index).
+    grid, clearance, weighted_at, labels
+        What :func:`branch_graph` was given: the roadmap's positions and labels come from them.
     """
 
     graph: nx.Graph
     branches: list[Branch]
     loops: int
     node_of: dict[int, tuple[str, int]]
+    grid: Grid
+    clearance: NDArray[np.floating]
+    weighted_at: Callable[[NDArray[np.intp]], NDArray[np.floating]]
+    labels: Sequence[str]
 
-    def roadmap(
-        self,
-        *,
-        grid: Grid,
-        clearance: NDArray[np.floating],
-        weighted_at: Callable[[NDArray[np.intp]], NDArray[np.floating]],
-        labels: Sequence[str],
-    ) -> Roadmap:
+    def roadmap(self) -> Roadmap:
         """The branches as the paper's graph (Fig. 6): junctions and ends for nodes, branches for edges, loops kept.
 
         A node's id is the flat index of its voxel (a junction's: its voxel of widest
@@ -103,7 +102,8 @@ class BranchGraph:
         of three sheets). Edges are as :class:`~rfvol.roadmap.Roadmap` says, in a
         multigraph: two branches may join the same two junctions.
         """
-        values = np.asarray(clearance, dtype=np.float64)
+        grid, labels = self.grid, self.labels
+        values = np.asarray(self.clearance, dtype=np.float64)
         members: dict[tuple[str, int], list[int]] = {}
         for flat, node in self.node_of.items():
             members.setdefault(node, []).append(flat)
@@ -113,7 +113,7 @@ class BranchGraph:
             ijk = np.stack(np.unravel_index(np.array(flats), values.shape), axis=1)
             best = int(np.argmax(values[tuple(ijk.T)]))
             ids[node] = int(flats[best])
-            weighted = np.asarray(weighted_at(ijk[best : best + 1]), dtype=np.float64)[:, 0]
+            weighted = np.asarray(self.weighted_at(ijk[best : best + 1]), dtype=np.float64)[:, 0]
             meet = np.flatnonzero(weighted <= weighted.min() + grid.pitch)
             graph.add_node(
                 ids[node],
@@ -140,6 +140,17 @@ class BranchGraph:
         for node in graph.nodes:
             graph.nodes[node]["kind"] = "end" if graph.degree(node) == 1 else "junction"
         return Roadmap(graph=graph)
+
+    def voxels(self, route: Sequence[int]) -> NDArray[np.intp]:
+        """(m, 3) the voxels of the branches ``route``."""
+        if not route:
+            return np.empty((0, 3), dtype=np.intp)
+        return np.concatenate([self.branches[k].voxels for k in route])
+
+    def passes(self, route: Sequence[int]) -> tuple[tuple[str, str], ...]:
+        """The pairs the branches of ``route`` run between, consecutive repeats merged."""
+        pairs = [self.branches[k].between for k in route]
+        return tuple(p for k, p in enumerate(pairs) if k == 0 or p != pairs[k - 1])
 
     def off_loops(self) -> set[int]:
         """The branches on no cycle of the graph (its bridges): adding them to a route closes no loop."""
@@ -188,7 +199,7 @@ def branch_graph(
     graph = nx.Graph()
     branches: list[Branch] = []
     if len(ijk) == 0:
-        return BranchGraph(graph=graph, branches=branches, loops=0, node_of={})
+        return BranchGraph(graph, branches, 0, {}, grid, clearance, weighted_at, labels)
     flat = np.asarray(np.ravel_multi_index(tuple(ijk.T), skeleton.shape), dtype=np.intp)
     voxels = _voxel_graph(ijk, skeleton.shape)
     bunch = _bunches(voxels, betti(skeleton)[1], ijk, skeleton)
@@ -219,7 +230,7 @@ def branch_graph(
     graph.add_nodes_from(bunch.values())
     loops = graph.number_of_edges() - graph.number_of_nodes() + nx.number_connected_components(graph)
     node_of = {int(flat[n]): node for n, node in bunch.items()}
-    return BranchGraph(graph=graph, branches=branches, loops=loops, node_of=node_of)
+    return BranchGraph(graph, branches, loops, node_of, grid, clearance, weighted_at, labels)
 
 
 def _voxel_graph(ijk: NDArray[np.intp], shape: tuple[int, ...]) -> nx.Graph:
@@ -361,16 +372,3 @@ class Alternative:
     def as_dict(self) -> dict[str, object]:
         """JSON-ready: the result's fields, ``route`` and ``passes``."""
         return {**self.result.as_dict(), "route": list(self.route), "passes": [list(p) for p in self.passes]}
-
-
-def passes_of(branches: Sequence[Branch], route: Sequence[int]) -> tuple[tuple[str, str], ...]:
-    """The pairs the branches of ``route`` run between, consecutive repeats merged."""
-    pairs = [branches[k].between for k in route]
-    return tuple(p for k, p in enumerate(pairs) if k == 0 or p != pairs[k - 1])
-
-
-def route_voxels(branches: Sequence[Branch], route: Sequence[int]) -> NDArray[np.intp]:
-    """(m, 3) the voxels of the route's branches."""
-    if not route:
-        return np.empty((0, 3), dtype=np.intp)
-    return np.concatenate([branches[k].voxels for k in route])

@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from rfvol.alternatives import Alternative, branch_graph, passes_of, route_voxels
+from rfvol.alternatives import Alternative, branch_graph
 from rfvol.bottleneck import BottleneckTree, bottleneck_tree
 from rfvol.certify import Certifier
 from rfvol.distance import Backend
@@ -462,7 +462,7 @@ class Planner:
         branches = branch_graph(
             skeleton, grid=self.grid, clearance=self.fields.clearance, weighted_at=weighted_at, labels=labels
         )
-        return branches.roadmap(grid=self.grid, clearance=self.fields.clearance, weighted_at=weighted_at, labels=labels)
+        return branches.roadmap()
 
     def _weighted_at(self, weights: Mapping[str, float]) -> Callable[[NDArray[np.intp]], NDArray[np.float64]]:
         """``weighted_at(ijk)``: the (1 + obstacles, n) ``λ_k d_k`` at voxels (n, 3), the boundary first, then each obstacle by id."""
@@ -537,13 +537,22 @@ class Planner:
         ------
         PointOutsideBoundsError, PointBlockedError, NoPathError, InvalidParameterError
         """
-        begun = time.perf_counter()
-        opts = _plan_options(options, keywords)
+        return self._plan_or_without_shell(start, goal, via, _plan_options(options, keywords), time.perf_counter())
+
+    def _plan_or_without_shell(
+        self,
+        start: ArrayLike,
+        goal: ArrayLike,
+        via: Sequence[ArrayLike],
+        opts: PlanOptions,
+        begun: float,
+        within: NDArray[np.bool_] | None = None,
+    ) -> PlanResult:
+        """:meth:`_plan`, made again without the shell where a leg's lazy search finds no path whose shell edges hold in its rounds."""
         try:
-            return self._plan(start, goal, via, opts, begun)
+            return self._plan(start, goal, via, opts, begun, within)
         except _ShellGaveUp:
-            # a leg's lazy search found no path whose shell edges hold in its rounds: plan without the shell
-            return self._plan(start, goal, via, dataclasses.replace(opts, certified_shell=False), begun)
+            return self._plan(start, goal, via, dataclasses.replace(opts, certified_shell=False), begun, within)
 
     def _plan(
         self,
@@ -638,7 +647,7 @@ class Planner:
                 found = search(region, coarse=self._bricks(sum_key, None, region, cost, cached=within is None))
             lap("search")
             if found is None:
-                raise self._no_path(leg, names, region, a_ijk, b_ijk, radius, shell)
+                raise self._no_path(leg, names, region, a_ijk, b_ijk, radius)
             centres = self.grid.centres(found.ijk)
             voxel_clear = weighted[tuple(found.ijk.T)].astype(np.float64)
             raw_legs.append(np.vstack([sites[leg], centres, sites[leg + 1]]))
@@ -701,13 +710,14 @@ class Planner:
 
         The ball's region (with its shell, as :meth:`plan` uses it) is thinned to a
         curve skeleton that keeps its loops, with the two ends kept
-        (:func:`rfvol.topology.curve_skeleton`); its branches make a graph with the
-        free space's loops (:mod:`rfvol.alternatives`), whose ``count`` shortest
-        simple routes are distinct classes. Each is planned as :meth:`plan` would,
+        (:func:`rfvol.topology.curve_skeleton`); its branches make a graph meant to have
+        the free space's loops (:mod:`rfvol.alternatives`), whose shortest simple routes
+        are the candidate classes. Each is planned as :meth:`plan` would,
         inside its corridor (the region that retracts onto the route,
         :meth:`_corridor`), the smoothing kept to the corridor too, so the path stays
         in its route's class; :meth:`plan`'s own path stands for the route whose
-        corridor holds it. A route whose corridor holds no path is left out.
+        corridor holds it. A route whose corridor holds no path is left out, and so is a
+        path that a corridor found before holds without a new loop (:meth:`_holds_no_new_loop`).
 
         Parameters
         ----------
@@ -759,8 +769,8 @@ class Planner:
         # the plan's own path, as plan() gives it, stands for the class of the route whose corridor holds it
         own: PlanResult | None = None
         try:
-            own = self._plan(start, goal, (), opts, begun)
-        except (NoPathError, _ShellGaveUp):
+            own = self._plan_or_without_shell(start, goal, (), opts, begun)
+        except NoPathError:
             pass
         walked = walked_voxels(self.grid, own.path) if own is not None else None
         spurs = sorted(branches.off_loops())
@@ -771,8 +781,8 @@ class Planner:
                 break
             # the route's branches and every branch on no loop: the set retracts onto the route still
             corridor = self._corridor(
-                route_voxels(branches.branches, route),
-                route_voxels(branches.branches, spurs),
+                branches.voxels(route),
+                branches.voxels(spurs),
                 ends,
                 nearest,
                 region,
@@ -782,15 +792,15 @@ class Planner:
             if own is not None and walked is not None and self._holds_no_new_loop(corridor, walked):
                 result, own = own, None  # corridors of two classes cannot both hold one path
             else:
-                try:  # each result's timings are its own plan's
-                    result = self._corridor_plan(start, goal, opts, corridor)
+                try:  # each result's timings are its own plan's; without the shell, the corridor's core voxels
+                    result = self._plan_or_without_shell(start, goal, (), opts, time.perf_counter(), corridor)
                 except (NoPathError, PointBlockedError):
                     continue
             path_voxels = walked_voxels(self.grid, result.path)
-            if any(self._holds_no_new_loop(kept, path_voxels) for kept in corridors):
+            if any(self._holds_no_new_loop(earlier, path_voxels) for earlier in corridors):
                 continue  # in the class of one found already
             corridors.append(corridor)
-            found.append(Alternative(result, tuple(route), passes_of(branches.branches, route)))
+            found.append(Alternative(result, tuple(route), branches.passes(route)))
         if not found:
             raise NoPathError(
                 f"no path from start to goal for radius {opts.radius:.6g}: they are not joined in the roadmap of "
@@ -805,16 +815,6 @@ class Planner:
         """(grid) the flat index of the skeleton voxel nearest each voxel (Euclidean)."""
         indices = ndimage.distance_transform_edt(~skeleton, return_distances=False, return_indices=True)
         return np.asarray(np.ravel_multi_index(tuple(indices), self.grid.shape), dtype=np.intp)
-
-    def _corridor_plan(
-        self, start: ArrayLike, goal: ArrayLike, opts: PlanOptions, corridor: NDArray[np.bool_]
-    ) -> PlanResult:
-        """:meth:`plan` kept to ``corridor``; as :meth:`plan` does, without the shell where its lazy search gives up."""
-        try:
-            return self._plan(start, goal, (), opts, time.perf_counter(), within=corridor)
-        except _ShellGaveUp:
-            plain = dataclasses.replace(opts, certified_shell=False)
-            return self._plan(start, goal, (), plain, time.perf_counter(), within=corridor & self.region(opts.radius))
 
     def _corridor(
         self,
@@ -978,7 +978,6 @@ class Planner:
         a: tuple[int, ...],
         b: tuple[int, ...],
         radius: float,
-        shell: bool,
     ) -> NoPathError:
         separated = not same_component(region, a, b)  # type: ignore[arg-type]
         point_region = self.region(0.0)  # a point robot plans without the shell

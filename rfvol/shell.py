@@ -139,10 +139,9 @@ class ShellEdges:
             ndimage.binary_dilation(seeds, structure=cube, iterations=GAP_REACH, mask=shell) if seeds.any() else seeds
         )
         self.region: NDArray[np.bool_] = core | gaps  # writeable: numba compiles read-only arrays apart
-        self._known: set[int] = set()  # edges certified or found blocked, as min · n + max of their flat ends
+        self._known: set[int] = set()  # edges certified or found blocked, by :meth:`_keys`
         self._blocked_keys: set[int] = set()  # those found blocked
-        self._free_count = 0
-        self._blocked: list[NDArray[np.intp]] = []  # (k, 2, 3) voxel pairs
+        self._blocked: list[NDArray[np.intp]] = []  # their (k, 2, 3) voxel pairs, for the snapshot
         self._snapshot = BlockedEdges.none()
         self._lock = threading.Lock()
 
@@ -156,22 +155,32 @@ class ShellEdges:
     def counts(self) -> tuple[int, int]:
         """Shell edges certified free and found blocked so far."""
         with self._lock:
-            return self._free_count, sum(len(b) for b in self._blocked)
+            return len(self._known) - len(self._blocked_keys), len(self._blocked_keys)
 
     def check(self, ijk: NDArray[np.intp]) -> int:
-        """Certify the shell edges of the voxel path ``ijk`` (m, 3) not checked yet; the number found blocked (0: the path holds).
+        """Certify the shell edges of the voxel path ``ijk`` (m, 3) not checked yet; the number of its edges known blocked (0: the path holds).
 
         Where one fails, the shell edges around it are certified too, spreading from
         the ends of every edge that fails until none does (see :meth:`_flood`): a
         thin obstacle with shell voxels on both sides blocks a whole sheet of edges,
-        which the searches would otherwise find one crossing at a time.
+        which the searches would otherwise find one crossing at a time. An edge that
+        another plan found blocked after this one's search took its snapshot counts
+        too: the path is searched again.
         """
         if len(ijk) < 2:
             return 0
         bad = self._certify(ijk[:-1], ijk[1:])
         if len(bad):
             self._flood(bad)
-        return len(bad)
+        keys = self._keys(ijk[:-1], ijk[1:])
+        with self._lock:
+            return sum(k in self._blocked_keys for k in keys.tolist())
+
+    def _keys(self, u: NDArray[np.intp], v: NDArray[np.intp]) -> NDArray[np.int64]:
+        """(n,) one key per edge ``u[k] – v[k]`` whichever way it is walked: ``min · n + max`` of its flat ends."""
+        fu = np.ravel_multi_index(tuple(u.T), self.shape)
+        fv = np.ravel_multi_index(tuple(v.T), self.shape)
+        return np.asarray(np.minimum(fu, fv) * np.int64(self.certifier.grid.size) + np.maximum(fu, fv), dtype=np.int64)
 
     def _certify(self, u: NDArray[np.intp], v: NDArray[np.intp]) -> NDArray[np.intp]:
         """Certify the edges ``u[k] → v[k]`` ((n, 3) neighbours) with a shell end not yet known; the (k, 3) ends of those that fail."""
@@ -181,18 +190,12 @@ class ShellEdges:
         unsure = np.flatnonzero((du < self.core_level) | (dv < self.core_level))
         if len(unsure) == 0:
             return np.empty((0, 3), dtype=np.intp)
-        fu = np.ravel_multi_index(tuple(u[unsure].T), self.shape)
-        fv = np.ravel_multi_index(tuple(v[unsure].T), self.shape)
-        keys = np.minimum(fu, fv) * np.int64(self.certifier.grid.size) + np.maximum(fu, fv)
-        keys, first = np.unique(keys, return_index=True)
+        keys, first = np.unique(self._keys(u[unsure], v[unsure]), return_index=True)
         with self._lock:
             todo = np.array([k not in self._known for k in keys.tolist()], dtype=bool)
-            # found blocked by another plan since this one's search took its snapshot: they fail here too
-            stale = np.array([k in self._blocked_keys for k in keys.tolist()], dtype=bool)
-        old = unsure[first[stale]]
         keys, picked = keys[todo], unsure[first[todo]]
         if len(picked) == 0:
-            return np.concatenate([u[old], v[old]])
+            return np.empty((0, 3), dtype=np.intp)
         grid = self.certifier.grid
         free = self.certifier.segments_are_free(
             grid.centres(u[picked]), grid.centres(v[picked]), np.full(len(picked), self.radius)
@@ -201,12 +204,10 @@ class ShellEdges:
         with self._lock:
             self._known.update(keys.tolist())
             self._blocked_keys.update(keys[~free].tolist())
-            self._free_count += int(free.sum())
             if len(failed):
                 self._blocked.append(np.stack([u[failed], v[failed]], axis=1))
                 pairs = np.concatenate(self._blocked)
                 self._snapshot = BlockedEdges.of(self.shape, pairs[:, 0], pairs[:, 1])
-        failed = np.concatenate([failed, old])
         return np.concatenate([u[failed], v[failed]])
 
     def _flood(self, seeds: NDArray[np.intp]) -> None:
