@@ -12,6 +12,7 @@ from typing import TypedDict
 import numpy as np
 import pytest
 from hypothesis import settings
+from numpy.typing import ArrayLike
 
 from rfvol.planner import Planner
 from rfvol.scene import Scene
@@ -77,6 +78,29 @@ def translate(x: float, y: float, z: float) -> list[list[float]]:
 def pillar(oid: str, x: float, y: float) -> dict[str, object]:
     """A 0.6 × 0.6 pillar at (x, y), floor to ceiling of a room 3 high (z from 0 to 3)."""
     return {"id": oid, "primitive": {"type": "box", "extents": [0.6, 0.6, 3.0]}, "transform": translate(x, y, 1.5)}
+
+
+PILLARS = {"a": (2.5, 2.0), "b": (5.0, 4.0), "c": (5.5, 1.8)}
+"""Three pillars' ids and floor positions in an 8 × 6 × 3 room: its free space has a loop round each."""
+
+
+def pillars_spec(*extra: dict[str, object]) -> dict[str, object]:
+    """The room of :data:`PILLARS` at h = 0.2 as a scene dict, with ``extra`` obstacles."""
+    obstacles = [pillar(oid, x, y) for oid, (x, y) in PILLARS.items()]
+    return {"bounds": [[0, 0, 0], [8, 6, 3]], "pitch": 0.2, "obstacles": [*obstacles, *extra]}
+
+
+def pillar_windings(path: ArrayLike) -> tuple[float, ...]:
+    """How many times ``path`` (n, 3) winds round each pillar's axis, from its start's bearing to its end's (turns, to 0.01).
+
+    No deformation of a path in the room's free space changes them: they tell its homotopy class.
+    """
+    points = np.asarray(path, dtype=float)
+    turns = []
+    for x, y in PILLARS.values():
+        angle = np.unwrap(np.arctan2(points[:, 1] - y, points[:, 0] - x))
+        turns.append(round(float(angle[-1] - angle[0]) / (2 * np.pi), 2))
+    return tuple(turns)
 
 
 def slot_scene(resolution: int = 48, **extra: object) -> Scene:

@@ -13,7 +13,7 @@ import networkx as nx
 import numpy as np
 import pytest
 from checker import check_path, world_meshes
-from conftest import pillar
+from conftest import pillar_windings, pillars_spec, translate
 
 from rfvol.alternatives import branch_graph
 from rfvol.errors import InvalidParameterError, NoPathError
@@ -21,32 +21,17 @@ from rfvol.planner import MAX_ALTERNATIVES, Planner
 from rfvol.scene_file import scene_from_dict
 from rfvol.topology import betti, curve_skeleton
 
-PILLARS = {"a": (2.5, 2.0), "b": (5.0, 4.0), "c": (5.5, 1.8)}
 START, GOAL = [0.5, 0.5, 1.5], [7.5, 5.5, 1.5]
 
 
 @pytest.fixture(scope="module")
 def pillars() -> Planner:
-    spec = {
-        "bounds": [[0, 0, 0], [8, 6, 3]],
-        "pitch": 0.2,
-        "obstacles": [pillar(oid, x, y) for oid, (x, y) in PILLARS.items()]
-        + [{"id": "ball", "primitive": {"type": "sphere", "radius": 0.5}, "transform": _at(2.0, 4.5, 1.5)}],
+    ball: dict[str, object] = {
+        "id": "ball",
+        "primitive": {"type": "sphere", "radius": 0.5},
+        "transform": translate(2.0, 4.5, 1.5),
     }
-    return Planner(scene_from_dict(spec))
-
-
-def _at(x: float, y: float, z: float) -> list[list[float]]:
-    return [[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, z], [0, 0, 0, 1]]
-
-
-def _windings(path: np.ndarray) -> tuple[float, ...]:
-    """How many times ``path`` winds round each pillar's axis, from its start's bearing to its end's (turns, to 0.01)."""
-    turns = []
-    for x, y in PILLARS.values():
-        angle = np.unwrap(np.arctan2(path[:, 1] - y, path[:, 0] - x))
-        turns.append(round(float(angle[-1] - angle[0]) / (2 * np.pi), 2))
-    return tuple(turns)
+    return Planner(scene_from_dict(pillars_spec(ball)))
 
 
 def test_the_curve_skeleton_keeps_the_loops_and_drops_the_floating_balls_cavity(pillars: Planner) -> None:
@@ -76,7 +61,7 @@ def test_alternatives_lie_in_distinct_classes_each_certified_shortest_first(pill
             check_path(result.path, world_meshes(pillars), pillars.scene.bounds, 0.1)
             assert np.allclose(result.path[0], START) and np.allclose(result.path[-1], GOAL)
             assert result.min_clearance >= 0.1 and alternative.passes and alternative.route
-            windings.append(_windings(result.path))
+            windings.append(pillar_windings(result.path))
         assert len(set(windings)) == 5, (mode, windings)  # no two in one class
         lengths = [a.result.length for a in found]
         assert lengths == sorted(lengths)

@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 from checker import check_path, world_meshes
-from conftest import pillar
+from conftest import pillars_spec
 
 from rfvol.planner import Planner
 from rfvol.scene_file import scene_from_dict
@@ -26,12 +26,7 @@ START, GOAL = [0.5, 0.5, 1.5], [7.5, 5.5, 1.5]
 
 @pytest.fixture(scope="module")
 def pillars() -> Planner:
-    spec = {
-        "bounds": [[0, 0, 0], [8, 6, 3]],
-        "pitch": 0.2,
-        "obstacles": [pillar("a", 2.5, 2.0), pillar("b", 5.0, 4.0), pillar("c", 5.5, 1.8)],
-    }
-    return Planner(scene_from_dict(spec))
+    return Planner(scene_from_dict(pillars_spec()))
 
 
 def test_the_family_nests_and_keeps_the_free_spaces_topology(pillars: Planner) -> None:

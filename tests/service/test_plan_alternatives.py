@@ -2,34 +2,13 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
+from conftest import pillar_windings, pillars_spec
 from fastapi.testclient import TestClient
 from service_helpers import SLOT_QUERY, assert_problem, check_plan, wait_ready
 
-PILLARS = {"a": (2.5, 2.0), "b": (5.0, 4.0), "c": (5.5, 1.8)}
-SPEC = {
-    "bounds": [[0, 0, 0], [8, 6, 3]],
-    "pitch": 0.2,
-    "obstacles": [
-        {
-            "id": oid,
-            "primitive": {"type": "box", "extents": [0.6, 0.6, 3.0]},
-            "transform": [[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, 1.5], [0, 0, 0, 1]],
-        }
-        for oid, (x, y) in PILLARS.items()
-    ],
-}
+SPEC = pillars_spec()
 QUERY = {"start": [0.5, 0.5, 1.5], "goal": [7.5, 5.5, 1.5], "radius": 0.1, "alternatives": 4}
-
-
-def _windings(path: list[list[float]]) -> tuple[float, ...]:
-    points = np.asarray(path)
-    turns = []
-    for x, y in PILLARS.values():
-        angle = np.unwrap(np.arctan2(points[:, 1] - y, points[:, 0] - x))
-        turns.append(round(float(angle[-1] - angle[0]) / (2 * np.pi), 2))
-    return tuple(turns)
 
 
 def test_alternatives_come_back_certified_in_distinct_classes_and_are_stored(client: TestClient) -> None:
@@ -42,7 +21,7 @@ def test_alternatives_come_back_certified_in_distinct_classes_and_are_stored(cli
     for alternative in plan["alternatives"]:
         check_plan(alternative, SPEC, QUERY)
         assert alternative["passes"] and alternative["route"]
-    assert len({_windings(a["path"]) for a in plan["alternatives"]}) == 4
+    assert len({pillar_windings(a["path"]) for a in plan["alternatives"]}) == 4
     lengths = [a["length"] for a in plan["alternatives"]]
     assert lengths == sorted(lengths)
     stored = client.get(f"/scenes/{scene['id']}/plans/{plan['id']}").json()

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import translate
+from conftest import pillars_spec, translate
 from PIL import Image
 from service_helpers import SLOT_QUERY, make_settings, slot_spec
 
@@ -349,15 +349,7 @@ def test_a_keyed_service_asks_for_the_key_and_then_draws(browser: WebDriver, tmp
 
 def test_alternatives_are_listed_drawn_and_picked(browser: WebDriver, live: LiveService) -> None:
     """Three pillars: three alternatives listed shortest first, the others drawn thin in their colour, a click shows one."""
-    pillars = [
-        {
-            "id": oid,
-            "primitive": {"type": "box", "extents": [0.6, 0.6, 3.0]},
-            "transform": [[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, 1.5], [0, 0, 0, 1]],
-        }
-        for oid, (x, y) in {"a": (2.5, 2.0), "b": (5.0, 4.0), "c": (5.5, 1.8)}.items()
-    ]
-    status, body = live.call("POST", "/scenes", {"bounds": [[0, 0, 0], [8, 6, 3]], "pitch": 0.2, "obstacles": pillars})
+    status, body = live.call("POST", "/scenes", pillars_spec())
     assert status == 201, body
     _open(browser, live, body["id"])
     _type(browser, "alternatives", "3")
