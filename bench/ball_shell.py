@@ -2,7 +2,7 @@
 
 Run from the repository root: ``.venv/bin/python bench/ball_shell.py [--rows] [--resolution 128]``.
 
-Without ``--rows``: the slot scene of ``tests/rfvol/test_shell.py`` (a wall across a 10 × 6 × 2
+Without ``--rows``: the slot scene of ``tests/conftest.py`` (``narrow_slot_scene``: a wall across a 10 × 6 × 2
 room with a slot 0.8 wide, so a ball of up to 0.4 fits, and a way round 2 longer; h = 0.2), with
 the slot's middle on a row of voxel centres, h/4 off it and h/2 off it. For each radius it plans
 from one side to the other in ``shortest`` mode and in ``skeleton`` mode without and with the
@@ -38,7 +38,7 @@ from rfvol.kernels import warm_up  # noqa: E402
 from rfvol.planner import Planner  # noqa: E402
 from rfvol.scene_file import scene_from_dict  # noqa: E402
 
-RADII = (0.1, 0.2, 0.25, 0.3, 0.33, 0.35, 0.37, 0.39)
+RADII = (0.1, 0.2, 0.25, 0.3, 0.33, 0.35, 0.37, 0.38, 0.39)
 MODES: dict[str, dict[str, Any]] = {
     "shortest": {"mode": "shortest"},
     "skeleton, no clearance term": {"mode": "skeleton", "clearance_weight": 0.0},

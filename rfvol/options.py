@@ -157,11 +157,12 @@ class PlanOptions:
         keeps the free space's components, loops and cavities. Its first plan at
         each α thins the free space once per step of the ladder (docs/method.md, step 3).
     certified_shell : bool
-        A ball (``radius > 0``) also uses, in the gaps, the voxels whose clearance lies between
-        ``r + h/4`` and ``r + h·√3/2`` (the shell), through edges certified one by one as the
-        searches meet them (:mod:`rfvol.shell`), so it passes gaps to within ``h/4`` of their
-        limit. Off, and always for a point robot (the result's settings say so): only the
-        voxels with ``d ≥ r + h·√3/2``, whose edges are free without a check.
+        A ball (``radius > 0``) also uses, in the gaps, the voxels below ``r + h·√3/2`` with a
+        point that keeps ``r + h/8`` (the shell: the centre, or the point of the voxel its
+        clearance climbs to), through edges certified one by one as the searches meet them
+        (:mod:`rfvol.shell`), so it passes gaps to within ``h/8`` of their limit wherever they
+        lie on the grid. Off, and always for a point robot (the result's settings say so): only
+        the voxels with ``d ≥ r + h·√3/2``, whose edges are free without a check.
 
     Raises
     ------
@@ -204,7 +205,7 @@ class PlanOptions:
         False, "Zone, skeleton: plan in the nested zone with the free space's components and loops (slower first plan)"
     )
     certified_shell: bool = _field(
-        True, "A ball (r > 0) also passes gaps to within h/4 of their limit, through edges certified one by one"
+        True, "A ball (r > 0) also passes gaps to within h/8 of their limit, through edges certified one by one"
     )
 
     def __post_init__(self) -> None:

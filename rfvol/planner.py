@@ -6,8 +6,9 @@ query-independent part). ``Planner.plan(start, goal, ...)`` then:
 1. folds the cached fields into ``F_alpha`` and finds the medial zone;
 2. keeps the clearance region of the ball, ``d ≥ r + h·√3/2`` (every
    26-neighbour edge between two such voxels is collision-free), and in the
-   gaps the shell ``d ≥ r + h/4``, whose edges are certified lazily as the
-   searches meet them (:mod:`rfvol.shell`; ``certified_shell``);
+   gaps the shell, nodes that keep ``d ≥ r + h/8`` (voxel centres, or points
+   their clearance climbs to inside the voxel), whose edges are certified lazily
+   as the searches meet them (:mod:`rfvol.shell`; ``certified_shell``);
 3. attaches each site (start, via sites, goal) to a region voxel it can reach
    along a certified segment;
 4. runs A* (:mod:`rfvol.search`) leg by leg on the voxel graph, with per-voxel cost
@@ -605,7 +606,7 @@ class Planner:
         lap("costs")
 
         attach = [
-            self._attach(site, name, clr, radius, region, shell)
+            self._attach(site, name, clr, radius, region, edges)
             for site, name, clr in zip(sites, names, site_clearance, strict=True)
         ]
         lap("attach")
@@ -648,9 +649,9 @@ class Planner:
             lap("search")
             if found is None:
                 raise self._no_path(leg, names, region, a_ijk, b_ijk, radius)
-            centres = self.grid.centres(found.ijk)
+            nodes = self.grid.centres(found.ijk) if edges is None else edges.points(found.ijk)
             voxel_clear = weighted[tuple(found.ijk.T)].astype(np.float64)
-            raw_legs.append(np.vstack([sites[leg], centres, sites[leg + 1]]))
+            raw_legs.append(np.vstack([sites[leg], nodes, sites[leg + 1]]))
             site_keep = keep_level(np.array([sites[leg], sites[leg + 1]])) * lam.max()
             raw_clearance.append(np.concatenate([[site_keep[0]], voxel_clear, [site_keep[1]]]))
             if not use_clearance:
@@ -747,8 +748,9 @@ class Planner:
         sites = [self.grid.require_inside(p, parameter=n) for p, n in ((start, "start"), (goal, "goal"))]
         clearances = self.certifier.check_sites(sites, ["start", "goal"], opts.radius)
         region = self.ball_region(opts.radius, shell=opts.certified_shell)
+        edges = self.shell_edges(opts.radius) if opts.certified_shell else None
         ends = [
-            self._attach(site, name, clr, opts.radius, region, opts.certified_shell)
+            self._attach(site, name, clr, opts.radius, region, edges)
             for site, name, clr in zip(sites, ["start", "goal"], clearances, strict=True)
         ]
         kept = np.zeros(self.grid.shape, dtype=bool)
@@ -897,9 +899,9 @@ class Planner:
         clearance: float,
         radius: float,
         region: NDArray[np.bool_],
-        shell: bool,
+        edges: ShellEdges | None,
     ) -> tuple[int, int, int]:
-        """The nearest voxel of the ball's ``region`` (with the ``shell`` or without) that ``site`` reaches along a certified segment."""
+        """The nearest voxel of the ball's ``region`` whose node ``site`` reaches along a certified segment (with a shell's ``edges``: its nodes' points, else the centres)."""
         centre = self.grid.index_of(site)[0]
         shape = np.asarray(self.grid.shape)
         tried = 0
@@ -910,7 +912,7 @@ class Planner:
             ijk = np.argwhere(window) + lo
             if len(ijk) == 0:
                 continue
-            points = self.grid.centres(ijk)
+            points = self.grid.centres(ijk) if edges is None else edges.points(ijk)
             order = np.argsort(np.linalg.norm(points - site, axis=1))
             for k in order[:64]:
                 tried += 1
@@ -918,8 +920,8 @@ class Planner:
                     x, y, z = ijk[k]
                     return int(x), int(y), int(z)
         level = (
-            f"r + h/4 = {radius + shell_floor(self.grid.pitch):.6g}"
-            if shell
+            f"r + h/8 = {radius + shell_floor(self.grid.pitch):.6g}"
+            if edges is not None
             else f"r + h·√3/2 = {radius + shell_margin(self.grid.pitch):.6g}"
         )
         raise PointBlockedError(

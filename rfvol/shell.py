@@ -4,10 +4,14 @@ The clearance region of a ball of radius ``r`` is the voxels whose centre keeps
 ``d ≥ r + h·√3/2``: every point of a 26-neighbour edge between two of them lies
 within ``h·√3/2`` of an end, so the edge is free without a check (the clearance is
 1-Lipschitz). That margin costs gaps: a slot whose middle keeps ``d = r + 0.1 h``
-holds the ball but no voxel of the region. The *shell* is the voxels with
-``r ≤ d < r + h·√3/2``; an edge with a shell end is free only if the certifier
-proves it (:meth:`~rfvol.certify.Certifier.segments_are_free`: covering balls,
-exact distances near the radius).
+holds the ball but no voxel of the region. The *shell* adds, in the gaps, the voxels
+with a point that keeps ``d ≥ r + h/8``: the centre where it keeps ``r + h/4``, else
+the best point of the voxel the clearance climbs to (:func:`rfvol.climb.climb_clearance`),
+so that a gap between two rows of centres, which keeps up to half a voxel less at them,
+passes as one on a row does. An edge with a shell end is free only if the certifier
+proves the segment between its ends' points free
+(:meth:`~rfvol.certify.Certifier.segments_are_free`: covering balls, exact distances
+near the radius).
 
 Certifying every shell edge up front would cost millions of segment checks per
 radius, so they are certified lazily, as in Lazy PRM and LazySP (Bohlin & Kavraki
@@ -31,11 +35,15 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from rfvol.certify import Certifier
+from rfvol.climb import climb_clearance
 from rfvol.graph import OFFSETS
 from rfvol.implicit_graph import BlockedEdges
 from rfvol.search import SearchResult
 
 __all__ = [
+    "APART",
+    "CENTRE_FLOOR",
+    "CLIMB_FROM",
     "FLOOD_EDGES",
     "GAP_REACH",
     "LAZY_ROUNDS",
@@ -43,18 +51,33 @@ __all__ = [
     "SURFACE_SLOPE",
     "LazySearch",
     "ShellEdges",
+    "climb_reach",
     "lazy_least_cost_path",
     "shell_floor",
     "shell_margin",
 ]
 
-SHELL_FLOOR = 0.25
-"""The shell's voxels keep ``d ≥ r + SHELL_FLOOR·h``: a gap passes where its clearance is a quarter voxel above the radius.
+SHELL_FLOOR = 0.125
+"""A shell node keeps ``d ≥ r + SHELL_FLOOR·h`` at its point: a gap passes a ball up to an eighth of a voxel below its clearance.
 
-At 0 the shell reaches down to the radius, and a point robot hugs every surface: on OMPL.app's scenes at
-128 voxels ``shortest`` point plans then met thousands of edges that dip into the mesh between two
-voxels that touch it, and took 8–70 s to certify them instead of 0.2 s. A quarter voxel keeps the
-ends of every shell edge off the surface, so such dips are rare."""
+At 0 the shell reaches down to the radius and paths hug every surface: on OMPL.app's scenes at 128 voxels
+``shortest`` point plans then met thousands of edges that dip into the mesh between two nodes that touch it, and
+took 8–70 s to certify them instead of 0.2 s. A point robot now plans without the shell; for a ball, nodes an
+eighth of a voxel off the radius keep the ends of its edges off the surface."""
+CENTRE_FLOOR = 0.25
+"""A shell voxel whose centre keeps ``d ≥ r + CENTRE_FLOOR·h`` is its own node; below, its node is the point of the voxel
+the clearance climbs to (:func:`rfvol.climb.climb_clearance`), kept where that keeps :data:`SHELL_FLOOR`. On a row of
+centres along a gap's middle the centres keep what the gap allows; between two rows they keep up to ``h/2`` less, and
+the climb wins it back."""
+CLIMB_FROM = 0.5
+"""Voxels climb whose centre keeps at least ``r + (SHELL_FLOOR − CLIMB_FROM)·h``: half a voxel below a node's floor.
+
+Across a plane gap whatever its direction, the voxels whose centres lie within ``h/2`` of its middle join
+(a digital plane that thick is connected), so that is all a gap needs. Lower, the voxels that touch a thin wall
+climb away from it on both sides: on OMPL.app's bugtrap at 128 voxels (``h`` = 0.5 > ``r``) the edges between
+them crossed the wall by the thousand, and the lazy search of a ``shortest`` plan did not converge in 30 rounds."""
+APART = 0.25
+"""Edges whose climbed ends lie this many voxels farther apart than their centres are certified when the shell is made."""
 LAZY_ROUNDS = 4
 """Searches one lazy search may run before it gives up on the shell (the caller then searches without it)."""
 SURFACE_SLOPE = 0.5
@@ -75,8 +98,13 @@ def shell_margin(pitch: float) -> float:
 
 
 def shell_floor(pitch: float) -> float:
-    """``SHELL_FLOOR·h``: how far above the radius a shell voxel's centre keeps its clearance."""
+    """``SHELL_FLOOR·h``: how far above the radius a shell node keeps its clearance."""
     return SHELL_FLOOR * pitch
+
+
+def climb_reach(pitch: float) -> float:
+    """``CLIMB_FROM·h``: how far below :func:`shell_floor` a voxel centre's clearance may lie for its voxel to climb."""
+    return CLIMB_FROM * pitch
 
 
 def _steepest_rise(clearance: NDArray[np.float32], voxels: NDArray[np.intp], pitch: float) -> NDArray[np.float64]:
@@ -94,7 +122,7 @@ def _steepest_rise(clearance: NDArray[np.float32], voxels: NDArray[np.intp], pit
 
 
 class ShellEdges:
-    """One ball's region with its shell in the gaps, and what is known of the shell's edges: certified free or found blocked.
+    """One ball's region with its shell in the gaps, its nodes' points, and what is known of the shell's edges: certified free or found blocked.
 
     The shell is used only in the gaps: its voxels within :data:`GAP_REACH` steps
     (through the shell) of one from which no neighbour's clearance rises as fast as
@@ -105,6 +133,11 @@ class ShellEdges:
     than a voxel) it would add a sheet of edges across it, every one of which fails its
     check. On the middle of a gap the clearance rises in no direction but slowly out of
     its mouths, so the shell is kept there and, through its reach, out to the core.
+
+    A shell voxel's node is its centre where that keeps :data:`CENTRE_FLOOR`, else the
+    point its clearance climbs to in the voxel; it is in the shell where its node keeps
+    :data:`SHELL_FLOOR`. The voxels that climb are those whose centre keeps no less than
+    :func:`climb_reach` below that floor.
 
     Thread-safe: plans of one radius on several threads share it.
 
@@ -125,25 +158,73 @@ class ShellEdges:
         grid = certifier.grid
         self.shape: tuple[int, int, int] = grid.shape
         self.core_level = np.float32(radius + shell_margin(grid.pitch))
-        self.floor_level = np.float32(radius + shell_floor(grid.pitch))
+        self.floor_level = float(radius + shell_floor(grid.pitch))
         clearance = certifier.fields.clearance
         core = clearance >= self.core_level
-        shell = (clearance >= self.floor_level) & ~core
-        # the gap seeds: the shell voxels the clearance rises from in no direction as it does off a
-        # surface; the shell kept is the seeds grown GAP_REACH steps within the shell
+        candidates = (clearance >= np.float32(self.floor_level - climb_reach(grid.pitch))) & ~core
+        # the gap seeds: the candidates the clearance rises from in no direction as it does off a
+        # surface; the shell's candidates are the seeds grown GAP_REACH steps within them
         seeds = np.zeros(self.shape, dtype=bool)
-        inner = np.flatnonzero(shell)
+        inner = np.flatnonzero(candidates)
         seeds.reshape(-1)[inner[_steepest_rise(clearance, inner, grid.pitch) < SURFACE_SLOPE]] = True
         cube = np.ones((3, 3, 3), dtype=bool)
         gaps = (
-            ndimage.binary_dilation(seeds, structure=cube, iterations=GAP_REACH, mask=shell) if seeds.any() else seeds
+            ndimage.binary_dilation(seeds, structure=cube, iterations=GAP_REACH, mask=candidates)
+            if seeds.any()
+            else seeds
         )
+        # those whose centre keeps CENTRE_FLOOR are their own nodes; the others climb, and stay where they reach SHELL_FLOOR
+        low = clearance < np.float32(radius + CENTRE_FLOOR * grid.pitch)
+        climbers = np.flatnonzero(gaps & low)
+        points, values = climb_clearance(
+            certifier.clearance,
+            grid.centres(np.stack(np.unravel_index(climbers, self.shape), axis=1)),
+            pitch=grid.pitch,
+            enough=radius + CENTRE_FLOOR * grid.pitch,
+        )
+        kept = values >= self.floor_level
+        self._climbed = climbers[kept]  # sorted flat ids of the voxels whose node is a climbed point
+        self._points = points[kept]
+        gaps &= ~low
+        gaps.reshape(-1)[self._climbed] = True
         self.region: NDArray[np.bool_] = core | gaps  # writeable: numba compiles read-only arrays apart
         self._known: set[int] = set()  # edges certified or found blocked, by :meth:`_keys`
         self._blocked_keys: set[int] = set()  # those found blocked
         self._blocked: list[NDArray[np.intp]] = []  # their (k, 2, 3) voxel pairs, for the snapshot
         self._snapshot = BlockedEdges.none()
         self._lock = threading.Lock()
+        self._certify(*self._climbed_apart())
+
+    def _climbed_apart(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """(k, 3) ends of the edges of climbed nodes whose points lie more than :data:`APART`·h farther apart than their centres.
+
+        Two neighbours that climbed apart did so away from something between them: on
+        OMPL.app's bugtrap at 128 voxels those were 11% of the climbed nodes' edges and
+        held all but 2 of those that fail, so they are certified when the shell is made.
+        """
+        grid = self.certifier.grid
+        climbed = np.stack(np.unravel_index(self._climbed, self.shape), axis=1)
+        # Strategy: every climbed voxel with each of its 26 neighbours in the region, kept where
+        # the nodes' distance exceeds the centres' by the allowance.
+        u = np.repeat(climbed, 26, axis=0)
+        v = u + np.tile(OFFSETS, (len(climbed), 1))
+        inside = np.all((v >= 0) & (v < np.array(self.shape)), axis=1)
+        u, v = u[inside], v[inside]
+        edge = self.region[tuple(v.T)]
+        u, v = u[edge], v[edge]
+        spread = np.linalg.norm(self.points(u) - self.points(v), axis=1)
+        apart = spread > np.linalg.norm(grid.centres(u) - grid.centres(v), axis=1) + APART * grid.pitch
+        return u[apart], v[apart]
+
+    def points(self, ijk: NDArray[np.intp]) -> NDArray[np.float64]:
+        """(k, 3) the world points of the nodes of voxels ``ijk`` (k, 3): their centres, or the points their clearance climbed to."""
+        points = self.certifier.grid.centres(ijk)
+        if len(self._climbed) and len(ijk):
+            flat = np.ravel_multi_index(tuple(np.asarray(ijk).T), self.shape)
+            at = np.minimum(np.searchsorted(self._climbed, flat), len(self._climbed) - 1)
+            climbed = self._climbed[at] == flat
+            points[climbed] = self._points[at[climbed]]
+        return points
 
     @property
     def blocked(self) -> BlockedEdges:
@@ -196,9 +277,8 @@ class ShellEdges:
         keys, picked = keys[todo], unsure[first[todo]]
         if len(picked) == 0:
             return np.empty((0, 3), dtype=np.intp)
-        grid = self.certifier.grid
         free = self.certifier.segments_are_free(
-            grid.centres(u[picked]), grid.centres(v[picked]), np.full(len(picked), self.radius)
+            self.points(u[picked]), self.points(v[picked]), np.full(len(picked), self.radius)
         )
         failed = picked[~free]
         with self._lock:

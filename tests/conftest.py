@@ -126,6 +126,35 @@ def slot_scene(resolution: int = 48, **extra: object) -> Scene:
     )
 
 
+NARROW_SLOT = 0.8
+"""The width of :func:`narrow_slot_scene`'s slot: a ball of up to half of it passes."""
+
+
+def box_obstacle(oid: str, low: list[float], high: list[float]) -> dict[str, object]:
+    """A box obstacle spanning ``low`` to ``high`` (3 floats each), for a scene file."""
+    lo, hi = np.array(low), np.array(high)
+    centre = (lo + hi) / 2
+    return {"id": oid, "primitive": {"type": "box", "extents": (hi - lo).tolist()}, "transform": translate(*centre)}
+
+
+def narrow_slot_scene(middle: float) -> Scene:
+    """A 10 × 6 × 2 room (h = 0.2) cut at x = 5 by a wall 0.4 thick with a slot 0.8 wide centred at y = ``middle``.
+
+    Voxel centres lie at y = 0.1 + 0.2k; the way round, against the bounds at y > 4.8, is 1.2 wide and 2 longer.
+    """
+    half = NARROW_SLOT / 2
+    return scene_from_dict(
+        {
+            "bounds": [[0, 0, 0], [10, 6, 2]],
+            "pitch": 0.2,
+            "obstacles": [
+                box_obstacle("low", [4.8, -0.5, -0.5], [5.2, middle - half, 2.5]),
+                box_obstacle("high", [4.8, middle + half, -0.5], [5.2, 4.8, 2.5]),
+            ],
+        }
+    )
+
+
 @pytest.fixture(scope="session")
 def slot_planner() -> Planner:
     return Planner(slot_scene())

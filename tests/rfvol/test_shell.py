@@ -3,8 +3,10 @@
 A wall across x = 5 (0.4 thick, floor to ceiling) leaves a slot 0.8 wide, so a ball of radius up to
 0.4 fits, and a wider way round (1.2 wide, against the bounds) 2 longer. h = 0.2. Without the
 shell the ball may use only voxels with ``d ≥ r + h·√3/2`` and loses the slot from r = 0.23; with it,
-the voxels with ``d ≥ r + h/4`` in the gaps join through edges certified one by one, so the slot
-passes up to r = 0.35, within h/4 of its limit. Every path is certified by the independent checker.
+nodes that keep ``d ≥ r + h/8`` in the gaps (the voxel centres, or the points of their voxels the
+clearance climbs to) join through edges certified one by one, so the slot passes up to r = 0.37,
+within h/8 of its limit, wherever its middle lies among the rows of voxel centres. Every path is
+certified by the independent checker.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 from checker import check_path, world_meshes
+from conftest import NARROW_SLOT, box_obstacle, narrow_slot_scene
 
 from rfvol import planner as planner_module
 from rfvol.errors import PointBlockedError
@@ -24,32 +27,11 @@ from rfvol.implicit_graph import BlockedEdges
 from rfvol.planner import Planner
 from rfvol.scene_file import scene_from_dict
 from rfvol.search import least_cost_path
-from rfvol.shell import ShellEdges, lazy_least_cost_path, shell_margin
-
-SLOT = 0.8
-"""The slot's width: a ball of up to half of it passes."""
-
-
-def _box(oid: str, low: list[float], high: list[float]) -> dict[str, object]:
-    lo, hi = np.array(low), np.array(high)
-    centre = (lo + hi) / 2
-    transform = np.eye(4)
-    transform[:3, 3] = centre
-    return {"id": oid, "primitive": {"type": "box", "extents": (hi - lo).tolist()}, "transform": transform.tolist()}
+from rfvol.shell import ShellEdges, climb_reach, lazy_least_cost_path, shell_margin
 
 
 def _slot_planner(middle: float) -> Planner:
-    """The wall with its slot centred at y = ``middle`` (voxel centres lie at y = 0.1 + 0.2k)."""
-    half = SLOT / 2
-    spec = {
-        "bounds": [[0, 0, 0], [10, 6, 2]],
-        "pitch": 0.2,
-        "obstacles": [
-            _box("low", [4.8, -0.5, -0.5], [5.2, middle - half, 2.5]),
-            _box("high", [4.8, middle + half, -0.5], [5.2, 4.8, 2.5]),
-        ],
-    }
-    return Planner(scene_from_dict(spec))
+    return Planner(narrow_slot_scene(middle))
 
 
 @pytest.fixture(scope="module")
@@ -65,12 +47,17 @@ def _through(planner: Planner, radius: float, middle: float = 2.5, **options: An
     return result.length < 8.5
 
 
-def test_the_ball_passes_a_slot_up_to_its_geometric_limit(slot: Planner) -> None:
-    """Up to r = 0.35 of the limit 0.4 (within h/4) the slot is taken; without the shell only up to 0.2."""
-    for radius in (0.1, 0.25, 0.34):
-        assert _through(slot, radius, mode="shortest"), radius
-        assert _through(slot, radius, mode="skeleton", clearance_weight=0.0), radius
-    assert not _through(slot, 0.37, mode="shortest")  # d = 0.4 < r + h/4: the shell stops a quarter voxel short
+@pytest.mark.parametrize("middle", [2.5, 2.55, 2.6], ids=["on-a-row", "quarter-off", "half-off"])
+def test_the_ball_passes_a_slot_up_to_its_geometric_limit_wherever_the_rows_of_centres_lie(middle: float) -> None:
+    """Up to r = 0.37 of the limit 0.4 (within h/8) the slot is taken, its middle on a row of centres, h/4 or h/2 off."""
+    planner = _slot_planner(middle)
+    for radius in (0.1, 0.25, 0.35, 0.37):
+        assert _through(planner, radius, middle, mode="shortest"), radius
+        assert _through(planner, radius, middle, mode="skeleton", clearance_weight=0.0), radius
+    assert not _through(planner, 0.38, middle, mode="shortest")  # d = 0.4 < r + h/8: the shell stops an eighth short
+
+
+def test_without_the_shell_the_ball_keeps_the_voxel_centres_margin(slot: Planner) -> None:
     assert _through(slot, 0.2, mode="shortest", certified_shell=False)
     assert not _through(slot, 0.25, mode="shortest", certified_shell=False)  # d = 0.4 < r + h·√3/2 = 0.42
 
@@ -81,11 +68,20 @@ def test_the_clearance_term_still_trades_a_narrow_slot_for_a_wide_way_round(slot
     assert not _through(slot, 0.35, mode="skeleton")  # margin 0.05 against 0.15 round the wall: the wider way
 
 
-def test_a_slot_between_rows_of_voxel_centres_passes_to_its_best_centres(slot: Planner) -> None:
-    """The graph's nodes are voxel centres: half a pitch off the middle they keep 0.3, so the ball passes up to 0.25."""
-    off = _slot_planner(2.6)
-    assert _through(off, 0.24, middle=2.6, mode="shortest")
-    assert not _through(off, 0.27, middle=2.6, mode="shortest")
+def test_between_rows_of_centres_the_slots_nodes_climb_to_its_middle() -> None:
+    """Half a pitch off, the centres keep 0.3; the nodes of the slot's voxels lie on its middle, in their own voxels."""
+    middle, radius = 2.6, 0.35
+    planner = _slot_planner(middle)
+    edges = planner.shell_edges(radius)
+    ijk = np.argwhere(edges.region & ~planner.region(radius))
+    points, centres = edges.points(ijk), planner.grid.centres(ijk)
+    assert np.all(np.abs(points - centres) < planner.grid.pitch / 2)  # each node in its own voxel
+    assert np.array_equal(planner.grid.index_of(points), ijk)
+    inside = (np.abs(points[:, 0] - 5.0) < 0.2) & (np.abs(points[:, 1] - middle) < NARROW_SLOT / 2)  # in the slot
+    assert inside.sum() >= 2 * 10  # both rows beside the middle, floor to ceiling
+    assert np.all(planner.certifier.clearance(centres[inside]) < radius + planner.grid.pitch / 8)  # no centre would do
+    np.testing.assert_allclose(points[inside, 1], middle, atol=0.2 * (1 - 2 * 0.49) + 1e-9)
+    assert np.all(planner.certifier.clearance(points) >= radius + planner.grid.pitch / 8)
 
 
 def _plate_scene() -> tuple[Planner, float]:
@@ -98,7 +94,7 @@ def _plate_scene() -> tuple[Planner, float]:
     spec = {
         "bounds": [[0, 0, 0], [4, 4, 0.5]],
         "pitch": 0.25,
-        "obstacles": [_box("plate", [1.99, -0.1, -0.1], [2.01, 3.0, 0.6])],
+        "obstacles": [box_obstacle("plate", [1.99, -0.1, -0.1], [2.01, 3.0, 0.6])],
     }
     return Planner(scene_from_dict(spec)), 0.05
 
@@ -117,7 +113,8 @@ def _every_shell_edge(planner: Planner, radius: float, region: np.ndarray) -> Bl
         u_all.append(u[keep])
         v_all.append(v[keep])
     u, v = np.concatenate(u_all), np.concatenate(v_all)
-    free = planner.certifier.segments_are_free(grid.centres(u), grid.centres(v), np.full(len(u), radius))
+    nodes = planner.shell_edges(radius).points
+    free = planner.certifier.segments_are_free(nodes(u), nodes(v), np.full(len(u), radius))
     return BlockedEdges.of(grid.shape, u[~free], v[~free])
 
 
@@ -136,24 +133,26 @@ def test_the_lazy_search_finds_the_least_cost_path_of_the_eagerly_certified_grap
         outcome = lazy_least_cost_path(lambda cut: search(blocked=cut), edges)  # noqa: B023 - called here, in the loop
         assert outcome.complete and outcome.found is not None and expected is not None
         assert outcome.found.cost == pytest.approx(expected.cost, rel=1e-12)
-        centres = planner.grid.centres(outcome.found.ijk)
-        check_path(centres, world_meshes(planner), planner.scene.bounds, radius)  # every edge, the checker's own way
+        nodes = edges.points(outcome.found.ijk)
+        check_path(nodes, world_meshes(planner), planner.scene.bounds, radius)  # every edge, the checker's own way
         rounds.append(outcome.rounds)
     free, blocked = edges.counts
     assert free > 0 and blocked > 0 and max(rounds) > 1  # the lazy search did meet edges that fail …
     assert max(rounds) <= 3  # … and certified the plate's sheet of them at the first, not one crossing a round
 
 
-def test_the_shell_lies_in_the_gaps_between_a_quarter_voxel_and_the_margin_above_the_radius(slot: Planner) -> None:
-    """In the slot and at its mouths, not along the open faces of the wall."""
+def test_the_shell_lies_in_the_gaps_its_nodes_an_eighth_of_a_voxel_above_the_radius(slot: Planner) -> None:
+    """In the slot and at its mouths, not along the open faces of the wall; each node keeps r + h/8 at its point."""
     radius, h = 0.25, slot.grid.pitch
-    shell = slot.ball_region(radius, shell=True) & ~slot.region(radius)
-    values = slot.fields.clearance[shell]
-    assert values.min() >= radius + h / 4 and values.max() < radius + shell_margin(h)
-    x = slot.grid.centres(np.argwhere(shell))[:, 0]
+    edges = slot.shell_edges(radius)
+    shell = edges.region & ~slot.region(radius)
+    ijk = np.argwhere(shell)
+    assert slot.fields.clearance[shell].max() < radius + shell_margin(h)
+    assert slot.certifier.clearance(edges.points(ijk)).min() >= radius + h / 8
+    x = slot.grid.centres(ijk)[:, 0]
     assert shell.sum() > 0 and np.all(np.abs(x - 5.0) <= 0.2 + 3 * h)  # the wall's half-thickness and the mouths
-    every = (slot.fields.clearance >= radius + h / 4) & ~slot.region(radius)
-    assert shell.sum() < every.sum() / 20  # the rest lies along the walls and the bounds
+    candidates = (slot.fields.clearance >= radius + h / 8 - climb_reach(h)) & ~slot.region(radius)
+    assert shell.sum() < candidates.sum() / 20  # the rest lies along the walls and the bounds
     assert np.array_equal(slot.ball_region(radius, shell=False), slot.region(radius))
 
 
