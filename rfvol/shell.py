@@ -203,15 +203,7 @@ class ShellEdges:
         held all but 2 of those that fail, so they are certified when the shell is made.
         """
         grid = self.certifier.grid
-        climbed = np.stack(np.unravel_index(self._climbed, self.shape), axis=1)
-        # Strategy: every climbed voxel with each of its 26 neighbours in the region, kept where
-        # the nodes' distance exceeds the centres' by the allowance.
-        u = np.repeat(climbed, 26, axis=0)
-        v = u + np.tile(OFFSETS, (len(climbed), 1))
-        inside = np.all((v >= 0) & (v < np.array(self.shape)), axis=1)
-        u, v = u[inside], v[inside]
-        edge = self.region[tuple(v.T)]
-        u, v = u[edge], v[edge]
+        u, v = self._region_edges(np.stack(np.unravel_index(self._climbed, self.shape), axis=1))
         spread = np.linalg.norm(self.points(u) - self.points(v), axis=1)
         apart = spread > np.linalg.norm(grid.centres(u) - grid.centres(v), axis=1) + APART * grid.pitch
         return u[apart], v[apart]
@@ -257,6 +249,17 @@ class ShellEdges:
         with self._lock:
             return sum(k in self._blocked_keys for k in keys.tolist())
 
+    def _region_edges(self, ijk: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """(n, 3) ends ``u → v`` of the graph's edges from the voxels ``ijk`` (k, 3): each with its 26 neighbours in the region."""
+        # Strategy: every voxel with each of its 26 neighbours, kept where the neighbour is on
+        # the grid and in the ball's region (an edge of the graph).
+        u = np.repeat(ijk, 26, axis=0)
+        v = u + np.tile(OFFSETS, (len(ijk), 1))
+        inside = np.all((v >= 0) & (v < np.array(self.shape)), axis=1)
+        u, v = u[inside], v[inside]
+        edge = self.region[tuple(v.T)]
+        return u[edge], v[edge]
+
     def _keys(self, u: NDArray[np.intp], v: NDArray[np.intp]) -> NDArray[np.int64]:
         """(n,) one key per edge ``u[k] – v[k]`` whichever way it is walked: ``min · n + max`` of its flat ends."""
         fu = np.ravel_multi_index(tuple(u.T), self.shape)
@@ -301,15 +304,7 @@ class ShellEdges:
             if len(flat) == 0:
                 return
             seen.update(flat.tolist())
-            u = np.stack(np.unravel_index(flat, self.shape), axis=1)
-            # Strategy: every voxel of the frontier with each of its 26 neighbours, kept where
-            # the neighbour is on the grid and holds the ball at its centre (an edge of the graph).
-            u = np.repeat(u, 26, axis=0)
-            v = u + np.tile(OFFSETS, (len(flat), 1))
-            inside = np.all((v >= 0) & (v < np.array(self.shape)), axis=1)
-            u, v = u[inside], v[inside]
-            edge = self.region[tuple(v.T)]
-            u, v = u[edge], v[edge]
+            u, v = self._region_edges(np.stack(np.unravel_index(flat, self.shape), axis=1))
             checked += len(u)
             frontier = self._certify(u, v)
 
