@@ -30,9 +30,10 @@ from scipy import ndimage
 from rfvol.block_jobs import CHUNK, POINTS, BlockJob, CentreJob, JobRunner, MeshPayload
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
+from rfvol.fold import sorted_fold
 from rfvol.grid import Grid, check_points
 from rfvol.lattice import BLOCK, block_distance
-from rfvol.rfunctions import check_alpha, sorted_and
+from rfvol.rfunctions import check_alpha
 from rfvol.scene import Obstacle, check_bounds_mode, check_weight
 from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape, range_box_gap
 from rfvol.tolerance import TOL
@@ -590,6 +591,16 @@ class SceneFields:
         ]
         if box is None:
             box = tuple(slice(0, n) for n in self.grid.shape)
+        if alpha == 1.0 and lam_b == 1 and all(lam == 1 for lam in lams):
+            # every stood-in term is at least the clearance (band ≥ 1, docs/design.md §1.12) and the
+            # nearest term is exact: their minimum is the clearance, bit for bit
+            return np.array(self.clearance[box], dtype=np.float32)
+        return self._fold(alpha, lam_b, lams, box)
+
+    def _fold(
+        self, alpha: float, lam_b: np.float32, lams: list[np.float32], box: tuple[slice, ...]
+    ) -> NDArray[np.float32]:
+        """:meth:`combined` over the index ``box``: each voxel's weighted terms sorted and folded."""
         out = np.empty(tuple(b.stop - b.start for b in box), dtype=np.float32)
         # the fold is elementwise: done a slab of x at a time, its temporaries (a value per
         # term and voxel, sorted) stay near 4M values whatever the number of obstacles
@@ -600,7 +611,8 @@ class SceneFields:
             terms = [lam_b * self.boundary[where]] + [
                 lam * self.fields[oid].window(where) for lam, oid in zip(lams, self.obstacles, strict=True)
             ]
-            out[start:stop] = sorted_and(terms, alpha=alpha)
+            folded = sorted_fold(np.stack([t.reshape(-1) for t in terms]), alpha=alpha)
+            out[start:stop] = folded.reshape(out[start:stop].shape)
         return out
 
     @property

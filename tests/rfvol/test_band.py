@@ -94,6 +94,12 @@ def test_the_banded_field_is_within_its_bound_of_the_exact_one(
     assert np.all(error <= bound), float((error - bound).max())
     if max(weights) / min(weights) <= min(band, DEFAULT_EXACT_BAND):  # then a stood-in term is never the min
         assert np.array_equal(banded.combined(alpha=1.0), exact.combined(alpha=1.0))
+    if not weighted:  # the fold at α = 1 of unit weights, which combined() skips, is the clearance bit for bit
+        whole = tuple(slice(0, n) for n in grid.shape)
+        ones = [np.float32(1.0)] * len(obstacles)
+        for fields in (banded, exact):
+            assert np.array_equal(fields._fold(1.0, np.float32(1.0), ones, whole), fields.clearance)
+            assert np.array_equal(fields.combined(alpha=1.0), fields.clearance)
     for oid in banded.ids:
         smooth = banded.fields[oid].smooth_mask()
         stand_in, truth = banded.distances[oid], exact.distances[oid]
