@@ -72,14 +72,23 @@ def climb_clearance(
     values = clearance(points) if len(points) else np.empty(0)
     half = CUBE_SHARE * pitch
     step = pitch / 16
+    climbing = np.arange(len(points))
     for done in range(passes):
-        climbing = np.flatnonzero(values < enough)
+        climbing = climbing[values[climbing] < enough]
         if len(climbing) == 0:
             break
         found, best = _climb_once(
             clearance, points[climbing], values[climbing], centres[climbing], half, step, central=done > 0
         )
+        gained = best - values[climbing]
         points[climbing], values[climbing] = found, best
+        if done > 0:
+            # after the first pass, a point that a pass did not raise at all is at its top: on OMPL.app's
+            # Abstract at 128 voxels 40,000 points climbed onto the middle of a slab in the first pass and
+            # gained nothing in the second (the float32 distances' noise, not a slope, set its direction).
+            # The first pass is exempt: on a row of centres along a gap's middle its forward differences
+            # point back across the middle, the second pass's central ones along it.
+            climbing = climbing[gained > 0]
     return points, values
 
 

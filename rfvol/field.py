@@ -600,7 +600,22 @@ class SceneFields:
     def _fold(
         self, alpha: float, lam_b: np.float32, lams: list[np.float32], box: tuple[slice, ...]
     ) -> NDArray[np.float32]:
-        """:meth:`combined` over the index ``box``: each voxel's weighted terms sorted and folded."""
+        """:meth:`combined` over the index ``box``: each voxel's weighted terms sorted and folded (:func:`rfvol.fold.sorted_fold`).
+
+        Parameters
+        ----------
+        alpha : float
+        lam_b : float32
+            λ of the boundary.
+        lams : list of float32
+            λ of each obstacle, in :attr:`ids` order.
+        box : tuple of 3 slice
+
+        Returns
+        -------
+        float32 ndarray
+            The box's shape.
+        """
         out = np.empty(tuple(b.stop - b.start for b in box), dtype=np.float32)
         # the fold is elementwise: done a slab of x at a time, its temporaries (a value per
         # term and voxel, sorted) stay near 4M values whatever the number of obstacles

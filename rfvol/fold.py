@@ -3,8 +3,9 @@
 :func:`rfvol.rfunctions.sorted_and` sorts a stack of terms and folds it with
 numpy: about twenty passes over the running values per term. :func:`sorted_fold`
 sorts the same way and folds with the same float32 operations in the same order,
-a chunk of points at a time, so its result is the same bit for bit (tested) for
-about half the time.
+a chunk of points at a time, in one pass per term. Its result is the same bit for
+bit (tested); on the 40-obstacle room of ``bench/scale_up.py`` its fold took 0.67 s
+against numpy's 0.87 s (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -28,8 +29,9 @@ def _fold_sorted(stack, two_one_minus_alpha, one_plus_alpha, out):  # type: igno
     """``out[j]`` = ``r_and`` folded down the sorted column ``stack[:, j]``, as :func:`rfvol.rfunctions._combine` computes it.
 
     The points are taken a chunk at a time and each term across the chunk, so the
-    loop has no branch the compiler cannot turn into selects: it runs on vector lanes,
-    as numpy's passes do, but once over the terms instead of about twenty times.
+    running values stay in cache and each term is read once. The loop is scalar (numba
+    did not vectorise it); numpy's passes are vectorised but read and write the running
+    values about twenty times a term.
     """
     count, size = stack.shape
     zero, one, two = np.float32(0.0), np.float32(1.0), np.float32(2.0)
@@ -67,8 +69,9 @@ def sorted_fold(stack: NDArray[np.float32], *, alpha: float) -> NDArray[np.float
     Parameters
     ----------
     stack : (k, n) float32 ndarray
-        ``k ≥ 1`` terms at each of ``n`` points; no NaN.
+        ``k ≥ 1`` terms at each of ``n`` points; no NaN. Not changed.
     alpha : float, keyword-only
+        The R-function parameter, in [0, 1]; at 1 the fold is the minimum.
 
     Returns
     -------

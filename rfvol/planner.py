@@ -595,7 +595,8 @@ class Planner:
         region = full if within is None else full & within
         edges = self.shell_edges(radius) if shell else None
         use_clearance = mode != "shortest" and opts.clearance_weight > 0
-        weighted = self._weighted(weights)
+        lam = self.fields.weights_of(dict(weights), self.scene.boundary_weight)
+        weighted = self._weighted(weights) if edges is None else edges.lifted(self._weighted(weights), lam)
         # the zone is the family's member where the topology is kept: another zone, other costs
         topology = opts.keep_topology and mode != "shortest"
         key: CostKey = (radius, mode, alpha, tau, weights, opts.outside_penalty, use_clearance, topology, shell)
@@ -611,7 +612,6 @@ class Planner:
         ]
         lap("attach")
 
-        lam = self.fields.weights_of(dict(weights), self.scene.boundary_weight)
         keep_level = self.certifier.kept_level(lam)
         raw_legs: list[NDArray[np.float64]] = []
         raw_clearance: list[NDArray[np.float64]] = []
@@ -882,9 +882,11 @@ class Planner:
     ) -> BottleneckTree:
         """The widest-path answers of ``F₁`` over the ball's region (cached: one pass answers every leg and query).
 
-        With the shell, the tree reads every edge of its voxels as free, so its answer
-        bounds the certified graph's from above (a search kept to the voxels above a
-        share of it may then fail, and the whole region is searched).
+        With the shell, ``weighted`` holds the climbed nodes' own values
+        (:meth:`~rfvol.shell.ShellEdges.lifted`) and the tree reads every edge of its
+        voxels as free, so its answer bounds the certified graph's from above (a search
+        kept to the voxels above a share of it may then fail, and the whole region is
+        searched).
         """
         return self.caches.trees.get((radius, weights, shell), lambda: bottleneck_tree(weighted, region))
 

@@ -125,7 +125,7 @@ class ShellEdges:
     """One ball's region with its shell in the gaps, its nodes' points, and what is known of the shell's edges: certified free or found blocked.
 
     The shell is used only in the gaps: its voxels within :data:`GAP_REACH` steps
-    (through the shell) of one from which no neighbour's clearance rises as fast as
+    (through the voxels that may join it) of one from which no neighbour's clearance rises as fast as
     :data:`SURFACE_SLOPE` per unit of length. Beside an open surface the clearance rises
     at slope 1 straight out of it (and at ``cos θ`` along a neighbour's direction θ off
     the normal; the 26 directions come within 27° of any), so the shell there is dropped:
@@ -173,7 +173,9 @@ class ShellEdges:
             if seeds.any()
             else seeds
         )
-        # those whose centre keeps CENTRE_FLOOR are their own nodes; the others climb, and stay where they reach SHELL_FLOOR
+        # Strategy: the gap voxels whose centre keeps CENTRE_FLOOR are their own nodes; the
+        # others climb inside their voxel (one batch of exact queries a step for all of them)
+        # and join where the point they reach keeps SHELL_FLOOR.
         low = clearance < np.float32(radius + CENTRE_FLOOR * grid.pitch)
         climbers = np.flatnonzero(gaps & low)
         points, values = climb_clearance(
@@ -185,6 +187,7 @@ class ShellEdges:
         kept = values >= self.floor_level
         self._climbed = climbers[kept]  # sorted flat ids of the voxels whose node is a climbed point
         self._points = points[kept]
+        self._lifted: dict[tuple[float, ...], NDArray[np.float32]] = {}  # by λ: F₁ read at the nodes (:meth:`lifted`)
         gaps &= ~low
         gaps.reshape(-1)[self._climbed] = True
         self.region: NDArray[np.bool_] = core | gaps  # writeable: numba compiles read-only arrays apart
@@ -207,6 +210,35 @@ class ShellEdges:
         spread = np.linalg.norm(self.points(u) - self.points(v), axis=1)
         apart = spread > np.linalg.norm(grid.centres(u) - grid.centres(v), axis=1) + APART * grid.pitch
         return u[apart], v[apart]
+
+    def lifted(self, weighted: NDArray[np.float32], lam: NDArray[np.float64]) -> NDArray[np.float32]:
+        """``weighted`` (``F₁`` on the grid, for weights ``lam``) with each climbed voxel's value read at its node: the graph's values.
+
+        The bottleneck tree, the search's costs and a leg's clearance read a node's
+        value; at a climbed voxel that is the exact weighted clearance at its point,
+        up to half a voxel more than at the centre. The last two λ's arrays are kept.
+
+        Parameters
+        ----------
+        weighted : (nx, ny, nz) float32 ndarray
+        lam : (1 + obstacles,) float64 ndarray
+            λ of the boundary, then of each obstacle (``SceneFields.weights_of``).
+        """
+        if len(self._climbed) == 0:
+            return weighted
+        key = tuple(float(x) for x in lam)
+        with self._lock:
+            known = self._lifted.get(key)
+        if known is not None:
+            return known
+        out = weighted.copy()
+        node = self.certifier.fields.exact_weighted_clearance(self._points, lam)
+        out.reshape(-1)[self._climbed] = node.astype(np.float32)
+        with self._lock:
+            if len(self._lifted) >= 2:
+                self._lifted.pop(next(iter(self._lifted)))
+            self._lifted[key] = out
+        return out
 
     def points(self, ijk: NDArray[np.intp]) -> NDArray[np.float64]:
         """(k, 3) the world points of the nodes of voxels ``ijk`` (k, 3): their centres, or the points their clearance climbed to."""

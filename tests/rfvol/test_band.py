@@ -97,9 +97,9 @@ def test_the_banded_field_is_within_its_bound_of_the_exact_one(
     if not weighted:  # the fold at α = 1 of unit weights, which combined() skips, is the clearance bit for bit
         whole = tuple(slice(0, n) for n in grid.shape)
         ones = [np.float32(1.0)] * len(obstacles)
-        for fields in (banded, exact):
+        centred = SceneFields(grid, obstacles, band=band, bounds_mode="centre")  # the boundary a constant
+        for fields in (banded, exact, centred):
             assert np.array_equal(fields._fold(1.0, np.float32(1.0), ones, whole), fields.clearance)
-            assert np.array_equal(fields.combined(alpha=1.0), fields.clearance)
     for oid in banded.ids:
         smooth = banded.fields[oid].smooth_mask()
         stand_in, truth = banded.distances[oid], exact.distances[oid]

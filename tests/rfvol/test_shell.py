@@ -21,6 +21,7 @@ from checker import check_path, world_meshes
 from conftest import NARROW_SLOT, box_obstacle, narrow_slot_scene
 
 from rfvol import planner as planner_module
+from rfvol.climb import CUBE_SHARE
 from rfvol.errors import PointBlockedError
 from rfvol.graph import OFFSETS
 from rfvol.implicit_graph import BlockedEdges
@@ -44,6 +45,7 @@ def _through(planner: Planner, radius: float, middle: float = 2.5, **options: An
     result = planner.plan([1, middle, 1], [9, middle, 1], radius=radius, **options)
     check_path(result.path, world_meshes(planner), planner.scene.bounds, radius)
     assert result.min_clearance >= radius
+    assert all(leg.bottleneck >= radius for leg in result.legs)  # read at the nodes, not at climbed voxels' centres
     return result.length < 8.5
 
 
@@ -80,8 +82,38 @@ def test_between_rows_of_centres_the_slots_nodes_climb_to_its_middle() -> None:
     inside = (np.abs(points[:, 0] - 5.0) < 0.2) & (np.abs(points[:, 1] - middle) < NARROW_SLOT / 2)  # in the slot
     assert inside.sum() >= 2 * 10  # both rows beside the middle, floor to ceiling
     assert np.all(planner.certifier.clearance(centres[inside]) < radius + planner.grid.pitch / 8)  # no centre would do
-    np.testing.assert_allclose(points[inside, 1], middle, atol=0.2 * (1 - 2 * 0.49) + 1e-9)
-    assert np.all(planner.certifier.clearance(points) >= radius + planner.grid.pitch / 8)
+    h = planner.grid.pitch
+    np.testing.assert_allclose(points[inside, 1], middle, atol=h * (0.5 - CUBE_SHARE) + 1e-9)
+    node = planner.certifier.clearance(points)
+    assert np.all(node >= radius + h / 8)
+    # a centre that keeps r + h/4 is its own node; below it, the node climbed above its centre
+    centre = planner.fields.clearance[tuple(ijk.T)]
+    own = centre >= np.float32(radius + h / 4)
+    assert own.any() and (~own).any()
+    np.testing.assert_array_equal(points[own], centres[own])
+    assert np.all(node[~own] > centre[~own])
+
+
+def test_a_legs_bottleneck_is_its_nodes_clearance() -> None:
+    """Half a pitch off, the slot's centres keep 0.3 and its nodes 0.398: the leg through it reports the nodes'."""
+    planner = _slot_planner(2.6)
+    for options in ({"mode": "shortest"}, {"mode": "skeleton", "clearance_weight": 0.0}):
+        result = planner.plan([3, 2.6, 1], [7, 2.6, 1], radius=0.35, **options)
+        assert result.length < 4.1  # through the slot
+        assert result.legs[0].bottleneck == pytest.approx(0.4 - (0.5 - CUBE_SHARE) * planner.grid.pitch, abs=1e-3)
+
+
+def test_edges_across_a_thin_plate_between_climbed_nodes_are_certified_when_the_shell_is_made() -> None:
+    """In a room half a voxel high, the voxels either side of a thin plate climb away from it; the edges between them fail."""
+    planner, _ = _plate_scene()
+    radius = 0.1  # the centres beside the plate keep 0.115 < r + h/4: they climb
+    edges = ShellEdges(planner.certifier, radius)
+    across = np.array([[7, 1, 0], [8, 1, 0]])  # x = 1.875 → 2.125: through the plate
+    nodes = edges.points(across)
+    assert np.all(np.abs(nodes[:, 0] - 2.0) > 0.125 + 0.1)  # both climbed away from the plate
+    free, blocked = edges.counts
+    assert blocked > 0  # known before any search asked
+    assert edges.check(across) == 1 and edges.counts == (free, blocked)  # known blocked: nothing certified anew
 
 
 def _plate_scene() -> tuple[Planner, float]:
