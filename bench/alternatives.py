@@ -3,7 +3,7 @@
 Run from the repository root: ``.venv/bin/python bench/alternatives.py [--count 4] [--resolution 64]
 [--repeat 3]``.
 
-Scenes: the three pillars of ``tests/rfvol/test_alternatives.py`` (h = 0.2), the demo, and, with the
+Scenes: the three pillars of ``tests/scenes.py`` (h = 0.2), the demo, and, with the
 OMPL.app scenes folder (``tests/ompl_scenes.py``), each OMPL.app scene at ``--resolution`` voxels
 along its longest side (OMPL.app's start and goal, OMPL's ball). For each it prints the free space's
 independent loops (β1) and the roadmap's, the alternatives found, their lengths over the single
@@ -27,6 +27,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from checker import check_path, world_meshes  # noqa: E402
 from ompl_scenes import env_scene, load_results, load_scenes, missing_reason, scenes_dir  # noqa: E402
+from scenes import pillars_spec  # noqa: E402
 
 from rfvol.errors import NoPathError  # noqa: E402
 from rfvol.kernels import warm_up  # noqa: E402
@@ -35,21 +36,9 @@ from rfvol.scene_file import load_scene, scene_from_dict  # noqa: E402
 from rfvol.topology import betti  # noqa: E402
 
 
-def _pillars() -> Any:
-    obstacles = [
-        {
-            "id": oid,
-            "primitive": {"type": "box", "extents": [0.6, 0.6, 3.0]},
-            "transform": [[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, 1.5], [0, 0, 0, 1]],
-        }
-        for oid, (x, y) in {"a": (2.5, 2.0), "b": (5.0, 4.0), "c": (5.5, 1.8)}.items()
-    ]
-    return scene_from_dict({"bounds": [[0, 0, 0], [8, 6, 3]], "pitch": 0.2, "obstacles": obstacles})
-
-
 def _scenes(resolution: int) -> list[tuple[str, Any, Any, Any, float]]:
     scenes = [
-        ("three pillars", _pillars(), [0.5, 0.5, 1.5], [7.5, 5.5, 1.5], 0.1),
+        ("three pillars", scene_from_dict(pillars_spec()), [0.5, 0.5, 1.5], [7.5, 5.5, 1.5], 0.1),
         ("demo", load_scene(ROOT / "meshes" / "demo.json"), [1, 1, 1], [9, 5, 3], 0.1),
     ]
     reason = missing_reason(scenes_dir())

@@ -2,7 +2,7 @@
 
 Run from the repository root: ``.venv/bin/python bench/ball_shell.py [--rows] [--resolution 128]``.
 
-Without ``--rows``: the slot scene of ``tests/conftest.py`` (``narrow_slot_scene``: a wall across a 10 × 6 × 2
+Without ``--rows``: the slot scene of ``tests/scenes.py`` (``narrow_slot_scene``: a wall across a 10 × 6 × 2
 room with a slot 0.8 wide, so a ball of up to 0.4 fits, and a way round 2 longer; h = 0.2), with
 the slot's middle on a row of voxel centres, h/4 off it and h/2 off it. For each radius it plans
 from one side to the other in ``shortest`` mode and in ``skeleton`` mode without and with the
@@ -24,19 +24,17 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from checker import check_path, world_meshes  # noqa: E402
 from ompl_scenes import env_scene, load_scenes, missing_reason, scenes_dir  # noqa: E402
+from scenes import narrow_slot_scene  # noqa: E402
 
 from rfvol.errors import NoPathError  # noqa: E402
 from rfvol.kernels import warm_up  # noqa: E402
 from rfvol.planner import Planner  # noqa: E402
-from rfvol.scene_file import scene_from_dict  # noqa: E402
 
 RADII = (0.1, 0.2, 0.25, 0.3, 0.33, 0.35, 0.37, 0.38, 0.39)
 MODES: dict[str, dict[str, Any]] = {
@@ -47,22 +45,7 @@ MODES: dict[str, dict[str, Any]] = {
 
 
 def _slot(middle: float) -> Planner:
-    def box(oid: str, low: list[float], high: list[float]) -> dict[str, Any]:
-        centre = (np.array(low) + np.array(high)) / 2
-        transform = np.eye(4)
-        transform[:3, 3] = centre
-        extents = (np.array(high) - np.array(low)).tolist()
-        return {"id": oid, "primitive": {"type": "box", "extents": extents}, "transform": transform.tolist()}
-
-    spec = {
-        "bounds": [[0, 0, 0], [10, 6, 2]],
-        "pitch": 0.2,
-        "obstacles": [
-            box("low", [4.8, -0.5, -0.5], [5.2, middle - 0.4, 2.5]),
-            box("high", [4.8, middle + 0.4, -0.5], [5.2, 4.8, 2.5]),
-        ],
-    }
-    return Planner(scene_from_dict(spec))
+    return Planner(narrow_slot_scene(middle))
 
 
 def _sweep() -> None:

@@ -13,7 +13,7 @@ import networkx as nx
 import numpy as np
 import pytest
 from checker import check_path, world_meshes
-from conftest import pillar_windings, pillars_spec, translate
+from scenes import pillar_windings, pillars_spec, translate
 
 from rfvol.alternatives import branch_graph
 from rfvol.errors import InvalidParameterError, NoPathError

@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from checker import check_path, world_meshes
-from conftest import translate
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+from scenes import translate
 
 from rfvol.errors import InvalidParameterError
 from rfvol.field import DEFAULT_EXACT_BAND, SceneFields

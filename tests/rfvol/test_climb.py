@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import narrow_slot_scene
 from hypothesis import given
 from hypothesis import strategies as st
+from scenes import narrow_slot_scene
 
 from rfvol.climb import CUBE_SHARE, climb_clearance
 from rfvol.planner import Planner

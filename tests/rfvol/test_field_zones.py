@@ -8,10 +8,11 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 import trimesh
-from conftest import MESHES, translate
+from conftest import MESHES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import ArrayLike, NDArray
+from scenes import translate
 
 from rfvol.errors import InvalidParameterError
 from rfvol.field import SceneFields, boundary_distance

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from conftest import BOUNDS, MESHES, one_obstacle, translate, write
+from conftest import BOUNDS, MESHES, one_obstacle, write
+from scenes import translate
 
 from rfvol.errors import MeshError, SceneFileError
 from rfvol.mesh_io import MESH_FORMATS, load_mesh, primitive_mesh

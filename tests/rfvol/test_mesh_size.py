@@ -7,9 +7,9 @@ import json
 
 import pytest
 import trimesh
-from conftest import translate
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scenes import translate
 
 import rfvol.mesh_size
 from rfvol.errors import InvalidParameterError, LimitExceededError, MeshError, SceneFileError

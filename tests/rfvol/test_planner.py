@@ -7,8 +7,9 @@ import itertools
 import numpy as np
 import pytest
 from checker import check_path, clearance_at, sampled_min_clearance, world_meshes
-from conftest import slot_scene, translate
+from conftest import slot_scene
 from numpy.typing import ArrayLike, NDArray
+from scenes import translate
 
 from rfvol import search as search_module
 from rfvol.errors import (

@@ -7,8 +7,9 @@ from typing import Any, TypedDict
 
 import numpy as np
 import pytest
-from conftest import Size, View, translate
+from conftest import Size, View
 from numpy.typing import ArrayLike, NDArray
+from scenes import translate
 from scipy.spatial import ConvexHull
 
 from rfvol.errors import InvalidParameterError

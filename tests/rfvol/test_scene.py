@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import one_obstacle, translate
+from conftest import one_obstacle
+from scenes import translate
 
 from rfvol.errors import InvalidParameterError
 from rfvol.scene import check_transform

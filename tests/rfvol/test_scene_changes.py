@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import slot_scene, translate
+from conftest import slot_scene
+from scenes import translate
 
 from rfvol.mesh_io import primitive_mesh
 from rfvol.planner import Planner

@@ -6,7 +6,8 @@ import math
 from pathlib import Path
 
 import pytest
-from conftest import BOUNDS, MESHES, one_obstacle, translate, write
+from conftest import BOUNDS, MESHES, one_obstacle, write
+from scenes import translate
 
 from rfvol.errors import InvalidParameterError, SceneFileError
 from rfvol.scene_file import load_scene, scene_from_dict

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 from checker import check_path, world_meshes
-from conftest import NARROW_SLOT, box_obstacle, narrow_slot_scene
+from scenes import NARROW_SLOT, box_obstacle, narrow_slot_scene
 
 from rfvol import planner as planner_module
 from rfvol.climb import CUBE_SHARE

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 from checker import check_path, sampled_min_clearance, world_meshes
-from conftest import translate
+from scenes import translate
 
 from rfvol.planner import Planner
 from rfvol.scene_file import scene_from_dict

@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 from checker import check_path, world_meshes
-from conftest import pillars_spec
+from scenes import pillars_spec
 
 from rfvol.planner import Planner
 from rfvol.scene_file import scene_from_dict

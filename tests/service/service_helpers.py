@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 import trimesh
 from checker import check_path
-from conftest import MESHES, translate
+from conftest import MESHES
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 from postgres_server import PostgresServer, postgres_binaries
+from scenes import translate
 
 from service.app import create_app
 from service.catalogue import MeshCatalogue

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import pytest
 import trimesh
-from conftest import translate
 from fastapi.testclient import TestClient
+from scenes import translate
 from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, catalogue_of, make_settings, slot_spec, store_of
 from test_meshes import binary_stl, cube_stl
 

@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from conftest import MESHES, translate
+from conftest import MESHES
 from fastapi.testclient import TestClient
+from scenes import translate
 from service_helpers import assert_problem, check_plan, make_settings, slot_spec
 
 from service.app import create_app

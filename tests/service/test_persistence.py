@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import translate
 from fastapi.testclient import TestClient
+from scenes import translate
 from service_helpers import SLOT_QUERY, SLOT_SPEC, check_plan, make_settings, slot_spec, wait_ready
 
 from service.app import create_app

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from conftest import pillar_windings, pillars_spec
 from fastapi.testclient import TestClient
+from scenes import pillar_windings, pillars_spec
 from service_helpers import SLOT_QUERY, assert_problem, check_plan, wait_ready
 
 SPEC = pillars_spec()

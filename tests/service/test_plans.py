@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import translate
 from fastapi.testclient import TestClient
+from scenes import translate
 from service_helpers import (
     SLOT_QUERY,
     SLOT_SPEC,

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import MESHES, translate
+from conftest import MESHES
 from fastapi.testclient import TestClient
+from scenes import translate
 from service_helpers import SLOT_SPEC, assert_problem, make_settings, slot_spec, wait_idle, wait_ready
 
 from service.app import create_app

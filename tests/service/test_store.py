@@ -17,9 +17,9 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import translate
 from fastapi.testclient import TestClient
 from postgres_server import PostgresServer
+from scenes import translate
 from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, check_plan, make_settings, registry_of
 
 from service.app import create_app

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import slot_scene as library_slot_scene
-from conftest import translate
 from fastapi.testclient import TestClient
 from PIL import Image
+from scenes import translate
 from service_helpers import SLOT_QUERY, SLOT_SPEC, assert_problem, make_settings, spec_meshes
 
 from rfvol import Planner

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import pillars_spec, translate
 from PIL import Image
+from scenes import pillars_spec, translate
 from service_helpers import SLOT_QUERY, make_settings, slot_spec
 
 from service.app import create_app
