@@ -78,8 +78,14 @@ climb away from it on both sides: on OMPL.app's bugtrap at 128 voxels (``h`` = 0
 them crossed the wall by the thousand, and the lazy search of a ``shortest`` plan did not converge in 30 rounds."""
 APART = 0.25
 """Edges whose climbed ends lie this many voxels farther apart than their centres are certified when the shell is made."""
-LAZY_ROUNDS = 4
-"""Searches one lazy search may run before it gives up on the shell (the caller then searches without it)."""
+LAZY_ROUNDS = 12
+"""Searches one lazy search may run before it gives up on the shell (the caller then searches without it).
+
+What a search learns is kept for the radius, so a plan that gave up can succeed when asked again. On OMPL.app's
+bugtrap at 64 voxels (h = 1.0 against r = 0.422) the ball's first ``zone`` plan needs 7 searches, and with 4 (the
+budget before) it gave up and found no path, where a plan made after others held. Twelve covers every row of
+``bench/compare.py`` at 64 and 128 voxels that has a path through the shell; bugtrap's ``shortest`` rows at 64
+have none and give up after 12 searches in 1.0 s (0.8 s after 4)."""
 SURFACE_SLOPE = 0.5
 """A shell voxel from which a neighbour's clearance rises at least this fast (per unit of length) lies by an open surface.
 
@@ -215,8 +221,11 @@ class ShellEdges:
         """``weighted`` (``F₁`` on the grid, for weights ``lam``) with each climbed voxel's value read at its node: the graph's values.
 
         The bottleneck tree, the search's costs and a leg's clearance read a node's
-        value; at a climbed voxel that is the exact weighted clearance at its point,
-        up to half a voxel more than at the centre. The last two λ's arrays are kept.
+        value; at a climbed voxel that is the exact weighted clearance at its point.
+        The climb raised the unweighted clearance, up to half a voxel above the
+        centre's; with weights other than 1 the weighted value there may be lower than
+        the centre's. Kept for the last two ``lam``: a later call with the same ``lam``
+        returns the array kept, so ``weighted`` must be ``F₁`` of those weights.
 
         Parameters
         ----------
@@ -235,6 +244,8 @@ class ShellEdges:
         node = self.certifier.fields.exact_weighted_clearance(self._points, lam)
         out.reshape(-1)[self._climbed] = node.astype(np.float32)
         with self._lock:
+            if key in self._lifted:  # another thread made it meanwhile: the same values, one array kept
+                return self._lifted[key]
             if len(self._lifted) >= 2:
                 self._lifted.pop(next(iter(self._lifted)))
             self._lifted[key] = out

@@ -45,7 +45,8 @@ def _through(planner: Planner, radius: float, middle: float = 2.5, **options: An
     result = planner.plan([1, middle, 1], [9, middle, 1], radius=radius, **options)
     check_path(result.path, world_meshes(planner), planner.scene.bounds, radius)
     assert result.min_clearance >= radius
-    assert all(leg.bottleneck >= radius for leg in result.legs)  # read at the nodes, not at climbed voxels' centres
+    # without the clearance term a leg's bottleneck is its nodes' least value: read at climbed nodes, not their centres
+    assert all(leg.bottleneck >= radius for leg in result.legs)
     return result.length < 8.5
 
 
@@ -95,16 +96,28 @@ def test_between_rows_of_centres_the_slots_nodes_climb_to_its_middle() -> None:
 
 
 def test_a_legs_bottleneck_is_its_nodes_clearance() -> None:
-    """Half a pitch off, the slot's centres keep 0.3 and its nodes 0.398: the leg through it reports the nodes'."""
+    """Half a pitch off, the slot's centres keep 0.3 and its nodes 0.398: the leg through it reports the nodes'.
+
+    Also with weights: the λ of the bounds changes the weighted values, read at the nodes' points too.
+    """
     planner = _slot_planner(2.6)
     for options in ({"mode": "shortest"}, {"mode": "skeleton", "clearance_weight": 0.0}):
         result = planner.plan([3, 2.6, 1], [7, 2.6, 1], radius=0.35, **options)
         assert result.length < 4.1  # through the slot
         assert result.legs[0].bottleneck == pytest.approx(0.4 - (0.5 - CUBE_SHARE) * planner.grid.pitch, abs=1e-3)
+    edges = planner.shell_edges(0.35)
+    weighted = planner.combined_field(alpha=1.0, weights={"low": 1.5})
+    lam = planner.fields.weights_of({"low": 1.5}, planner.scene.boundary_weight)
+    lifted = edges.lifted(weighted, lam)
+    assert edges.lifted(weighted, lam) is lifted  # kept for those weights
+    ijk = np.argwhere(lifted != weighted)
+    assert len(ijk) > 0
+    exact = planner.fields.exact_weighted_clearance(edges.points(ijk), lam)
+    np.testing.assert_array_equal(lifted[tuple(ijk.T)], exact.astype(np.float32))
 
 
 def test_edges_across_a_thin_plate_between_climbed_nodes_are_certified_when_the_shell_is_made() -> None:
-    """In a room half a voxel high, the voxels either side of a thin plate climb away from it; the edges between them fail."""
+    """In a room two voxels high (0.5 at h = 0.25), the voxels either side of a thin plate climb away from it; the edges between them fail."""
     planner, _ = _plate_scene()
     radius = 0.1  # the centres beside the plate keep 0.115 < r + h/4: they climb
     edges = ShellEdges(planner.certifier, radius)
