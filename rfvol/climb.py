@@ -4,12 +4,14 @@ A gap whose middle runs between two rows of voxel centres keeps at every centre
 up to half a voxel less than at its middle, so a graph whose nodes are the
 centres loses that much of the gap. :func:`climb_clearance` moves each node to a
 point of its own voxel that keeps more: along the clearance's gradient (from
-differences of exact distances), to the best point of that line inside the cube
-(a golden-section search), three times. On the middle of a gap the nearest
-surface flips side, so central differences there average the two sides'
-gradients and point along the middle, where the next pass climbs on; on a face
-of the cube it climbs along the face. Every value it returns is an exact
-clearance at the point it returns, whatever the search found.
+differences of exact distances) to the best point of that line inside the cube,
+three times. Across a gap the clearance along the gradient rises and then falls
+as a tent does, so the first pass asks where the tent peaks (:func:`_kink_line`,
+three distances). On the middle of a gap the nearest surface flips side, so
+central differences there average the two sides' gradients and point along the
+middle, where the later passes search the line (golden section); on a face of
+the cube it climbs along the face. Every value it returns is an exact clearance
+at the point it returns, whatever the search found.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from numpy.typing import NDArray
 __all__ = ["CLIMB_PASSES", "CUBE_SHARE", "LINE_STEPS", "climb_clearance"]
 
 CLIMB_PASSES = 3
-"""Line searches per point: across a gap onto its middle, then along the middle or a face of the cube, then along an edge.
+"""Line searches per point: across a gap onto its middle (the tent's peak), then along the middle or a face of the cube, then along an edge (golden sections).
 
 The best point of a cube beside a plane gap that misses it is a vertex: over random planes two passes fell up to
 0.08 h short of it, three 0.002 h."""
@@ -110,7 +112,10 @@ def _climb_once(
     points, values = points.copy(), values.copy()
     # Strategy: the gradient from differences of the exact clearance at each point, a unit
     # direction where it does not vanish, and the longest step along it that stays in the
-    # voxel's cube; then a golden-section search of that segment.
+    # voxel's cube; then a search of that segment: for the tent's peak in the first pass,
+    # golden-section after. On OMPL.app's Abstract at 128 voxels a golden section in the
+    # first pass too cost 16 distances a voxel against the tent's 6, and the shell 1.48 s
+    # against 0.90, with as many climbed nodes within 0.5% (Home, bugtrap alike).
     axes = _AXES if central else _AXES[:3]
     probes = clearance((points[:, None, :] + step * axes[None]).reshape(-1, 3)).reshape(len(points), -1)
     if central:
@@ -131,11 +136,52 @@ def _climb_once(
     with np.errstate(divide="ignore", invalid="ignore"):
         reach = np.where(np.abs(direction) > 1e-12, room / direction, np.inf)
     length = np.maximum(reach.min(axis=1), 0.0)
-    found, best = _golden_line(clearance, start, direction, length, values[moving])
+    if central:
+        found, best = _golden_line(clearance, start, direction, length, values[moving])
+    else:
+        found, best = _kink_line(clearance, start, direction, length, values[moving], norm[moving])
     better = best > values[moving]
     points[moving[better]] = found[better]
     values[moving[better]] = best[better]
     return points, values
+
+
+def _kink_line(
+    clearance: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    start: NDArray[np.float64],
+    direction: NDArray[np.float64],
+    length: NDArray[np.float64],
+    here: NDArray[np.float64],
+    slope: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The best of four points of ``start + t·direction``, ``0 ≤ t ≤ length`` ((m, 3), (m, 3), (m,)), and its clearance: a gap's middle in two steps.
+
+    Across a gap the clearance along the line rises at ``slope`` (m,) from ``here`` (m,)
+    and falls beyond the middle: the far end is asked, then where the rising line meets
+    a line falling as steeply through the far end's value, then where the rising line
+    meets the falling one through the last two answers. Between two planes it lands on
+    the middle; elsewhere the passes after refine it.
+    """
+
+    def at(t: NDArray[np.float64]) -> NDArray[np.float64]:
+        return clearance(start + t[:, None] * direction)
+
+    far = at(length)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        first = np.clip((far - here + slope * length) / (2 * slope), 0.0, length)
+        value = at(first)
+        # past the middle when below the rising line: the falling line through (first, value) and the far end
+        falling = np.where(length - first > 0, (value - far) / (length - first), slope)
+        falling = np.where(falling > 0, falling, slope)
+        second = np.clip((value + falling * first - here) / (slope + falling), 0.0, length)
+    second = np.where(value < here + slope * first - 1e-12, second, first)
+    second_value = at(second)
+    # Strategy: the four (t, clearance) pairs per point, and the best of them
+    ts = np.stack([np.zeros(len(start)), length, first, second], axis=1)
+    values = np.stack([here, far, value, second_value], axis=1)
+    best = np.argmax(values, axis=1)
+    rows = np.arange(len(start))
+    return start + ts[rows, best][:, None] * direction, values[rows, best]
 
 
 def _golden_line(

@@ -51,3 +51,26 @@ def test_on_a_mesh_the_climb_beats_a_search_of_every_cube_and_reports_the_cleara
     sampled = clearance((near[:, None, :] + lattice[None]).reshape(-1, 3)).reshape(len(near), -1).max(axis=1)
     assert np.all(values >= sampled - 5e-3 * grid.pitch)
     assert (values > clearance(near) + 0.05).sum() >= 8  # the rows beside the middle gained half a pitch
+
+
+@given(
+    normal=st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda v: np.linalg.norm(v) > 0.1),
+    share=st.floats(0.15, 0.99),
+    side=st.sampled_from([-1.0, 1.0]),
+)
+def test_the_first_pass_lands_on_the_middle_of_a_plane_gap_that_crosses_the_cube(
+    normal: tuple[float, float, float], share: float, side: float
+) -> None:
+    """Where the gap's middle crosses the cube beyond the probes' step (h/16), one pass (three distances after the probes) finds it.
+
+    Nearer, a forward probe steps across the middle and the direction is off; the later passes correct it.
+    """
+    n = np.array(normal) / np.linalg.norm(normal)
+    offset = side * share * CUBE_SHARE * PITCH  # the middle's distance from the centre: within the cube's half-width
+
+    def clearance(points: np.ndarray) -> np.ndarray:
+        return 1.0 - np.abs(points @ n - offset)
+
+    points, values = climb_clearance(clearance, np.zeros((1, 3)), pitch=PITCH, passes=1)
+    assert values[0] >= 1.0 - 1e-9
+    assert values[0] == clearance(points)[0]
