@@ -228,9 +228,14 @@ def branch_graph(
     for chain in _chains(voxels, bunch):
         add_branch(chain)
     graph.add_nodes_from(bunch.values())
-    loops = graph.number_of_edges() - graph.number_of_nodes() + nx.number_connected_components(graph)
+    loops = _cycle_rank(graph)
     node_of = {int(flat[n]): node for n, node in bunch.items()}
     return BranchGraph(graph, branches, loops, node_of, grid, clearance, weighted_at, labels)
+
+
+def _cycle_rank(graph: nx.Graph) -> int:
+    """The graph's independent cycles: edges − nodes + components."""
+    return int(graph.number_of_edges() - graph.number_of_nodes() + nx.number_connected_components(graph))
 
 
 def _voxel_graph(ijk: NDArray[np.intp], shape: tuple[int, ...]) -> nx.Graph:
@@ -296,13 +301,13 @@ def _bunches(
     bound join the junctions too, the shortest first (up to :data:`SHORT_CYCLE` edges).
     """
     crowded = {n for n in voxels if voxels.degree(n) >= 3}
-    cycles = voxels.number_of_edges() - voxels.number_of_nodes() + nx.number_connected_components(voxels)
+    cycles = _cycle_rank(voxels)
     for limit in range(3, SHORT_CYCLE + 1):
         if cycles <= loops:
             break
         crowded |= _short_cycles(voxels, limit, ijk, skeleton)
         merged = nx.quotient_graph(voxels, _groups(voxels, crowded), create_using=nx.Graph)
-        cycles = merged.number_of_edges() - merged.number_of_nodes() + nx.number_connected_components(merged)
+        cycles = _cycle_rank(merged)
     bunch: dict[int, tuple[str, int]] = {}
     for k, members in enumerate(nx.connected_components(voxels.subgraph(crowded))):
         if _encloses_a_hole(members, ijk, skeleton):  # joined, they would swallow one of the skeleton's loops

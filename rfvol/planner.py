@@ -446,8 +446,7 @@ class Planner:
         tau = check_tau(self.scene.tau if tau is None else tau)
         weights = dict(weights or {})
         free = self.region(0.0)
-        labels = ["bounds", *self.fields.ids]
-        weighted_at = self._weighted_at(weights)
+        weighted_at, labels = self._weighted_at(weights)
         forest = build_roadmap(
             self.zone(alpha=1.0, tau=tau, weights=weights) & free,
             grid=self.grid,
@@ -465,15 +464,17 @@ class Planner:
         )
         return branches.roadmap()
 
-    def _weighted_at(self, weights: Mapping[str, float]) -> Callable[[NDArray[np.intp]], NDArray[np.float64]]:
-        """``weighted_at(ijk)``: the (1 + obstacles, n) ``λ_k d_k`` at voxels (n, 3), the boundary first, then each obstacle by id."""
+    def _weighted_at(
+        self, weights: Mapping[str, float]
+    ) -> tuple[Callable[[NDArray[np.intp]], NDArray[np.float64]], list[str]]:
+        """``weighted_at(ijk)``: the (1 + obstacles, n) ``λ_k d_k`` at voxels (n, 3), the boundary first, then each obstacle by id; and the rows' labels."""
         lam = self.fields.weights_of(dict(weights), self.scene.boundary_weight)
 
         def weighted_at(ijk: NDArray[np.intp]) -> NDArray[np.float64]:
             rows = [self.fields.boundary[tuple(ijk.T)]] + [f.at(ijk) for f in self.fields.fields.values()]
             return lam[:, None] * np.stack(rows).astype(np.float64)
 
-        return weighted_at
+        return weighted_at, ["bounds", *self.fields.ids]
 
     def slice(
         self,
@@ -758,12 +759,13 @@ class Planner:
             kept[end] = True
         skeleton = curve_skeleton(region, kept, self.fields.clearance)
         source, target = (int(np.ravel_multi_index(end, self.grid.shape)) for end in ends)
+        weighted_at, labels = self._weighted_at(dict(opts.weights))
         branches = branch_graph(
             skeleton,
             grid=self.grid,
             clearance=self.fields.clearance,
-            weighted_at=self._weighted_at(dict(opts.weights)),
-            labels=["bounds", *self.fields.ids],
+            weighted_at=weighted_at,
+            labels=labels,
             sites=(source, target),
         )
         found: list[Alternative] = []

@@ -182,13 +182,14 @@ class ShellEdges:
         # Strategy: the gap voxels whose centre keeps CENTRE_FLOOR are their own nodes; the
         # others climb inside their voxel (one batch of exact queries a step for all of them)
         # and join where the point they reach keeps SHELL_FLOOR.
-        low = clearance < np.float32(radius + CENTRE_FLOOR * grid.pitch)
+        centre_level = radius + CENTRE_FLOOR * grid.pitch
+        low = clearance < np.float32(centre_level)
         climbers = np.flatnonzero(gaps & low)
         points, values = climb_clearance(
             certifier.clearance,
             grid.centres(np.stack(np.unravel_index(climbers, self.shape), axis=1)),
             pitch=grid.pitch,
-            enough=radius + CENTRE_FLOOR * grid.pitch,
+            enough=centre_level,
         )
         kept = values >= self.floor_level
         self._climbed = climbers[kept]  # sorted flat ids of the voxels whose node is a climbed point

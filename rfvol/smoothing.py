@@ -93,16 +93,7 @@ class PathSimplifier:
         The zone test reads the grid alone, so it runs first and ``keeps`` (exact
         distances) sees only the segments it lets through.
         """
-        grid = self.certifier.grid
-        own = walked_voxels(grid, leg)
-
-        def zone_keeps(p: NDArray[np.float64], q: NDArray[np.float64], level: NDArray[np.float64]) -> NDArray[np.bool_]:
-            ok = segments_within(grid, zone, own, p, q)
-            if ok.any():
-                ok[ok] = keeps(p[ok], q[ok], level[ok])
-            return ok
-
-        return zone_keeps
+        return self._kept_in(zone, leg, keeps)
 
     def shortest_legs(
         self, legs: list[NDArray[np.float64]], radius: float, *, within: NDArray[np.bool_] | None = None
@@ -114,27 +105,26 @@ class PathSimplifier:
 
         out = []
         for leg in legs:
-            check = free if within is None else self._within_free(within, leg, free)
+            check = free if within is None else self._kept_in(within, leg, free)
             out.append(tighten(leg, check, piece=TIGHTEN_PIECE * self.pitch))
         return out
 
-    def _within_free(
-        self,
-        within: NDArray[np.bool_],
-        leg: NDArray[np.float64],
-        free: Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.bool_]],
-    ) -> Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.bool_]]:
-        """``free`` for segments that also pass only through voxels of ``within`` or of the polyline ``leg`` (the grid test first)."""
+    def _kept_in(
+        self, mask: NDArray[np.bool_], leg: NDArray[np.float64], test: Callable[..., NDArray[np.bool_]]
+    ) -> Callable[..., NDArray[np.bool_]]:
+        """``test(p, q, *per_segment)`` for segments that also pass only through voxels of ``mask`` or of the polyline ``leg`` (the grid test first)."""
         grid = self.certifier.grid
         own = walked_voxels(grid, leg)
 
-        def check(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:
-            ok = segments_within(grid, within, own, p, q)
+        def kept(
+            p: NDArray[np.float64], q: NDArray[np.float64], *per_segment: NDArray[np.float64]
+        ) -> NDArray[np.bool_]:
+            ok = segments_within(grid, mask, own, p, q)
             if ok.any():
-                ok[ok] = free(p[ok], q[ok])
+                ok[ok] = test(p[ok], q[ok], *(values[ok] for values in per_segment))
             return ok
 
-        return check
+        return kept
 
     def shortcut(
         self, points: NDArray[np.float64], clearance: NDArray[np.float64], keeps: KeepsFn
