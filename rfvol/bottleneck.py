@@ -118,6 +118,47 @@ def widest_path_value(
     return float(top)
 
 
+_RADIX_BITS = 11
+"""Bits a pass of :func:`_largest_first` sorts by: three passes over a float32's 32."""
+
+
+@numba.njit(cache=True, nogil=True)
+def _largest_first(bits, inside):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The voxels ``inside`` ordered by their float32 values (given as their ``bits``), largest first.
+
+    A least-significant-digit radix sort, stable in each pass, of keys that order
+    as the floats do: a positive float's bits with the sign bit set, a negative
+    one's inverted; then inverted again for largest first. Three passes over the
+    voxels, where numpy's argsort of 2.3M values took 0.17 s.
+    """
+    n = len(inside)
+    keys = np.empty(n, dtype=np.uint32)
+    for t in range(n):
+        u = bits[inside[t]]
+        ascending = ~u if u >> np.uint32(31) else u | np.uint32(0x80000000)
+        keys[t] = ~ascending
+    order = inside.copy()
+    other_keys = np.empty_like(keys)
+    other_order = np.empty_like(order)
+    buckets = 1 << _RADIX_BITS
+    mask = np.uint32(buckets - 1)
+    counts = np.empty(buckets + 1, dtype=np.int64)
+    for shift in range(0, 32, _RADIX_BITS):
+        counts[:] = 0
+        for t in range(n):
+            counts[((keys[t] >> np.uint32(shift)) & mask) + 1] += 1
+        for b in range(buckets):
+            counts[b + 1] += counts[b]
+        for t in range(n):
+            b = (keys[t] >> np.uint32(shift)) & mask
+            other_keys[counts[b]] = keys[t]
+            other_order[counts[b]] = order[t]
+            counts[b] += 1
+        keys, other_keys = other_keys, keys
+        order, other_order = other_order, order
+    return order
+
+
 @numba.njit(cache=True, nogil=True)
 def _find(parent, v):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Union-find root of ``v``, halving the path on the way."""
@@ -242,7 +283,11 @@ def bottleneck_tree(values: NDArray[np.floating], region: NDArray[np.bool_]) -> 
     region, checked = check_grid(region, values, parameter="values")
     flat = checked.reshape(-1)
     inside = np.flatnonzero(region.reshape(-1)).astype(np.int32)
-    order = inside[np.argsort(-flat[inside])]  # ties in any order: the maximin values do not depend on it
+    # ties in any order: the maximin values do not depend on it
+    if flat.dtype == np.float32:
+        order = _largest_first(flat.view(np.uint32), inside)
+    else:
+        order = inside[np.argsort(-flat[inside])]
     leaf, up, level = _merge_tree(order, flat, *region.shape)
     return BottleneckTree(values=checked, leaf=leaf.reshape(region.shape), up=up, level=level)
 
@@ -255,4 +300,7 @@ def compile_kernels() -> None:
     """
     region = np.ones((2, 1, 1), dtype=np.bool_)
     for dtype in (np.float32, np.float64):  # the planner's clearances are float32; callers may pass float64
-        bottleneck_tree(np.ones((2, 1, 1), dtype=dtype), region)
+        for writeable in (True, False):  # a carried field is read-only
+            values = np.ones((2, 1, 1), dtype=dtype)
+            values.flags.writeable = writeable
+            bottleneck_tree(values, region)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rfvol.bottleneck import bottleneck_tree, widest_path_value
+from rfvol.bottleneck import _largest_first, bottleneck_tree, widest_path_value
 from rfvol.errors import InvalidParameterError
 from rfvol.graph import same_component
 
@@ -64,11 +64,11 @@ def test_bottleneck_tree_answers_every_pair_as_the_widest_path_search(
     if not voxels:
         return
     values = rng.uniform(-1.0, 5.0, size=shape).round(1)  # ties on purpose
-    tree = bottleneck_tree(values, region)
-    for _ in range(8):
-        source = voxels[rng.integers(len(voxels))]
-        target = voxels[rng.integers(len(voxels))]
-        assert tree(source, target) == widest_path_value(values, region, source, target)  # type: ignore[arg-type]
+    pairs = [(voxels[rng.integers(len(voxels))], voxels[rng.integers(len(voxels))]) for _ in range(8)]
+    for typed in (values, values.astype(np.float32)):  # float32: the radix order
+        tree = bottleneck_tree(typed, region)
+        for source, target in pairs:
+            assert tree(source, target) == widest_path_value(typed, region, source, target)  # type: ignore[arg-type]
 
 
 def test_bottleneck_tree_names_a_voxel_it_does_not_hold() -> None:
@@ -90,3 +90,21 @@ def test_a_widest_path_search_whose_heap_grows_answers_as_the_tree() -> None:
     values = rng.uniform(1.0, 3.0, size=shape)
     source, target = (0, 0, 0), (31, 31, 31)
     assert widest_path_value(values, region, source, target) == bottleneck_tree(values, region)(source, target)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    values=st.lists(
+        st.floats(width=32, allow_nan=False) | st.sampled_from([0.0, -0.0, np.inf, -np.inf, 1e-45, -1e-45]),
+        min_size=1,
+        max_size=300,
+    ),
+    seed=st.integers(0, 2**31),
+)
+def test_the_trees_radix_order_is_largest_first_as_numpys_sort(values: list[float], seed: int) -> None:
+    flat = np.array(values, dtype=np.float32)
+    inside = np.sort(np.random.default_rng(seed).permutation(len(flat))[: max(1, len(flat) // 2)]).astype(np.int32)
+    order = _largest_first(flat.view(np.uint32), inside)
+    assert np.array_equal(np.sort(order), inside)  # every voxel once
+    expected = -np.sort(-flat[inside])  # ties, and +0 against −0, in any order
+    assert np.array_equal(flat[order], expected)
