@@ -11,9 +11,12 @@ obstacles × voxels. Fields are float32.
 
 * ``d_B`` — distance to the faces of the bounds box, positive inside.
 * ``d_i`` — distance to obstacle i (positive in free space, docs/design.md §1.2).
-* ``F_alpha = r_and(λ_B d_B, λ_1 d_1, …, λ_n d_n; α)`` folded at each voxel from
-  the smallest term up (:func:`rfvol.rfunctions.sorted_and`): ``r_and`` is not
-  associative, and the order of the values, unlike that of the ids, is the scene's own.
+* ``F_alpha = r_and(λ_B d_B, λ_1 d_1, …, λ_n d_n; α)``: at each voxel the boundary's
+  and the kept obstacles' terms folded from the smallest up (``r_and`` is not
+  associative, and the order of the values, unlike that of the ids, is the scene's
+  own; :mod:`rfvol.kept_fold`), then the obstacles stood in there through two sums of
+  their box distances (:mod:`rfvol.far_field`), which a move changes only by its own
+  terms. So a move folds anew only near the moved obstacle.
 * clearance ``d = min(d_B, d_1, …, d_n)`` — exact, unweighted, α = 1.
 """
 
@@ -30,8 +33,9 @@ from scipy import ndimage
 from rfvol.block_jobs import CHUNK, POINTS, BlockJob, CentreJob, JobRunner, MeshPayload
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
-from rfvol.fold import sorted_fold
+from rfvol.far_field import FarSums, updated_sums, with_far
 from rfvol.grid import Grid, check_points
+from rfvol.kept_fold import GatherInputs, gather_fold
 from rfvol.lattice import BLOCK, block_distance
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import Obstacle, check_bounds_mode, check_weight
@@ -44,6 +48,12 @@ DEFAULT_BAND = 4.0
 """An obstacle's distance is kept where it may be below this many times the clearance of everything else."""
 DEFAULT_EXACT_BAND = 1.5
 """Within this many times (and ``SMOOTH_ERROR`` voxels more) it is exact; out to ``band`` it is smooth."""
+
+Lams = Mapping[str, "float | np.floating[Any]"]
+"""λ per obstacle id (Python or numpy floats)."""
+
+_FAR_KEPT = 1
+"""Far sums a version keeps (16 bytes a voxel each), by weights: a plan with other weights makes its own."""
 
 Progress = Callable[[float, str], None]
 """Progress callback: fraction done in [0, 1] and a short label of the stage."""
@@ -154,11 +164,11 @@ class SceneFields:
     band : float or None
         ``>= 1``: obstacle i's distance is kept only in the blocks of voxels where
         it may be below ``band × (c + h)``, ``c`` the clearance of everything else
-        (docs/design.md §1.12); its bounding-box distance stands in elsewhere.
-        The clearance is exact at every voxel, and ``F_alpha`` is within about
-        ``(1 − α) / (2·t) · λ_max / λ_i`` of the clearance per stood-in obstacle,
-        ``t`` the band where the box distance stands in, ``exact_band`` where the
-        smooth value does. ``None``: exact at every voxel.
+        (docs/design.md §1.12); elsewhere its bounding-box distance stands in, in
+        the sums of :mod:`rfvol.far_field`. The clearance is exact at every voxel,
+        and ``F_alpha`` is within about ``(1 − α) / (2·t) · λ_max / λ_i`` of the
+        clearance per obstacle not exact there, ``t`` the band where it is stood in,
+        ``exact_band`` where its smooth value is folded. ``None``: exact at every voxel.
     exact_band : float or None
         ``>= 1``: within the band, exact only where the obstacle may be below
         ``exact_band · (c + h) + SMOOTH_ERROR · h``; the smooth value (within
@@ -318,6 +328,12 @@ class SceneFields:
             self.fields[oid] = BlockField(
                 grid, obstacle.world_bounds(), wanted[oid], values[oid], smooth, self._centre_distance[oid]
             )
+        self._inputs: GatherInputs | None = None
+        """The blocks as the fold's kernel reads them, made on the first fold."""
+        self._far: dict[tuple[tuple[str, float], ...], FarSums] = {}
+        """The sums of the stood-in terms, by the λ they were made with (:meth:`far_sums`)."""
+        if same_grid and previous is not None:
+            self._carry_far(previous)
         self.clearance = self.boundary.copy()
         """Exact clearance at every voxel centre: min over the boundary and all obstacles (float32)."""
         for field in self.fields.values():
@@ -325,6 +341,22 @@ class SceneFields:
         self.clearance.flags.writeable = False
         if progress is not None:
             progress(1.0, "distances done")
+
+    def _carry_far(self, previous: SceneFields) -> None:
+        """Update ``previous``'s far sums to these fields (:func:`rfvol.far_field.updated_sums`), λ by λ.
+
+        An obstacle keeps the λ it had in the sums, unless that was its own weight (not
+        an override) and the weight changed; a new one takes its own weight.
+        """
+        for key, sums in previous._far.items():
+            old = dict(key)
+            lams = {}
+            for oid, obstacle in self.obstacles.items():
+                own = float(np.float32(obstacle.weight))
+                before = previous.obstacles.get(oid)
+                overridden = before is not None and oid in old and old[oid] != float(np.float32(before.weight))
+                lams[oid] = old[oid] if overridden else own
+            self._far[_lams_key(lams)] = updated_sums(sums, previous.fields, self.fields, (old, lams))
 
     def _compute(
         self,
@@ -541,8 +573,9 @@ class SceneFields:
 
     @property
     def nbytes(self) -> int:
-        """Bytes held by the fields: the boundary, the clearance and every obstacle's exact blocks."""
-        return int(self.boundary.nbytes + self.clearance.nbytes + sum(f.nbytes for f in self.fields.values()))
+        """Bytes held by the fields: the boundary, the clearance, every obstacle's exact blocks and the far sums."""
+        held = self.boundary.nbytes + self.clearance.nbytes + sum(f.nbytes for f in self.fields.values())
+        return int(held + sum(sums.nbytes for sums in self._far.values()))
 
     @property
     def ids(self) -> list[str]:
@@ -557,10 +590,9 @@ class SceneFields:
         boundary_weight: float = 1.0,
         box: tuple[slice, ...] | None = None,
     ) -> NDArray[np.float32]:
-        """``F_alpha``: the weighted terms of the boundary and the obstacles folded with ``r_and``, smallest first.
+        """``F_alpha``: the kept terms folded with ``r_and``, smallest first, and the stood-in ones through their sums.
 
-        Each obstacle's term is its exact distance where it is kept and its box
-        distance elsewhere, made a slab at a time (no whole field per obstacle).
+        :meth:`kept_fold` carried through :meth:`far_sums` (:func:`rfvol.far_field.with_far`).
 
         Parameters
         ----------
@@ -569,7 +601,7 @@ class SceneFields:
             Overrides of the obstacles' own weights.
         boundary_weight : float
         box : tuple of 3 slice, optional
-            Compute only this index box (the fold is elementwise, so the values
+            Compute only this index box (every step is elementwise, so the values
             equal those of the whole grid there, bit for bit).
 
         Returns
@@ -577,7 +609,98 @@ class SceneFields:
         float32 ndarray
             Grid-shaped, or the box's shape.
         """
+        kept = self.kept_fold(alpha=alpha, weights=weights, boundary_weight=boundary_weight, box=box)
+        return self.with_far(kept, alpha=alpha, weights=weights, boundary_weight=boundary_weight, box=box)
+
+    def kept_fold(
+        self,
+        *,
+        alpha: float,
+        weights: Mapping[str, float] | None = None,
+        boundary_weight: float = 1.0,
+        box: tuple[slice, ...] | None = None,
+    ) -> NDArray[np.float32]:
+        """``F_k``: at each voxel the boundary's and the kept obstacles' weighted terms, sorted and folded with ``r_and``.
+
+        An obstacle's term is kept where its block is exact or smooth (docs/design.md
+        §1.12); elsewhere it enters :meth:`with_far` through the sums. Parameters as
+        :meth:`combined`.
+
+        Returns
+        -------
+        float32 ndarray
+            Grid-shaped, or the box's shape.
+        """
         alpha = check_alpha(alpha)
+        lam_b, lams = self._lams(weights, boundary_weight)
+        if box is None:
+            box = tuple(slice(0, n) for n in self.grid.shape)
+        if alpha == 1.0 and lam_b == 1 and all(lam == 1 for lam in lams.values()):
+            # the nearest term is kept and exact, every other at least the clearance: their
+            # minimum is the clearance, bit for bit
+            return np.array(self.clearance[box], dtype=np.float32)
+        whole = all(b.start == 0 and b.stop == n for b, n in zip(box, self.grid.shape, strict=True))
+        sums = alpha < 1 and self.band is not None and whole and _lams_key(lams) not in self._far
+        return self._fold(alpha, lam_b, lams, box, sums=sums)
+
+    def with_far(
+        self,
+        kept: NDArray[np.float32],
+        *,
+        alpha: float,
+        weights: Mapping[str, float] | None = None,
+        boundary_weight: float = 1.0,
+        box: tuple[slice, ...] | None = None,
+    ) -> NDArray[np.float32]:
+        """``F_alpha`` from ``kept`` (:meth:`kept_fold` over ``box``, default the grid) and the sums of the stood-in terms.
+
+        Returns
+        -------
+        float32 ndarray
+            ``kept`` itself at α = 1 (the far terms do not change a minimum) and without a band.
+        """
+        alpha = check_alpha(alpha)
+        if alpha == 1.0 or self.band is None or not self.obstacles:
+            return kept
+        _, lams = self._lams(weights, boundary_weight)
+        sums = self.far_sums(lams)
+        if box is None:
+            box = tuple(slice(0, n) for n in self.grid.shape)
+        out = np.empty_like(kept)
+        # a slab of x at a time: where the box is not the whole grid, only a slab of its sums is
+        # copied contiguous at once
+        step = max(1, (1 << 22) // max(1, kept[0].size))
+        for start in range(0, kept.shape[0], step):
+            rows = slice(start, min(kept.shape[0], start + step))
+            where = (slice(box[0].start + rows.start, box[0].start + rows.stop), *box[1:])
+            out[rows] = with_far(kept[rows], sums.first[where], sums.second[where], alpha=alpha, pitch=self.grid.pitch)
+        return out
+
+    def far_sums(self, lams: Lams) -> FarSums:
+        """The sums of the stood-in terms with these λ (:mod:`rfvol.far_field`; those of the last λ kept)."""
+        sums = self._far.get(_lams_key(lams))
+        if sums is None and not self.obstacles:
+            return FarSums(np.zeros(self.grid.shape, dtype=np.int64), np.zeros(self.grid.shape, dtype=np.int64))
+        if sums is None:
+            whole = tuple(slice(0, n) for n in self.grid.shape)
+            _, first, second = self._gather(1.0, np.float32(1.0), lams, [whole], fold=False, sums=True)
+            assert first is not None and second is not None
+            sums = self._keep_far(lams, FarSums(first, second))
+        return sums
+
+    def _keep_far(self, lams: Lams, sums: FarSums) -> FarSums:
+        """Keep ``sums`` as those of ``lams``, dropping the oldest beyond ``_FAR_KEPT``."""
+        key = _lams_key(lams)
+        self._far.pop(key, None)
+        self._far[key] = sums
+        while len(self._far) > _FAR_KEPT:
+            del self._far[next(iter(self._far))]
+        return sums
+
+    def _lams(
+        self, weights: Mapping[str, float] | None, boundary_weight: float
+    ) -> tuple[np.float32, dict[str, np.float32]]:
+        """λ of the boundary and of each obstacle (its own weight unless ``weights`` overrides it), checked."""
         weights = dict(weights or {})
         unknown = sorted(set(weights) - set(self.obstacles))
         if unknown:
@@ -585,50 +708,119 @@ class SceneFields:
                 f"weights name unknown obstacles {unknown}; ids are {self.ids}", parameter="weights", value=unknown
             )
         lam_b = np.float32(check_weight(boundary_weight, parameter="boundary_weight"))
-        lams = [
-            np.float32(check_weight(weights.get(oid, o.weight), parameter=f"weights[{oid!r}]"))
+        lams = {
+            oid: np.float32(check_weight(weights.get(oid, o.weight), parameter=f"weights[{oid!r}]"))
             for oid, o in self.obstacles.items()
-        ]
-        if box is None:
-            box = tuple(slice(0, n) for n in self.grid.shape)
-        if alpha == 1.0 and lam_b == 1 and all(lam == 1 for lam in lams):
-            # every stood-in term is at least the clearance (band ≥ 1, docs/design.md §1.12) and the
-            # nearest term is exact: their minimum is the clearance, bit for bit
-            return np.array(self.clearance[box], dtype=np.float32)
-        return self._fold(alpha, lam_b, lams, box)
+        }
+        return lam_b, lams
 
     def _fold(
-        self, alpha: float, lam_b: np.float32, lams: list[np.float32], box: tuple[slice, ...]
+        self,
+        alpha: float,
+        lam_b: np.float32,
+        lams: Mapping[str, np.float32],
+        box: tuple[slice, ...],
+        *,
+        sums: bool = False,
     ) -> NDArray[np.float32]:
-        """:meth:`combined` over the index ``box``: each voxel's weighted terms sorted and folded (:func:`rfvol.fold.sorted_fold`).
+        """:meth:`kept_fold` over the index ``box`` (:func:`rfvol.kept_fold.gather_fold`); with ``sums``, the far sums of these λ too.
 
         Parameters
         ----------
         alpha : float
         lam_b : float32
             λ of the boundary.
-        lams : list of float32
-            λ of each obstacle, in :attr:`ids` order.
+        lams : mapping of obstacle id to float32
+            λ of each obstacle.
         box : tuple of 3 slice
+            The whole grid when ``sums`` is asked (the sums are kept, :meth:`far_sums`).
 
         Returns
         -------
         float32 ndarray
             The box's shape.
         """
-        out = np.empty(tuple(b.stop - b.start for b in box), dtype=np.float32)
-        # the fold is elementwise: done a slab of x at a time, its temporaries (a value per
-        # term and voxel, sorted) stay near 4M values whatever the number of obstacles
-        step = max(1, (1 << 22) // (max(1, out[0].size) * (1 + len(lams))))
-        for start in range(0, out.shape[0], step):
-            stop = min(out.shape[0], start + step)
-            where = (slice(box[0].start + start, box[0].start + stop), *box[1:])
-            terms = [lam_b * self.boundary[where]] + [
-                lam * self.fields[oid].window(where) for lam, oid in zip(lams, self.obstacles, strict=True)
-            ]
-            folded = sorted_fold(np.stack([t.reshape(-1) for t in terms]), alpha=alpha)
-            out[start:stop] = folded.reshape(out[start:stop].shape)
+        if not self.obstacles:
+            return np.array(lam_b * self.boundary[box], dtype=np.float32)
+        kept, first, second = self._gather(alpha, lam_b, lams, [box], sums=sums)
+        if first is not None and second is not None:
+            self._keep_far(lams, FarSums(first, second))
+        assert kept is not None
+        return kept
+
+    def refold(
+        self,
+        kept: NDArray[np.float32],
+        blocks: NDArray[np.bool_],
+        *,
+        alpha: float,
+        weights: Mapping[str, float] | None = None,
+        boundary_weight: float = 1.0,
+    ) -> NDArray[np.float32]:
+        """A copy of the grid's ``kept`` fold, :meth:`kept_fold` anew at the voxels of the marked ``blocks`` (block-grid-shaped).
+
+        Other parameters as :meth:`combined`; the copy is read-only.
+        """
+        alpha = check_alpha(alpha)
+        lam_b, lams = self._lams(weights, boundary_weight)
+        if alpha == 1.0 and lam_b == 1 and all(lam == 1 for lam in lams.values()):
+            out = self.kept_fold(alpha=alpha)  # the clearance (kept_fold)
+            out.flags.writeable = False
+            return out
+        out = kept.copy()
+        boxes = _block_boxes(blocks, self.grid.shape)
+        if boxes and self.obstacles:
+            self._gather(alpha, lam_b, lams, boxes, out=out)
+        elif boxes:
+            for box in boxes:
+                out[box] = lam_b * self.boundary[box]
+        out.flags.writeable = False
         return out
+
+    def _gather(
+        self,
+        alpha: float,
+        lam_b: np.float32,
+        lams: Lams,
+        boxes: list[tuple[slice, ...]],
+        *,
+        out: NDArray[np.float32] | None = None,
+        fold: bool = True,
+        sums: bool = False,
+    ) -> tuple[NDArray[np.float32] | None, NDArray[np.int64] | None, NDArray[np.int64] | None]:
+        """:func:`rfvol.kept_fold.gather_fold` over ``boxes`` with these fields' blocks (read as the kernel wants them once)."""
+        if self._inputs is None:
+            self._inputs = GatherInputs.of([self.fields[oid] for oid in self.ids])
+        return gather_fold(
+            boxes,
+            self._inputs,
+            boundary=self.boundary,
+            lam_b=lam_b,
+            lams=np.array([lams[oid] for oid in self.ids], dtype=np.float32),
+            alpha=alpha,
+            pitch=self.grid.pitch,
+            out=out,
+            fold=fold,
+            sums=sums,
+        )
+
+    def changed_blocks(self, previous: SceneFields) -> NDArray[np.bool_]:
+        """Block-grid-shaped: the blocks where an obstacle's kept term may differ from ``previous`` (on the same grid).
+
+        An unmoved obstacle (``'reused'``) keeps its values in every block of the same
+        tier; where its tier changed, or wherever a moved, new or removed obstacle is
+        kept in either version, the kept fold may change.
+        """
+        changed = np.zeros(block_shape(self.grid), dtype=bool)
+        for oid in set(self.ids) | set(previous.ids):
+            old, new = previous.fields.get(oid), self.fields.get(oid)
+            if old is not None and new is not None and self.provenance[oid] == "reused":
+                changed |= old.tiers != new.tiers
+                continue
+            for field in (old, new):
+                if field is not None:
+                    changed |= field.kept_blocks
+        return changed
 
     @property
     def distance_scale(self) -> float:
@@ -723,6 +915,22 @@ class SceneFields:
     def obstacle_name(self, index: int) -> str | None:
         """Id for an index from :meth:`exact_clearance` (``None`` for the boundary)."""
         return None if index < 0 else self.ids[index]
+
+
+def _lams_key(lams: Lams) -> tuple[tuple[str, float], ...]:
+    """A hashable key of per-obstacle λ."""
+    return tuple(sorted((oid, float(lam)) for oid, lam in lams.items()))
+
+
+def _block_boxes(blocks: NDArray[np.bool_], shape: tuple[int, ...]) -> list[tuple[slice, ...]]:
+    """Disjoint index boxes covering the voxels of the marked ``blocks``: per row of blocks along x, their bounding box."""
+    boxes = []
+    for row in np.flatnonzero(blocks.any(axis=(1, 2))):
+        ys, zs = np.nonzero(blocks[row])
+        corner = (row * BLOCK, ys.min() * BLOCK, zs.min() * BLOCK)
+        far = ((row + 1) * BLOCK, (ys.max() + 1) * BLOCK, (zs.max() + 1) * BLOCK)
+        boxes.append(tuple(slice(int(c), int(min(f, n))) for c, f, n in zip(corner, far, shape, strict=True)))
+    return boxes
 
 
 class _Dense(Mapping[str, NDArray[np.float32]]):

@@ -24,6 +24,34 @@ _CHUNK = 2048
 """Points one pass of the fold takes together (their running values stay in the first level of cache)."""
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def r_and_step(a, b, two_one_minus_alpha, one_plus_alpha):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """``r_and(a, b)`` of two float32 values with :func:`rfvol.rfunctions._combine`'s float32 operations, in its order.
+
+    Shared by every compiled fold (:func:`_fold_sorted`, :mod:`rfvol.kept_fold`), so
+    that they agree bit for bit.
+    """
+    zero, one, two = np.float32(0.0), np.float32(1.0), np.float32(2.0)
+    inf = np.float32(np.inf)
+    # both scaled by the larger magnitude (1 where that is 0 or infinite)
+    magnitude = max(abs(a), abs(b))
+    magnitude = magnitude if (magnitude > zero) & (magnitude < inf) else one
+    a_s = a / magnitude
+    b_s = b / magnitude
+    product = a_s * b_s
+    total = a_s + b_s
+    difference = a_s - b_s
+    root = np.sqrt(max(difference * difference + two_one_minus_alpha * product, zero))
+    # the conjugate form where the direct one would cancel
+    conjugate = two * product / (total + root)
+    direct = (total - root) / one_plus_alpha
+    value = magnitude * (conjugate if (total > zero) & (total + root != zero) else direct)
+    # r_and(a, +inf) = a, and −inf absorbs
+    value = a if b == inf else value
+    value = b if a == inf else value
+    return -inf if (a == -inf) | (b == -inf) else value
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _fold_sorted(stack, two_one_minus_alpha, one_plus_alpha, out):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """``out[j]`` = ``r_and`` folded down the sorted column ``stack[:, j]``, as :func:`rfvol.rfunctions._combine` computes it.
@@ -34,33 +62,13 @@ def _fold_sorted(stack, two_one_minus_alpha, one_plus_alpha, out):  # type: igno
     values about twenty times a term.
     """
     count, size = stack.shape
-    zero, one, two = np.float32(0.0), np.float32(1.0), np.float32(2.0)
-    inf = np.float32(np.inf)
     for start in range(0, size, _CHUNK):
         stop = min(size, start + _CHUNK)
         for j in range(start, stop):
             out[j] = stack[0, j]
         for k in range(1, count):
             for j in range(start, stop):
-                a = out[j]
-                b = stack[k, j]
-                # both scaled by the larger magnitude (1 where that is 0 or infinite)
-                magnitude = max(abs(a), abs(b))
-                magnitude = magnitude if (magnitude > zero) & (magnitude < inf) else one
-                a_s = a / magnitude
-                b_s = b / magnitude
-                product = a_s * b_s
-                total = a_s + b_s
-                difference = a_s - b_s
-                root = np.sqrt(max(difference * difference + two_one_minus_alpha * product, zero))
-                # the conjugate form where the direct one would cancel
-                conjugate = two * product / (total + root)
-                direct = (total - root) / one_plus_alpha
-                value = magnitude * (conjugate if (total > zero) & (total + root != zero) else direct)
-                # r_and(a, +inf) = a, and −inf absorbs
-                value = a if b == inf else value
-                value = b if a == inf else value
-                out[j] = -inf if (a == -inf) | (b == -inf) else value
+                out[j] = r_and_step(out[j], stack[k, j], two_one_minus_alpha, one_plus_alpha)
 
 
 def sorted_fold(stack: NDArray[np.float32], *, alpha: float) -> NDArray[np.float32]:

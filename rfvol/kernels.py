@@ -2,7 +2,7 @@
 
 The service calls :func:`warm_up` at start-up and the Docker image
 :func:`compile_kernels` at build time, so no request waits for the compiler: the distance
-queries of a scene build (:mod:`rfvol.lattice` through :mod:`rfvol.triangle_tree`) and the scatter of their blocks (:mod:`rfvol.sparse`), the fold of ``F_alpha`` (:mod:`rfvol.fold`), the search (:mod:`rfvol.search`) and the
+queries of a scene build (:mod:`rfvol.lattice` through :mod:`rfvol.triangle_tree`) and the scatter of their blocks (:mod:`rfvol.sparse`), the fold of ``F_alpha`` (:mod:`rfvol.fold`) and the gather of its kept terms and the sums of its far ones (:mod:`rfvol.kept_fold`, :mod:`rfvol.far_field`), the search (:mod:`rfvol.search`) and the
 bottleneck tree (:mod:`rfvol.bottleneck`) with the heap and neighbour steps they share
 (:mod:`rfvol.heap`, :mod:`rfvol.implicit_graph`), the grid's bounds of the clearance for segment
 checks (:mod:`rfvol.grid`), the walk of a segment's voxels (:mod:`rfvol.voxel_walk`), the
@@ -13,7 +13,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from rfvol import bottleneck, fold, grid, lattice, render, search, sparse, topology, triangle_tree, voxel_walk
+from rfvol import (
+    bottleneck,
+    far_field,
+    fold,
+    grid,
+    kept_fold,
+    lattice,
+    render,
+    search,
+    sparse,
+    topology,
+    triangle_tree,
+    voxel_walk,
+)
 from rfvol.distance import open3d_module
 from rfvol.scene import Obstacle, Scene
 
@@ -28,6 +41,8 @@ def compile_kernels() -> None:
     triangle_tree.compile_kernels()
     sparse.compile_kernels()
     fold.compile_kernels()
+    far_field.compile_kernels()
+    kept_fold.compile_kernels()
     grid.compile_kernel()
     voxel_walk.compile_kernels()
     topology.compile_kernels()

@@ -209,6 +209,9 @@ class PlannerCaches:
     ----------
     fields : Lru of FieldKey to (grid) float32 ndarray
         ``F_alpha``.
+    kept : Lru of FieldKey to (grid) float32 ndarray
+        The folds of the kept terms ``F_alpha`` is made from (:meth:`SceneFields.kept_fold`):
+        what a later version of the scene folds anew only where its obstacles changed.
     zones : Lru of ZoneKey to (grid) bool ndarray
     costs : Lru of CostKey to SearchCosts
     sums : Lru of SumKey to (cost factor, its floor)
@@ -225,6 +228,7 @@ class PlannerCaches:
     """
 
     fields: Lru[FieldKey, NDArray[np.float32]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
+    kept: Lru[FieldKey, NDArray[np.float32]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
     zones: Lru[ZoneKey, NDArray[np.bool_]] = field(default_factory=lambda: Lru(_CACHE_SIZE))
     family: Lru[ZoneKey, NDArray[np.bool_]] = field(default_factory=lambda: Lru(len(FAMILY_LADDER) + _CACHE_SIZE))
     costs: Lru[CostKey, SearchCosts] = field(default_factory=lambda: Lru(2))
@@ -238,10 +242,12 @@ class PlannerCaches:
 
         With the same obstacles, none moved, and the same weights, every voxel's terms
         are the previous ones bit for bit, so ``F_alpha`` and the zones are carried
-        whole. A move changes the moved obstacle's stand-in (its box distance, read
-        wherever it is not exact) at nearly every voxel, and adding or removing an
-        obstacle or a new weight changes ``F_alpha`` everywhere (a little), so nothing
-        is carried then.
+        whole. When obstacles moved, came or went (the others' weights the same), the
+        folds of the kept terms are carried and folded anew only in the blocks where a
+        kept term may have changed (:meth:`SceneFields.changed_blocks`); ``F_alpha``
+        follows from them and the far sums, which the fields update by the changed
+        terms alone (:mod:`rfvol.far_field`), and the zones from ``F_alpha``. Each equals
+        a fresh build's bit for bit.
 
         Parameters
         ----------
@@ -250,19 +256,28 @@ class PlannerCaches:
             λ of the bounds in the old and the new version.
         """
         caches = PlannerCaches()
-        if old.ids != new.ids or boundary_weight[0] != boundary_weight[1]:
+        if boundary_weight[0] != boundary_weight[1] or new.boundary is not old.boundary:
+            return caches  # (the fields were made afresh: another band or bounds mode)
+        if any(old.obstacles[oid].weight != new.obstacles[oid].weight for oid in set(old.ids) & set(new.ids)):
             return caches
-        if any(old.obstacles[oid].weight != new.obstacles[oid].weight for oid in new.ids):
+        if old.ids == new.ids and all(new.provenance[oid] == "reused" for oid in new.ids):
+            # the same obstacles, unmoved: the same exact blocks and values (SceneFields.updated), so the same fields
+            for key, value in self.fields.items():
+                caches.fields.put(key, value)
+            for key, kept in self.kept.items():
+                caches.kept.put(key, kept)
+            for zkey, mask in self.zones.items():
+                caches.zones.put(zkey, mask)
+            for zkey, mask in self.family.items():
+                caches.family.put(zkey, mask)
             return caches
-        if any(new.provenance[oid] != "reused" for oid in new.ids):
-            return caches
-        # the same obstacles, unmoved: the same exact blocks and values (SceneFields.updated), so the same fields
-        for key, value in self.fields.items():
-            caches.fields.put(key, value)
-        for zkey, mask in self.zones.items():
-            caches.zones.put(zkey, mask)
-        for zkey, mask in self.family.items():
-            caches.family.put(zkey, mask)
+        changed = new.changed_blocks(old)
+        for key, kept in self.kept.items():
+            (alpha, weights) = key
+            if not set(dict(weights)) <= set(new.ids):
+                continue
+            refolded = new.refold(kept, changed, alpha=alpha, weights=dict(weights), boundary_weight=boundary_weight[1])
+            caches.kept.put(key, refolded)
         return caches
 
 
@@ -288,7 +303,8 @@ class Planner:
         unchanged obstacles keep their exact blocks, moved ones keep their
         acceleration structure and are re-queried in their own frame, a change
         of weight recomputes no distance (see :meth:`SceneFields.updated`), and
-        the cached fields and zones are carried over where they still hold
+        the cached fields and zones are carried over where they still hold, the
+        folds of ``F_alpha`` folded anew only near what changed
         (:meth:`PlannerCaches.carried`). The result equals a planner built from scratch.
     band : float or None
         Each obstacle's distance is kept only where it may be below ``band`` times
@@ -296,7 +312,7 @@ class Planner:
         smooth (within 3.35 voxels of exact) farther (see :class:`SceneFields`;
         default ``DEFAULT_BAND``); the clearance is exact everywhere and ``F_alpha``
         is within about ``(1 − α) / (2·t) · λ_max / λ_i`` of the clearance per
-        stood-in obstacle, ``t`` the band or ``DEFAULT_EXACT_BAND`` (docs/design.md §1.12).
+        obstacle not exact at a voxel, ``t`` the band or ``DEFAULT_EXACT_BAND`` (docs/design.md §1.12).
         ``None``: every obstacle exact at every voxel.
     executor : concurrent.futures.Executor or distributed.Client, optional
         Where the build's distance queries are computed — the blocks' centres and
@@ -377,10 +393,16 @@ class Planner:
     ) -> NDArray[np.float32]:
         """``F_alpha`` for these settings (cached)."""
         key = weights_key(weights)
-        return self.caches.fields.get(
-            (alpha, key),
-            lambda: self.fields.combined(alpha=alpha, weights=dict(key), boundary_weight=self.scene.boundary_weight),
-        )
+        overrides, boundary = dict(key), self.scene.boundary_weight
+
+        def make() -> NDArray[np.float32]:
+            kept = self.caches.kept.get(
+                (alpha, key),
+                lambda: self.fields.kept_fold(alpha=alpha, weights=overrides, boundary_weight=boundary),
+            )
+            return self.fields.with_far(kept, alpha=alpha, weights=overrides, boundary_weight=boundary)
+
+        return self.caches.fields.get((alpha, key), make)
 
     def zone(
         self, *, alpha: float, tau: float, weights: Mapping[str, float] | Weights | None = None

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numba
 import numpy as np
@@ -28,12 +29,21 @@ from numpy.typing import NDArray
 from rfvol.grid import Grid
 from rfvol.lattice import BLOCK
 
-__all__ = ["SMOOTH_ERROR", "BlockField", "block_shape", "box_distance", "compile_kernels", "range_box_gap"]
+__all__ = [
+    "SMOOTH_ERROR",
+    "SMOOTH_SLOT",
+    "BlockField",
+    "block_shape",
+    "box_distance",
+    "compile_kernels",
+    "interpolate",
+    "range_box_gap",
+]
 
 SMOOTH_ERROR = BLOCK * math.sqrt(3 * 15 / 64)
 """Bound, in voxels, of a smooth value's error: ``Σ w_k |x − c_k| ≤ (Σ_axes t(1 − t))^½ · BLOCK·h``, ``t ≤ 3/8``."""
-_SMOOTH = -2
-"""Slot of a smooth block (−1: the box distance)."""
+SMOOTH_SLOT = -2
+"""Slot of a smooth block in :meth:`BlockField.table` (−1: the box distance)."""
 
 
 def block_shape(grid: Grid) -> tuple[int, int, int]:
@@ -105,13 +115,32 @@ class BlockField:
         return int(self.values.nbytes + self.blocks.nbytes + self.smooth.nbytes + self.nodes.nbytes)
 
     def _table(self, *, smooth: bool = True) -> NDArray[np.int32]:
-        """Block-grid-shaped: an exact block's slot in ``values``, ``_SMOOTH`` (if asked) or −1."""
+        """Block-grid-shaped: an exact block's slot in ``values``, ``SMOOTH_SLOT`` (if asked) or −1."""
         table = np.full(block_shape(self.grid), -1, dtype=np.int32)
         if len(self.blocks):
             table[tuple(self.blocks.T)] = np.arange(len(self.blocks), dtype=np.int32)
         if smooth and len(self.smooth):
-            table[tuple(self.smooth.T)] = _SMOOTH
+            table[tuple(self.smooth.T)] = SMOOTH_SLOT
         return table
+
+    @cached_property
+    def tiers(self) -> NDArray[np.int8]:
+        """Block-grid-shaped tier of each block: 2 exact, 1 smooth, 0 the box distance (read-only)."""
+        table = self._table()
+        tiers = np.where(table >= 0, 2, np.where(table == SMOOTH_SLOT, 1, 0)).astype(np.int8)
+        tiers.flags.writeable = False
+        return tiers
+
+    @cached_property
+    def kept_blocks(self) -> NDArray[np.bool_]:
+        """Block-grid-shaped: the blocks where the obstacle's own value is kept (exact or smooth; read-only)."""
+        kept = self.tiers > 0
+        kept.flags.writeable = False
+        return kept
+
+    def table(self) -> NDArray[np.int32]:
+        """Block-grid-shaped: an exact block's slot in ``values``, ``SMOOTH_SLOT`` for a smooth one, −1 elsewhere."""
+        return self._table()
 
     def slots(self) -> NDArray[np.int32]:
         """Block-grid-shaped index of each exact block's values, −1 where the block is not exact."""
@@ -119,7 +148,7 @@ class BlockField:
 
     def smooth_mask(self) -> NDArray[np.bool_]:
         """Grid-shaped mask of the voxels holding the smooth value."""
-        return _voxels(self.grid, self._table() == _SMOOTH)
+        return _voxels(self.grid, self._table() == SMOOTH_SLOT)
 
     def exact_mask(self) -> NDArray[np.bool_]:
         """Grid-shaped mask of the voxels holding the exact distance."""
@@ -160,10 +189,10 @@ class BlockField:
             known = slot >= 0
             inner = cells[known] % BLOCK
             out[known] = self.values[slot[known], inner[:, 0], inner[:, 1], inner[:, 2]]
-            smooth = np.flatnonzero(slot == _SMOOTH)
+            smooth = np.flatnonzero(slot == SMOOTH_SLOT)
             shape = np.array(self.grid.shape, dtype=np.int64)
             for n in smooth:
-                out[n] = max(out[n], _interpolate(self.nodes, shape, cells[n, 0], cells[n, 1], cells[n, 2]))
+                out[n] = max(out[n], interpolate(self.nodes, shape, cells[n, 0], cells[n, 1], cells[n, 2]))
         return out
 
     def min_into(self, out: NDArray[np.float32]) -> None:
@@ -216,7 +245,7 @@ def _axis_weight(i, n):  # type: ignore[no-untyped-def]  # pragma: no cover - co
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _interpolate(nodes, shape, i, j, k):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+def interpolate(nodes, shape, i, j, k):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Trilinear interpolation of the block-centre ``nodes`` at voxel ``(i, j, k)``."""
     a0, a1, ta = _axis_weight(i, shape[0])
     b0, b1, tb = _axis_weight(j, shape[1])
@@ -247,7 +276,7 @@ def _scatter_smooth(out, nodes, shape, blocks, first, last, lo):  # type: ignore
                 for c in range(side):
                     k = blocks[q, 2] * side + c
                     if 0 <= k - lo[2] < nz:
-                        value = _interpolate(nodes, shape, i, j, k)
+                        value = interpolate(nodes, shape, i, j, k)
                         if value > out[i - lo[0], j - lo[1], k - lo[2]]:
                             out[i - lo[0], j - lo[1], k - lo[2]] = value
 
@@ -283,5 +312,5 @@ def compile_kernels() -> None:
     out = np.zeros((2, 2, 2), dtype=np.float32)
     _scatter(out, values, blocks, 0, 1, np.zeros(3, dtype=np.int64))
     _scatter_smooth(out, nodes, np.full(3, 2, dtype=np.int64), blocks, 0, 1, np.zeros(3, dtype=np.int64))
-    _interpolate(nodes, np.full(3, 2, dtype=np.int64), 0, 1, 1)
+    interpolate(nodes, np.full(3, 2, dtype=np.int64), 0, 1, 1)
     _scatter_min(out, values, blocks)

@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rfvol.scene import Scene
+from rfvol.mesh_io import primitive_mesh
+from rfvol.scene import Obstacle, Scene
 from rfvol.scene_file import scene_from_dict
 
 
@@ -55,6 +56,22 @@ def box_obstacle(oid: str, low: list[float], high: list[float]) -> dict[str, obj
     lo, hi = np.array(low), np.array(high)
     centre = (lo + hi) / 2
     return {"id": oid, "primitive": {"type": "box", "extents": (hi - lo).tolist()}, "transform": translate(*centre)}
+
+
+def primitive_obstacle(k: int, kind: str, place: list[float], size: float, weight: float = 1.0) -> Obstacle:
+    """Obstacle ``o{k:02d}``: a sphere of radius ``size`` or a ``size × size × 2·size`` box, centred at ``place``."""
+    shape = (
+        {"type": "sphere", "radius": size} if kind == "sphere" else {"type": "box", "extents": [size, size, 2 * size]}
+    )
+    mesh = primitive_mesh(shape, name=f"o{k}")
+    return Obstacle(
+        id=f"o{k:02d}",
+        vertices=np.asarray(mesh.vertices),
+        faces=np.asarray(mesh.faces),
+        transform=np.asarray(translate(*place)),
+        watertight=True,
+        weight=weight,
+    )
 
 
 def narrow_slot_scene(middle: float) -> Scene:

@@ -13,31 +13,15 @@ import pytest
 from checker import check_path, world_meshes
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
-from scenes import translate
+from scenes import primitive_obstacle
 
 from rfvol.errors import InvalidParameterError
 from rfvol.field import DEFAULT_EXACT_BAND, SceneFields
 from rfvol.grid import Grid
-from rfvol.mesh_io import primitive_mesh
 from rfvol.planner import Planner
 from rfvol.rfunctions import r_and
-from rfvol.scene import Obstacle, Scene
+from rfvol.scene import Scene
 from rfvol.sparse import SMOOTH_ERROR
-
-
-def _obstacle(k: int, kind: str, place: list[float], size: float, weight: float = 1.0) -> Obstacle:
-    shape = (
-        {"type": "sphere", "radius": size} if kind == "sphere" else {"type": "box", "extents": [size, size, 2 * size]}
-    )
-    mesh = primitive_mesh(shape, name=f"o{k}")
-    return Obstacle(
-        id=f"o{k:02d}",
-        vertices=np.asarray(mesh.vertices),
-        faces=np.asarray(mesh.faces),
-        transform=np.asarray(translate(*place)),
-        watertight=True,
-        weight=weight,
-    )
 
 
 def stood_in_bound(fields: SceneFields, exact: SceneFields, alpha: float, lam: np.ndarray) -> np.ndarray:
@@ -73,7 +57,7 @@ def test_the_banded_field_is_within_its_bound_of_the_exact_one(
 ) -> None:
     rng = np.random.default_rng(seed)
     obstacles = [
-        _obstacle(
+        primitive_obstacle(
             k,
             str(rng.choice(["sphere", "box"])),
             rng.uniform([1, 1, 1], [11, 11, 3]).tolist(),
@@ -96,7 +80,7 @@ def test_the_banded_field_is_within_its_bound_of_the_exact_one(
         assert np.array_equal(banded.combined(alpha=1.0), exact.combined(alpha=1.0))
     if not weighted:  # the fold at α = 1 of unit weights, which combined() skips, is the clearance bit for bit
         whole = tuple(slice(0, n) for n in grid.shape)
-        ones = [np.float32(1.0)] * len(obstacles)
+        ones = {oid: np.float32(1.0) for oid in banded.ids}
         centred = SceneFields(grid, obstacles, band=band, bounds_mode="centre")  # the boundary a constant
         for fields in (banded, exact, centred):
             assert np.array_equal(fields._fold(1.0, np.float32(1.0), ones, whole), fields.clearance)
@@ -109,7 +93,7 @@ def test_the_banded_field_is_within_its_bound_of_the_exact_one(
 
 
 def test_exact_blocks_grow_with_the_band_and_cover_the_nearest() -> None:
-    obstacles = [_obstacle(k, "sphere", [2.0 + 4 * k, 6.0, 2.0], 0.5) for k in range(3)]
+    obstacles = [primitive_obstacle(k, "sphere", [2.0 + 4 * k, 6.0, 2.0], 0.5) for k in range(3)]
     grid = Grid.from_bounds([[0, 0, 0], [12, 12, 4]], resolution=48)
     counts = []
     for band in (1.0, 2.0, 4.0):
@@ -126,7 +110,7 @@ def test_exact_blocks_grow_with_the_band_and_cover_the_nearest() -> None:
 def test_an_empty_scene_and_a_far_obstacle_keep_nothing_they_need_not() -> None:
     grid = Grid.from_bounds([[0, 0, 0], [12, 12, 4]], resolution=48)
     assert SceneFields(grid, [], band=4.0).nbytes == 2 * 4 * grid.size  # the boundary and the clearance
-    far = SceneFields(grid, [_obstacle(0, "sphere", [30.0, 30.0, 2.0], 0.5)], band=4.0)
+    far = SceneFields(grid, [primitive_obstacle(0, "sphere", [30.0, 30.0, 2.0], 0.5)], band=4.0)
     assert far.exact_mask("o00").sum() == 0
     assert np.array_equal(far.clearance, far.boundary)
 
@@ -138,7 +122,7 @@ def test_a_40_obstacle_plan_is_certified_end_to_end() -> None:
     for k in range(40):
         i, j = divmod(k, 7)
         place = [(i + 0.5 + rng.uniform(-0.2, 0.2)) * 20 / 7, (j + 0.5 + rng.uniform(-0.2, 0.2)) * 20 / 7, 3.0]
-        obstacles.append(_obstacle(k, "sphere" if k % 2 == 0 else "box", place, 0.5 if k % 2 == 0 else 1.0))
+        obstacles.append(primitive_obstacle(k, "sphere" if k % 2 == 0 else "box", place, 0.5 if k % 2 == 0 else 1.0))
     scene = Scene(bounds=np.array([[0.0, 0, 0], [20, 20, 6]]), resolution=80, obstacles=tuple(obstacles))
     planner = Planner(scene)
     assert 0 < sum(len(f.blocks) for f in planner.fields.fields.values()) * 64 < 12 * planner.grid.size
@@ -149,7 +133,7 @@ def test_a_40_obstacle_plan_is_certified_end_to_end() -> None:
 
 def test_the_smooth_tier_lies_between_the_exact_and_the_box_tiers() -> None:
     """With exact_band below the band, some kept blocks turn smooth; without it none do, and the exact ones stay."""
-    obstacles = [_obstacle(k, "sphere", [2.0 + 4 * k, 6.0, 2.0], 0.5) for k in range(3)]
+    obstacles = [primitive_obstacle(k, "sphere", [2.0 + 4 * k, 6.0, 2.0], 0.5) for k in range(3)]
     grid = Grid.from_bounds([[0, 0, 0], [12, 12, 4]], resolution=48)
     throughout = SceneFields(grid, obstacles, band=4.0, exact_band=None)
     tiered = SceneFields(grid, obstacles, band=4.0)
@@ -167,7 +151,7 @@ def test_the_smooth_tier_lies_between_the_exact_and_the_box_tiers() -> None:
 
 def test_a_voxel_reads_the_same_value_alone_as_in_a_window() -> None:
     """``BlockField.at`` (the roadmap's labels) gives what ``window`` gives, in every tier."""
-    obstacles = [_obstacle(k, "box" if k else "sphere", [2.0 + 4 * k, 5.0 + k, 2.0], 0.6) for k in range(3)]
+    obstacles = [primitive_obstacle(k, "box" if k else "sphere", [2.0 + 4 * k, 5.0 + k, 2.0], 0.6) for k in range(3)]
     grid = Grid.from_bounds([[0, 0, 0], [12, 12, 4]], resolution=47)  # blocks cut by the grid's far faces
     fields = SceneFields(grid, obstacles, band=4.0)
     cells = np.random.default_rng(3).integers(0, grid.shape, size=(4000, 3))

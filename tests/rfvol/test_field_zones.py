@@ -17,6 +17,7 @@ from scenes import translate
 from rfvol.errors import InvalidParameterError
 from rfvol.field import SceneFields, boundary_distance
 from rfvol.grid import Grid
+from rfvol.lattice import BLOCK
 from rfvol.planner import Planner
 from rfvol.rfunctions import r_and
 from rfvol.scene import Obstacle
@@ -24,18 +25,46 @@ from rfvol.scene_file import load_scene
 from rfvol.zones import laplacian, medial_zone
 
 
-def test_combined_folds_each_voxels_terms_from_the_smallest_up(slot_planner: Planner) -> None:
+def test_combined_folds_the_kept_terms_from_the_smallest_up_and_the_far_ones_through_their_sums(
+    slot_planner: Planner,
+) -> None:
     fields: SceneFields = slot_planner.fields
-    terms = np.stack([0.5 * fields.boundary, 2.0 * fields.distances["left"], fields.distances["right"]])
+    lam = {"left": 2.0, "right": 1.0}
+    kept = {oid: _voxel_mask(fields.fields[oid].kept_blocks, fields.grid.shape) for oid in lam}
+    assert all(0 < m.sum() < m.size for m in kept.values())  # both kept somewhere and stood in elsewhere
+    terms = np.stack(
+        [np.float32(0.5) * fields.boundary]
+        + [np.where(kept[oid], np.float32(lam[oid]) * fields.distances[oid], np.float32(np.inf)) for oid in lam]
+    )
     low, mid, high = np.sort(terms, axis=0)
-    expected = r_and(r_and(low, mid, alpha=0.8), high, alpha=0.8)
-    got = slot_planner.fields.combined(alpha=0.8, weights={"left": 2.0}, boundary_weight=0.5)
-    np.testing.assert_array_equal(got, expected)
+    expected_kept = r_and(r_and(low, mid, alpha=0.8), high, alpha=0.8)  # r_and(a, +inf) = a
+    got_kept = fields.kept_fold(alpha=0.8, weights={"left": 2.0}, boundary_weight=0.5)
+    np.testing.assert_array_equal(got_kept, expected_kept)
     by_id = r_and(r_and(terms[0], terms[1], alpha=0.8), terms[2], alpha=0.8)
-    assert not np.array_equal(got, by_id)  # the order matters, and it is the values', not the ids'
+    assert not np.array_equal(got_kept, by_id)  # the order matters, and it is the values', not the ids'
+    # the stood-in terms through S1 and S2 (docs/design.md §1.12), here in float64 from the box distances
+    h = fields.grid.pitch
+    ratios = [
+        np.where(kept[oid], 0.0, np.minimum(h / (lam[oid] * fields.distances[oid].astype(np.float64)), 1.0))
+        for oid in lam
+    ]
+    s1, s2 = sum(ratios), sum(r * r for r in ratios)
+    a, b = 0.1, 0.8 * 0.2 / 2 + 0.1**2 / 2
+    x = got_kept.astype(np.float64) / h
+    expected = got_kept / (1 + a * x * s1 + b * x * x * s2)
+    got = fields.combined(alpha=0.8, weights={"left": 2.0}, boundary_weight=0.5)
+    np.testing.assert_allclose(got, expected, rtol=2e-7)
+    assert not np.array_equal(got, got_kept)  # the far terms count
+    assert np.all(got <= got_kept)
     np.testing.assert_array_equal(
         fields.clearance, np.minimum(np.minimum(fields.boundary, fields.distances["left"]), fields.distances["right"])
     )
+
+
+def _voxel_mask(blocks: NDArray[np.bool_], shape: tuple[int, ...]) -> NDArray[np.bool_]:
+    """Grid-shaped: the voxels of the marked blocks."""
+    full = blocks.repeat(BLOCK, 0).repeat(BLOCK, 1).repeat(BLOCK, 2)
+    return full[: shape[0], : shape[1], : shape[2]]
 
 
 def test_renaming_and_reordering_the_obstacles_leaves_the_field_and_zone_bit_for_bit() -> None:

@@ -13,6 +13,8 @@ import pytest
 from conftest import slot_scene
 from scenes import translate
 
+from rfvol.far_field import far_sums
+from rfvol.lattice import BLOCK
 from rfvol.mesh_io import primitive_mesh
 from rfvol.planner import Planner
 from rfvol.scene import Obstacle, Scene
@@ -107,8 +109,12 @@ def test_derived_planner_equals_a_fresh_build(base_planner: Planner, change: str
     assert np.array_equal(derived_costs.clearance_part, fresh_costs.clearance_part)
 
 
-def test_caches_are_carried_only_while_nothing_moved(base_planner: Planner) -> None:
-    """The same obstacles, unmoved: F_alpha and zones carried whole; a move: recomputed (its stand-in moved everywhere)."""
+def test_caches_are_carried_whole_while_nothing_moved_and_folded_anew_near_a_move(base_planner: Planner) -> None:
+    """The same obstacles, unmoved: F_alpha and zones carried whole; a move: the kept fold carried, partly refolded.
+
+    After the move, the kept terms' fold is folded anew only in the blocks where a kept term
+    changed, and the far sums are updated by the changed terms.
+    """
     base = base_planner.scene
     alpha = base.alpha
     base_planner.zone(alpha=alpha, tau=0.5)
@@ -121,6 +127,22 @@ def test_caches_are_carried_only_while_nothing_moved(base_planner: Planner) -> N
     )
     derived = Planner(moved, previous=base_planner)
     assert derived.caches.fields.items() == [] and derived.caches.zones.items() == []
+    carried = dict(derived.caches.kept.items())[(alpha, ())]
+    changed = derived.fields.changed_blocks(base_planner.fields)
+    assert 0 < changed.sum() < changed.size
+    outside = (
+        ~changed.repeat(BLOCK, 0).repeat(BLOCK, 1).repeat(BLOCK, 2)[tuple(slice(0, n) for n in derived.grid.shape)]
+    )
+    old_kept = dict(base_planner.caches.kept.items())[(alpha, ())]
+    assert np.array_equal(carried[outside], old_kept[outside])  # nothing was folded there
+    fresh = Planner(moved)
+    assert np.array_equal(carried, fresh.fields.kept_fold(alpha=alpha))
+    assert len(derived.fields._far) == 1  # the sums came along, updated
+    ((key, sums),) = derived.fields._far.items()
+    remade = far_sums(fresh.grid, fresh.fields.fields, dict(key))
+    assert np.array_equal(sums.first, remade.first) and np.array_equal(sums.second, remade.second)
+    assert np.array_equal(derived.combined_field(alpha=alpha), fresh.combined_field(alpha=alpha))
+    assert np.array_equal(derived.zone(alpha=alpha, tau=0.5), fresh.zone(alpha=alpha, tau=0.5))
 
 
 @pytest.mark.parametrize("band", [0.5, 0.0, -1.0, float("nan"), True])
