@@ -10,20 +10,22 @@ of it. Here they enter through two sums per voxel over the obstacles stood in th
 (``b_j`` the box distance), and ``F_alpha`` is the fold of the kept terms ``F_k``
 (:meth:`rfvol.field.SceneFields.kept_fold`) carried through them::
 
-    F = F_k / (1 + A·(F_k/h)·S₁ + B·(F_k/h)²·S₂),   A = (1 − α)/2,   B = α(1 − α)/2 + (1 − α)²/8
+    F = F_k / (1 + A·(F_k/h)·S₁ + B·(F_k/h)²·S₂),   A = (1 − α)/2,   B = α(1 − α)/2 + A²/2
 
 Each far step of the sorted fold multiplies the running value ``a`` by
 ``g(t) = r_and(1, t)`` at ``t = λ_j b_j / a``, and ``1/g(t) = 1 + A/t + (α(1 − α)/2 + A²)/t² + …``:
 the terms add up in ``1/F``. ``B`` takes half of ``A²`` (the running value falls as the
-terms fold in; measured the closer of the two on ``bench/band_error.py``'s room). Every
-coefficient in ``[0, α(1 − α)/2 + A²]`` keeps ``F`` between ``F_k·Π g(t_j)`` and ``F_k``,
-where the fold of the stand-ins lies, so the bound of §1.12 holds as before.
+terms fold in; measured the closer of the two on ``bench/band_error.py``'s room). With it,
+``1/g(t) − 1 ≥ A/t + B/t²`` for every α and ``t ≥ 1`` (tested), so ``F`` stays between
+``F_k·Π g(t_j)`` and ``F_k``, where the fold of the stand-ins lies, and the bound of §1.12
+holds as before.
 
 The sums are int64 fixed point (``FAR_ONE`` a unit, each ratio at most 1), so adding or
 taking away an obstacle's terms is exact: a version of the scene updates them by the
-terms that changed (:func:`updated_sums`), bit for bit the sums made afresh
-(:func:`far_sums`). A move then changes ``F_k`` only near the moved obstacle, and ``F``
-elsewhere only through this elementwise step.
+terms that changed (:func:`updated_sums`), bit for bit the sums made afresh (by
+:mod:`rfvol.kept_fold`'s kernel, or block by block by :func:`far_sums`, its reference).
+A move then changes ``F_k`` only near the moved obstacle, and ``F`` elsewhere only
+through this elementwise step.
 """
 
 from __future__ import annotations

@@ -322,7 +322,7 @@ class SceneFields:
             rows = np.flatnonzero(todo)
             # a chunk at a time: the kernel's float64 temporaries stay small, and a chunk is a job
             jobs += [(oid, rows[first : first + CHUNK]) for first in range(0, len(rows), CHUNK)]
-        self._compute(jobs, wanted, values, self._nodes(tiers), blocks, runner, payloads, progress, total)
+        self._compute(jobs, wanted, values, self._nodes(tiers, kept), blocks, runner, payloads, progress, total)
         for oid, obstacle in self.obstacles.items():
             smooth = np.argwhere(tiers[oid][1]).astype(np.int64)
             self.fields[oid] = BlockField(
@@ -516,11 +516,22 @@ class SceneFields:
         return tiers
 
     @staticmethod
-    def _nodes(tiers: dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]]) -> dict[str, NDArray[np.bool_]]:
-        """Per obstacle, the blocks whose centres its smooth ones interpolate: each smooth block and the blocks around it."""
-        return {
-            oid: ndimage.binary_dilation(smooth, np.ones((3, 3, 3), dtype=bool)) for oid, (_, smooth) in tiers.items()
-        }
+    def _nodes(
+        tiers: dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]], kept: Mapping[str, BlockField]
+    ) -> dict[str, NDArray[np.bool_]]:
+        """Per obstacle, the blocks whose centres its smooth ones interpolate and may not be known: each smooth block and the blocks around it.
+
+        An unmoved obstacle (in ``kept``, its previous field) with the same smooth blocks
+        as before knows them all already: none are asked (what asking would have found).
+        """
+        nodes = {}
+        for oid, (_, smooth) in tiers.items():
+            before = kept.get(oid)
+            if before is not None and np.array_equal(before.tiers == 1, smooth):
+                nodes[oid] = np.zeros_like(smooth)
+            else:
+                nodes[oid] = ndimage.binary_dilation(smooth, np.ones((3, 3, 3), dtype=bool))
+        return nodes
 
     def _know_centres(
         self,

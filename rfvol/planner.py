@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from rfvol.alternatives import Alternative, branch_graph
-from rfvol.bottleneck import BottleneckTree, bottleneck_tree
+from rfvol.bottleneck import BottleneckTree, bottleneck_tree, joined_above
 from rfvol.certify import Certifier
 from rfvol.distance import Backend
 from rfvol.errors import InvalidParameterError, NoPathError, PointBlockedError
@@ -643,7 +643,7 @@ class Planner:
             a_ijk, b_ijk = attach[leg], attach[leg + 1]
             margin = 0.0
             if use_clearance:
-                bottleneck = max(self._bottlenecks(radius, weights, shell, weighted, full)(a_ijk, b_ijk), radius)
+                bottleneck = max(self._bottleneck(radius, weights, shell, weighted, full, a_ijk, b_ijk), radius)
                 margin = bottleneck - radius
             lap("bottleneck")
             sum_key: SumKey = (key, opts.clearance_weight, margin)
@@ -901,18 +901,35 @@ class Planner:
             raise _ShellGaveUp
         return outcome.found
 
-    def _bottlenecks(
-        self, radius: float, weights: Weights, shell: bool, weighted: NDArray[np.float32], region: NDArray[np.bool_]
-    ) -> BottleneckTree:
-        """The widest-path answers of ``F₁`` over the ball's region (cached: one pass answers every leg and query).
+    def _bottleneck(
+        self,
+        radius: float,
+        weights: Weights,
+        shell: bool,
+        weighted: NDArray[np.float32],
+        region: NDArray[np.bool_],
+        source: tuple[int, int, int],
+        target: tuple[int, int, int],
+    ) -> float:
+        """A leg's widest-path value of ``F₁`` over the ball's region: at most its ends' own values.
+
+        Where the ends are joined through voxels that keep the lower of their own values
+        (:func:`~rfvol.bottleneck.joined_above`, a flood that stops when it arrives), that
+        value is the answer; otherwise the merge tree answers (cached: one pass answers
+        every leg and query). Both give the same value, so the plan does not depend on
+        which did.
 
         With the shell, ``weighted`` holds the climbed nodes' own values
-        (:meth:`~rfvol.shell.ShellEdges.lifted`) and the tree reads every edge of its
-        voxels as free, so its answer bounds the certified graph's from above (a search
-        kept to the voxels above a share of it may then fail, and the whole region is
-        searched).
+        (:meth:`~rfvol.shell.ShellEdges.lifted`) and both read every edge of its voxels
+        as free, so the answer bounds the certified graph's from above (a search kept to
+        the voxels above a share of it may then fail, and the whole region is searched).
         """
-        return self.caches.trees.get((radius, weights, shell), lambda: bottleneck_tree(weighted, region))
+        key = (radius, weights, shell)
+        if self.caches.trees.peek(key) is None and region[source] and region[target]:
+            ends = min(weighted[source], weighted[target])
+            if joined_above(weighted, region, source, target, float(ends)):
+                return float(ends)
+        return self.caches.trees.get(key, lambda: bottleneck_tree(weighted, region))(source, target)
 
     def _weighted(self, weights: Weights) -> NDArray[np.float32]:
         """``F₁ = min(λ_B d_B, λ_i d_i)`` on the grid (cached with the fields)."""

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rfvol.bottleneck import _largest_first, bottleneck_tree, widest_path_value
+from rfvol.bottleneck import _largest_first, bottleneck_tree, joined_above, widest_path_value
 from rfvol.errors import InvalidParameterError
 from rfvol.graph import same_component
 
@@ -108,3 +108,42 @@ def test_the_trees_radix_order_is_largest_first_as_numpys_sort(values: list[floa
     assert np.array_equal(np.sort(order), inside)  # every voxel once
     expected = -np.sort(-flat[inside])  # ties, and +0 against −0, in any order
     assert np.array_equal(flat[order], expected)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    shape=st.tuples(st.integers(1, 8), st.integers(1, 8), st.integers(1, 8)),
+    density=st.floats(0.2, 1.0),
+)
+def test_joined_above_a_level_is_the_widest_path_keeping_it(
+    seed: int, shape: tuple[int, int, int], density: float
+) -> None:
+    """The planner's shortcut: the ends joined above their lower value ⇔ the widest path keeps it, and then equals it."""
+    rng = np.random.default_rng(seed)
+    region = rng.random(shape) < density
+    voxels = [(int(v[0]), int(v[1]), int(v[2])) for v in np.argwhere(region)]
+    if not voxels:
+        return
+    values = rng.uniform(-1.0, 5.0, size=shape).round(1).astype(np.float32)  # ties on purpose
+    tree = bottleneck_tree(values, region)
+    for _ in range(8):
+        source = voxels[rng.integers(len(voxels))]
+        target = voxels[rng.integers(len(voxels))]
+        widest = tree(source, target)
+        ends = float(min(values[source], values[target]))
+        for wanted in (ends, ends - 0.1, float(rng.uniform(-1.0, 5.0))):
+            level = float(np.float32(wanted))  # compared in the values' float32
+            assert joined_above(values, region, source, target, level) == (widest >= level)
+        if joined_above(values, region, source, target, ends):
+            assert widest == ends
+
+
+def test_joined_above_floods_past_its_first_queue() -> None:
+    """A flood over more voxels than its first queue of 65,536 holds (a slab of 300 × 300 × 2) grows the queue."""
+    region = np.ones((300, 300, 2), dtype=bool)
+    values = np.ones(region.shape, dtype=np.float32)
+    values[150, :, :] = 0.5  # a wall a hair lower than the ends
+    assert joined_above(values, region, (0, 0, 0), (299, 299, 1), 0.5)
+    assert not joined_above(values, region, (0, 0, 0), (299, 299, 1), 1.0)
+    assert bottleneck_tree(values, region)((0, 0, 0), (299, 299, 1)) == 0.5
