@@ -1,19 +1,21 @@
 """What the band costs in accuracy: ``F_alpha`` and its zone against the build exact at every voxel.
 
 Run from the repository root: ``.venv/bin/python bench/band_error.py [--shape 100 100 30] [--obstacles 40]
-[--alpha 0.9 0.6] [--drop-far]``.
+[--alpha 0.9 0.6] [--other-folds]``.
 
 On scale_up's room of N boxes and spheres (``bench/scale_up.py``), it builds the fields exact at
 every voxel (``band=None``, the paper's ``F_alpha``) and with each band configuration: the band
 alone (exact throughout it), and the band with its smooth tier from ``exact_band`` out
 (docs/design.md §1.12). For each it prints the exact values kept per voxel, the smooth ones, the
-largest error of ``F_alpha`` as a share of the clearance, and the share of the exact zone's
-voxels (``−ΔF·F ≥ τ``, τ = 0.5) that the banded zone gains or loses, at each α.
+largest error of ``F_alpha`` as a share of the clearance (over every voxel, and over free space
+alone), and the share of the exact zone's voxels (``−ΔF·F ≥ τ``, τ = 0.5) that the banded zone
+gains or loses, at each α. The build's ``F_alpha`` folds the kept terms and carries the stood-in
+ones through their sums (``rfvol/far_field.py``).
 
-``--drop-far`` adds, for each configuration, the fold that leaves out every stood-in term (an
-obstacle beyond its band counts as infinitely far, ``r_and(a, ∞) = a``): what a local ``F_alpha``
-would cost in accuracy, and the terms a voxel would fold instead of all of them (docs/design.md
-§1.12).
+``--other-folds`` adds, for each configuration, two other ways with the stood-in terms: folding
+their box distances with the kept terms at every voxel (what the build did before the sums; it
+makes ``F_alpha`` depend on every obstacle everywhere), and leaving them out (an obstacle beyond
+its band counts as infinitely far, ``r_and(a, ∞) = a``).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 from scale_up import scene_spec  # noqa: E402
 
 from rfvol.field import SceneFields  # noqa: E402
+from rfvol.fold import sorted_fold  # noqa: E402
 from rfvol.grid import Grid  # noqa: E402
 from rfvol.lattice import BLOCK  # noqa: E402
 from rfvol.rfunctions import r_and  # noqa: E402
@@ -46,6 +49,12 @@ def _kept(fields: SceneFields, oid: str) -> np.ndarray:
             blocks[tuple(rows.T)] = True
     voxels = blocks.repeat(BLOCK, 0).repeat(BLOCK, 1).repeat(BLOCK, 2)
     return voxels[: shape[0], : shape[1], : shape[2]]
+
+
+def _stand_ins_folded(fields: SceneFields, alpha: float) -> np.ndarray:
+    """``F_alpha`` folding at each voxel the boundary and every obstacle's term, its box distance where it is stood in."""
+    stack = np.stack([fields.boundary.reshape(-1)] + [fields.distances[oid].reshape(-1) for oid in fields.ids])
+    return sorted_fold(stack, alpha=alpha).reshape(fields.grid.shape)
 
 
 def _dropped_fold(fields: SceneFields, alpha: float) -> tuple[np.ndarray, float]:
@@ -72,7 +81,9 @@ def main() -> None:
     parser.add_argument("--shape", nargs=3, type=int, default=[100, 100, 30], metavar=("NX", "NY", "NZ"))
     parser.add_argument("--obstacles", type=int, default=40)
     parser.add_argument("--alpha", nargs="+", type=float, default=[0.9, 0.6])
-    parser.add_argument("--drop-far", action="store_true", help="also fold without the stood-in terms")
+    parser.add_argument(
+        "--other-folds", action="store_true", help="also fold the stood-in box distances, and leave them out"
+    )
     args = parser.parse_args()
     spec = scene_spec(str(args.obstacles), tuple(args.shape))
     scene = scene_from_dict(spec)
@@ -83,29 +94,33 @@ def main() -> None:
     zones = {alpha: medial_zone(field, pitch=grid.pitch, tau=0.5) for alpha, field in truth.items()}
     print(f"{args.obstacles} obstacles on {grid.shape[0]} x {grid.shape[1]} x {grid.shape[2]} = {grid.size} voxels")
     print(
-        "| band | exact_band | fold | terms per voxel | exact per voxel | smooth per voxel | "
-        + " | ".join(f"α = {a}: max F error / c | zone voxels changed" for a in args.alpha)
+        "| band | exact_band | stood-in terms | terms folded per voxel | exact per voxel | smooth per voxel | "
+        + " | ".join(f"α = {a}: max F error / c | in free space | zone voxels changed" for a in args.alpha)
         + " |"
     )
-    print("|---" * (6 + 2 * len(args.alpha)) + "|")
+    print("|---" * (6 + 3 * len(args.alpha)) + "|")
+    free = exact.clearance > 0
     for band, exact_band in CONFIGURATIONS:
         fields = SceneFields(grid, scene.obstacles, band=band, exact_band=exact_band)
         kept = sum(len(f.blocks) for f in fields.fields.values()) * 64 / grid.size
         smooth = sum(len(f.smooth) for f in fields.fields.values()) * 64 / grid.size
         shown = "—" if exact_band is None else f"{exact_band:g}"
-        folds = ["all terms", "stood-in dropped"] if args.drop_far else ["all terms"]
+        folds = ["sums", "box distances folded", "left out"] if args.other_folds else ["sums"]
         for fold in folds:
             cells = []
-            count = 1.0 + len(fields.ids)
+            kept_count = _dropped_fold(fields, 1.0)[1]
+            count = 1.0 + len(fields.ids) if fold == "box distances folded" else kept_count
             for alpha in args.alpha:
-                if fold == "all terms":
+                if fold == "sums":
                     field = fields.combined(alpha=alpha).astype(np.float64)
+                elif fold == "box distances folded":
+                    field = _stand_ins_folded(fields, alpha).astype(np.float64)
                 else:
-                    field, count = _dropped_fold(fields, alpha)
-                error = float((np.abs(field - truth[alpha]) / clearance).max())
+                    field = _dropped_fold(fields, alpha)[0]
+                share = np.abs(field - truth[alpha]) / clearance
                 zone = medial_zone(field.astype(np.float32), pitch=grid.pitch, tau=0.5)
                 changed = int((zone ^ zones[alpha]).sum()) / max(1, int(zones[alpha].sum()))
-                cells += [f"{100 * error:.2f}%", f"{100 * changed:.2f}%"]
+                cells += [f"{100 * share.max():.2f}%", f"{100 * share[free].max():.2f}%", f"{100 * changed:.2f}%"]
             print(
                 f"| {band:g} | {shown} | {fold} | {count:.2f} | {kept:.2f} | {smooth:.2f} | " + " | ".join(cells) + " |"
             )

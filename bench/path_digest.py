@@ -1,7 +1,7 @@
 """Every path a fixed set of plans returns, to the last digit: run it before and after a change that must not move a path.
 
-Run from the repository root: ``.venv/bin/python bench/path_digest.py [--out FILE]``, then compare
-two outputs with ``diff``. For each scene — OMPL.app's six at 64 voxels (when the scenes folder is
+Run from the repository root: ``.venv/bin/python bench/path_digest.py [--out FILE] [--resolution 64]``, then compare
+two outputs with ``diff``. For each scene — OMPL.app's six at 64 voxels (or ``--resolution``) (when the scenes folder is
 there, see ``tests/ompl_scenes.py``), the four generated scenes and the demo — and each plan
 (zone, skeleton and shortest modes, for a point and for a ball), it prints the length and the
 minimum clearance with ``repr`` (every digit of the float) and a SHA-256 of the path's
@@ -55,12 +55,13 @@ def _plans(name: str, planner: Planner, start: Any, goal: Any, ball: float) -> l
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, help="write the lines here as well")
+    parser.add_argument("--resolution", type=int, default=64, help="voxels along the OMPL.app scenes' longest side")
     args = parser.parse_args()
     lines: list[str] = []
     folder = scenes_dir()
     if missing_reason(folder) is None:
         for name, entry in sorted(load_scenes(folder).items()):
-            planner = Planner(env_scene(entry, 64))
+            planner = Planner(env_scene(entry, args.resolution))
             lines += _plans(name, planner, entry["start"], entry["goal"], float(entry["ball_radius"]))
     else:
         lines.append(f"# OMPL.app scenes skipped: {missing_reason(folder)}")

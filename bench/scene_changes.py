@@ -1,6 +1,7 @@
 """Move one obstacle and replan, against a full rebuild and plan, on a 10-obstacle scene.
 
-Run from the repository root: ``.venv/bin/python bench/scene_changes.py [RESOLUTION] [--moves N] [--room N]``.
+Run from the repository root: ``.venv/bin/python bench/scene_changes.py [RESOLUTION] [--moves N] [--room N]
+[--start X Y Z --goal X Y Z]``.
 The scene is a 20 × 20 × 10 box with ten obstacles (icospheres, tori, boxes, cylinders of
 about 1k triangles each); RESOLUTION voxels along x (160 gives 160 × 160 × 80 ≈ 2M voxels).
 With ``--room N`` it is instead ``bench/scale_up.py``'s 20 × 20 × 6 room of N boxes and spheres
@@ -79,6 +80,8 @@ def main() -> None:
     parser.add_argument(
         "--band", type=float, default=4.0, help="obstacles exact within this band of where they decide (0: everywhere)"
     )
+    parser.add_argument("--start", nargs=3, type=float, help="plan from here instead")
+    parser.add_argument("--goal", nargs=3, type=float, help="and to here")
     args = parser.parse_args()
     start, goal = START, GOAL
     if args.room is not None:
@@ -94,6 +97,7 @@ def main() -> None:
             obstacles=tuple(obstacles()),
         )
 
+    start, goal = args.start or start, args.goal or goal
     started = time.perf_counter()
     planner = Planner(scene, band=args.band or None)
     build = time.perf_counter() - started
