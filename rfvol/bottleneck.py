@@ -104,18 +104,18 @@ def widest_path_value(
     float
         ``-inf`` when the ends are not connected at all.
     """
+    top, _ = _widest(*_flat_ends(region, values, source, target))
+    return float(top)
+
+
+def _flat_ends(
+    region: NDArray[np.bool_], values: NDArray[np.floating], source: tuple[int, int, int], target: tuple[int, int, int]
+) -> tuple[NDArray[np.floating], NDArray[np.bool_], int, int, int, int, int]:
+    """The kernels' arguments: flat values and region, the grid's shape, and the ends' flat indices (checked)."""
     region, values = check_ends(region, values, source, target)
     nx, ny, nz = region.shape
-    top, _ = _widest(
-        values.reshape(-1),
-        region.reshape(-1),
-        nx,
-        ny,
-        nz,
-        int(np.ravel_multi_index(source, region.shape)),
-        int(np.ravel_multi_index(target, region.shape)),
-    )
-    return float(top)
+    ends = [int(np.ravel_multi_index(end, region.shape)) for end in (source, target)]
+    return values.reshape(-1), region.reshape(-1), nx, ny, nz, ends[0], ends[1]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -184,22 +184,11 @@ def joined_above(
     level : float
         Compared in ``values``' dtype.
     """
-    region, values = check_ends(region, values, source, target)
-    if not (values[source] >= level and values[target] >= level):
+    flat, inside, nx, ny, nz, first, last = _flat_ends(region, values, source, target)
+    typed = flat.dtype.type(level)
+    if not (flat[first] >= typed and flat[last] >= typed):
         return False
-    nx, ny, nz = region.shape
-    return bool(
-        _joined(
-            values.reshape(-1),
-            region.reshape(-1),
-            nx,
-            ny,
-            nz,
-            int(np.ravel_multi_index(source, region.shape)),
-            int(np.ravel_multi_index(target, region.shape)),
-            values.dtype.type(level),
-        )
-    )
+    return bool(_joined(flat, inside, nx, ny, nz, first, last, typed))
 
 
 _RADIX_BITS = 11
