@@ -182,6 +182,8 @@ def updated_sums(
             and np.array_equal(before.box, after.box)
             and lams[0][oid] == lams[1][oid]
         ):
+            if before is after or np.array_equal(before.kept_blocks, after.kept_blocks):
+                continue  # the same stood-in blocks: the same terms
             was, now = ~before.kept_blocks, ~after.kept_blocks
             _add(out, after, lams[1][oid], np.argwhere(now & ~was), 1)
             _add(out, after, lams[1][oid], np.argwhere(was & ~now), -1)

@@ -934,14 +934,11 @@ def _lams_key(lams: Lams) -> tuple[tuple[str, float], ...]:
 
 
 def _block_boxes(blocks: NDArray[np.bool_], shape: tuple[int, ...]) -> list[tuple[slice, ...]]:
-    """Disjoint index boxes covering the voxels of the marked ``blocks``: per row of blocks along x, their bounding box."""
-    boxes = []
-    for row in np.flatnonzero(blocks.any(axis=(1, 2))):
-        ys, zs = np.nonzero(blocks[row])
-        corner = (row * BLOCK, ys.min() * BLOCK, zs.min() * BLOCK)
-        far = ((row + 1) * BLOCK, (ys.max() + 1) * BLOCK, (zs.max() + 1) * BLOCK)
-        boxes.append(tuple(slice(int(c), int(min(f, n))) for c, f, n in zip(corner, far, shape, strict=True)))
-    return boxes
+    """The index boxes of the marked ``blocks`` (each cut to the grid), in C order."""
+    return [
+        tuple(slice(int(b * BLOCK), int(min(b * BLOCK + BLOCK, n))) for b, n in zip(block, shape, strict=True))
+        for block in np.argwhere(blocks)
+    ]
 
 
 class _Dense(Mapping[str, NDArray[np.float32]]):
