@@ -132,7 +132,12 @@ def main() -> None:
     print(f"| move one obstacle (Planner(previous=…)) | {update:.2f} |")
     print(f"| replan after the move | {replan:.2f} |")
     print(f"| (move + replan) ÷ (full build + plan) | {(update + replan) / full:.3f} |")
-    print("moves (s): " + ", ".join(f"{u:.2f}" for u in updates) + "; replans (s): " + ", ".join(f"{r:.2f}" for r in replans))
+    print(
+        "moves (s): "
+        + ", ".join(f"{u:.2f}" for u in updates)
+        + "; replans (s): "
+        + ", ".join(f"{r:.2f}" for r in replans)
+    )
     names = [k for k in stages[0] if k != "total"]
     print(
         "replan stages (median s): "

@@ -129,9 +129,10 @@ def _add(
     gx, gy, gz = squared_gaps(field.box, field.grid)
     scale = field.grid.pitch / float(lam)
     if len(blocks) < _POOLED_BLOCKS:  # a few blocks where a tier changed: not worth the threads
-        _add_terms(*sums, gx, gy, gz, scale, blocks, sign)
+        _add_terms(*sums, gx, gy, gz, scale, np.ascontiguousarray(blocks, dtype=np.int64), sign)
         return
-    parts = [p for p in np.array_split(blocks, THREADS) if len(p)]
+    # C-contiguous parts (argwhere's rows are not), the layout the kernel was compiled for
+    parts = [np.ascontiguousarray(p, dtype=np.int64) for p in np.array_split(blocks, THREADS) if len(p)]
     with ThreadPoolExecutor(len(parts)) as pool:
         list(pool.map(lambda p: _add_terms(*sums, gx, gy, gz, scale, p, sign), parts))
 
@@ -230,9 +231,16 @@ def with_far(
     if a == 0.0:
         return kept
     out = np.empty(kept.shape, dtype=np.float32)
-    values, ones, twos = (np.ascontiguousarray(x).reshape(-1) for x in (kept, first, second))
+    values, ones, twos = (_read_only(x) for x in (kept, first, second))
     _with_far(values, ones, twos, a / FAR_ONE, b / FAR_ONE, float(pitch), out.reshape(-1))
     return out
+
+
+def _read_only(array: NDArray[np.generic]) -> NDArray[np.generic]:
+    """A flat, C-contiguous, read-only view of ``array`` (or of its contiguous copy): one kernel variant for every caller."""
+    flat = np.ascontiguousarray(array).reshape(-1).view()
+    flat.flags.writeable = False
+    return flat
 
 
 def compile_kernels() -> None:
@@ -240,8 +248,5 @@ def compile_kernels() -> None:
     sums = (np.zeros((2, 2, 2), dtype=np.int64), np.zeros((2, 2, 2), dtype=np.int64))
     gaps = np.zeros(2, dtype=np.float64)
     _add_terms(*sums, gaps, gaps, gaps, 1.0, np.zeros((1, 3), dtype=np.int64), 1)
-    frozen = FarSums(np.ones(2, dtype=np.int64), np.ones(2, dtype=np.int64))  # as the fields keep them
-    for writeable in (True, False):  # a fresh fold, and one carried from the version before
-        kept = np.ones(2, dtype=np.float32)
-        kept.flags.writeable = writeable
-        with_far(kept, frozen.first, frozen.second, alpha=0.5, pitch=1.0)
+    ones = np.ones(2, dtype=np.int64)
+    with_far(np.ones(2, dtype=np.float32), ones, ones, alpha=0.5, pitch=1.0)

@@ -23,6 +23,7 @@ obstacles × voxels. Fields are float32.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
@@ -310,7 +311,8 @@ class SceneFields:
         values: dict[str, NDArray[np.float32]] = {}
         jobs: list[tuple[str, NDArray[np.intp]]] = []
         for oid in self.obstacles:
-            wanted[oid] = np.argwhere(tiers[oid][0]).astype(np.int64)  # C order: sorted, x slowest
+            # sorted, x slowest; C-contiguous, as the scatter kernels were compiled for
+            wanted[oid] = np.ascontiguousarray(np.argwhere(tiers[oid][0]), dtype=np.int64)
             values[oid] = np.empty((len(wanted[oid]), BLOCK, BLOCK, BLOCK), dtype=np.float32)
             todo = np.ones(len(wanted[oid]), dtype=bool)
             old = kept.get(oid)
@@ -324,7 +326,7 @@ class SceneFields:
             jobs += [(oid, rows[first : first + CHUNK]) for first in range(0, len(rows), CHUNK)]
         self._compute(jobs, wanted, values, self._nodes(tiers, kept), blocks, runner, payloads, progress, total)
         for oid, obstacle in self.obstacles.items():
-            smooth = np.argwhere(tiers[oid][1]).astype(np.int64)
+            smooth = np.ascontiguousarray(np.argwhere(tiers[oid][1]), dtype=np.int64)
             self.fields[oid] = BlockField(
                 grid, obstacle.world_bounds(), wanted[oid], values[oid], smooth, self._centre_distance[oid]
             )
@@ -332,6 +334,8 @@ class SceneFields:
         """The blocks as the fold's kernel reads them, made on the first fold."""
         self._far: dict[tuple[tuple[str, float], ...], FarSums] = {}
         """The sums of the stood-in terms, by the λ they were made with (:meth:`far_sums`)."""
+        self._far_lock = threading.Lock()
+        """Held while ``_far`` is read or changed: plans of one version run on several threads."""
         if same_grid and previous is not None:
             self._carry_far(previous)
         self.clearance = self.boundary.copy()
@@ -348,7 +352,9 @@ class SceneFields:
         An obstacle keeps the λ it had in the sums, unless that was its own weight (not
         an override) and the weight changed; a new one takes its own weight.
         """
-        for key, sums in previous._far.items():
+        with previous._far_lock:
+            carried = list(previous._far.items())
+        for key, sums in carried:
             old = dict(key)
             lams = {}
             for oid, obstacle in self.obstacles.items():
@@ -356,7 +362,7 @@ class SceneFields:
                 before = previous.obstacles.get(oid)
                 overridden = before is not None and oid in old and old[oid] != float(np.float32(before.weight))
                 lams[oid] = old[oid] if overridden else own
-            self._far[_lams_key(lams)] = updated_sums(sums, previous.fields, self.fields, (old, lams))
+            self._keep_far(lams, updated_sums(sums, previous.fields, self.fields, (old, lams)))
 
     def _compute(
         self,
@@ -586,7 +592,8 @@ class SceneFields:
     def nbytes(self) -> int:
         """Bytes held by the fields: the boundary, the clearance, every obstacle's exact blocks and the far sums."""
         held = self.boundary.nbytes + self.clearance.nbytes + sum(f.nbytes for f in self.fields.values())
-        return int(held + sum(sums.nbytes for sums in self._far.values()))
+        with self._far_lock:
+            return int(held + sum(sums.nbytes for sums in self._far.values()))
 
     @property
     def ids(self) -> list[str]:
@@ -651,7 +658,9 @@ class SceneFields:
             # minimum is the clearance, bit for bit
             return np.array(self.clearance[box], dtype=np.float32)
         whole = all(b.start == 0 and b.stop == n for b, n in zip(box, self.grid.shape, strict=True))
-        sums = alpha < 1 and self.band is not None and whole and _lams_key(lams) not in self._far
+        with self._far_lock:
+            known = _lams_key(lams) in self._far
+        sums = alpha < 1 and self.band is not None and whole and not known
         return self._fold(alpha, lam_b, lams, box, sums=sums)
 
     def with_far(
@@ -689,7 +698,8 @@ class SceneFields:
 
     def far_sums(self, lams: Lams) -> FarSums:
         """The sums of the stood-in terms with these λ (:mod:`rfvol.far_field`; those of the last λ kept)."""
-        sums = self._far.get(_lams_key(lams))
+        with self._far_lock:
+            sums = self._far.get(_lams_key(lams))
         if sums is None and not self.obstacles:
             return FarSums(np.zeros(self.grid.shape, dtype=np.int64), np.zeros(self.grid.shape, dtype=np.int64))
         if sums is None:
@@ -702,10 +712,11 @@ class SceneFields:
     def _keep_far(self, lams: Lams, sums: FarSums) -> FarSums:
         """Keep ``sums`` as those of ``lams``, dropping the oldest beyond ``_FAR_KEPT``."""
         key = _lams_key(lams)
-        self._far.pop(key, None)
-        self._far[key] = sums
-        while len(self._far) > _FAR_KEPT:
-            del self._far[next(iter(self._far))]
+        with self._far_lock:
+            self._far.pop(key, None)
+            self._far[key] = sums
+            while len(self._far) > _FAR_KEPT:
+                del self._far[next(iter(self._far))]
         return sums
 
     def _lams(

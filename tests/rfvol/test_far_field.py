@@ -7,14 +7,18 @@ reference, and an updated version's sums and field equal a fresh build's, bit fo
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scenes import primitive_obstacle, translate
 
-from rfvol.far_field import FAR_ONE, far_sums, with_far
+from rfvol import far_field
+from rfvol.far_field import FAR_ONE, far_sums, updated_sums, with_far
 from rfvol.field import SceneFields
 from rfvol.grid import Grid
+from rfvol.planner import Planner
 from rfvol.rfunctions import r_and
+from rfvol.scene import Scene
 
 
 def _step(alpha: float, ratios: np.ndarray) -> np.ndarray:
@@ -97,3 +101,46 @@ def test_updated_sums_and_field_equal_a_fresh_builds(seed: int, count: int, band
     assert np.array_equal(carried.first, made.first) and np.array_equal(carried.second, made.second)
     for alpha in (0.8, 0.5):
         assert np.array_equal(updated.combined(alpha=alpha), fresh.combined(alpha=alpha))
+
+
+def test_the_sums_added_on_threads_equal_those_added_in_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every obstacle's blocks split between the kernels' threads, as a grid of 1,024 blocks and more has them."""
+    obstacles = [primitive_obstacle(k, "sphere", [2.0 + 3 * k, 8.0, 2.0], 0.4) for k in range(4)]
+    grid = Grid.from_bounds([[0, 0, 0], [16, 16, 4]], resolution=40)
+    fields = SceneFields(grid, obstacles, band=2.0)
+    lams = {oid: 1.0 for oid in fields.ids}
+    alone = far_sums(grid, fields.fields, lams)
+    monkeypatch.setattr(far_field, "_POOLED_BLOCKS", 1)
+    pooled = far_sums(grid, fields.fields, lams)
+    assert alone.first.any()
+    assert np.array_equal(alone.first, pooled.first) and np.array_equal(alone.second, pooled.second)
+    moved = [o.moved(np.asarray(translate(9.0, 3.0, 2.0))) if o.id == "o01" else o for o in obstacles]
+    later = fields.updated(grid, moved)
+    fresh = SceneFields(grid, moved, band=2.0)
+    assert np.array_equal(far_sums(grid, later.fields, lams).first, fresh.far_sums(lams).first)
+    carried = updated_sums(pooled, fields.fields, later.fields, (lams, lams))  # the moved one's terms, on threads
+    assert np.array_equal(carried.first, fresh.far_sums(lams).first)
+    assert np.array_equal(carried.second, fresh.far_sums(lams).second)
+
+
+def test_a_plan_with_other_weights_carries_its_fold_and_sums_over_a_move() -> None:
+    """A plan's weight overrides key the carried fold and sums; the moved version equals a fresh one for them."""
+    obstacles = [primitive_obstacle(k, "box" if k % 2 else "sphere", [2.0 + 3 * k, 8.0, 2.0], 0.5) for k in range(4)]
+    scene = Scene(bounds=np.array([[0.0, 0, 0], [16, 16, 4]]), resolution=40, obstacles=tuple(obstacles))
+    planner = Planner(scene, band=2.0)
+    heavier = {"o02": 1.5}
+    planner.combined_field(alpha=0.7, weights=heavier)
+    assert len(planner.fields._far) == 1  # the sums of those weights
+    moved = scene.with_obstacles(
+        [o.moved(np.asarray(translate(5.0, 5.0, 2.0))) if o.id == "o00" else o for o in obstacles]
+    )
+    derived, fresh = Planner(moved, previous=planner, band=2.0), Planner(moved, band=2.0)
+    ((key, _),) = derived.fields._far.items()
+    assert dict(key)["o02"] == 1.5  # the override kept, not the obstacle's own weight
+    assert (0.7, (("o02", 1.5),)) in dict(derived.caches.kept.items())
+    assert np.array_equal(
+        derived.combined_field(alpha=0.7, weights=heavier), fresh.combined_field(alpha=0.7, weights=heavier)
+    )
+    assert np.array_equal(
+        derived.zone(alpha=0.7, tau=0.5, weights=heavier), fresh.zone(alpha=0.7, tau=0.5, weights=heavier)
+    )

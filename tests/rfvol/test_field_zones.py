@@ -55,7 +55,8 @@ def test_combined_folds_the_kept_terms_from_the_smallest_up_and_the_far_ones_thr
     got = fields.combined(alpha=0.8, weights={"left": 2.0}, boundary_weight=0.5)
     np.testing.assert_allclose(got, expected, rtol=2e-7)
     assert not np.array_equal(got, got_kept)  # the far terms count
-    assert np.all(got <= got_kept)
+    free = got_kept > 0
+    assert np.all(got[free] <= got_kept[free])  # in free space the far terms only lower F
     np.testing.assert_array_equal(
         fields.clearance, np.minimum(np.minimum(fields.boundary, fields.distances["left"]), fields.distances["right"])
     )

@@ -14,9 +14,13 @@ _SCRIPT = textwrap.dedent(
     import json, sys
     import numba
     from rfvol import Planner, bottleneck, grid, heap, implicit_graph, lattice, load_scene, render, search
+    from rfvol import far_field, fold, kept_fold, sparse, topology, triangle_tree, voxel_walk
     from rfvol.kernels import warm_up
 
-    modules = (search, bottleneck, heap, implicit_graph, lattice, render, grid)
+    modules = (
+        search, bottleneck, heap, implicit_graph, lattice, render, grid,
+        far_field, fold, kept_fold, sparse, topology, triangle_tree, voxel_walk,
+    )
 
     def compiled():
         return {

@@ -134,7 +134,10 @@ def test_caches_are_carried_whole_while_nothing_moved_and_folded_anew_near_a_mov
         ~changed.repeat(BLOCK, 0).repeat(BLOCK, 1).repeat(BLOCK, 2)[tuple(slice(0, n) for n in derived.grid.shape)]
     )
     old_kept = dict(base_planner.caches.kept.items())[(alpha, ())]
-    assert np.array_equal(carried[outside], old_kept[outside])  # nothing was folded there
+    assert np.array_equal(carried[outside], old_kept[outside])
+    marked = np.where(outside, np.float32(-12345.0), old_kept)  # folded outside the changed blocks, it would not stay
+    refolded = derived.fields.refold(marked, changed, alpha=alpha)
+    assert np.all(refolded[outside] == -12345.0) and np.array_equal(refolded[~outside], carried[~outside])
     fresh = Planner(moved)
     assert np.array_equal(carried, fresh.fields.kept_fold(alpha=alpha))
     assert len(derived.fields._far) == 1  # the sums came along, updated
