@@ -1,7 +1,7 @@
 """Move one obstacle and replan, against a full rebuild and plan, on a 10-obstacle scene.
 
 Run from the repository root: ``.venv/bin/python bench/scene_changes.py [RESOLUTION] [--moves N] [--room N]
-[--start X Y Z --goal X Y Z]``.
+[--start X Y Z --goal X Y Z] [--warm-up]``.
 The scene is a 20 × 20 × 10 box with ten obstacles (icospheres, tori, boxes, cylinders of
 about 1k triangles each); RESOLUTION voxels along x (160 gives 160 × 160 × 80 ≈ 2M voxels).
 With ``--room N`` it is instead ``bench/scale_up.py``'s 20 × 20 × 6 room of N boxes and spheres
@@ -80,6 +80,11 @@ def main() -> None:
     parser.add_argument(
         "--band", type=float, default=4.0, help="obstacles exact within this band of where they decide (0: everywhere)"
     )
+    parser.add_argument(
+        "--warm-up",
+        action="store_true",
+        help="load every kernel and open3d first, as the service does at start (else the build pays for it)",
+    )
     parser.add_argument("--start", nargs=3, type=float, help="plan from here instead")
     parser.add_argument("--goal", nargs=3, type=float, help="and to here")
     args = parser.parse_args()
@@ -98,6 +103,10 @@ def main() -> None:
         )
 
     start, goal = args.start or start, args.goal or goal
+    if args.warm_up:
+        from rfvol.kernels import warm_up
+
+        warm_up()
     started = time.perf_counter()
     planner = Planner(scene, band=args.band or None)
     build = time.perf_counter() - started
