@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rfvol.errors import InvalidParameterError
+from rfvol.graph import same_component
 from rfvol.heap import grown, pop, sift_up
 from rfvol.implicit_graph import check_ends, check_grid, neighbour_steps
 
@@ -104,61 +105,18 @@ def widest_path_value(
     float
         ``-inf`` when the ends are not connected at all.
     """
-    top, _ = _widest(*_flat_ends(region, values, source, target))
-    return float(top)
-
-
-def _flat_ends(
-    region: NDArray[np.bool_], values: NDArray[np.floating], source: tuple[int, int, int], target: tuple[int, int, int]
-) -> tuple[NDArray[np.floating], NDArray[np.bool_], int, int, int, int, int]:
-    """The kernels' arguments: flat values and region, the grid's shape, and the ends' flat indices (checked)."""
     region, values = check_ends(region, values, source, target)
     nx, ny, nz = region.shape
-    ends = [int(np.ravel_multi_index(end, region.shape)) for end in (source, target)]
-    return values.reshape(-1), region.reshape(-1), nx, ny, nz, ends[0], ends[1]
-
-
-@numba.njit(cache=True, nogil=True)
-def _joined(values, region, nx, ny, nz, source, target, level):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Whether a breadth-first flood from ``source`` through region voxels of ``values ≥ level`` reaches ``target``.
-
-    Stops as soon as it does; its queue grows as the front does.
-    """
-    seen = np.zeros(nx * ny * nz, dtype=np.uint8)
-    di, dj, dk, step, _ = neighbour_steps(ny, nz, 1.0)
-    queue = np.empty(1 << 16, dtype=np.int64)
-    queue[0] = source
-    seen[source] = 1
-    head, tail = 0, 1
-    while head < tail:
-        u = queue[head]
-        head += 1
-        if u == target:
-            return True
-        if tail + 26 > len(queue):
-            if head > len(queue) // 2:  # reuse the spent front of the queue
-                queue[: tail - head] = queue[head:tail]
-                tail -= head
-                head = 0
-            else:
-                larger = np.empty(2 * len(queue), dtype=np.int64)
-                larger[:tail] = queue[:tail]
-                queue = larger
-        ui, rest = divmod(u, ny * nz)
-        uj, uk = divmod(rest, nz)
-        inner = 0 < ui < nx - 1 and 0 < uj < ny - 1 and 0 < uk < nz - 1
-        for e in range(26):
-            if not inner:
-                vi, vj, vk = ui + di[e], uj + dj[e], uk + dk[e]
-                if vi < 0 or vi >= nx or vj < 0 or vj >= ny or vk < 0 or vk >= nz:
-                    continue
-            v = u + step[e]
-            if seen[v] or not region[v] or not values[v] >= level:
-                continue
-            seen[v] = 1
-            queue[tail] = v
-            tail += 1
-    return False
+    top, _ = _widest(
+        values.reshape(-1),
+        region.reshape(-1),
+        nx,
+        ny,
+        nz,
+        int(np.ravel_multi_index(source, region.shape)),
+        int(np.ravel_multi_index(target, region.shape)),
+    )
+    return float(top)
 
 
 def joined_above(
@@ -170,10 +128,10 @@ def joined_above(
 ) -> bool:
     """Whether two voxels are 26-connected through region voxels of ``values ≥ level``: the widest path keeps ``level``.
 
-    The same answer as ``widest_path_value(...) >= level`` (tested), by a flood that
-    stops when it arrives: where ``level`` is the ends' own lower value, the widest
-    path's value is that level exactly when they are joined above it, without the
-    merge tree's pass over every voxel.
+    The same answer as ``widest_path_value(...) >= level`` (tested), from one labelling of
+    those voxels (:func:`rfvol.graph.same_component`): where ``level`` is the ends' own
+    lower value, the widest path's value is that level exactly when they are joined
+    above it, without the merge tree's pass over every voxel in order.
 
     Parameters
     ----------
@@ -184,11 +142,8 @@ def joined_above(
     level : float
         Compared in ``values``' dtype.
     """
-    flat, inside, nx, ny, nz, first, last = _flat_ends(region, values, source, target)
-    typed = flat.dtype.type(level)
-    if not (flat[first] >= typed and flat[last] >= typed):
-        return False
-    return bool(_joined(flat, inside, nx, ny, nz, first, last, typed))
+    region, checked = check_ends(region, values, source, target)
+    return same_component(region & (checked >= checked.dtype.type(level)), source, target)
 
 
 _RADIX_BITS = 11
@@ -377,4 +332,3 @@ def compile_kernels() -> None:
             values = np.ones((2, 1, 1), dtype=dtype)
             values.flags.writeable = writeable
             bottleneck_tree(values, region)
-            joined_above(values, region, (0, 0, 0), (1, 0, 0), 1.0)

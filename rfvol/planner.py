@@ -914,7 +914,7 @@ class Planner:
         """A leg's widest-path value of ``F₁`` over the ball's region: at most its ends' own values.
 
         Where the ends are joined through voxels that keep the lower of their own values
-        (:func:`~rfvol.bottleneck.joined_above`, a flood that stops when it arrives), that
+        (:func:`~rfvol.bottleneck.joined_above`, one labelling of those voxels), that
         value is the answer; otherwise the merge tree answers (cached: one pass answers
         every leg and query). Both give the same value, so the plan does not depend on
         which did.

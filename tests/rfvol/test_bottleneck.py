@@ -139,8 +139,8 @@ def test_joined_above_a_level_is_the_widest_path_keeping_it(
             assert widest == ends
 
 
-def test_joined_above_floods_past_its_first_queue() -> None:
-    """A flood over more voxels than its first queue of 65,536 holds (a slab of 300 × 300 × 2) grows the queue."""
+def test_joined_above_a_lower_wall_across_a_large_slab() -> None:
+    """A slab of 300 × 300 × 2 cut by a wall a hair lower than the ends: joined at the wall's level, not above."""
     region = np.ones((300, 300, 2), dtype=bool)
     values = np.ones(region.shape, dtype=np.float32)
     values[150, :, :] = 0.5  # a wall a hair lower than the ends
