@@ -653,9 +653,7 @@ class SceneFields:
         lam_b, lams = self._lams(weights, boundary_weight)
         if box is None:
             box = tuple(slice(0, n) for n in self.grid.shape)
-        if alpha == 1.0 and lam_b == 1 and all(lam == 1 for lam in lams.values()):
-            # the nearest term is kept and exact, every other at least the clearance: their
-            # minimum is the clearance, bit for bit
+        if _is_clearance(alpha, lam_b, lams):
             return np.array(self.clearance[box], dtype=np.float32)
         whole = all(b.start == 0 and b.stop == n for b, n in zip(box, self.grid.shape, strict=True))
         with self._far_lock:
@@ -785,8 +783,8 @@ class SceneFields:
         """
         alpha = check_alpha(alpha)
         lam_b, lams = self._lams(weights, boundary_weight)
-        if alpha == 1.0 and lam_b == 1 and all(lam == 1 for lam in lams.values()):
-            out = self.kept_fold(alpha=alpha)  # the clearance (kept_fold)
+        if _is_clearance(alpha, lam_b, lams):
+            out = np.array(self.clearance, dtype=np.float32)
             out.flags.writeable = False
             return out
         out = kept.copy()
@@ -937,6 +935,15 @@ class SceneFields:
     def obstacle_name(self, index: int) -> str | None:
         """Id for an index from :meth:`exact_clearance` (``None`` for the boundary)."""
         return None if index < 0 else self.ids[index]
+
+
+def _is_clearance(alpha: float, lam_b: np.float32, lams: Lams) -> bool:
+    """Whether the kept fold is the clearance, bit for bit: at α = 1 with every weight 1.
+
+    The nearest term is kept and exact, every other at least the clearance (band ≥ 1), so
+    their minimum is the clearance.
+    """
+    return alpha == 1.0 and lam_b == 1 and all(lam == 1 for lam in lams.values())
 
 
 def _lams_key(lams: Lams) -> tuple[tuple[str, float], ...]:
