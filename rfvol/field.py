@@ -36,7 +36,7 @@ from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.far_field import FarSums, updated_sums, with_far
 from rfvol.grid import Grid, check_points
-from rfvol.kept_fold import GatherInputs, gather_fold
+from rfvol.kept_fold import GatherInputs, block_corners, box_corners, gather_fold
 from rfvol.lattice import BLOCK, block_distance
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import Obstacle, check_bounds_mode, check_weight
@@ -486,13 +486,19 @@ class SceneFields:
         def tighten(k: int, where: NDArray[np.bool_]) -> None:
             """Tighten obstacle k's bounds at the blocks ``where``, whose centre distances are known."""
             oid = ids[k]
-            d = np.where(where, self._centre_distance[oid], np.nan)
-            up = np.where(where, d + np.float32(blocks.radius), np.inf).astype(np.float32)
-            low[oid] = np.where(where, np.maximum(low[oid], d - np.float32(blocks.radius)), low[oid])
-            below = up < lowest
-            second[...] = np.where(below, lowest, np.minimum(second, up))
-            lowest[...] = np.where(below, up, lowest)
-            holder[below] = k
+            at = np.flatnonzero(where)  # only these blocks change
+            d = self._centre_distance[oid].reshape(-1)[at]
+            radius = np.float32(blocks.radius)
+            up = (d + radius).astype(np.float32)
+            raised = low[oid].copy()  # low[oid] may still be the box gap itself
+            raised.reshape(-1)[at] = np.maximum(raised.reshape(-1)[at], d - radius)
+            low[oid] = raised
+            flat_lowest, flat_second = lowest.reshape(-1), second.reshape(-1)  # views
+            was = flat_lowest[at]
+            below = up < was
+            flat_second[at] = np.where(below, was, np.minimum(flat_second[at], up))
+            flat_lowest[at] = np.where(below, up, was)
+            holder.reshape(-1)[at[below]] = k
 
         def ask(wheres: list[NDArray[np.bool_]]) -> None:
             """One round: know every obstacle's centre distance at its blocks ``wheres[k]``, then tighten in id order."""
@@ -527,16 +533,14 @@ class SceneFields:
     ) -> dict[str, NDArray[np.bool_]]:
         """Per obstacle, the blocks whose centres its smooth ones interpolate and may not be known: each smooth block and the blocks around it.
 
-        An unmoved obstacle (in ``kept``, its previous field) with the same smooth blocks
-        as before knows them all already: none are asked (what asking would have found).
+        An unmoved obstacle (in ``kept``, its previous field) knows those of its smooth
+        blocks of before already, so only the blocks around its new smooth ones are
+        asked (what asking the others would have found).
         """
         nodes = {}
         for oid, (_, smooth) in tiers.items():
             before = kept.get(oid)
-            if before is not None and np.array_equal(before.tiers == 1, smooth):
-                nodes[oid] = np.zeros_like(smooth)
-            else:
-                nodes[oid] = ndimage.binary_dilation(smooth, np.ones((3, 3, 3), dtype=bool))
+            nodes[oid] = _around(smooth if before is None else smooth & (before.tiers != 1))
         return nodes
 
     def _know_centres(
@@ -702,7 +706,7 @@ class SceneFields:
             return FarSums(np.zeros(self.grid.shape, dtype=np.int64), np.zeros(self.grid.shape, dtype=np.int64))
         if sums is None:
             whole = tuple(slice(0, n) for n in self.grid.shape)
-            _, first, second = self._gather(1.0, np.float32(1.0), lams, [whole], fold=False, sums=True)
+            _, first, second = self._gather(1.0, np.float32(1.0), lams, box_corners([whole]), fold=False, sums=True)
             assert first is not None and second is not None
             sums = self._keep_far(lams, FarSums(first, second))
         return sums
@@ -762,7 +766,7 @@ class SceneFields:
         """
         if not self.obstacles:
             return np.array(lam_b * self.boundary[box], dtype=np.float32)
-        kept, first, second = self._gather(alpha, lam_b, lams, [box], sums=sums)
+        kept, first, second = self._gather(alpha, lam_b, lams, box_corners([box]), sums=sums)
         if first is not None and second is not None:
             self._keep_far(lams, FarSums(first, second))
         assert kept is not None
@@ -788,12 +792,12 @@ class SceneFields:
             out.flags.writeable = False
             return out
         out = kept.copy()
-        boxes = _block_boxes(blocks, self.grid.shape)
-        if boxes and self.obstacles:
+        boxes = block_corners(blocks, self.grid.shape)
+        if len(boxes) and self.obstacles:
             self._gather(alpha, lam_b, lams, boxes, out=out)
-        elif boxes:
-            for box in boxes:
-                out[box] = lam_b * self.boundary[box]
+        elif len(boxes):
+            for x0, x1, y0, y1, z0, z1 in boxes:
+                out[x0:x1, y0:y1, z0:z1] = lam_b * self.boundary[x0:x1, y0:y1, z0:z1]
         out.flags.writeable = False
         return out
 
@@ -802,7 +806,7 @@ class SceneFields:
         alpha: float,
         lam_b: np.float32,
         lams: Lams,
-        boxes: list[tuple[slice, ...]],
+        boxes: NDArray[np.int64],
         *,
         out: NDArray[np.float32] | None = None,
         fold: bool = True,
@@ -946,17 +950,21 @@ def _is_clearance(alpha: float, lam_b: np.float32, lams: Lams) -> bool:
     return alpha == 1.0 and lam_b == 1 and all(lam == 1 for lam in lams.values())
 
 
+def _around(blocks: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The marked ``blocks`` and their 26 neighbours (a dilation, over the marked ones' bounding box alone)."""
+    out = np.zeros_like(blocks)
+    marked = np.argwhere(blocks)
+    if not len(marked):
+        return out
+    low, high = np.maximum(marked.min(axis=0) - 1, 0), marked.max(axis=0) + 2
+    box = tuple(slice(int(a), int(b)) for a, b in zip(low, high, strict=True))
+    out[box] = ndimage.binary_dilation(blocks[box], np.ones((3, 3, 3), dtype=bool))
+    return out
+
+
 def _lams_key(lams: Lams) -> tuple[tuple[str, float], ...]:
     """A hashable key of per-obstacle λ."""
     return tuple(sorted((oid, float(lam)) for oid, lam in lams.items()))
-
-
-def _block_boxes(blocks: NDArray[np.bool_], shape: tuple[int, ...]) -> list[tuple[slice, ...]]:
-    """The index boxes of the marked ``blocks`` (each cut to the grid), in C order."""
-    return [
-        tuple(slice(int(b * BLOCK), int(min(b * BLOCK + BLOCK, n))) for b, n in zip(block, shape, strict=True))
-        for block in np.argwhere(blocks)
-    ]
 
 
 class _Dense(Mapping[str, NDArray[np.float32]]):

@@ -30,7 +30,7 @@ from rfvol.fold import r_and_step
 from rfvol.lattice import BLOCK, THREADS
 from rfvol.sparse import SMOOTH_SLOT, BlockField, interpolate
 
-__all__ = ["GatherInputs", "compile_kernels", "gather_fold"]
+__all__ = ["GatherInputs", "block_corners", "box_corners", "compile_kernels", "gather_fold"]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -136,7 +136,7 @@ class GatherInputs:
 
 
 def gather_fold(
-    boxes: list[tuple[slice, ...]],
+    boxes: NDArray[np.int64],
     inputs: GatherInputs,
     *,
     boundary: NDArray[np.float32],
@@ -152,8 +152,8 @@ def gather_fold(
 
     Parameters
     ----------
-    boxes : list of tuple of 3 slice
-        Disjoint index boxes.
+    boxes : (q, 6) int64 ndarray
+        Disjoint index boxes, each row ``(x0, x1, y0, y1, z0, z1)`` (:func:`box_corners`).
     inputs : GatherInputs
     boundary : (nx, ny, nz) float32 ndarray
         The boundary's term, unweighted.
@@ -177,15 +177,15 @@ def gather_fold(
     whole = out is None
     if whole:
         (box,) = boxes
-        lo = np.array([b.start for b in box], dtype=np.int64)
-        shape = tuple(b.stop - b.start for b in box)
+        lo = np.ascontiguousarray(box[::2])
+        shape = tuple(int(n) for n in box[1::2] - box[::2])
         out = np.empty(shape if fold else (1, 1, 1), dtype=np.float32)
         # one box: its rows shared out among the threads
-        rows = [p for p in np.array_split(np.arange(box[0].start, box[0].stop), THREADS) if len(p)]
-        parts = [[(slice(int(r[0]), int(r[-1]) + 1), *box[1:])] for r in rows]
+        rows = [p for p in np.array_split(np.arange(box[0], box[1]), THREADS) if len(p)]
+        parts = [np.array([[r[0], r[-1] + 1, *box[2:]]], dtype=np.int64) for r in rows]
     else:
         lo, shape = np.zeros(3, dtype=np.int64), (1, 1, 1)
-        parts = [boxes[t::THREADS] for t in range(THREADS) if boxes[t::THREADS]]
+        parts = [np.ascontiguousarray(boxes[t::THREADS]) for t in range(THREADS) if len(boxes[t::THREADS])]
         fold, sums = True, False
     first = np.empty(shape if sums else (1, 1, 1), dtype=np.int64)
     second = np.empty_like(first)
@@ -194,16 +194,33 @@ def gather_fold(
     scales = pitch / lams.astype(np.float64)
     written = out
 
-    def run(part: list[tuple[slice, ...]]) -> None:
-        corners = np.array([[x for b in box for x in (b.start, b.stop)] for box in part], dtype=np.int64)
+    def run(part: NDArray[np.int64]) -> None:
         _gather_fold(
-            corners, lo, written, first, second, boundary, lam_b, inputs.codes, inputs.values, inputs.nodes,
+            part, lo, written, first, second, boundary, lam_b, inputs.codes, inputs.values, inputs.nodes,
             *inputs.gaps, lams, scales, alpha_terms, flags,
         )  # fmt: skip
 
     with ThreadPoolExecutor(max(1, len(parts))) as pool:
         list(pool.map(run, parts))
     return (out if fold else None), (first if sums else None), (second if sums else None)
+
+
+def box_corners(boxes: list[tuple[slice, ...]]) -> NDArray[np.int64]:
+    """Index boxes as :func:`gather_fold` takes them: (q, 6) int64, ``(x0, x1, y0, y1, z0, z1)`` per box."""
+    return np.array([[x for b in box for x in (b.start, b.stop)] for box in boxes], dtype=np.int64).reshape(-1, 6)
+
+
+def block_corners(blocks: NDArray[np.bool_], shape: tuple[int, ...]) -> NDArray[np.int64]:
+    """The index boxes of the marked ``blocks`` (block-grid-shaped), each cut to the grid of ``shape``, in C order.
+
+    Returns
+    -------
+    (q, 6) int64 ndarray
+        As :func:`box_corners`.
+    """
+    low = np.argwhere(blocks).astype(np.int64) * BLOCK
+    high = np.minimum(low + BLOCK, np.asarray(shape, dtype=np.int64))
+    return np.ascontiguousarray(np.stack([low, high], axis=2).reshape(-1, 6))
 
 
 def compile_kernels() -> None:
@@ -216,7 +233,7 @@ def compile_kernels() -> None:
     )
     for out in (None, np.zeros((2, 2, 2), dtype=np.float32)):
         gather_fold(
-            [(slice(0, 2), slice(0, 2), slice(0, 2))],
+            np.array([[0, 2, 0, 2, 0, 2]], dtype=np.int64),
             inputs,
             boundary=np.ones((2, 2, 2), dtype=np.float32),
             lam_b=np.float32(1.0),

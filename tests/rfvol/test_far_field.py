@@ -16,6 +16,8 @@ from rfvol import far_field
 from rfvol.far_field import FAR_ONE, far_sums, updated_sums, with_far
 from rfvol.field import SceneFields
 from rfvol.grid import Grid
+from rfvol.kept_fold import block_corners
+from rfvol.lattice import BLOCK
 from rfvol.planner import Planner
 from rfvol.rfunctions import r_and
 from rfvol.scene import Scene
@@ -144,3 +146,22 @@ def test_a_plan_with_other_weights_carries_its_fold_and_sums_over_a_move() -> No
     assert np.array_equal(
         derived.zone(alpha=0.7, tau=0.5, weights=heavier), fresh.zone(alpha=0.7, tau=0.5, weights=heavier)
     )
+
+
+@given(
+    shape=st.tuples(st.integers(1, 13), st.integers(1, 13), st.integers(1, 13)),
+    seed=st.integers(0, 2**31),
+)
+def test_block_corners_cover_the_marked_blocks_voxels_cut_to_the_grid_in_c_order(
+    shape: tuple[int, int, int], seed: int
+) -> None:
+    nb = tuple(-(-n // BLOCK) for n in shape)
+    marked = np.random.default_rng(seed).random(nb) < 0.4
+    corners = block_corners(marked, shape)
+    assert corners.dtype == np.int64 and corners.shape == (int(marked.sum()), 6) and corners.flags.c_contiguous
+    covered = np.zeros(shape, dtype=int)
+    for x0, x1, y0, y1, z0, z1 in corners:
+        covered[x0:x1, y0:y1, z0:z1] += 1
+    expected = np.kron(marked, np.ones((BLOCK,) * 3, dtype=int))[: shape[0], : shape[1], : shape[2]]
+    assert np.array_equal(covered, expected)  # each marked voxel once, no other
+    assert np.array_equal(corners[:, ::2] // BLOCK, np.argwhere(marked))  # C order, as the blocks
