@@ -7,7 +7,7 @@ neighbouring voxels share their few nearest triangles. Here the voxels come in
 fixed by the grid (block ``b`` holds voxels ``4b … 4b + 3`` along each axis), and
 every voxel is answered exactly:
 
-* one query of the mesh at each block's centre ``c`` gives ``d_c``; every voxel
+* one query of the mesh's triangle tree at each block's centre ``c`` gives ``d_c``; every voxel
   ``p`` of the block lies within ``ρ = 1.5·√3·h`` of ``c``, so ``d(p) ≤ |d_c| + ρ``;
 * a triangle ``t`` can be nearest to ``p`` only if ``dist(c, t) ≤ |d_c| + 2ρ`` —
   the block's *reach*; a parent collects once the triangles within
@@ -43,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.distance import MeshDistance
 from rfvol.errors import InvalidParameterError
+from rfvol.grid import check_points
 from rfvol.triangle_tree import DEPTH, nearest, squared_distance
 
 __all__ = [
@@ -54,6 +55,7 @@ __all__ = [
     "block_distance",
     "compile_kernel",
     "lattice_distance",
+    "tree_distance",
 ]
 
 BLOCK = 4
@@ -69,7 +71,7 @@ CROWDED_BLOCK = 48
 THREADS = 2
 """Threads of the kernels by default (the machines this runs on have two cores)."""
 _MARGIN = 1e-5
-"""Margin on every reach, as a share of the scale (the centres' query is open3d's, in float32)."""
+"""Margin on every reach and on the test of a block the surface may cross, as a share of the scale."""
 _SQRT3 = math.sqrt(3.0)
 
 
@@ -136,16 +138,16 @@ def block_distance(
     parent_centres = o + (BLOCK * GROUP * parents + (BLOCK * GROUP - 1) / 2) @ e
     rho = (BLOCK - 1) / 2 * _SQRT3 * pitch
     spread = (GROUP - 1) / 2 * BLOCK * _SQRT3 * pitch  # from a parent's centre to its farthest child's
-    queried = mesh.distance(np.concatenate([centres, parent_centres]))
-    centre_distance, parent_distance = queried[: len(centres)], queried[len(centres) :]
+    slack = 1e-9 * scale  # a candidate is skipped only when it cannot win even by rounding
+    known = tree_distance(mesh, np.concatenate([centres, parent_centres]), threads=threads)
+    centre_distance, parent_distance = known[: len(centres)], known[len(centres) :]
     margin = _MARGIN * scale
-    reach = np.abs(centre_distance) + 2.0 * rho + margin
-    parent_reach = np.abs(parent_distance) + 2.0 * spread + 2.0 * rho + 2.0 * margin
+    reach = centre_distance + 2.0 * rho + margin
+    parent_reach = parent_distance + 2.0 * spread + 2.0 * rho + 2.0 * margin
     triangles = mesh.triangles
     tri_centres = triangles.mean(axis=1)
     tri_radii = np.linalg.norm(triangles - tri_centres[:, None, :], axis=2).max(axis=1)
     unsigned = np.full((len(ids), BLOCK**3), np.nan)
-    slack = 1e-9 * scale  # a candidate is skipped only when it cannot win even by rounding
 
     def run(part: NDArray[np.int64]) -> None:
         _nearest(
@@ -189,14 +191,49 @@ def block_distance(
         counts["points"] = counts.get("points", 0) + unsigned.size
         counts["crowded"] = counts.get("crowded", 0) + int(crowded.sum())
     if mesh.watertight:
-        # a block the surface cannot reach has its centre's side; near blocks ask the mesh voxel by voxel
-        side = np.where(centre_distance < 0, -1.0, 1.0)[:, None].repeat(BLOCK**3, axis=1)
-        near = np.flatnonzero(np.abs(centre_distance) <= rho + margin)
+        # a block the surface cannot reach has its centre's side (the mesh's own signed query, asked
+        # only inside its box); near blocks ask the mesh voxel by voxel
+        side = np.ones((len(ids), BLOCK**3))
+        boxed = np.flatnonzero(
+            ((centres >= mesh.vertices.min(axis=0)) & (centres <= mesh.vertices.max(axis=0))).all(axis=1)
+        )
+        if len(boxed):
+            side[boxed[mesh.distance(centres[boxed]) < 0]] = -1.0
+        near = np.flatnonzero(centre_distance <= rho + margin)
         if len(near):
             points = o + (BLOCK * sorted_ids[near][:, None, :] + offsets[None]) @ e
             side[near] = np.where(mesh.distance(points.reshape(-1, 3)) < 0, -1.0, 1.0).reshape(len(near), -1)
         unsigned *= side
     out[order] = unsigned.reshape(len(ids), BLOCK, BLOCK, BLOCK)
+    return out
+
+
+def tree_distance(mesh: MeshDistance, points: ArrayLike, *, threads: int = THREADS) -> NDArray[np.float64]:
+    """Exact unsigned distance from ``points`` (n, 3), in the mesh's frame, to ``mesh``, through its triangle tree.
+
+    Each point's search starts from the face nearest the point before it, so points
+    in the order of their blocks are answered fastest. The values do not depend on
+    ``threads``.
+
+    Returns
+    -------
+    (n,) float64 ndarray
+    """
+    pts = np.ascontiguousarray(check_points(points), dtype=np.float64)
+    out = np.empty(len(pts))
+    if not len(pts):
+        return out
+    tree = mesh.tree
+    arrays = (tree.triangles, tree.centre, tree.radius, tree.low, tree.high, tree.child, tree.first, tree.count)
+    # skip a face only when it cannot win even by rounding (the value does not depend on it)
+    slack = 1e-9 * (float(np.abs(pts).max()) + float(np.abs(mesh.vertices).max()))
+    rows = [r for r in np.array_split(np.arange(len(pts)), max(1, threads)) if len(r)]
+
+    def run(r: NDArray[np.intp]) -> None:
+        _tree_points(pts[r[0] : r[-1] + 1], *arrays, slack, out[r[0] : r[-1] + 1])
+
+    with ThreadPoolExecutor(max(1, len(rows))) as pool:
+        list(pool.map(run, rows))
     return out
 
 
@@ -341,6 +378,19 @@ def _tree_blocks(o, e, blocks, tri, centre, radius, low, high, child, first, cou
             out[q, v], start = nearest(
                 px, py, pz, tri, centre, radius, low, high, child, first, count, start, slack, stack, gap, opened
             )
+
+
+@numba.njit(cache=True, nogil=True)
+def _tree_points(points, tri, centre, radius, low, high, child, first, count, slack, out):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The nearest face's distance at each point into ``out``, each search from the face nearest the point before."""
+    stack, gap = np.empty(DEPTH, dtype=np.int64), np.empty(DEPTH)
+    opened = np.zeros(1, dtype=np.int64)
+    start = -1
+    for n in range(len(points)):
+        out[n], start = nearest(
+            points[n, 0], points[n, 1], points[n, 2], tri, centre, radius, low, high, child, first, count, start, slack,
+            stack, gap, opened,
+        )  # fmt: skip
 
 
 def compile_kernel() -> NDArray[np.float64]:

@@ -100,19 +100,19 @@ class _Counting(MeshDistance):
         return super().distance(points)
 
 
-def test_the_mesh_is_asked_only_at_the_block_and_parent_centres() -> None:
+def test_an_open_mesh_is_never_asked_the_tree_answers_the_centres() -> None:
     box = trimesh.creation.box(extents=[1.0, 0.6, 0.8])
     counting = _Counting(box.vertices, box.faces, watertight=False, backend=BACKENDS[-1])
     counts: dict[str, int] = {}
     origin = np.array([-1.0, -1.0, -1.0])
     values = lattice_distance(counting, origin, 0.125 * np.eye(3), (16, 16, 16), scale=4.0, counts=counts)
-    assert counting.asked == 4**3 + 1  # one query per block of 4 × 4 × 4 and one for their parent
+    assert counting.asked == 0  # no sign to ask, and the block and parent centres go to the triangle tree
     assert counts == {"points": 16**3, "crowded": 0}
     points = _lattice(origin, 0.125, (16, 16, 16), np.eye(3))
     assert np.abs(values - _reference(box, points, False)).max() <= 1e-6 * 4
 
 
-def test_a_watertight_mesh_asks_for_signs_only_where_the_surface_is_near() -> None:
+def test_a_watertight_mesh_is_asked_for_signs_at_centres_in_its_box_and_voxels_near_its_surface() -> None:
     box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
     counting = _Counting(box.vertices, box.faces, watertight=True, backend=BACKENDS[-1])
     origin = np.array([-1.0, -1.0, -1.0])
@@ -120,7 +120,11 @@ def test_a_watertight_mesh_asks_for_signs_only_where_the_surface_is_near() -> No
     expected = _reference(box, _lattice(origin, 0.125, (17, 17, 17), np.eye(3)), True)
     assert np.abs(values - expected).max() <= 1e-6 * 4
     assert (values < 0).sum() == (expected < 0).sum() > 0  # the inside keeps its sign
-    assert 5**3 < counting.asked < 0.6 * 20**3  # the centres, plus the voxels of the blocks the surface passes
+    # the 5³ blocks' centres: 2 of 5 along each axis lie in the box; the blocks the surface may
+    # cross (centre within ρ = 1.5·√3·h of it, and the margin) ask at each of their 64 voxels
+    centres = origin + 0.125 * (BLOCK * np.indices((5, 5, 5)).reshape(3, -1).T + 1.5)
+    crossed = np.abs(point_triangle_distance(centres, box.vertices[box.faces])) <= 1.5 * np.sqrt(3) * 0.125 + 4e-5
+    assert counting.asked == 2**3 + BLOCK**3 * int(crossed.sum())
 
 
 @pytest.mark.parametrize(
