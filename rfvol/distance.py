@@ -46,6 +46,8 @@ Backend = Literal["auto", "open3d", "reference"]
 
 # Point–face pairs evaluated at once by the reference (bounds its memory to ~100 MB).
 _PAIR_BLOCK = 1 << 18
+CONVEX_PAIRS = 1 << 26
+"""A mesh is checked for convexity (:attr:`MeshDistance.convex`) up to this many face-vertex pairs; a larger one counts as not convex."""
 
 
 @functools.cache
@@ -266,6 +268,39 @@ class MeshDistance:
     def triangles(self) -> NDArray[np.float64]:
         """(f, 3, 3) corners of every face."""
         return self.vertices[self.faces]
+
+    @functools.cached_property
+    def convex(self) -> bool:
+        """Whether the mesh is the boundary of a convex body, so that its signed distance is a convex function.
+
+        True when it is watertight, every vertex lies on or behind every face's plane
+        (within ``1e-9`` of its size: the faces are outward and on the vertices' hull)
+        and its area is the hull's (no part of the hull is covered twice). Checked for
+        meshes of up to :data:`CONVEX_PAIRS` face-vertex pairs; a larger one counts as
+        not convex.
+        """
+        if not self.watertight or len(self.faces) * len(self.vertices) > CONVEX_PAIRS or len(self.vertices) < 4:
+            return False
+        from scipy.spatial import ConvexHull, QhullError  # scipy is the planner's; imported only when asked
+
+        vertices = self.vertices - self.centre
+        tri = vertices[self.faces]
+        cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        area = np.linalg.norm(cross, axis=1)
+        if (area <= 0).any():
+            return False
+        normal = cross / area[:, None]
+        offset = np.einsum("fa,fa->f", normal, tri[:, 0])
+        tolerance = 1e-9 * float(np.abs(vertices).max())
+        step = max(1, _PAIR_BLOCK // len(vertices))
+        for first in range(0, len(normal), step):
+            if (vertices @ normal[first : first + step].T - offset[first : first + step]).max() > tolerance:
+                return False
+        try:
+            hull = ConvexHull(vertices)
+        except QhullError:  # flat or degenerate
+            return False
+        return bool(abs(0.5 * area.sum() - hull.area) <= 1e-6 * hull.area)
 
     @functools.cached_property
     def tree(self) -> TriangleTree:

@@ -172,8 +172,9 @@ class SceneFields:
         ``exact_band`` where its smooth value is folded. ``None``: exact at every voxel.
     exact_band : float or None
         ``>= 1``: within the band, exact only where the obstacle may be below
-        ``exact_band · (c + h) + SMOOTH_ERROR · h``; the smooth value (within
-        ``SMOOTH_ERROR · h`` of the exact one, :mod:`rfvol.sparse`) out to ``band``.
+        ``exact_band · (c + h) + SMOOTH_ERROR · h`` (a convex obstacle: below
+        ``exact_band · (c + h)``, but on the grid's border blocks); the smooth value
+        (within ``SMOOTH_ERROR · h`` of the exact one, :mod:`rfvol.sparse`) out to ``band``.
         ``None``, or at least ``band``: exact throughout the band.
     executor : concurrent.futures.Executor or distributed.Client, optional
         Where the distance queries are computed — the three rounds at the blocks'
@@ -463,7 +464,10 @@ class SceneFields:
         ``band · (u_i + h)``, and where ``g`` is (the box distance stands in only
         where it alone keeps to the band): exact where the lower bound is also below
         ``exact_band · (u_i + h) + SMOOTH_ERROR · h``, smooth (:mod:`rfvol.sparse`)
-        in the rest. The centres are asked in three rounds, each one batch of queries
+        in the rest. A convex obstacle (:attr:`rfvol.distance.MeshDistance.convex`)
+        drops the ``SMOOTH_ERROR · h`` off the grid's border blocks: its signed distance
+        is a convex function, and a trilinear interpolation between nodes weighs them
+        to the voxel's own position, so it is never below the exact value (Jensen). The centres are asked in three rounds, each one batch of queries
         over every obstacle (jobs on ``runner``'s executor, when there is one): for
         each block the obstacle whose box is nearest; then every obstacle whose lower
         bound is below the least upper bound after the first round; then every one
@@ -514,16 +518,21 @@ class SceneFields:
             ask([(nearest_box == k) & (low[oid] < lowest) for k, oid in enumerate(ids)])
             ask([low[oid] < lowest for oid in ids])
             ask([low[oid] < band * (np.maximum(others(k), 0) + h) for k, oid in enumerate(ids)])
-        # exact where the obstacle may be within exact_band of the others (or the smooth
-        # value, SMOOTH_ERROR·h off at most, might fall below exact_band times them)
+        # exact where the obstacle may be within exact_band of the others, or where its smooth
+        # value, SMOOTH_ERROR·h off at most, might fall below exact_band times them; for a convex
+        # obstacle it cannot fall below the exact value, but past the outermost nodes (the blocks
+        # on the grid's border) it is the nearest node's
         near = band if self.exact_band is None else min(band, self.exact_band)
+        border = np.ones(blocks.shape, dtype=bool)
+        border[1:-1, 1:-1, 1:-1] = False
         tiers = {}
         for k, oid in enumerate(ids):
             bound = np.maximum(others(k), 0) + h
             # kept where it may be within the band, and where the box distance, which is all that
             # stands in elsewhere, cannot show it is not (the centre's d_c − ρ may have ruled it out)
             keep = (low[oid] < band * bound) | (gap[oid] < band * bound)
-            exact = keep if near >= band else keep & (low[oid] < near * bound + SMOOTH_ERROR * h)
+            below = np.where(border, SMOOTH_ERROR * h, 0.0) if self.meshes[oid].convex else SMOOTH_ERROR * h
+            exact = keep if near >= band else keep & (low[oid] < near * bound + below)
             tiers[oid] = (exact, keep & ~exact)
         return tiers
 

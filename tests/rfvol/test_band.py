@@ -15,9 +15,11 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scenes import primitive_obstacle
 
+from rfvol.distance import MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.field import DEFAULT_EXACT_BAND, SceneFields
 from rfvol.grid import Grid
+from rfvol.lattice import BLOCK
 from rfvol.planner import Planner
 from rfvol.rfunctions import r_and
 from rfvol.scene import Scene
@@ -84,12 +86,47 @@ def test_the_banded_field_is_within_its_bound_of_the_exact_one(
         centred = SceneFields(grid, obstacles, band=band, bounds_mode="centre")  # the boundary a constant
         for fields in (banded, exact, centred):
             assert np.array_equal(fields._fold(1.0, np.float32(1.0), ones, whole), fields.clearance)
+    inner = _inner_voxels(grid)
     for oid in banded.ids:
         smooth = banded.fields[oid].smooth_mask()
         stand_in, truth = banded.distances[oid], exact.distances[oid]
         assert np.all(stand_in[~smooth] <= truth[~smooth] + 1e-6)  # the box distance is a lower bound
         off = np.abs(stand_in[smooth].astype(np.float64) - truth[smooth])  # the smooth value is near
         assert np.all(off <= SMOOTH_ERROR * grid.pitch + 1e-5), float(off.max(initial=0.0))
+        assert banded.meshes[oid].convex  # spheres and boxes: off the border, the smooth value is never below
+        assert np.all(stand_in[smooth & inner] >= truth[smooth & inner] - 1e-5)
+
+
+def _inner_voxels(grid: Grid) -> np.ndarray:
+    """The voxels of the blocks off the grid's border: there a smooth value interpolates between nodes."""
+    nb = [-(-n // BLOCK) for n in grid.shape]
+    inner = np.zeros(nb, dtype=bool)
+    inner[1:-1, 1:-1, 1:-1] = True
+    return np.kron(inner, np.ones((BLOCK,) * 3, dtype=bool))[: grid.shape[0], : grid.shape[1], : grid.shape[2]]
+
+
+def test_a_convex_obstacle_is_exact_off_the_border_only_where_it_may_be_within_the_exact_band(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Its smooth value cannot fall below the exact one there, so the margin for that goes; the clearance stays exact."""
+    obstacles = [primitive_obstacle(k, "sphere" if k % 2 else "box", [2.0 + 4 * k, 6.0, 2.0], 0.6) for k in range(3)]
+    grid = Grid.from_bounds([[0, 0, 0], [12, 12, 4]], resolution=48)
+    convex = SceneFields(grid, obstacles, band=4.0)
+    monkeypatch.setattr(MeshDistance, "convex", property(lambda self: False))
+    margined = SceneFields(grid, obstacles, band=4.0)
+    exact = SceneFields(grid, obstacles, band=None)
+    nb = [-(-n // BLOCK) for n in grid.shape]
+    border = np.ones(nb, dtype=bool)
+    border[1:-1, 1:-1, 1:-1] = False
+    fewer = 0
+    for oid in convex.ids:
+        mine, theirs = convex.fields[oid].tiers == 2, margined.fields[oid].tiers == 2
+        assert np.array_equal(mine[border], theirs[border])  # past the outermost nodes the margin stays
+        assert not (mine & ~theirs).any()
+        fewer += int((theirs & ~mine).sum())
+    assert fewer > 0
+    for fields in (convex, margined):
+        assert np.array_equal(fields.clearance, exact.clearance)
 
 
 def test_exact_blocks_grow_with_the_band_and_cover_the_nearest() -> None:

@@ -126,3 +126,45 @@ def test_bad_backend_and_bad_mesh() -> None:
         MeshDistance(np.zeros((3, 3)), np.zeros((0, 3), int), watertight=False)
     with pytest.raises(MeshError, match=r"a mesh needs vertices \(v, 3\) and faces \(f, 3\)"):
         MeshDistance(np.zeros((3, 2)), np.zeros((1, 3), int), watertight=False)
+
+
+def _two_boxes() -> trimesh.Trimesh:
+    left, right = trimesh.creation.box(), trimesh.creation.box()
+    right.apply_translation([3.0, 0, 0])
+    faces = np.vstack([left.faces, right.faces + len(left.vertices)])
+    return trimesh.Trimesh(np.vstack([left.vertices, right.vertices]), faces, process=False)
+
+
+def _inside_out() -> trimesh.Trimesh:
+    box = trimesh.creation.box()
+    box.invert()
+    return box
+
+
+@pytest.mark.parametrize(
+    ("mesh", "watertight", "convex"),
+    [
+        (trimesh.creation.icosphere(subdivisions=3, radius=0.5), True, True),
+        (trimesh.creation.box(extents=[1.0, 2.0, 0.5]), True, True),
+        (trimesh.creation.torus(major_radius=1.0, minor_radius=0.3), True, False),
+        (_two_boxes(), True, False),  # each part convex, not the two together
+        (_inside_out(), True, False),  # the faces point in
+        (trimesh.creation.box(), False, False),  # an open surface has no inside
+        (
+            trimesh.util.concatenate([trimesh.creation.box([2.0, 1, 1]), trimesh.creation.box([1.0, 2, 1])]),
+            True,
+            False,
+        ),  # two boxes that cross: a vertex of each lies in front of the other's faces
+    ],
+    ids=["sphere", "box", "torus", "two boxes", "inside out", "open", "a cross"],
+)
+def test_a_mesh_is_convex_only_when_it_bounds_one_convex_body(
+    mesh: trimesh.Trimesh, watertight: bool, convex: bool
+) -> None:
+    assert MeshDistance(mesh.vertices, mesh.faces, watertight=watertight, backend="reference").convex is convex
+
+
+def test_a_mesh_too_large_to_check_counts_as_not_convex(monkeypatch: pytest.MonkeyPatch) -> None:
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    monkeypatch.setattr(distance_module, "CONVEX_PAIRS", len(sphere.faces) * len(sphere.vertices) - 1)
+    assert not MeshDistance(sphere.vertices, sphere.faces, watertight=True, backend="reference").convex
