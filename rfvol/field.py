@@ -48,7 +48,7 @@ __all__ = ["DEFAULT_BAND", "DEFAULT_EXACT_BAND", "Progress", "SceneFields", "bou
 DEFAULT_BAND = 4.0
 """An obstacle's distance is kept where it may be below this many times the clearance of everything else."""
 DEFAULT_EXACT_BAND = 1.5
-"""Within this many times (and ``SMOOTH_ERROR`` voxels more) it is exact; out to ``band`` it is smooth."""
+"""Within this many times (and ``SMOOTH_ERROR`` voxels more, but for a convex obstacle off the grid's border) it is exact; out to ``band`` it is smooth."""
 
 Lams = Mapping[str, "float | np.floating[Any]"]
 """λ per obstacle id (Python or numpy floats)."""
@@ -497,7 +497,7 @@ class SceneFields:
             raised = low[oid].copy()  # low[oid] may still be the box gap itself
             raised.reshape(-1)[at] = np.maximum(raised.reshape(-1)[at], d - radius)
             low[oid] = raised
-            flat_lowest, flat_second = lowest.reshape(-1), second.reshape(-1)  # views
+            flat_lowest, flat_second = lowest.reshape(-1), second.reshape(-1)  # views: all made C-contiguous here
             was = flat_lowest[at]
             below = up < was
             flat_second[at] = np.where(below, was, np.minimum(flat_second[at], up))
@@ -531,7 +531,8 @@ class SceneFields:
             # kept where it may be within the band, and where the box distance, which is all that
             # stands in elsewhere, cannot show it is not (the centre's d_c − ρ may have ruled it out)
             keep = (low[oid] < band * bound) | (gap[oid] < band * bound)
-            below = np.where(border, SMOOTH_ERROR * h, 0.0) if self.meshes[oid].convex else SMOOTH_ERROR * h
+            margin = np.float32(SMOOTH_ERROR * h)  # float32, as the bounds: the two rules agree on the border
+            below = np.where(border, margin, np.float32(0.0)) if self.meshes[oid].convex else margin
             exact = keep if near >= band else keep & (low[oid] < near * bound + below)
             tiers[oid] = (exact, keep & ~exact)
         return tiers

@@ -127,6 +127,10 @@ def test_a_convex_obstacle_is_exact_off_the_border_only_where_it_may_be_within_t
     assert fewer > 0
     for fields in (convex, margined):
         assert np.array_equal(fields.clearance, exact.clearance)
+        for alpha in (0.6, 0.9):  # and either rule keeps F within its bound
+            lam = fields.weights_of(None, 1.0)
+            error = np.abs(fields.combined(alpha=alpha).astype(np.float64) - exact.combined(alpha=alpha))
+            assert np.all(error <= stood_in_bound(fields, exact, alpha, lam) + 1e-5)
 
 
 def test_exact_blocks_grow_with_the_band_and_cover_the_nearest() -> None:

@@ -135,6 +135,10 @@ def _two_boxes() -> trimesh.Trimesh:
     return trimesh.Trimesh(np.vstack([left.vertices, right.vertices]), faces, process=False)
 
 
+def _twice(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    return trimesh.Trimesh(mesh.vertices, np.vstack([mesh.faces, mesh.faces]), process=False)
+
+
 def _inside_out() -> trimesh.Trimesh:
     box = trimesh.creation.box()
     box.invert()
@@ -149,6 +153,7 @@ def _inside_out() -> trimesh.Trimesh:
         (trimesh.creation.torus(major_radius=1.0, minor_radius=0.3), True, False),
         (_two_boxes(), True, False),  # each part convex, not the two together
         (_inside_out(), True, False),  # the faces point in
+        (_twice(trimesh.creation.box()), True, False),  # every face on the hull, the hull covered twice
         (trimesh.creation.box(), False, False),  # an open surface has no inside
         (
             trimesh.util.concatenate([trimesh.creation.box([2.0, 1, 1]), trimesh.creation.box([1.0, 2, 1])]),
@@ -156,7 +161,7 @@ def _inside_out() -> trimesh.Trimesh:
             False,
         ),  # two boxes that cross: a vertex of each lies in front of the other's faces
     ],
-    ids=["sphere", "box", "torus", "two boxes", "inside out", "open", "a cross"],
+    ids=["sphere", "box", "torus", "two boxes", "inside out", "twice", "open", "a cross"],
 )
 def test_a_mesh_is_convex_only_when_it_bounds_one_convex_body(
     mesh: trimesh.Trimesh, watertight: bool, convex: bool
