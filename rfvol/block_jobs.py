@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
-from rfvol.lattice import THREADS, block_distance
+from rfvol.lattice import THREADS, block_distance, tree_distance
 
 __all__ = [
     "CHUNK",
@@ -150,8 +150,8 @@ def block_values(payload: MeshPayload, job: BlockJob, threads: int = 1) -> NDArr
 
 
 def centre_values(payload: MeshPayload, job: CentreJob, threads: int = 1) -> NDArray[np.float32]:
-    """The mesh's distance at the job's points, (n,) float32 (as the build keeps its block centres')."""
-    return _mesh(payload).distance(job.points, threads=threads).astype(np.float32)
+    """The mesh's exact signed distance at the job's points (:func:`rfvol.lattice.tree_distance`), (n,) float32, as the build keeps its block centres'."""
+    return tree_distance(_mesh(payload), job.points, signed=True, threads=threads).astype(np.float32)
 
 
 Job = BlockJob | CentreJob

@@ -37,7 +37,7 @@ from rfvol.errors import InvalidParameterError
 from rfvol.far_field import FarSums, updated_sums, with_far
 from rfvol.grid import Grid, check_points
 from rfvol.kept_fold import GatherInputs, block_corners, box_corners, gather_fold
-from rfvol.lattice import BLOCK, block_distance
+from rfvol.lattice import BLOCK, block_distance, tree_distance
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import Obstacle, check_bounds_mode, check_weight
 from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape, range_box_gap
@@ -578,7 +578,7 @@ class SceneFields:
         missing = {oid: where for oid, where in missing.items() if where.any()}
         points = {oid: self.obstacles[oid].to_local(blocks.centre_points(where)) for oid, where in missing.items()}
         if runner is None:
-            answers = [self.meshes[oid].distance(p) for oid, p in points.items()]
+            answers = [tree_distance(self.meshes[oid], p, signed=True) for oid, p in points.items()]
             extra: list[NDArray[np.float32]] = []
         else:
             parts = [(oid, first) for oid, p in points.items() for first in range(0, len(p), POINTS)]

@@ -139,10 +139,10 @@ def block_distance(
     rho = (BLOCK - 1) / 2 * _SQRT3 * pitch
     spread = (GROUP - 1) / 2 * BLOCK * _SQRT3 * pitch  # from a parent's centre to its farthest child's
     slack = 1e-9 * scale  # a candidate is skipped only when it cannot win even by rounding
-    known = tree_distance(mesh, np.concatenate([centres, parent_centres]), threads=threads)
-    centre_distance, parent_distance = known[: len(centres)], known[len(centres) :]
+    centre_distance = tree_distance(mesh, centres, signed=mesh.watertight, threads=threads)
+    parent_distance = tree_distance(mesh, parent_centres, threads=threads)
     margin = _MARGIN * scale
-    reach = centre_distance + 2.0 * rho + margin
+    reach = np.abs(centre_distance) + 2.0 * rho + margin
     parent_reach = parent_distance + 2.0 * spread + 2.0 * rho + 2.0 * margin
     triangles = mesh.triangles
     tri_centres = triangles.mean(axis=1)
@@ -191,15 +191,9 @@ def block_distance(
         counts["points"] = counts.get("points", 0) + unsigned.size
         counts["crowded"] = counts.get("crowded", 0) + int(crowded.sum())
     if mesh.watertight:
-        # a block the surface cannot reach has its centre's side (the mesh's own signed query, asked
-        # only inside its box); near blocks ask the mesh voxel by voxel
-        side = np.ones((len(ids), BLOCK**3))
-        boxed = np.flatnonzero(
-            ((centres >= mesh.vertices.min(axis=0)) & (centres <= mesh.vertices.max(axis=0))).all(axis=1)
-        )
-        if len(boxed):
-            side[boxed[mesh.distance(centres[boxed]) < 0]] = -1.0
-        near = np.flatnonzero(centre_distance <= rho + margin)
+        # a block the surface cannot reach has its centre's side; near blocks ask the mesh voxel by voxel
+        side = np.where(centre_distance < 0, -1.0, 1.0)[:, None].repeat(BLOCK**3, axis=1)
+        near = np.flatnonzero(np.abs(centre_distance) <= rho + margin)
         if len(near):
             points = o + (BLOCK * sorted_ids[near][:, None, :] + offsets[None]) @ e
             side[near] = np.where(mesh.distance(points.reshape(-1, 3)) < 0, -1.0, 1.0).reshape(len(near), -1)
@@ -208,12 +202,16 @@ def block_distance(
     return out
 
 
-def tree_distance(mesh: MeshDistance, points: ArrayLike, *, threads: int = THREADS) -> NDArray[np.float64]:
-    """Exact unsigned distance from ``points`` (n, 3), in the mesh's frame, to ``mesh``, through its triangle tree.
+def tree_distance(
+    mesh: MeshDistance, points: ArrayLike, *, signed: bool = False, threads: int = THREADS
+) -> NDArray[np.float64]:
+    """Exact distance from ``points`` (n, 3), in the mesh's frame, to ``mesh``, through its triangle tree.
 
     Each point's search starts from the face nearest the point before it, so points
-    in the order of their blocks are answered fastest. The values do not depend on
-    ``threads``.
+    in the order of their blocks are answered fastest. With ``signed``, negative
+    inside a watertight mesh: the side is the mesh's own signed query's, asked only at
+    the points within its vertices' box (the inside of a closed surface lies in its
+    hull). The values do not depend on ``threads``.
 
     Returns
     -------
@@ -234,6 +232,10 @@ def tree_distance(mesh: MeshDistance, points: ArrayLike, *, threads: int = THREA
 
     with ThreadPoolExecutor(max(1, len(rows))) as pool:
         list(pool.map(run, rows))
+    if signed and mesh.watertight:
+        boxed = np.flatnonzero(((pts >= mesh.vertices.min(axis=0)) & (pts <= mesh.vertices.max(axis=0))).all(axis=1))
+        if len(boxed):
+            out[boxed[mesh.distance(pts[boxed]) < 0]] *= -1.0
     return out
 
 

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from rfvol.distance import Backend, MeshDistance, open3d_module, point_triangle_distance, winding_number
 from rfvol.errors import InvalidParameterError
 from rfvol.field import SceneFields
-from rfvol.lattice import BLOCK, block_distance, lattice_distance
+from rfvol.lattice import BLOCK, block_distance, lattice_distance, tree_distance
 from rfvol.mesh_io import load_mesh
 from rfvol.scene_file import scene_from_dict
 
@@ -215,3 +215,24 @@ def test_scene_fields_on_open3d_agree_with_the_reference_backend() -> None:
     for oid in fast.ids:
         assert np.abs(fast.distances[oid].astype(float) - slow.distances[oid]).max() <= 1e-6 * grid.scale, oid
     assert not load_mesh(MESHES / "canopy.ply").is_watertight and (slow.distances["box"] < 0).any()
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(kind=st.sampled_from(["sphere", "box", "torus", "soup"]), seed=st.integers(0, 2**31), threads=st.integers(1, 3))
+def test_the_tree_distance_is_the_per_face_reference_and_signed_only_when_asked(
+    kind: str, seed: int, threads: int
+) -> None:
+    mesh, watertight = _mesh(kind, seed)
+    rng = np.random.default_rng(seed + 2)
+    low, high = np.asarray(mesh.bounds, dtype=float)
+    inside_box, around = rng.uniform(low, high, (100, 3)), rng.uniform(-2.5, 2.5, (100, 3))
+    points = np.concatenate([inside_box, around])
+    distance = MeshDistance(mesh.vertices, mesh.faces, watertight=watertight, backend="reference")
+    triangles = mesh.vertices[mesh.faces]
+    unsigned = tree_distance(distance, points, threads=threads)
+    assert np.array_equal(unsigned, tree_distance(distance, points, threads=1))  # whatever the threads
+    assert np.abs(unsigned - point_triangle_distance(points, triangles)).max() <= 1e-12 * 5
+    signed = tree_distance(distance, points, signed=True, threads=threads)
+    inside = np.abs(winding_number(points, triangles)) > 0.5 if watertight else np.zeros(len(points), bool)
+    assert np.array_equal(signed, np.where(inside, -unsigned, unsigned))
+    assert not watertight or inside.any() or kind == "soup"
