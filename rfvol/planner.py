@@ -131,6 +131,8 @@ CoarseKey = tuple[SumKey, float | None]
 """A leg's cost key with its region's bottleneck fraction (``None``: the whole region): the bricks of a leg."""
 TreeKey = tuple[float, Weights, bool]
 """``(radius, weights, shell used)`` of a bottleneck tree."""
+JoinedKey = tuple[TreeKey, tuple[int, int, int], tuple[int, int, int]]
+"""A bottleneck tree's key with a leg's two end voxels."""
 
 
 class Lru(Generic[K, V]):
@@ -219,6 +221,10 @@ class PlannerCaches:
         than making it, as the search reads it at random and fresh pages made its time vary
         by a third from plan to plan.
     trees : Lru of TreeKey to BottleneckTree
+    joined : Lru of JoinedKey to float
+        The legs whose ends were joined at the lower of their own values
+        (:func:`rfvol.bottleneck.joined_above`), with that value: their bottleneck,
+        known again without a labelling of the grid (0.25 s at 16.8M voxels).
     coarse : Lru of CoarseKey to CoarseGrid
         On grids searched coarse to fine, the bricks of the last legs' regions (the whole
         region, and its voxels that keep the bottleneck fraction) and cost factors: two
@@ -234,6 +240,7 @@ class PlannerCaches:
     costs: Lru[CostKey, SearchCosts] = field(default_factory=lambda: Lru(2))
     sums: Lru[SumKey, tuple[NDArray[np.float32], float]] = field(default_factory=lambda: Lru(1))
     trees: Lru[TreeKey, BottleneckTree] = field(default_factory=lambda: Lru(2))
+    joined: Lru[JoinedKey, float] = field(default_factory=lambda: Lru(16))
     coarse: Lru[CoarseKey, CoarseGrid] = field(default_factory=lambda: Lru(4))
     shells: Lru[float, ShellEdges] = field(default_factory=lambda: Lru(2))
 
@@ -915,9 +922,9 @@ class Planner:
 
         Where the ends are joined through voxels that keep the lower of their own values
         (:func:`~rfvol.bottleneck.joined_above`, one labelling of those voxels), that
-        value is the answer; otherwise the merge tree answers (cached: one pass answers
-        every leg and query). Both give the same value, so the plan does not depend on
-        which did.
+        value is the answer, kept for the same leg again; otherwise the merge tree
+        answers (cached: one pass answers every leg and query). Both give the same
+        value, so the plan does not depend on which did.
 
         With the shell, ``weighted`` holds the climbed nodes' own values
         (:meth:`~rfvol.shell.ShellEdges.lifted`) and both read every edge of its voxels
@@ -925,10 +932,14 @@ class Planner:
         the voxels above a share of it may then fail, and the whole region is searched).
         """
         key = (radius, weights, shell)
+        known = self.caches.joined.peek((key, source, target))
+        if known is not None:
+            return known
         if self.caches.trees.peek(key) is None and region[source] and region[target]:
-            ends = min(weighted[source], weighted[target])
-            if joined_above(weighted, region, source, target, float(ends)):
-                return float(ends)
+            ends = float(min(weighted[source], weighted[target]))
+            if joined_above(weighted, region, source, target, ends):
+                self.caches.joined.put((key, source, target), ends)
+                return ends
         return self.caches.trees.get(key, lambda: bottleneck_tree(weighted, region))(source, target)
 
     def _weighted(self, weights: Weights) -> NDArray[np.float32]:

@@ -253,6 +253,41 @@ def test_a_repeated_plan_reads_the_cost_array_it_made() -> None:
     assert other is not made
 
 
+def test_a_leg_joined_at_its_ends_level_is_labelled_once_and_read_again(monkeypatch: pytest.MonkeyPatch) -> None:
+    import rfvol.planner as planner_module
+
+    labelled: list[object] = []
+    label = planner_module.joined_above
+
+    def counted(*args: object) -> bool:
+        labelled.append(args[2:4])
+        return label(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(planner_module, "joined_above", counted)
+    scene = scene_from_dict(
+        {
+            "bounds": [[0, 0, 0], [6, 4, 2]],
+            "resolution": 32,
+            "obstacles": [
+                {
+                    "id": "ball",
+                    "primitive": {"type": "sphere", "radius": 0.5},
+                    "transform": [[1, 0, 0, 3], [0, 1, 0, 2], [0, 0, 1, 1], [0, 0, 0, 1]],
+                }
+            ],
+        }
+    )
+    planner = Planner(scene)
+    start, goal = [0.3, 0.3, 0.3], [5.7, 3.7, 1.7]  # near the corners: the walls are the narrowest there
+    first = planner.plan(start, goal)
+    assert len(labelled) == 1 and not planner.caches.trees.items()  # joined at the ends' level: no tree
+    again = planner.plan(start, goal)
+    assert len(labelled) == 1  # the leg's answer was kept
+    np.testing.assert_array_equal(again.path, first.path)
+    assert again.legs[0].bottleneck == first.legs[0].bottleneck > 0
+    check_path(again.path, world_meshes(planner), scene.bounds, 0.0)
+
+
 def test_suboptimal_search_still_returns_a_certified_path(slot_planner: Planner) -> None:
     """The cost bound itself is tested on the search (tests/rfvol/test_search.py)."""
     loose = slot_planner.plan(START, GOAL, radius=0.1, suboptimality=1.0)
