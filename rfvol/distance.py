@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from rfvol.errors import InvalidParameterError, MeshError
 from rfvol.grid import check_points
 from rfvol.rfunctions import r_and
-from rfvol.triangle_tree import TriangleTree, triangle_tree
+from rfvol.triangle_tree import TriangleTree, behind_every_face, triangle_tree
 
 __all__ = [
     "Backend",
@@ -274,33 +274,28 @@ class MeshDistance:
         """Whether the mesh is the boundary of a convex body, so that its signed distance is a convex function.
 
         True when it is watertight, every vertex lies on or behind every face's plane
-        (within ``1e-9`` of its size: the faces are outward and on the vertices' hull)
-        and its area is the hull's (no part of the hull is covered twice). Checked for
-        meshes of up to :data:`CONVEX_PAIRS` face-vertex pairs; a larger one counts as
-        not convex.
+        (within ``1e-9`` of its size: each face is outward, on the vertices' hull), it
+        encloses a volume, and its winding number at the vertices' centroid (inside
+        the hull) is 1: it covers the hull's boundary once. Checked for meshes of up
+        to :data:`CONVEX_PAIRS` face-vertex pairs; a larger one counts as not convex.
         """
         if not self.watertight or len(self.faces) * len(self.vertices) > CONVEX_PAIRS or len(self.vertices) < 4:
             return False
-        from scipy.spatial import ConvexHull, QhullError  # scipy is the planner's; imported only when asked
-
-        vertices = self.vertices - self.centre
+        vertices = np.ascontiguousarray(self.vertices - self.centre)
         tri = vertices[self.faces]
         cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         area = np.linalg.norm(cross, axis=1)
         if (area <= 0).any():
             return False
-        normal = cross / area[:, None]
+        normal = np.ascontiguousarray(cross / area[:, None])
         offset = np.einsum("fa,fa->f", normal, tri[:, 0])
-        tolerance = 1e-9 * float(np.abs(vertices).max())
-        step = max(1, _PAIR_BLOCK // len(vertices))
-        for first in range(0, len(normal), step):
-            if (vertices @ normal[first : first + step].T - offset[first : first + step]).max() > tolerance:
-                return False
-        try:
-            hull = ConvexHull(vertices)
-        except QhullError:  # flat or degenerate
+        size = float(np.abs(vertices).max())
+        if not behind_every_face(vertices, normal, offset, 1e-9 * size):
             return False
-        return bool(abs(0.5 * area.sum() - hull.area) <= 1e-6 * hull.area)
+        volume = float(np.einsum("fa,fa->", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))) / 6.0
+        if volume <= 1e-9 * size**3:
+            return False  # flat: no inside
+        return bool(abs(winding_number(vertices.mean(axis=0)[None], tri)[0] - 1.0) <= 1e-6)
 
     @functools.cached_property
     def tree(self) -> TriangleTree:

@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.errors import InvalidParameterError
 
-__all__ = ["DEPTH", "LEAF", "TriangleTree", "compile_kernels", "triangle_tree"]
+__all__ = ["DEPTH", "LEAF", "TriangleTree", "behind_every_face", "compile_kernels", "triangle_tree"]
 
 LEAF = 4
 """Triangles in a leaf, at most."""
@@ -252,6 +252,20 @@ def nearest(px, py, pz, tri, centre, radius, low, high, child, first, count, sta
     return math.sqrt(best_sq), best_t
 
 
+@numba.njit(cache=True, nogil=True)
+def behind_every_face(vertices, normal, offset, tolerance):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Whether every vertex lies on or behind every face's plane: ``normal[f] · v − offset[f] ≤ tolerance`` for all.
+
+    ``vertices`` (v, 3), ``normal`` (f, 3) and ``offset`` (f,) float64; it stops at the first vertex in front.
+    """
+    for f in range(len(normal)):
+        nx, ny, nz, level = normal[f, 0], normal[f, 1], normal[f, 2], offset[f] + tolerance
+        for v in range(len(vertices)):
+            if nx * vertices[v, 0] + ny * vertices[v, 1] + nz * vertices[v, 2] > level:
+                return False
+    return True
+
+
 def compile_kernels() -> float:
     """Compile (or load from numba's cache) the build and the query on one triangle."""
     tree = triangle_tree(np.array([[[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]]))
@@ -261,4 +275,5 @@ def compile_kernels() -> float:
         1.0, 1.0, 1.0, tree.triangles, tree.centre, tree.radius, tree.low, tree.high, tree.child, tree.first, tree.count, -1, 0.0, stack, gap,
         opened,
     )  # fmt: skip
+    behind_every_face(tree.triangles[0], np.array([[0.0, 0.0, 1.0]]), np.zeros(1), 0.0)
     return float(value)
