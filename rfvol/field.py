@@ -525,14 +525,15 @@ class SceneFields:
         near = band if self.exact_band is None else min(band, self.exact_band)
         border = np.ones(blocks.shape, dtype=bool)
         border[1:-1, 1:-1, 1:-1] = False
+        margin = np.float32(SMOOTH_ERROR * h)  # float32, as the bounds: the two rules agree on the border
+        convex_margin = np.where(border, margin, np.float32(0.0))
         tiers = {}
         for k, oid in enumerate(ids):
             bound = np.maximum(others(k), 0) + h
             # kept where it may be within the band, and where the box distance, which is all that
             # stands in elsewhere, cannot show it is not (the centre's d_c − ρ may have ruled it out)
             keep = (low[oid] < band * bound) | (gap[oid] < band * bound)
-            margin = np.float32(SMOOTH_ERROR * h)  # float32, as the bounds: the two rules agree on the border
-            below = np.where(border, margin, np.float32(0.0)) if self.meshes[oid].convex else margin
+            below = convex_margin if self.meshes[oid].convex else margin
             exact = keep if near >= band else keep & (low[oid] < near * bound + below)
             tiers[oid] = (exact, keep & ~exact)
         return tiers

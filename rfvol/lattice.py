@@ -177,13 +177,10 @@ def block_distance(
     crowded = np.isnan(unsigned)
     rows = np.flatnonzero(crowded.any(axis=1))  # a crowded block is NaN at every voxel
     if len(rows):
-        tree = mesh.tree
+        arrays = mesh.tree.arrays()
 
         def fill(part: NDArray[np.int64]) -> None:
-            _tree_blocks(
-                o, e, sorted_ids, tree.triangles, tree.centre, tree.radius, tree.low, tree.high, tree.child, tree.first, tree.count,
-                part, slack, unsigned,
-            )  # fmt: skip
+            _tree_blocks(o, e, sorted_ids, *arrays, part, slack, unsigned)
 
         with ThreadPoolExecutor(max(1, threads)) as pool:
             list(pool.map(fill, [p for p in np.array_split(rows, max(1, threads)) if len(p)]))
@@ -221,8 +218,7 @@ def tree_distance(
     out = np.empty(len(pts))
     if not len(pts):
         return out
-    tree = mesh.tree
-    arrays = (tree.triangles, tree.centre, tree.radius, tree.low, tree.high, tree.child, tree.first, tree.count)
+    arrays = mesh.tree.arrays()
     # skip a face only when it cannot win even by rounding (the value does not depend on it)
     slack = 1e-9 * (float(np.abs(pts).max()) + float(np.abs(mesh.vertices).max()))
     rows = [r for r in np.array_split(np.arange(len(pts)), max(1, threads)) if len(r)]

@@ -64,6 +64,15 @@ class TriangleTree:
     first: NDArray[np.int64]
     count: NDArray[np.int64]
 
+    def arrays(
+        self,
+    ) -> tuple[
+        NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+        NDArray[np.int64], NDArray[np.int64], NDArray[np.int64],
+    ]:  # fmt: skip
+        """The tree's arrays in the order :func:`nearest` takes them after the point."""
+        return (self.triangles, self.centre, self.radius, self.low, self.high, self.child, self.first, self.count)
+
 
 def triangle_tree(triangles: ArrayLike) -> TriangleTree:
     """The tree of ``triangles`` (f, 3, 3), split at the median centroid along each node's longest side.
@@ -271,9 +280,6 @@ def compile_kernels() -> float:
     tree = triangle_tree(np.array([[[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]]))
     stack, gap = np.empty(DEPTH, dtype=np.int64), np.empty(DEPTH)
     opened = np.zeros(1, dtype=np.int64)
-    value, _ = nearest(
-        1.0, 1.0, 1.0, tree.triangles, tree.centre, tree.radius, tree.low, tree.high, tree.child, tree.first, tree.count, -1, 0.0, stack, gap,
-        opened,
-    )  # fmt: skip
+    value, _ = nearest(1.0, 1.0, 1.0, *tree.arrays(), -1, 0.0, stack, gap, opened)
     behind_every_face(tree.triangles[0], np.array([[0.0, 0.0, 1.0]]), np.zeros(1), 0.0)
     return float(value)

@@ -23,10 +23,7 @@ def _ask(tree: TriangleTree, point: np.ndarray, start: int) -> tuple[float, int,
     """The tree's nearest distance and triangle at ``point``, and how many triangles it measured."""
     stack, gap, opened = np.empty(DEPTH, dtype=np.int64), np.empty(DEPTH), np.zeros(1, dtype=np.int64)
     x, y, z = (float(c) for c in point)
-    value, best = nearest(
-        x, y, z, tree.triangles, tree.centre, tree.radius, tree.low, tree.high, tree.child, tree.first, tree.count,
-        start, 1e-9 * 10, stack, gap, opened,
-    )  # fmt: skip
+    value, best = nearest(x, y, z, *tree.arrays(), start, 1e-9 * 10, stack, gap, opened)
     return value, best, int(opened[0])
 
 
