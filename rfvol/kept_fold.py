@@ -28,71 +28,102 @@ from numpy.typing import NDArray
 from rfvol.far_field import far_terms, squared_gaps
 from rfvol.fold import r_and_step
 from rfvol.lattice import BLOCK, THREADS
-from rfvol.sparse import SMOOTH_SLOT, BlockField, interpolate
+from rfvol.sparse import SMOOTH_SLOT, BlockField, axis_weight, trilinear
 
 __all__ = ["GatherInputs", "block_corners", "box_corners", "compile_kernels", "gather_fold"]
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _axis_table(n):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Per voxel index along an axis of ``n`` voxels: :func:`rfvol.sparse.axis_weight`'s two blocks and weight."""
+    near = np.empty(n, dtype=np.int64)
+    other = np.empty(n, dtype=np.int64)
+    weight = np.empty(n, dtype=np.float64)
+    for i in range(n):
+        near[i], other[i], weight[i] = axis_weight(i, n)
+    return near, other, weight
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _gather_fold(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+def _gather_fold(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # noqa: C901 - a compiled loop is kept flat on purpose
     boxes, lo, out, first, second, boundary, lam_b, codes, values, nodes, gx, gy, gz, lams, scales, alpha_terms, flags
 ):
     """Each index box ``boxes[q]`` (x0, x1, y0, y1, z0, z1): ``out`` the kept fold, ``first``/``second`` the far sums.
 
     The outputs start at voxel ``lo`` (one not asked for may be a dummy). ``codes[bi, bj, bk, o]`` is obstacle ``o``'s
     block's slot in ``values`` (≥ 0), ``SMOOTH_SLOT`` or −1; ``flags`` is (fold wanted,
-    sums wanted, the fold is the minimum).
+    sums wanted, the fold is the minimum). A block's codes are read once, for all its voxels.
     """
     n = codes.shape[3]
     zero = np.float32(0.0)
     terms = np.empty(n + 1, dtype=np.float32)
+    kept = np.empty(n, dtype=np.int64)
+    slot = np.empty(n, dtype=np.int64)
+    far = np.empty(n, dtype=np.int64)
     fold, sums, minimum = flags[0], flags[1], flags[2]
     two_one_minus_alpha, one_plus_alpha = alpha_terms[0], alpha_terms[1]
-    shape = np.array(boundary.shape, dtype=np.int64)
+    nx, ny, nz = boundary.shape
+    x_near, x_other, x_weight = _axis_table(nx)
+    y_near, y_other, y_weight = _axis_table(ny)
+    z_near, z_other, z_weight = _axis_table(nz)
     for q in range(boxes.shape[0]):
-        for i in range(boxes[q, 0], boxes[q, 1]):
-            bi, a = divmod(i, BLOCK)
-            for j in range(boxes[q, 2], boxes[q, 3]):
-                bj, b = divmod(j, BLOCK)
-                for k in range(boxes[q, 4], boxes[q, 5]):
-                    bk, c = divmod(k, BLOCK)
-                    count = 1
-                    terms[0] = lam_b * boundary[i, j, k] + zero
-                    s1 = np.int64(0)
-                    s2 = np.int64(0)
+        x0, x1, y0, y1, z0, z1 = boxes[q, 0], boxes[q, 1], boxes[q, 2], boxes[q, 3], boxes[q, 4], boxes[q, 5]
+        for bi in range(x0 // BLOCK, (x1 - 1) // BLOCK + 1):
+            for bj in range(y0 // BLOCK, (y1 - 1) // BLOCK + 1):
+                for bk in range(z0 // BLOCK, (z1 - 1) // BLOCK + 1):
+                    kept_count = 0
+                    far_count = 0
                     for o in range(n):
                         code = codes[bi, bj, bk, o]
                         if code == -1:
-                            if sums:
-                                one, two = far_terms(gx[o, i], gy[o, j], gz[o, k], scales[o])
-                                s1 += one
-                                s2 += two
-                            continue
-                        if not fold:
-                            continue
-                        if code >= 0:
-                            value = values[code, a, b, c]
+                            far[far_count] = o
+                            far_count += 1
                         else:
-                            box = np.float32(np.sqrt(gx[o, i] + gy[o, j] + gz[o, k]))
-                            value = interpolate(nodes[o], shape, i, j, k)
-                            value = value if value > box else box
-                        term = lams[o] * value + zero
-                        p = count
-                        while p > 0 and terms[p - 1] > term:
-                            terms[p] = terms[p - 1]
-                            p -= 1
-                        terms[p] = term
-                        count += 1
-                    at = (i - lo[0], j - lo[1], k - lo[2])
-                    if sums:
-                        first[at] = s1
-                        second[at] = s2
-                    if fold:
-                        running = terms[0]
-                        if not minimum:
-                            for t in range(1, count):
-                                running = r_and_step(running, terms[t], two_one_minus_alpha, one_plus_alpha)
-                        out[at] = running
+                            kept[kept_count] = o
+                            slot[kept_count] = code
+                            kept_count += 1
+                    for i in range(max(x0, bi * BLOCK), min(x1, bi * BLOCK + BLOCK)):
+                        a0, a1, ta = x_near[i], x_other[i], x_weight[i]
+                        for j in range(max(y0, bj * BLOCK), min(y1, bj * BLOCK + BLOCK)):
+                            b0, b1, tb = y_near[j], y_other[j], y_weight[j]
+                            for k in range(max(z0, bk * BLOCK), min(z1, bk * BLOCK + BLOCK)):
+                                at = (i - lo[0], j - lo[1], k - lo[2])
+                                if sums:
+                                    s1 = np.int64(0)
+                                    s2 = np.int64(0)
+                                    for f in range(far_count):
+                                        o = far[f]
+                                        one, two = far_terms(gx[o, i], gy[o, j], gz[o, k], scales[o])
+                                        s1 += one
+                                        s2 += two
+                                    first[at] = s1
+                                    second[at] = s2
+                                if not fold:
+                                    continue
+                                c0, c1, tc = z_near[k], z_other[k], z_weight[k]
+                                terms[0] = lam_b * boundary[i, j, k] + zero
+                                count = 1
+                                for t in range(kept_count):
+                                    o = kept[t]
+                                    code = slot[t]
+                                    if code >= 0:
+                                        value = values[code, i - bi * BLOCK, j - bj * BLOCK, k - bk * BLOCK]
+                                    else:
+                                        box = np.float32(np.sqrt(gx[o, i] + gy[o, j] + gz[o, k]))
+                                        value = trilinear(nodes[o], a0, a1, ta, b0, b1, tb, c0, c1, tc)
+                                        value = value if value > box else box
+                                    term = lams[o] * value + zero
+                                    p = count
+                                    while p > 0 and terms[p - 1] > term:
+                                        terms[p] = terms[p - 1]
+                                        p -= 1
+                                    terms[p] = term
+                                    count += 1
+                                running = terms[0]
+                                if not minimum:
+                                    for t in range(1, count):
+                                        running = r_and_step(running, terms[t], two_one_minus_alpha, one_plus_alpha)
+                                out[at] = running
 
 
 @dataclass(frozen=True, eq=False)

@@ -33,11 +33,13 @@ __all__ = [
     "SMOOTH_ERROR",
     "SMOOTH_SLOT",
     "BlockField",
+    "axis_weight",
     "block_shape",
     "box_distance",
     "compile_kernels",
     "interpolate",
     "range_box_gap",
+    "trilinear",
 ]
 
 SMOOTH_ERROR = BLOCK * math.sqrt(3 * 15 / 64)
@@ -228,7 +230,7 @@ def _voxels(grid: Grid, table: NDArray[np.bool_]) -> NDArray[np.bool_]:
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _axis_weight(i, n):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+def axis_weight(i, n):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Along one axis of ``n`` voxels: voxel ``i``'s block, the neighbour block it leans to, and that one's weight.
 
     A block's node is the centre of its voxel centres (its last block may be cut by
@@ -245,11 +247,8 @@ def _axis_weight(i, n):  # type: ignore[no-untyped-def]  # pragma: no cover - co
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def interpolate(nodes, shape, i, j, k):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    """Trilinear interpolation of the block-centre ``nodes`` at voxel ``(i, j, k)``."""
-    a0, a1, ta = _axis_weight(i, shape[0])
-    b0, b1, tb = _axis_weight(j, shape[1])
-    c0, c1, tc = _axis_weight(k, shape[2])
+def trilinear(nodes, a0, a1, ta, b0, b1, tb, c0, c1, tc):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The trilinear interpolation of ``nodes`` with each axis's blocks and weight (:func:`axis_weight`)."""
     low = (1.0 - tb) * ((1.0 - tc) * nodes[a0, b0, c0] + tc * nodes[a0, b0, c1]) + tb * (
         (1.0 - tc) * nodes[a0, b1, c0] + tc * nodes[a0, b1, c1]
     )
@@ -257,6 +256,15 @@ def interpolate(nodes, shape, i, j, k):  # type: ignore[no-untyped-def]  # pragm
         (1.0 - tc) * nodes[a1, b1, c0] + tc * nodes[a1, b1, c1]
     )
     return np.float32((1.0 - ta) * low + ta * high)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def interpolate(nodes, shape, i, j, k):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Trilinear interpolation of the block-centre ``nodes`` at voxel ``(i, j, k)``."""
+    a0, a1, ta = axis_weight(i, shape[0])
+    b0, b1, tb = axis_weight(j, shape[1])
+    c0, c1, tc = axis_weight(k, shape[2])
+    return trilinear(nodes, a0, a1, ta, b0, b1, tb, c0, c1, tc)
 
 
 @numba.njit(cache=True, nogil=True)

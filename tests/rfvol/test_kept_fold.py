@@ -1,0 +1,104 @@
+"""The kept fold's kernel (:mod:`rfvol.kept_fold`) against the numpy reference: sorted terms folded by ``r_and``.
+
+Over random scenes whose grid is not a whole number of blocks, with smooth blocks,
+weights and boxes that cut blocks, the kernel's fold and sums equal, bit for bit, the
+terms each field's window gives, sorted and folded smallest first, and the sums
+added block by block (:func:`rfvol.far_field.far_sums`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from numpy.typing import NDArray
+from scenes import primitive_obstacle
+
+from rfvol.far_field import far_sums
+from rfvol.field import SceneFields
+from rfvol.grid import Grid
+from rfvol.lattice import BLOCK
+from rfvol.rfunctions import r_and
+from rfvol.scene import Obstacle
+
+
+def reference_fold(fields: SceneFields, alpha: float, lam_b: float, lams: dict[str, float]) -> NDArray[np.float32]:
+    """The boundary's and the kept obstacles' weighted terms at every voxel, sorted, folded with numpy's ``r_and``."""
+    terms = [np.float32(lam_b) * fields.boundary]
+    for oid in fields.ids:
+        field = fields.fields[oid]
+        kept = field.kept_blocks.repeat(BLOCK, 0).repeat(BLOCK, 1).repeat(BLOCK, 2)
+        kept = kept[: fields.grid.shape[0], : fields.grid.shape[1], : fields.grid.shape[2]]
+        terms.append(np.where(kept, np.float32(lams[oid]) * field.window(), np.float32(np.inf)))
+    ordered = np.sort(np.stack(terms), axis=0) + np.float32(0.0)  # −0 made +0, as the kernel does
+    running = ordered[0]
+    for term in ordered[1:]:
+        running = r_and(running, term, alpha=alpha)  # r_and(a, +inf) = a: a term stood in changes nothing
+    return running.astype(np.float32)
+
+
+def check_against_the_reference(fields: SceneFields, alpha: float, lam_b: float, rng: np.random.Generator) -> None:
+    """The whole grid's fold, a random box's, a refold of random blocks and the far sums, each as the reference."""
+    grid = fields.grid
+    lams = {oid: float(np.float32(o.weight)) for oid, o in fields.obstacles.items()}
+    expected = reference_fold(fields, alpha, lam_b, lams)
+    assert np.array_equal(fields.kept_fold(alpha=alpha, boundary_weight=lam_b), expected)
+    low = rng.integers(0, np.array(grid.shape) - 1)
+    high = rng.integers(low + 1, np.array(grid.shape) + 1)
+    box = tuple(slice(int(a), int(b)) for a, b in zip(low, high, strict=True))
+    assert np.array_equal(fields.kept_fold(alpha=alpha, boundary_weight=lam_b, box=box), expected[box])
+    blocks = rng.random(fields.fields[fields.ids[0]].kept_blocks.shape) < 0.3
+    refolded = fields.refold(np.zeros(grid.shape, dtype=np.float32), blocks, alpha=alpha, boundary_weight=lam_b)
+    voxels = (
+        blocks.repeat(BLOCK, 0).repeat(BLOCK, 1).repeat(BLOCK, 2)[: grid.shape[0], : grid.shape[1], : grid.shape[2]]
+    )
+    if alpha == 1.0 and lam_b == 1.0 and all(lam == 1.0 for lam in lams.values()):
+        assert np.array_equal(refolded, fields.clearance)  # the clearance itself
+    else:
+        assert np.array_equal(refolded, np.where(voxels, expected, np.float32(0.0)))
+    kernel, reference = fields.far_sums(lams), far_sums(grid, fields.fields, lams)
+    assert np.array_equal(kernel.first, reference.first) and np.array_equal(kernel.second, reference.second)
+
+
+def scene(rng: np.random.Generator, count: int, *, weighted: bool) -> list[Obstacle]:
+    """``count`` spheres and boxes at random in the 15 × 15 × 3.1 box, weighted at random if asked."""
+    return [
+        primitive_obstacle(
+            k,
+            str(rng.choice(["sphere", "box"])),
+            rng.uniform([1, 1, 0.5], [14, 14, 2.5]).tolist(),
+            float(rng.uniform(0.3, 1.0)),
+            weight=float(rng.uniform(0.5, 2.0)) if weighted else 1.0,
+        )
+        for k in range(count)
+    ]
+
+
+GRID = Grid.from_bounds(np.array([[0, 0, 0], [15, 15, 3.1]]), resolution=37)
+"""37 × 37 × 8 voxels: the last blocks along x and y are cut by the grid."""
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 2**31),
+    count=st.integers(1, 6),
+    band=st.floats(1.0, 4.0),
+    alpha=st.sampled_from([1.0, 0.9, 0.6, 0.3]),
+    weighted=st.booleans(),
+)
+def test_the_kernel_folds_and_sums_as_the_reference_over_any_box(
+    seed: int, count: int, band: float, alpha: float, weighted: bool
+) -> None:
+    rng = np.random.default_rng(seed)
+    fields = SceneFields(GRID, scene(rng, count, weighted=weighted), band=band)
+    check_against_the_reference(fields, alpha, 0.5 if weighted else 1.0, rng)
+
+
+def test_a_scene_of_every_tier_folds_as_the_reference() -> None:
+    """Exact, smooth and stood-in blocks of each obstacle all met, on a grid whose last blocks are cut."""
+    rng = np.random.default_rng(5)
+    fields = SceneFields(GRID, scene(rng, 8, weighted=True), band=4.0)
+    for oid in fields.ids:
+        assert set(np.unique(fields.fields[oid].tiers)) == {0, 1, 2}, oid
+    for alpha in (0.9, 0.4):
+        check_against_the_reference(fields, alpha, 0.5, rng)
