@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from rfvol.grid import Grid
 from rfvol.lattice import BLOCK, THREADS
-from rfvol.sparse import BlockField
+from rfvol.sparse import BlockField, block_shape
 
 __all__ = ["FAR_ONE", "FarSums", "compile_kernels", "far_sums", "far_terms", "squared_gaps", "updated_sums", "with_far"]
 
@@ -105,6 +105,36 @@ def _add_terms(first, second, gx, gy, gz, scale, blocks, sign):  # type: ignore[
                     one, two = far_terms(gx[i], gy[j], gz[k], scale)
                     first[i, j, k] += sign * one
                     second[i, j, k] += sign * two
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _replace_terms(first, second, out_first, out_second, was, old, now, new, rows):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """``out = sums − one obstacle's old terms + its new terms`` over the x ``rows`` (start, stop), in one pass.
+
+    ``was`` and ``now`` are block-grid masks of where it stood in before and after;
+    ``old`` and ``new`` are tuples ``(gx, gy, gz, scale)`` of its squared gaps and
+    ``h / λ`` in each version (:func:`_add_terms`). ``out`` may be the sums themselves.
+    """
+    _, ny, nz = first.shape
+    ogx, ogy, ogz, old_scale = old
+    ngx, ngy, ngz, new_scale = new
+    for i in range(rows[0], rows[1]):
+        bi = i // BLOCK
+        for j in range(ny):
+            bj = j // BLOCK
+            for k in range(nz):
+                bk = k // BLOCK
+                one, two = first[i, j, k], second[i, j, k]
+                if was[bi, bj, bk]:
+                    a, b = far_terms(ogx[i], ogy[j], ogz[k], old_scale)
+                    one -= a
+                    two -= b
+                if now[bi, bj, bk]:
+                    a, b = far_terms(ngx[i], ngy[j], ngz[k], new_scale)
+                    one += a
+                    two += b
+                out_first[i, j, k] = one
+                out_second[i, j, k] = two
 
 
 def squared_gaps(box: NDArray[np.float64], grid: Grid) -> list[NDArray[np.float64]]:
@@ -174,26 +204,68 @@ def updated_sums(
     lams : (mapping, mapping) of obstacle id to float
         λ of each obstacle in ``old`` and in ``new``.
     """
-    out = (sums.first.copy(), sums.second.copy())
+    changed: list[str] = []  # obstacles whose every term may change: their old and new terms replaced in one pass
+    out: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None
     for oid in sorted(set(old) | set(new)):
         before, after = old.get(oid), new.get(oid)
-        if (
-            before is not None
-            and after is not None
-            and np.array_equal(before.box, after.box)
-            and lams[0][oid] == lams[1][oid]
-        ):
-            if before is after or np.array_equal(before.kept_blocks, after.kept_blocks):
-                continue  # the same stood-in blocks: the same terms
-            was, now = ~before.kept_blocks, ~after.kept_blocks
-            _add(out, after, lams[1][oid], np.argwhere(now & ~was), 1)
-            _add(out, after, lams[1][oid], np.argwhere(was & ~now), -1)
+        same = before is not None and after is not None and np.array_equal(before.box, after.box)
+        if not (same and lams[0][oid] == lams[1][oid]):
+            changed.append(oid)
+    for oid in changed:
+        out = _replace(sums if out is None else out, old.get(oid), new.get(oid), (lams[0].get(oid), lams[1].get(oid)))
+    if out is None:
+        out = (sums.first.copy(), sums.second.copy())
+    for oid in sorted(set(old) & set(new)):
+        if oid in changed:
             continue
-        if before is not None:
-            _add(out, before, lams[0][oid], np.argwhere(~before.kept_blocks), -1)
-        if after is not None:
-            _add(out, after, lams[1][oid], np.argwhere(~after.kept_blocks), 1)
+        before, after = old[oid], new[oid]
+        if before is after or np.array_equal(before.kept_blocks, after.kept_blocks):
+            continue  # the same stood-in blocks: the same terms
+        was, now = ~before.kept_blocks, ~after.kept_blocks
+        _add(out, after, lams[1][oid], np.argwhere(now & ~was), 1)
+        _add(out, after, lams[1][oid], np.argwhere(was & ~now), -1)
     return FarSums(*out)
+
+
+def _replace(
+    sums: FarSums | tuple[NDArray[np.int64], NDArray[np.int64]],
+    before: BlockField | None,
+    after: BlockField | None,
+    lams: tuple[float | None, float | None],
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """``sums`` less one obstacle's terms in ``before``, plus its terms in ``after`` (either may be absent), on the kernels' threads.
+
+    A :class:`FarSums` is left as it is (the result is new arrays); a pair of arrays is changed in place.
+    """
+    grid = (after if after is not None else before).grid  # type: ignore[union-attr]
+    if isinstance(sums, FarSums):
+        first, second = sums.first, sums.second
+        out = (np.empty_like(first), np.empty_like(second))
+    else:
+        out = sums
+        first, second = (_read_only_view(a) for a in sums)
+    nothing = np.zeros(block_shape(grid), dtype=np.bool_)
+    terms = []
+    for field, lam in zip((before, after), lams, strict=True):
+        if field is None or lam is None:
+            terms.append(([np.zeros(n) for n in grid.shape], 1.0, nothing))
+            continue
+        terms.append((squared_gaps(field.box, grid), grid.pitch / float(lam), np.ascontiguousarray(~field.kept_blocks)))
+    (old_gaps, old_scale, was), (new_gaps, new_scale, now) = terms
+    old, new = (*old_gaps, old_scale), (*new_gaps, new_scale)
+    rows = [
+        np.array([p[0], p[-1] + 1], dtype=np.int64) for p in np.array_split(np.arange(grid.shape[0]), THREADS) if len(p)
+    ]
+    with ThreadPoolExecutor(len(rows)) as pool:
+        list(pool.map(lambda r: _replace_terms(first, second, *out, was, old, now, new, r), rows))
+    return out
+
+
+def _read_only_view(array: NDArray[np.int64]) -> NDArray[np.int64]:
+    """A read-only view of ``array``: the kernel reads the sums it writes through one compiled variant."""
+    view = array.view()
+    view.flags.writeable = False
+    return view
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -248,5 +320,9 @@ def compile_kernels() -> None:
     sums = (np.zeros((2, 2, 2), dtype=np.int64), np.zeros((2, 2, 2), dtype=np.int64))
     gaps = np.zeros(2, dtype=np.float64)
     _add_terms(*sums, gaps, gaps, gaps, 1.0, np.zeros((1, 3), dtype=np.int64), 1)
+    nothing = np.zeros((1, 1, 1), dtype=np.bool_)
+    terms = (gaps, gaps, gaps, 1.0)
+    first, second = (_read_only_view(a) for a in sums)
+    _replace_terms(first, second, sums[0], sums[1], nothing, terms, nothing, terms, np.array([0, 2]))
     ones = np.ones(2, dtype=np.int64)
     with_far(np.ones(2, dtype=np.float32), ones, ones, alpha=0.5, pitch=1.0)
