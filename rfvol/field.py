@@ -280,6 +280,8 @@ class SceneFields:
         self.provenance: dict[str, str] = {}
         self._centre_distance: dict[str, NDArray[np.float32]] = {}
         """Per obstacle: its distance at the centre of each block, NaN where not asked."""
+        self._box_gap: dict[str, NDArray[np.float32]] = {}
+        """Per obstacle: the distance from each block to its world box (made in the choice of blocks)."""
         same_grid = previous is not None and previous.grid.same_as(grid) and previous.backend == backend
         self.boundary: NDArray[np.float32] = (
             previous.boundary if same_grid and previous is not None else self._boundary_grid(grid)
@@ -296,6 +298,8 @@ class SceneFields:
                     self.provenance[oid] = "reused"
                     kept[oid] = previous.fields[oid]
                     self._centre_distance[oid] = previous._centre_distance[oid]
+                    if oid in previous._box_gap:
+                        self._box_gap[oid] = previous._box_gap[oid]
                 else:
                     self.provenance[oid] = "moved"
             else:
@@ -311,12 +315,21 @@ class SceneFields:
         wanted: dict[str, NDArray[np.int64]] = {}
         values: dict[str, NDArray[np.float32]] = {}
         jobs: list[tuple[str, NDArray[np.intp]]] = []
+        smooth: dict[str, NDArray[np.int64]] = {}
         for oid in self.obstacles:
-            # sorted, x slowest; C-contiguous, as the scatter kernels were compiled for
-            wanted[oid] = np.ascontiguousarray(np.argwhere(tiers[oid][0]), dtype=np.int64)
+            old = kept.get(oid)
+            if old is not None and np.array_equal(old.tiers == 2, tiers[oid][0]):
+                wanted[oid] = old.blocks  # the same exact blocks (they are the unmoved obstacle's: the same values)
+            else:
+                # sorted, x slowest; C-contiguous, as the scatter kernels were compiled for
+                wanted[oid] = np.ascontiguousarray(np.argwhere(tiers[oid][0]), dtype=np.int64)
+            same_smooth = old is not None and np.array_equal(old.tiers == 1, tiers[oid][1])
+            smooth[oid] = old.smooth if same_smooth and old is not None else np.argwhere(tiers[oid][1])
+            if old is not None and wanted[oid] is old.blocks:
+                values[oid] = old.values  # the same exact blocks: their values, shared
+                continue
             values[oid] = np.empty((len(wanted[oid]), BLOCK, BLOCK, BLOCK), dtype=np.float32)
             todo = np.ones(len(wanted[oid]), dtype=bool)
-            old = kept.get(oid)
             if old is not None and len(old.blocks) and len(wanted[oid]):
                 slot = old.slots()[tuple(wanted[oid].T)]
                 have = slot >= 0
@@ -327,10 +340,13 @@ class SceneFields:
             jobs += [(oid, rows[first : first + CHUNK]) for first in range(0, len(rows), CHUNK)]
         self._compute(jobs, wanted, values, self._nodes(tiers, kept), blocks, runner, payloads, progress, total)
         for oid, obstacle in self.obstacles.items():
-            smooth = np.ascontiguousarray(np.argwhere(tiers[oid][1]), dtype=np.int64)
-            self.fields[oid] = BlockField(
-                grid, obstacle.world_bounds(), wanted[oid], values[oid], smooth, self._centre_distance[oid]
-            )
+            old = kept.get(oid)
+            nodes = self._centre_distance[oid]
+            same = None if old is None else old.renewed(wanted[oid], smooth[oid], nodes)
+            if same is None:
+                blocks_smooth = np.ascontiguousarray(smooth[oid], dtype=np.int64)
+                same = BlockField(grid, obstacle.world_bounds(), wanted[oid], values[oid], blocks_smooth, nodes)
+            self.fields[oid] = same
         self._inputs: GatherInputs | None = None
         """The blocks as the fold's kernel reads them, made on the first fold."""
         self._far: dict[tuple[tuple[str, float], ...], FarSums] = {}
@@ -481,7 +497,11 @@ class SceneFields:
             return {oid: (every, none) for oid in self.obstacles}
         band, h = self.band, self.grid.pitch
         ids = list(self.obstacles)
-        gap = {oid: blocks.box_gap(o.world_bounds()) for oid, o in self.obstacles.items()}
+        for oid, obstacle in self.obstacles.items():
+            if oid not in self._box_gap:
+                self._box_gap[oid] = blocks.box_gap(obstacle.world_bounds())
+                self._box_gap[oid].flags.writeable = False
+        gap = self._box_gap
         low = dict(gap)
         lowest = blocks.boundary_high.astype(np.float32)
         second = np.full(blocks.shape, np.inf, dtype=np.float32)
@@ -794,14 +814,13 @@ class SceneFields:
     ) -> NDArray[np.float32]:
         """A copy of the grid's ``kept`` fold, :meth:`kept_fold` anew at the voxels of the marked ``blocks`` (block-grid-shaped).
 
-        Other parameters as :meth:`combined`; the copy is read-only.
+        Other parameters as :meth:`combined`; the copy is read-only (where the fold is the
+        clearance, at α = 1 with every λ 1, it is :attr:`clearance` itself).
         """
         alpha = check_alpha(alpha)
         lam_b, lams = self._lams(weights, boundary_weight)
         if _is_clearance(alpha, lam_b, lams):
-            out = np.array(self.clearance, dtype=np.float32)
-            out.flags.writeable = False
-            return out
+            return self.clearance  # read-only, as the copy below
         out = kept.copy()
         boxes = block_corners(blocks, self.grid.shape)
         if len(boxes) and self.obstacles:
