@@ -22,7 +22,7 @@ from rfvol.planner import Planner
 from rfvol.rfunctions import r_and
 from rfvol.scene import Obstacle
 from rfvol.scene_file import load_scene
-from rfvol.zones import laplacian, medial_zone
+from rfvol.zones import crest_measure, laplacian, medial_zone
 
 
 def test_combined_folds_the_kept_terms_from_the_smallest_up_and_the_far_ones_through_their_sums(
@@ -223,6 +223,32 @@ def test_zone_errors() -> None:
         laplacian(np.ones((3, 3)), pitch=1.0)
     with pytest.raises(InvalidParameterError, match=r"pitch must be > 0, got 0"):
         laplacian(np.ones((3, 3, 3)), pitch=0)
+    with pytest.raises(InvalidParameterError, match=r"field must be 3-D, got shape \(3, 3\)"):
+        medial_zone(np.ones((3, 3)), pitch=1.0, tau=0.5)
+    with pytest.raises(InvalidParameterError, match=r"pitch must be > 0, got -0.5"):
+        medial_zone(np.ones((3, 3, 3)), pitch=-0.5, tau=0.5)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    shape=st.tuples(st.integers(1, 9), st.integers(1, 9), st.integers(1, 9)),
+    scale=st.floats(-6, 6),
+    pitch=st.floats(1e-3, 10.0),
+    tau=st.sampled_from([0.0, 1e-3, 0.5, 3.0, 1e40]),
+    signs=st.sampled_from(["positive", "mixed"]),
+)
+def test_the_zone_kernel_is_the_crest_measure_thresholded_bit_for_bit(
+    seed: int, shape: tuple[int, int, int], scale: float, pitch: float, tau: float, signs: str
+) -> None:
+    """The compiled mask against ndimage's Laplacian, the edges replicated, on fields of any scale and sign."""
+    rng = np.random.default_rng(seed)
+    field = (rng.normal(size=shape) * 10.0**scale).astype(np.float32)
+    if signs == "positive":
+        field = np.abs(field)
+    expected = (field > 0) & (crest_measure(field, pitch=pitch) >= np.float64(tau))
+    assert np.array_equal(medial_zone(field, pitch=pitch, tau=tau), expected)
+    assert np.array_equal(medial_zone(field.astype(np.float64), pitch=pitch, tau=tau), expected)
 
 
 def test_zone_threshold_beyond_float32_selects_nothing(slot_planner: Planner) -> None:
