@@ -23,9 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rfvol.errors import InvalidParameterError
-from rfvol.graph import same_component
 from rfvol.heap import grown, pop, sift_up
 from rfvol.implicit_graph import check_ends, check_grid, neighbour_steps
+from rfvol.joined import joined
 
 __all__ = ["BottleneckTree", "bottleneck_tree", "compile_kernels", "joined_above", "widest_path_value"]
 
@@ -128,8 +128,8 @@ def joined_above(
 ) -> bool:
     """Whether two voxels are 26-connected through region voxels of ``values ≥ level``: the widest path keeps ``level``.
 
-    The same answer as ``widest_path_value(...) >= level`` (tested), from one labelling of
-    those voxels (:func:`rfvol.graph.same_component`): where ``level`` is the ends' own
+    The same answer as ``widest_path_value(...) >= level`` (tested), from a search of
+    those voxels from both ends (:func:`rfvol.joined.joined`): where ``level`` is the ends' own
     lower value, the widest path's value is that level exactly when they are joined
     above it, without the merge tree's pass over every voxel in order.
 
@@ -143,7 +143,7 @@ def joined_above(
         Compared in ``values``' dtype.
     """
     region, checked = check_ends(region, values, source, target)
-    return same_component(region & (checked >= checked.dtype.type(level)), source, target)
+    return joined(region, checked, level, source, target)
 
 
 _RADIX_BITS = 11

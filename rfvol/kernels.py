@@ -3,9 +3,9 @@
 The service calls :func:`warm_up` at start-up and the Docker image
 :func:`compile_kernels` at build time, so no request waits for the compiler: the distance
 queries of a scene build (:mod:`rfvol.lattice` through :mod:`rfvol.triangle_tree`) and the scatter of their blocks (:mod:`rfvol.sparse`), the fold of ``F_alpha`` (:mod:`rfvol.fold`) and the gather of its kept terms and the sums of its far ones (:mod:`rfvol.kept_fold`, :mod:`rfvol.far_field`), the search (:mod:`rfvol.search`) and the
-bottleneck tree (:mod:`rfvol.bottleneck`) with the heap and neighbour steps they share
+bottleneck tree (:mod:`rfvol.bottleneck`) and the search of whether a leg's ends are joined (:mod:`rfvol.joined`) with the heap and neighbour steps they share
 (:mod:`rfvol.heap`, :mod:`rfvol.implicit_graph`), the grid's bounds of the clearance for segment
-checks (:mod:`rfvol.grid`), the walk of a segment's voxels (:mod:`rfvol.voxel_walk`), the
+checks (:mod:`rfvol.grid`), the walk of a segment's voxels (:mod:`rfvol.voxel_walk`), the medial zone's mask (:mod:`rfvol.zones`), the
 thinning of the topology-safe zones (:mod:`rfvol.topology`) and the snapshot renderer (:mod:`rfvol.render`).
 """
 
@@ -18,6 +18,7 @@ from rfvol import (
     far_field,
     fold,
     grid,
+    joined,
     kept_fold,
     lattice,
     render,
@@ -26,6 +27,7 @@ from rfvol import (
     topology,
     triangle_tree,
     voxel_walk,
+    zones,
 )
 from rfvol.distance import open3d_module
 from rfvol.scene import Obstacle, Scene
@@ -37,6 +39,7 @@ def compile_kernels() -> None:
     """Run each kernel once on a tiny input."""
     search.compile_kernels()
     bottleneck.compile_kernels()
+    joined.compile_kernels()
     lattice.compile_kernel()
     triangle_tree.compile_kernels()
     sparse.compile_kernels()
@@ -46,6 +49,7 @@ def compile_kernels() -> None:
     grid.compile_kernel()
     voxel_walk.compile_kernels()
     topology.compile_kernels()
+    zones.compile_kernels()
     triangle = Obstacle(id="t", vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]))
     scene = Scene(bounds=np.array([[-1.0, -1, -1], [2, 2, 2]]), obstacles=(triangle,))
     render.render_scene(scene, path=[[0, 0, 1], [1, 1, 1]], start=[0, 0, 1], width=16, height=16)
