@@ -2,7 +2,7 @@
 
 The service calls :func:`warm_up` at start-up and the Docker image
 :func:`compile_kernels` at build time, so no request waits for the compiler: the distance
-queries of a scene build (:mod:`rfvol.lattice` through :mod:`rfvol.triangle_tree`) and the scatter of their blocks (:mod:`rfvol.sparse`), the fold of ``F_alpha`` (:mod:`rfvol.fold`) and the gather of its kept terms and the sums of its far ones (:mod:`rfvol.kept_fold`, :mod:`rfvol.far_field`), the search (:mod:`rfvol.search`) and the
+queries of a scene build (:mod:`rfvol.lattice` through :mod:`rfvol.triangle_tree`) and the scatter of their blocks (:mod:`rfvol.sparse`), the fold of ``F_alpha`` (:mod:`rfvol.fold`) and the gather of its kept terms and the sums of its far ones (:mod:`rfvol.kept_fold`, :mod:`rfvol.far_field`), the search (:mod:`rfvol.search`) with its cost factors (:mod:`rfvol.costs`) and the
 bottleneck tree (:mod:`rfvol.bottleneck`) and the search of whether a leg's ends are joined (:mod:`rfvol.joined`) with the heap and neighbour steps they share
 (:mod:`rfvol.heap`, :mod:`rfvol.implicit_graph`), the grid's bounds of the clearance for segment
 checks (:mod:`rfvol.grid`), the walk of a segment's voxels (:mod:`rfvol.voxel_walk`), the medial zone's mask (:mod:`rfvol.zones`), the
@@ -15,6 +15,7 @@ import numpy as np
 
 from rfvol import (
     bottleneck,
+    costs,
     far_field,
     fold,
     grid,
@@ -39,6 +40,7 @@ def compile_kernels() -> None:
     """Run each kernel once on a tiny input."""
     search.compile_kernels()
     bottleneck.compile_kernels()
+    costs.compile_kernels()
     joined.compile_kernels()
     lattice.compile_kernel()
     triangle_tree.compile_kernels()

@@ -50,6 +50,7 @@ from scipy import ndimage
 from rfvol.alternatives import Alternative, branch_graph
 from rfvol.bottleneck import BottleneckTree, bottleneck_tree, joined_above
 from rfvol.certify import Certifier
+from rfvol.costs import SearchCosts, search_costs
 from rfvol.distance import Backend
 from rfvol.errors import InvalidParameterError, NoPathError, PointBlockedError
 from rfvol.field import DEFAULT_BAND, Progress, SceneFields, check_band
@@ -178,29 +179,6 @@ class Lru(Generic[K, V]):
         """A snapshot of the entries, oldest first."""
         with self._lock:
             return list(self._items.items())
-
-
-@dataclass(frozen=True, eq=False)
-class SearchCosts:
-    """Per-voxel cost factors of the search, in two parts: ``c = base + w·m*² · clearance_part``.
-
-    ``floors`` are the parts' minima over the region, so ``floors[0] + w·m*²·floors[1]``
-    bounds ``c`` from below (the A* heuristic's scale).
-    """
-
-    base: NDArray[np.float32]
-    clearance_part: NDArray[np.float32] | None
-    floors: tuple[float, float]
-
-    def with_reference(self, weight: float, margin: float) -> tuple[NDArray[np.float32], float]:
-        """The cost factor for clearance weight ``w`` and bottleneck margin ``m*``, and its floor."""
-        scale = weight * margin * margin
-        if self.clearance_part is None or scale == 0:  # no term (and no 0 · inf)
-            return self.base, self.floors[0]
-        cost = self.base + np.float32(scale) * self.clearance_part
-        # the floor of the sum, from the float32 values the search reads (compared as float64: against a
-        # float32, the float would be rounded first and could win the tie while above the minimum)
-        return cost, min(self.floors[0] + scale * self.floors[1], float(cost.min()))
 
 
 @dataclass(eq=False)
@@ -632,7 +610,14 @@ class Planner:
         key: CostKey = (radius, mode, alpha, tau, weights, opts.outside_penalty, use_clearance, topology, shell)
         costs = self.caches.costs.get(
             key,
-            lambda: self._search_costs(full, zone, weighted if use_clearance else None, radius, opts.outside_penalty),
+            lambda: search_costs(
+                full,
+                zone,
+                weighted if use_clearance else None,
+                radius=radius,
+                outside_penalty=opts.outside_penalty,
+                pitch=self.grid.pitch,
+            ),
         )
         lap("costs")
 
@@ -987,28 +972,6 @@ class Planner:
             radius=radius,
             obstacle=None,
         )
-
-    def _search_costs(
-        self,
-        region: NDArray[np.bool_],
-        zone: NDArray[np.bool_] | None,
-        weighted: NDArray[np.float32] | None,
-        radius: float,
-        outside_penalty: float,
-    ) -> SearchCosts:
-        # float32, as the fields: the search reads them as they are (4 bytes a voxel each)
-        one, penalty = np.float32(1.0), np.float32(outside_penalty)
-        base = np.ones(self.grid.shape, dtype=np.float32) if zone is None else np.where(zone, one, penalty)
-        if not region.any():
-            return SearchCosts(base=base, clearance_part=None, floors=(1.0, 0.0))
-        part = None
-        floors = (float(base[region].min()), 0.0)
-        if weighted is not None:
-            # the margin is floored at a quarter voxel: a repelling λ < 1 can put F₁ below r
-            margin = np.maximum(weighted - np.float32(radius), np.float32(self.grid.pitch / 4))
-            part = base / (margin * margin)
-            floors = (floors[0], float(part[region].min()))
-        return SearchCosts(base=base, clearance_part=part, floors=floors)
 
     def _bricks(
         self,
