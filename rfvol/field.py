@@ -280,8 +280,6 @@ class SceneFields:
         self.provenance: dict[str, str] = {}
         self._centre_distance: dict[str, NDArray[np.float32]] = {}
         """Per obstacle: its distance at the centre of each block, NaN where not asked."""
-        self._box_gap: dict[str, NDArray[np.float32]] = {}
-        """Per obstacle: the distance from each block to its world box (made in the choice of blocks)."""
         same_grid = previous is not None and previous.grid.same_as(grid) and previous.backend == backend
         self.boundary: NDArray[np.float32] = (
             previous.boundary if same_grid and previous is not None else self._boundary_grid(grid)
@@ -298,8 +296,6 @@ class SceneFields:
                     self.provenance[oid] = "reused"
                     kept[oid] = previous.fields[oid]
                     self._centre_distance[oid] = previous._centre_distance[oid]
-                    if oid in previous._box_gap:
-                        self._box_gap[oid] = previous._box_gap[oid]
                 else:
                     self.provenance[oid] = "moved"
             else:
@@ -324,7 +320,11 @@ class SceneFields:
                 # sorted, x slowest; C-contiguous, as the scatter kernels were compiled for
                 wanted[oid] = np.ascontiguousarray(np.argwhere(tiers[oid][0]), dtype=np.int64)
             same_smooth = old is not None and np.array_equal(old.tiers == 1, tiers[oid][1])
-            smooth[oid] = old.smooth if same_smooth and old is not None else np.argwhere(tiers[oid][1])
+            smooth[oid] = (
+                old.smooth
+                if same_smooth and old is not None
+                else np.ascontiguousarray(np.argwhere(tiers[oid][1]), dtype=np.int64)
+            )
             if old is not None and wanted[oid] is old.blocks:
                 values[oid] = old.values  # the same exact blocks: their values, shared
                 continue
@@ -344,8 +344,7 @@ class SceneFields:
             nodes = self._centre_distance[oid]
             same = None if old is None else old.renewed(wanted[oid], smooth[oid], nodes)
             if same is None:
-                blocks_smooth = np.ascontiguousarray(smooth[oid], dtype=np.int64)
-                same = BlockField(grid, obstacle.world_bounds(), wanted[oid], values[oid], blocks_smooth, nodes)
+                same = BlockField(grid, obstacle.world_bounds(), wanted[oid], values[oid], smooth[oid], nodes)
             self.fields[oid] = same
         self._inputs: GatherInputs | None = None
         """The blocks as the fold's kernel reads them, made on the first fold."""
@@ -497,11 +496,7 @@ class SceneFields:
             return {oid: (every, none) for oid in self.obstacles}
         band, h = self.band, self.grid.pitch
         ids = list(self.obstacles)
-        for oid, obstacle in self.obstacles.items():
-            if oid not in self._box_gap:
-                self._box_gap[oid] = blocks.box_gap(obstacle.world_bounds())
-                self._box_gap[oid].flags.writeable = False
-        gap = self._box_gap
+        gap = {oid: blocks.box_gap(o.world_bounds()) for oid, o in self.obstacles.items()}
         low = dict(gap)
         lowest = blocks.boundary_high.astype(np.float32)
         second = np.full(blocks.shape, np.inf, dtype=np.float32)

@@ -129,17 +129,10 @@ class BlockField:
         if nodes is self.nodes:
             return self
         field = BlockField(self.grid, self.box, self.blocks, self.values, self.smooth, nodes)
-        for name in ("tiers", "kept_blocks", "_codes"):  # cached properties that depend on the blocks alone
+        for name in ("tiers", "kept_blocks"):  # cached properties that depend on the blocks alone
             if name in self.__dict__:
                 field.__dict__[name] = self.__dict__[name]
         return field
-
-    @cached_property
-    def _codes(self) -> NDArray[np.int32]:
-        """:meth:`table`, made once (read-only)."""
-        table = self._table()
-        table.flags.writeable = False
-        return table
 
     def _table(self, *, smooth: bool = True) -> NDArray[np.int32]:
         """Block-grid-shaped: an exact block's slot in ``values``, ``SMOOTH_SLOT`` (if asked) or −1."""
@@ -153,7 +146,7 @@ class BlockField:
     @cached_property
     def tiers(self) -> NDArray[np.int8]:
         """Block-grid-shaped tier of each block: 2 exact, 1 smooth, 0 the box distance (read-only)."""
-        table = self._codes
+        table = self._table()
         tiers = np.where(table >= 0, 2, np.where(table == SMOOTH_SLOT, 1, 0)).astype(np.int8)
         tiers.flags.writeable = False
         return tiers
@@ -166,8 +159,8 @@ class BlockField:
         return kept
 
     def table(self) -> NDArray[np.int32]:
-        """Block-grid-shaped: an exact block's slot in ``values``, ``SMOOTH_SLOT`` for a smooth one, −1 elsewhere (read-only)."""
-        return self._codes
+        """Block-grid-shaped: an exact block's slot in ``values``, ``SMOOTH_SLOT`` for a smooth one, −1 elsewhere."""
+        return self._table()
 
     def slots(self) -> NDArray[np.int32]:
         """Block-grid-shaped index of each exact block's values, −1 where the block is not exact."""
@@ -175,11 +168,11 @@ class BlockField:
 
     def smooth_mask(self) -> NDArray[np.bool_]:
         """Grid-shaped mask of the voxels holding the smooth value."""
-        return _voxels(self.grid, self._codes == SMOOTH_SLOT)
+        return _voxels(self.grid, self.tiers == 1)
 
     def exact_mask(self) -> NDArray[np.bool_]:
         """Grid-shaped mask of the voxels holding the exact distance."""
-        return _voxels(self.grid, self._codes >= 0)
+        return _voxels(self.grid, self.tiers == 2)
 
     def window(self, where: tuple[slice, ...] | None = None) -> NDArray[np.float32]:
         """Values over the index box ``where`` (default the grid): exact, smooth or the box distance, by block.
@@ -212,7 +205,7 @@ class BlockField:
         gap = np.maximum(np.maximum(self.box[0] - points, points - self.box[1]), 0.0)
         out = np.sqrt((gap**2).sum(axis=1)).astype(np.float32)
         if len(cells):
-            slot = self._codes[tuple((cells // BLOCK).T)]
+            slot = self._table()[tuple((cells // BLOCK).T)]
             known = slot >= 0
             inner = cells[known] % BLOCK
             out[known] = self.values[slot[known], inner[:, 0], inner[:, 1], inner[:, 2]]
