@@ -348,6 +348,10 @@ class SceneFields:
             self.fields[oid] = same
         self._inputs: GatherInputs | None = None
         """The blocks as the fold's kernel reads them, made on the first fold."""
+        self._inputs_before: GatherInputs | None = None
+        """Those of the version before, of the same obstacles in the same order: the first fold rewrites only what changed."""
+        if same_grid and previous is not None and previous.ids == self.ids:
+            self._inputs_before = previous._inputs
         self._far: dict[tuple[tuple[str, float], ...], FarSums] = {}
         """The sums of the stood-in terms, by the λ they were made with (:meth:`far_sums`)."""
         self._far_lock = threading.Lock()
@@ -839,7 +843,8 @@ class SceneFields:
     ) -> tuple[NDArray[np.float32] | None, NDArray[np.int64] | None, NDArray[np.int64] | None]:
         """:func:`rfvol.kept_fold.gather_fold` over ``boxes`` with these fields' blocks (read as the kernel wants them once)."""
         if self._inputs is None:
-            self._inputs = GatherInputs.of([self.fields[oid] for oid in self.ids])
+            self._inputs = GatherInputs.of([self.fields[oid] for oid in self.ids], self._inputs_before)
+            self._inputs_before = None
         return gather_fold(
             boxes,
             self._inputs,

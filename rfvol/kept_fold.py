@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -27,8 +28,9 @@ from numpy.typing import NDArray
 
 from rfvol.far_field import far_terms, squared_gaps
 from rfvol.fold import r_and_step
+from rfvol.grid import Grid
 from rfvol.lattice import BLOCK, THREADS
-from rfvol.sparse import SMOOTH_SLOT, BlockField, axis_weight, trilinear
+from rfvol.sparse import BlockField, axis_weight, trilinear
 
 __all__ = ["GatherInputs", "block_corners", "box_corners", "compile_kernels", "gather_fold"]
 
@@ -51,12 +53,16 @@ def _gather_fold(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Each index box ``boxes[q]`` (x0, x1, y0, y1, z0, z1): ``out`` the kept fold, ``first``/``second`` the far sums.
 
     The outputs start at voxel ``lo`` (one not asked for may be a dummy). ``codes[bi, bj, bk, o]`` is obstacle ``o``'s
-    block's slot in ``values`` (≥ 0), ``SMOOTH_SLOT`` or −1; ``flags`` is (fold wanted,
-    sums wanted, the fold is the minimum). A block's codes are read once, for all its voxels.
+    block's slot in ``values[o]`` (≥ 0), ``SMOOTH_SLOT`` or −1; ``values`` and ``nodes`` are lists of each
+    obstacle's exact values and block-centre distances; ``flags`` is (fold wanted, sums wanted, the fold is the
+    minimum). Per block, each kept obstacle's terms are made for all its voxels at once, then each voxel's are
+    sorted and folded.
     """
     n = codes.shape[3]
     zero = np.float32(0.0)
+    side = BLOCK * BLOCK * BLOCK
     terms = np.empty(n + 1, dtype=np.float32)
+    block_terms = np.empty((n, side), dtype=np.float32)
     kept = np.empty(n, dtype=np.int64)
     slot = np.empty(n, dtype=np.int64)
     far = np.empty(n, dtype=np.int64)
@@ -69,8 +75,11 @@ def _gather_fold(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     for q in range(boxes.shape[0]):
         x0, x1, y0, y1, z0, z1 = boxes[q, 0], boxes[q, 1], boxes[q, 2], boxes[q, 3], boxes[q, 4], boxes[q, 5]
         for bi in range(x0 // BLOCK, (x1 - 1) // BLOCK + 1):
+            i0, i1 = max(x0, bi * BLOCK), min(x1, bi * BLOCK + BLOCK)
             for bj in range(y0 // BLOCK, (y1 - 1) // BLOCK + 1):
+                j0, j1 = max(y0, bj * BLOCK), min(y1, bj * BLOCK + BLOCK)
                 for bk in range(z0 // BLOCK, (z1 - 1) // BLOCK + 1):
+                    k0, k1 = max(z0, bk * BLOCK), min(z1, bk * BLOCK + BLOCK)
                     kept_count = 0
                     far_count = 0
                     for o in range(n):
@@ -82,11 +91,38 @@ def _gather_fold(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
                             kept[kept_count] = o
                             slot[kept_count] = code
                             kept_count += 1
-                    for i in range(max(x0, bi * BLOCK), min(x1, bi * BLOCK + BLOCK)):
-                        a0, a1, ta = x_near[i], x_other[i], x_weight[i]
-                        for j in range(max(y0, bj * BLOCK), min(y1, bj * BLOCK + BLOCK)):
-                            b0, b1, tb = y_near[j], y_other[j], y_weight[j]
-                            for k in range(max(z0, bk * BLOCK), min(z1, bk * BLOCK + BLOCK)):
+                    if fold:
+                        for t in range(kept_count):
+                            o = kept[t]
+                            code = slot[t]
+                            weight = lams[o]
+                            v = 0
+                            if code >= 0:
+                                exact = values[o]
+                                for i in range(i0, i1):
+                                    for j in range(j0, j1):
+                                        for k in range(k0, k1):
+                                            value = exact[code, i - bi * BLOCK, j - bj * BLOCK, k - bk * BLOCK]
+                                            block_terms[t, v] = weight * value + zero
+                                            v += 1
+                                continue
+                            centres = nodes[o]
+                            for i in range(i0, i1):
+                                a0, a1, ta = x_near[i], x_other[i], x_weight[i]
+                                for j in range(j0, j1):
+                                    b0, b1, tb = y_near[j], y_other[j], y_weight[j]
+                                    for k in range(k0, k1):
+                                        box = np.float32(np.sqrt(gx[o, i] + gy[o, j] + gz[o, k]))
+                                        value = trilinear(
+                                            centres, a0, a1, ta, b0, b1, tb, z_near[k], z_other[k], z_weight[k]
+                                        )
+                                        value = value if value > box else box
+                                        block_terms[t, v] = weight * value + zero
+                                        v += 1
+                    v = 0
+                    for i in range(i0, i1):
+                        for j in range(j0, j1):
+                            for k in range(k0, k1):
                                 at = (i - lo[0], j - lo[1], k - lo[2])
                                 if sums:
                                     s1 = np.int64(0)
@@ -98,32 +134,23 @@ def _gather_fold(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
                                         s2 += two
                                     first[at] = s1
                                     second[at] = s2
-                                if not fold:
-                                    continue
-                                c0, c1, tc = z_near[k], z_other[k], z_weight[k]
-                                terms[0] = lam_b * boundary[i, j, k] + zero
-                                count = 1
-                                for t in range(kept_count):
-                                    o = kept[t]
-                                    code = slot[t]
-                                    if code >= 0:
-                                        value = values[code, i - bi * BLOCK, j - bj * BLOCK, k - bk * BLOCK]
-                                    else:
-                                        box = np.float32(np.sqrt(gx[o, i] + gy[o, j] + gz[o, k]))
-                                        value = trilinear(nodes[o], a0, a1, ta, b0, b1, tb, c0, c1, tc)
-                                        value = value if value > box else box
-                                    term = lams[o] * value + zero
-                                    p = count
-                                    while p > 0 and terms[p - 1] > term:
-                                        terms[p] = terms[p - 1]
-                                        p -= 1
-                                    terms[p] = term
-                                    count += 1
-                                running = terms[0]
-                                if not minimum:
-                                    for t in range(1, count):
-                                        running = r_and_step(running, terms[t], two_one_minus_alpha, one_plus_alpha)
-                                out[at] = running
+                                if fold:
+                                    terms[0] = lam_b * boundary[i, j, k] + zero
+                                    count = 1
+                                    for t in range(kept_count):
+                                        term = block_terms[t, v]
+                                        p = count
+                                        while p > 0 and terms[p - 1] > term:
+                                            terms[p] = terms[p - 1]
+                                            p -= 1
+                                        terms[p] = term
+                                        count += 1
+                                    running = terms[0]
+                                    if not minimum:
+                                        for t in range(1, count):
+                                            running = r_and_step(running, terms[t], two_one_minus_alpha, one_plus_alpha)
+                                    out[at] = running
+                                v += 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,38 +159,50 @@ class GatherInputs:
 
     Attributes
     ----------
+    fields : tuple of BlockField
+        The obstacles' fields, in the order the λ will be given.
     codes : (bx, by, bz, n) int32 ndarray
-        Per block and obstacle: its exact block's row in ``values``, ``SMOOTH_SLOT``, or −1 (stood in).
-    values : (m, BLOCK, BLOCK, BLOCK) float32 ndarray
-        Every obstacle's exact blocks' values, one after another.
-    nodes : (n, bx, by, bz) float32 ndarray
-        Each obstacle's distances at the blocks' centres.
+        Per block and obstacle: its exact block's row in that obstacle's values, ``SMOOTH_SLOT``, or −1 (stood in).
+    values : numba typed list of (m_o, BLOCK, BLOCK, BLOCK) float32 ndarray
+        Each obstacle's exact blocks' values, the fields' own arrays (never copied).
+    nodes : numba typed list of (bx, by, bz) float32 ndarray
+        Each obstacle's distances at the blocks' centres, the fields' own arrays.
     gaps : tuple of (n, nx), (n, ny), (n, nz) float64 ndarray
         Each obstacle's squared gaps to its box along each axis (:func:`rfvol.far_field.squared_gaps`).
     """
 
+    fields: tuple[BlockField, ...]
     codes: NDArray[np.int32]
-    values: NDArray[np.float32]
-    nodes: NDArray[np.float32]
+    values: Any
+    nodes: Any
     gaps: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
 
     @classmethod
-    def of(cls, fields: list[BlockField]) -> GatherInputs:
-        """From the obstacles' fields, in the order the λ will be given (at least one)."""
-        tables, offset = [], 0
-        for field in fields:
-            table = field.table()
-            tables.append(np.where(table >= 0, table + offset, table).astype(np.int32))
-            offset += len(field.values)
-        gaps = [squared_gaps(field.box, field.grid) for field in fields]
-        values = fields[0].values if len(fields) == 1 else np.concatenate([f.values for f in fields])
-        values.flags.writeable = False  # one compiled kernel, for the fields' read-only values
-        return cls(
-            codes=np.stack(tables, axis=-1),
-            values=values,
-            nodes=np.stack([field.nodes for field in fields]),
-            gaps=tuple(np.stack([g[a] for g in gaps]) for a in range(3)),  # type: ignore[arg-type]
-        )
+    def of(cls, fields: list[BlockField], before: GatherInputs | None = None) -> GatherInputs:
+        """From the obstacles' fields, in the order the λ will be given (at least one).
+
+        With the inputs ``before`` of an earlier version of the same obstacles, in the same
+        order, only the obstacles whose blocks changed are read again: the codes are
+        copied and their columns rewritten.
+        """
+        if before is not None:
+            codes = before.codes.copy()
+            gaps = [row.copy() for row in before.gaps]
+            for k, (field, old) in enumerate(zip(fields, before.fields, strict=True)):
+                if not (field.blocks is old.blocks and field.smooth is old.smooth):
+                    codes[..., k] = field.table()
+                if not np.array_equal(field.box, old.box):
+                    for axis, gap in zip(gaps, squared_gaps(field.box, field.grid), strict=True):
+                        axis[k] = gap
+        else:
+            codes = np.stack([field.table() for field in fields], axis=-1)
+            per_field = [squared_gaps(field.box, field.grid) for field in fields]
+            gaps = [np.stack([g[a] for g in per_field]) for a in range(3)]
+        values, nodes = numba.typed.List(), numba.typed.List()
+        for field in fields:  # read-only, C-contiguous: the one compiled variant
+            values.append(field.values)
+            nodes.append(field.nodes)
+        return cls(fields=tuple(fields), codes=codes, values=values, nodes=nodes, gaps=(gaps[0], gaps[1], gaps[2]))
 
 
 def gather_fold(
@@ -256,12 +295,13 @@ def block_corners(blocks: NDArray[np.bool_], shape: tuple[int, ...]) -> NDArray[
 
 def compile_kernels() -> None:
     """Compile (or load from numba's cache) the kernel on a tiny input, with read-only values as the fields give."""
-    values = np.zeros((1, BLOCK, BLOCK, BLOCK), dtype=np.float32)
-    values.flags.writeable = False
-    gaps = (np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)))
-    inputs = GatherInputs(
-        np.full((1, 1, 1, 1), SMOOTH_SLOT, dtype=np.int32), values, np.zeros((1, 1, 1, 1), dtype=np.float32), gaps
-    )
+    grid = Grid.from_bounds(np.array([[0.0, 0, 0], [2, 2, 2]]), resolution=2)
+    nodes = np.zeros((1, 1, 1), dtype=np.float32)
+    field = BlockField(
+        grid, np.array([[0.5, 0.5, 0.5], [1.5, 1.5, 1.5]]), np.zeros((0, 3), dtype=np.int64),
+        np.zeros((0, BLOCK, BLOCK, BLOCK), dtype=np.float32), np.zeros((1, 3), dtype=np.int64), nodes,
+    )  # fmt: skip
+    inputs = GatherInputs.of([field])
     for out in (None, np.zeros((2, 2, 2), dtype=np.float32)):
         gather_fold(
             np.array([[0, 2, 0, 2, 0, 2]], dtype=np.int64),

@@ -12,11 +12,12 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
-from scenes import primitive_obstacle
+from scenes import primitive_obstacle, translate
 
 from rfvol.far_field import far_sums
 from rfvol.field import SceneFields
 from rfvol.grid import Grid
+from rfvol.kept_fold import GatherInputs
 from rfvol.lattice import BLOCK
 from rfvol.rfunctions import r_and
 from rfvol.scene import Obstacle
@@ -102,3 +103,24 @@ def test_a_scene_of_every_tier_folds_as_the_reference() -> None:
         assert set(np.unique(fields.fields[oid].tiers)) == {0, 1, 2}, oid
     for alpha in (0.9, 0.4):
         check_against_the_reference(fields, alpha, 0.5, rng)
+
+
+def test_a_later_version_s_inputs_rewrite_only_what_changed_and_equal_fresh_ones() -> None:
+    """After a move, the kernel's view of the new blocks made from the old one's equals one made afresh."""
+    rng = np.random.default_rng(11)
+    obstacles = scene(rng, 6, weighted=False)
+    fields = SceneFields(GRID, obstacles, band=4.0)
+    fields.kept_fold(alpha=0.8)  # the first fold makes the inputs
+    moved = [
+        o.moved(np.asarray(translate(1.5, -1.0, 0.2)) @ o.transform) if k == 2 else o for k, o in enumerate(obstacles)
+    ]
+    later = fields.updated(GRID, moved)
+    before = fields._inputs
+    assert before is not None and later._inputs_before is before
+    ordered = [later.fields[oid] for oid in later.ids]
+    carried, fresh = GatherInputs.of(ordered, before), GatherInputs.of(ordered)
+    assert np.array_equal(carried.codes, fresh.codes)
+    assert all(np.array_equal(a, b) for a, b in zip(carried.gaps, fresh.gaps, strict=True))
+    assert all(a is b for a, b in zip(carried.values, fresh.values, strict=True))  # the fields' own arrays
+    assert not np.array_equal(before.codes, fresh.codes)  # the move changed some blocks
+    assert np.array_equal(later.kept_fold(alpha=0.8), SceneFields(GRID, moved, band=4.0).kept_fold(alpha=0.8))
