@@ -29,6 +29,15 @@ class SearchCosts:
 
     ``floors`` are the parts' minima over the region, so ``floors[0] + w·m*²·floors[1]``
     bounds ``c`` from below (the A* heuristic's scale).
+
+    Attributes
+    ----------
+    base : (nx, ny, nz) float32 ndarray
+        1 in the zone, the outside penalty elsewhere.
+    clearance_part : (nx, ny, nz) float32 ndarray or None
+        ``base / max(F₁ − r, h/4)²``; None where the search does not weigh the clearance.
+    floors : (float, float)
+        The minima of ``base`` and of ``clearance_part`` (0 without it) over the region.
     """
 
     base: NDArray[np.float32]
@@ -69,7 +78,8 @@ def search_costs(
         Where the base factor is 1; elsewhere it is ``outside_penalty`` (1 everywhere without a zone).
     weighted : (nx, ny, nz) float32 ndarray, optional
         ``F₁``: with it, the clearance part ``base / max(F₁ − r, h/4)²`` (the margin floored at a
-        quarter voxel: a repelling λ < 1 can put ``F₁`` below ``r``).
+        quarter voxel: a repelling λ < 1 can put ``F₁`` below ``r``). Free of NaN, as the fields
+        are: the floors skip a NaN where numpy's minimum would return it.
     radius, outside_penalty, pitch : float, keyword-only
 
     Returns
@@ -103,7 +113,9 @@ def _rows(n: int) -> list[NDArray[np.int64]]:
 
 
 def _on_threads(run: Callable[[int], None], count: int) -> None:
-    """``run(t)`` for each part ``t`` on its own thread."""
+    """``run(t)`` for each part ``t`` on its own thread (none for no part: an empty grid)."""
+    if count == 0:
+        return
     with ThreadPoolExecutor(count) as pool:
         list(pool.map(run, range(count)))
 

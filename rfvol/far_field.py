@@ -212,7 +212,9 @@ def updated_sums(
         if not (same and lams[0][oid] == lams[1][oid]):
             changed.append(oid)
     for oid in changed:
-        out = _replace(sums if out is None else out, old.get(oid), new.get(oid), (lams[0].get(oid), lams[1].get(oid)))
+        before, after = old.get(oid), new.get(oid)
+        weights = (None if before is None else lams[0][oid], None if after is None else lams[1][oid])
+        out = _replace(sums if out is None else out, before, after, weights)
     if out is None:
         out = (sums.first.copy(), sums.second.copy())
     for oid in sorted(set(old) & set(new)):
@@ -247,9 +249,10 @@ def _replace(
     nothing = np.zeros(block_shape(grid), dtype=np.bool_)
     terms = []
     for field, lam in zip((before, after), lams, strict=True):
-        if field is None or lam is None:
+        if field is None:
             terms.append(([np.zeros(n) for n in grid.shape], 1.0, nothing))
             continue
+        assert lam is not None  # every field in a version has its λ
         terms.append((squared_gaps(field.box, grid), grid.pitch / float(lam), np.ascontiguousarray(~field.kept_blocks)))
     (old_gaps, old_scale, was), (new_gaps, new_scale, now) = terms
     old, new = (*old_gaps, old_scale), (*new_gaps, new_scale)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import threading
+import weakref
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
@@ -319,12 +320,10 @@ class SceneFields:
             else:
                 # sorted, x slowest; C-contiguous, as the scatter kernels were compiled for
                 wanted[oid] = np.ascontiguousarray(np.argwhere(tiers[oid][0]), dtype=np.int64)
-            same_smooth = old is not None and np.array_equal(old.tiers == 1, tiers[oid][1])
-            smooth[oid] = (
-                old.smooth
-                if same_smooth and old is not None
-                else np.ascontiguousarray(np.argwhere(tiers[oid][1]), dtype=np.int64)
-            )
+            if old is not None and np.array_equal(old.tiers == 1, tiers[oid][1]):
+                smooth[oid] = old.smooth
+            else:
+                smooth[oid] = np.ascontiguousarray(np.argwhere(tiers[oid][1]), dtype=np.int64)
             if old is not None and wanted[oid] is old.blocks:
                 values[oid] = old.values  # the same exact blocks: their values, shared
                 continue
@@ -348,10 +347,11 @@ class SceneFields:
             self.fields[oid] = same
         self._inputs: GatherInputs | None = None
         """The blocks as the fold's kernel reads them, made on the first fold."""
-        self._inputs_before: GatherInputs | None = None
-        """Those of the version before, of the same obstacles in the same order: the first fold rewrites only what changed."""
-        if same_grid and previous is not None and previous.ids == self.ids:
-            self._inputs_before = previous._inputs
+        self._inputs_before: weakref.ref[GatherInputs] | None = None
+        """Those of the version before, of the same obstacles in the same order, while that version keeps them:
+        the first fold rewrites only what changed (a weak reference, so a version that never folds holds no other's)."""
+        if same_grid and previous is not None and previous.ids == self.ids and previous._inputs is not None:
+            self._inputs_before = weakref.ref(previous._inputs)
         self._far: dict[tuple[tuple[str, float], ...], FarSums] = {}
         """The sums of the stood-in terms, by the λ they were made with (:meth:`far_sums`)."""
         self._far_lock = threading.Lock()
@@ -843,7 +843,8 @@ class SceneFields:
     ) -> tuple[NDArray[np.float32] | None, NDArray[np.int64] | None, NDArray[np.int64] | None]:
         """:func:`rfvol.kept_fold.gather_fold` over ``boxes`` with these fields' blocks (read as the kernel wants them once)."""
         if self._inputs is None:
-            self._inputs = GatherInputs.of([self.fields[oid] for oid in self.ids], self._inputs_before)
+            before = None if self._inputs_before is None else self._inputs_before()
+            self._inputs = GatherInputs.of([self.fields[oid] for oid in self.ids], before)
             self._inputs_before = None
         return gather_fold(
             boxes,

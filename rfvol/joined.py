@@ -16,6 +16,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from rfvol.errors import InvalidParameterError
 from rfvol.graph import same_component
 from rfvol.implicit_graph import neighbour_steps
 
@@ -52,15 +53,28 @@ def joined(
     source, target : tuple of 3 int
         Voxels of the grid.
     limit : int, optional
-        Voxels the searches may see before the labelling answers (default :func:`seen_limit`).
+        Voxels the searches may see before the labelling answers (default :func:`seen_limit`), at least 0.
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``limit`` is negative.
     """
+    if limit is not None and limit < 0:
+        raise InvalidParameterError(f"limit must be >= 0, got {limit!r}", parameter="limit", value=limit)
+    # the heaps hold at most the voxels seen: never more than the grid's
+    limit = min(seen_limit(mask.size) if limit is None else limit, mask.size)
     _, ny, nz = mask.shape
     threshold = values.dtype.type(level)
     ends = np.array([np.ravel_multi_index(source, mask.shape), np.ravel_multi_index(target, mask.shape)])
     seen = np.zeros(mask.size, dtype=np.uint8)
     cells, heights = mask.reshape(-1).view(), values.reshape(-1).view()
     cells.flags.writeable = heights.flags.writeable = False  # one compiled variant, read-only or not
-    answer = _meet(cells, heights, threshold, ends, ny, nz, seen_limit(mask.size) if limit is None else limit, seen)
+    answer = _meet(cells, heights, threshold, ends, ny, nz, limit, seen)
     if answer == _GAVE_UP:
         return same_component(mask & (values >= threshold), source, target)
     return bool(answer == _JOINED)

@@ -181,9 +181,17 @@ class GatherInputs:
     def of(cls, fields: list[BlockField], before: GatherInputs | None = None) -> GatherInputs:
         """From the obstacles' fields, in the order the λ will be given (at least one).
 
-        With the inputs ``before`` of an earlier version of the same obstacles, in the same
-        order, only the obstacles whose blocks changed are read again: the codes are
-        copied and their columns rewritten.
+        Parameters
+        ----------
+        fields : list of BlockField
+        before : GatherInputs, optional
+            The inputs of an earlier version of the same obstacles in the same order, on the
+            same grid: only the obstacles whose blocks changed are read again (the codes are
+            copied and their columns rewritten; an obstacle whose box moved has its gaps made anew).
+
+        Returns
+        -------
+        GatherInputs
         """
         if before is not None:
             codes = before.codes.copy()

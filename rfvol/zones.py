@@ -66,7 +66,9 @@ def medial_zone(field: NDArray[np.floating], *, pitch: float, tau: float) -> NDA
     """Mask of the medial zone of ``field``: free voxels with ``−ΔF · F ≥ tau``.
 
     The same mask as ``(field > 0) & (crest_measure(field) >= tau)`` bit for bit (tested),
-    in one compiled pass over the voxels on the kernels' threads.
+    in one compiled pass over the voxels on the kernels' threads. The field is read as
+    float32, as :func:`crest_measure` reads it, ``F > 0`` included (a float64 value below
+    float32's smallest is 0 here).
 
     Parameters
     ----------
@@ -84,6 +86,8 @@ def medial_zone(field: NDArray[np.floating], *, pitch: float, tau: float) -> NDA
         raise InvalidParameterError(f"tau must be >= 0, got {tau!r}", parameter="tau", value=tau)
     _check_grid(field, pitch)
     values = np.ascontiguousarray(field, dtype=np.float32).view()
+    if values.size == 0:
+        return np.zeros(values.shape, dtype=np.bool_)
     values.flags.writeable = False  # one compiled variant, whatever the caller's flags
     out = np.empty(values.shape, dtype=np.bool_)
     scale = np.float32(pitch**2)

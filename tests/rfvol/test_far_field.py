@@ -68,7 +68,7 @@ def test_without_far_terms_or_at_alpha_one_the_kept_fold_is_returned_bit_for_bit
     seed=st.integers(0, 2**31),
     count=st.integers(2, 6),
     band=st.floats(1.0, 4.0),
-    change=st.sampled_from(["move", "add", "remove", "reweight"]),
+    change=st.sampled_from(["move", "move two", "move and add", "add", "remove", "reweight"]),
 )
 def test_updated_sums_and_field_equal_a_fresh_builds(seed: int, count: int, band: float, change: str) -> None:
     rng = np.random.default_rng(seed)
@@ -89,6 +89,11 @@ def test_updated_sums_and_field_equal_a_fresh_builds(seed: int, count: int, band
     assert kernel.first.any()  # some obstacle stood in somewhere
     if change == "move":
         later = [o.moved(np.asarray(translate(*place()))) if k == 0 else o for k, o in enumerate(obstacles)]
+    elif change == "move two":  # the second replaced in place in the sums the first made
+        later = [o.moved(np.asarray(translate(*place()))) if k < 2 else o for k, o in enumerate(obstacles)]
+    elif change == "move and add":
+        moved = [o.moved(np.asarray(translate(*place()))) if k == 0 else o for k, o in enumerate(obstacles)]
+        later = [*moved, primitive_obstacle(count, "box", place(), 0.4)]
     elif change == "add":
         later = [*obstacles, primitive_obstacle(count, "sphere", place(), 0.4)]
     elif change == "remove":

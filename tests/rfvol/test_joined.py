@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rfvol import joined as joined_module
+from rfvol.errors import InvalidParameterError
 from rfvol.graph import same_component
 from rfvol.joined import joined
 
@@ -57,6 +59,13 @@ def test_the_search_meets_across_an_open_grid_seeing_few_voxels() -> None:
     assert _meet(mask, values, 1.0, (0, 0, 0), (199, 199, 59), 20_000) == -1
     assert not joined(mask, values, 1.0, (0, 0, 0), (199, 199, 59))
     assert joined(mask, values, 0.5, (0, 0, 0), (199, 199, 59))
+
+
+def test_a_negative_limit_is_refused() -> None:
+    mask = np.ones((3, 3, 3), dtype=bool)
+    with pytest.raises(InvalidParameterError, match=r"limit must be >= 0, got -2"):
+        joined(mask, np.ones(mask.shape), 0.5, (0, 0, 0), (2, 2, 2), limit=-2)
+    assert joined(mask, np.ones(mask.shape), 0.5, (0, 0, 0), (2, 2, 2), limit=0)  # the labelling answers
 
 
 def test_an_end_in_a_closed_pocket_is_apart_after_its_pocket_is_seen() -> None:

@@ -8,6 +8,8 @@ added block by block (:func:`rfvol.far_field.far_sums`).
 
 from __future__ import annotations
 
+import gc
+
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -44,7 +46,7 @@ def check_against_the_reference(fields: SceneFields, alpha: float, lam_b: float,
     lams = {oid: float(np.float32(o.weight)) for oid, o in fields.obstacles.items()}
     expected = reference_fold(fields, alpha, lam_b, lams)
     assert np.array_equal(fields.kept_fold(alpha=alpha, boundary_weight=lam_b), expected)
-    low = rng.integers(0, np.array(grid.shape) - 1)
+    low = rng.integers(0, np.array(grid.shape))
     high = rng.integers(low + 1, np.array(grid.shape) + 1)
     box = tuple(slice(int(a), int(b)) for a, b in zip(low, high, strict=True))
     assert np.array_equal(fields.kept_fold(alpha=alpha, boundary_weight=lam_b, box=box), expected[box])
@@ -54,7 +56,7 @@ def check_against_the_reference(fields: SceneFields, alpha: float, lam_b: float,
         blocks.repeat(BLOCK, 0).repeat(BLOCK, 1).repeat(BLOCK, 2)[: grid.shape[0], : grid.shape[1], : grid.shape[2]]
     )
     if alpha == 1.0 and lam_b == 1.0 and all(lam == 1.0 for lam in lams.values()):
-        assert np.array_equal(refolded, fields.clearance)  # the clearance itself
+        assert refolded is fields.clearance  # the clearance itself, read-only
     else:
         assert np.array_equal(refolded, np.where(voxels, expected, np.float32(0.0)))
     kernel, reference = fields.far_sums(lams), far_sums(grid, fields.fields, lams)
@@ -116,11 +118,28 @@ def test_a_later_version_s_inputs_rewrite_only_what_changed_and_equal_fresh_ones
     ]
     later = fields.updated(GRID, moved)
     before = fields._inputs
-    assert before is not None and later._inputs_before is before
+    assert before is not None and later._inputs_before is not None and later._inputs_before() is before
     ordered = [later.fields[oid] for oid in later.ids]
     carried, fresh = GatherInputs.of(ordered, before), GatherInputs.of(ordered)
     assert np.array_equal(carried.codes, fresh.codes)
     assert all(np.array_equal(a, b) for a, b in zip(carried.gaps, fresh.gaps, strict=True))
     assert all(a is b for a, b in zip(carried.values, fresh.values, strict=True))  # the fields' own arrays
     assert not np.array_equal(before.codes, fresh.codes)  # the move changed some blocks
+    untouched = [oid for oid in later.ids if later.fields[oid].blocks is fields.fields[oid].blocks]
+    assert untouched and all(later.fields[oid].values is fields.fields[oid].values for oid in untouched)
     assert np.array_equal(later.kept_fold(alpha=0.8), SceneFields(GRID, moved, band=4.0).kept_fold(alpha=0.8))
+
+
+def test_a_version_holds_no_inputs_of_one_dropped_and_folds_from_its_own() -> None:
+    rng = np.random.default_rng(12)
+    obstacles = scene(rng, 4, weighted=False)
+    first = SceneFields(GRID, obstacles, band=4.0)
+    first.kept_fold(alpha=0.7)
+    moved = [
+        o.moved(np.asarray(translate(-1.0, 0.5, 0.0)) @ o.transform) if k == 0 else o for k, o in enumerate(obstacles)
+    ]
+    later = first.updated(GRID, moved)
+    del first
+    gc.collect()
+    assert later._inputs_before is not None and later._inputs_before() is None  # a weak reference: gone with it
+    assert np.array_equal(later.kept_fold(alpha=0.7), SceneFields(GRID, moved, band=4.0).kept_fold(alpha=0.7))
