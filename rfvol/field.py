@@ -341,10 +341,12 @@ class SceneFields:
         for oid, obstacle in self.obstacles.items():
             old = kept.get(oid)
             nodes = self._centre_distance[oid]
-            same = None if old is None else old.renewed(wanted[oid], smooth[oid], nodes)
-            if same is None:
-                same = BlockField(grid, obstacle.world_bounds(), wanted[oid], values[oid], smooth[oid], nodes)
-            self.fields[oid] = same
+            if old is not None and wanted[oid] is old.blocks and smooth[oid] is old.smooth:
+                self.fields[oid] = old.renewed(nodes)  # the same tiers: its values and tables carried
+            else:
+                self.fields[oid] = BlockField(
+                    grid, obstacle.world_bounds(), wanted[oid], values[oid], smooth[oid], nodes
+                )
         self._inputs: GatherInputs | None = None
         """The blocks as the fold's kernel reads them, made on the first fold."""
         self._inputs_before: weakref.ref[GatherInputs] | None = None

@@ -116,16 +116,12 @@ class BlockField:
         """Bytes held: the exact values, the block indices and the nodes."""
         return int(self.values.nbytes + self.blocks.nbytes + self.smooth.nbytes + self.nodes.nbytes)
 
-    def renewed(
-        self, blocks: NDArray[np.int64], smooth: NDArray[np.int64], nodes: NDArray[np.float32]
-    ) -> BlockField | None:
-        """The field of a later version of the scene that chose the same exact and smooth blocks, else None.
+    def renewed(self, nodes: NDArray[np.float32]) -> BlockField:
+        """The field of a later version of the scene in which the obstacle, unmoved, keeps the same exact and smooth blocks.
 
-        The same values, and ``nodes`` (a later version's centre distances, which hold
-        this one's known ones and maybe more); the tables already made are carried.
+        The same blocks and values, and ``nodes`` (the later version's centre distances,
+        which hold this one's known ones and maybe more); the tables already made are carried.
         """
-        if not (np.array_equal(blocks, self.blocks) and np.array_equal(smooth, self.smooth)):
-            return None
         if nodes is self.nodes:
             return self
         field = BlockField(self.grid, self.box, self.blocks, self.values, self.smooth, nodes)
