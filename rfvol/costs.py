@@ -18,7 +18,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from rfvol.lattice import THREADS
+from rfvol.lattice import thread_ranges
 
 __all__ = ["SearchCosts", "compile_kernels", "search_costs"]
 
@@ -50,7 +50,7 @@ class SearchCosts:
         if self.clearance_part is None or scale == 0:  # no term (and no 0 · inf)
             return self.base, self.floors[0]
         cost = np.empty_like(self.base)
-        parts = _rows(cost.shape[0])
+        parts = thread_ranges(cost.shape[0])
         lows = np.full(len(parts), np.inf, dtype=np.float32)
         base, part = _read_only(self.base), _read_only(self.clearance_part)
         _on_threads(lambda t: _summed(base, part, np.float32(scale), parts[t], cost, lows, t), len(parts))
@@ -95,7 +95,7 @@ def search_costs(
     terms = np.array([1.0 if zone is None else outside_penalty, radius, pitch / 4], dtype=np.float32)
     base = np.empty(shape, dtype=np.float32)
     part = np.empty(shape if weighted is not None else (1, 1, 1), dtype=np.float32)
-    parts = _rows(shape[0])
+    parts = thread_ranges(shape[0])
     lows = np.full((len(parts), 2), np.inf, dtype=np.float32)
     counts = np.zeros(len(parts), dtype=np.int64)
     _on_threads(
@@ -105,11 +105,6 @@ def search_costs(
         return SearchCosts(base=base, clearance_part=None, floors=(1.0, 0.0))
     floors = (float(lows[:, 0].min()), float(lows[:, 1].min()) if weighted is not None else 0.0)
     return SearchCosts(base=base, clearance_part=part if weighted is not None else None, floors=floors)
-
-
-def _rows(n: int) -> list[NDArray[np.int64]]:
-    """The x rows ``(start, stop)`` each of the kernels' threads takes."""
-    return [np.array([p[0], p[-1] + 1], dtype=np.int64) for p in np.array_split(np.arange(n), THREADS) if len(p)]
 
 
 def _on_threads(run: Callable[[int], None], count: int) -> None:

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rfvol.grid import Grid
-from rfvol.lattice import BLOCK, THREADS
+from rfvol.lattice import BLOCK, THREADS, thread_ranges
 from rfvol.sparse import BlockField, block_shape
 
 __all__ = ["FAR_ONE", "FarSums", "compile_kernels", "far_sums", "far_terms", "squared_gaps", "updated_sums", "with_far"]
@@ -256,9 +256,7 @@ def _replace(
         terms.append((squared_gaps(field.box, grid), grid.pitch / float(lam), np.ascontiguousarray(~field.kept_blocks)))
     (old_gaps, old_scale, was), (new_gaps, new_scale, now) = terms
     old, new = (*old_gaps, old_scale), (*new_gaps, new_scale)
-    rows = [
-        np.array([p[0], p[-1] + 1], dtype=np.int64) for p in np.array_split(np.arange(grid.shape[0]), THREADS) if len(p)
-    ]
+    rows = thread_ranges(grid.shape[0])
     with ThreadPoolExecutor(len(rows)) as pool:
         list(pool.map(lambda r: _replace_terms(first, second, *out, was, old, now, new, r), rows))
     return out

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from rfvol.far_field import far_terms, squared_gaps
 from rfvol.fold import r_and_step
 from rfvol.grid import Grid
-from rfvol.lattice import BLOCK, THREADS
+from rfvol.lattice import BLOCK, THREADS, thread_ranges
 from rfvol.sparse import BlockField, axis_weight, trilinear
 
 __all__ = ["GatherInputs", "block_corners", "box_corners", "compile_kernels", "gather_fold"]
@@ -259,8 +259,8 @@ def gather_fold(
         shape = tuple(int(n) for n in box[1::2] - box[::2])
         out = np.empty(shape if fold else (1, 1, 1), dtype=np.float32)
         # one box: its rows shared out among the threads
-        rows = [p for p in np.array_split(np.arange(box[0], box[1]), THREADS) if len(p)]
-        parts = [np.array([[r[0], r[-1] + 1, *box[2:]]], dtype=np.int64) for r in rows]
+        rows = thread_ranges(int(box[1] - box[0]))
+        parts = [np.array([[box[0] + r[0], box[0] + r[1], *box[2:]]], dtype=np.int64) for r in rows]
     else:
         lo, shape = np.zeros(3, dtype=np.int64), (1, 1, 1)
         parts = [np.ascontiguousarray(boxes[t::THREADS]) for t in range(THREADS) if len(boxes[t::THREADS])]

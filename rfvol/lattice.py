@@ -55,6 +55,7 @@ __all__ = [
     "block_distance",
     "compile_kernel",
     "lattice_distance",
+    "thread_ranges",
     "tree_distance",
 ]
 
@@ -199,6 +200,15 @@ def block_distance(
     return out
 
 
+def thread_ranges(n: int, threads: int = THREADS) -> list[NDArray[np.int64]]:
+    """``0 … n − 1`` cut into at most ``threads`` runs of consecutive indices, one a thread: each ``[start, stop]`` (int64)."""
+    return [
+        np.array([part[0], part[-1] + 1], dtype=np.int64)
+        for part in np.array_split(np.arange(n), max(1, threads))
+        if len(part)
+    ]
+
+
 def tree_distance(
     mesh: MeshDistance, points: ArrayLike, *, signed: bool = False, threads: int = THREADS
 ) -> NDArray[np.float64]:
@@ -221,10 +231,10 @@ def tree_distance(
     arrays = mesh.tree.arrays()
     # skip a face only when it cannot win even by rounding (the value does not depend on it)
     slack = 1e-9 * (float(np.abs(pts).max()) + float(np.abs(mesh.vertices).max()))
-    rows = [r for r in np.array_split(np.arange(len(pts)), max(1, threads)) if len(r)]
+    rows = thread_ranges(len(pts), threads)
 
-    def run(r: NDArray[np.intp]) -> None:
-        _tree_points(pts[r[0] : r[-1] + 1], *arrays, slack, out[r[0] : r[-1] + 1])
+    def run(r: NDArray[np.int64]) -> None:
+        _tree_points(pts[r[0] : r[1]], *arrays, slack, out[r[0] : r[1]])
 
     with ThreadPoolExecutor(max(1, len(rows))) as pool:
         list(pool.map(run, rows))
