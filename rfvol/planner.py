@@ -202,7 +202,8 @@ class PlannerCaches:
     joined : Lru of JoinedKey to float
         The legs whose ends were joined at the lower of their own values
         (:func:`rfvol.bottleneck.joined_above`), with that value: their bottleneck,
-        known again without a labelling of the grid (0.25 s at 16.8M voxels).
+        known again without searching the grid (where the ends' search gives up, a
+        labelling of it: 0.25 s at 16.8M voxels).
     coarse : Lru of CoarseKey to CoarseGrid
         On grids searched coarse to fine, the bricks of the last legs' regions (the whole
         region, and its voxels that keep the bottleneck fraction) and cost factors: two
@@ -906,7 +907,7 @@ class Planner:
         """A leg's widest-path value of ``F₁`` over the ball's region: at most its ends' own values.
 
         Where the ends are joined through voxels that keep the lower of their own values
-        (:func:`~rfvol.bottleneck.joined_above`, one labelling of those voxels), that
+        (:func:`~rfvol.bottleneck.joined_above`, a search of those voxels from both ends), that
         value is the answer, kept for the same leg again; otherwise the merge tree
         answers (cached: one pass answers every leg and query). Both give the same
         value, so the plan does not depend on which did.
