@@ -10,15 +10,13 @@ numpy would use, so the factors are numpy's bit for bit (tested).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from rfvol.lattice import thread_ranges
+from rfvol.lattice import on_threads, thread_ranges
 
 __all__ = ["SearchCosts", "compile_kernels", "search_costs"]
 
@@ -53,7 +51,7 @@ class SearchCosts:
         parts = thread_ranges(cost.shape[0])
         lows = np.full(len(parts), np.inf, dtype=np.float32)
         base, part = _read_only(self.base), _read_only(self.clearance_part)
-        _on_threads(lambda t: _summed(base, part, np.float32(scale), parts[t], cost, lows, t), len(parts))
+        on_threads(lambda t: _summed(base, part, np.float32(scale), parts[t], cost, lows, t), range(len(parts)))
         # the floor of the sum, from the float32 values the search reads (compared as float64: against a
         # float32, the float would be rounded first and could win the tie while above the minimum)
         return cost, min(self.floors[0] + scale * self.floors[1], float(lows.min()))
@@ -98,21 +96,14 @@ def search_costs(
     parts = thread_ranges(shape[0])
     lows = np.full((len(parts), 2), np.inf, dtype=np.float32)
     counts = np.zeros(len(parts), dtype=np.int64)
-    _on_threads(
-        lambda t: _factors(cells, inside, heights, flags, terms, parts[t], base, part, lows, counts, t), len(parts)
+    on_threads(
+        lambda t: _factors(cells, inside, heights, flags, terms, parts[t], base, part, lows, counts, t),
+        range(len(parts)),
     )
     if not counts.sum():
         return SearchCosts(base=base, clearance_part=None, floors=(1.0, 0.0))
     floors = (float(lows[:, 0].min()), float(lows[:, 1].min()) if weighted is not None else 0.0)
     return SearchCosts(base=base, clearance_part=part if weighted is not None else None, floors=floors)
-
-
-def _on_threads(run: Callable[[int], None], count: int) -> None:
-    """``run(t)`` for each part ``t`` on its own thread (none for no part: an empty grid)."""
-    if count == 0:
-        return
-    with ThreadPoolExecutor(count) as pool:
-        list(pool.map(run, range(count)))
 
 
 def _read_only(array: NDArray[np.generic]) -> NDArray[np.generic]:

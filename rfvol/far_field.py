@@ -31,7 +31,6 @@ through this elementwise step.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numba
@@ -39,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rfvol.grid import Grid
-from rfvol.lattice import BLOCK, THREADS, thread_ranges
+from rfvol.lattice import BLOCK, THREADS, on_threads, thread_ranges
 from rfvol.sparse import BlockField, block_shape
 
 __all__ = ["FAR_ONE", "FarSums", "compile_kernels", "far_sums", "far_terms", "squared_gaps", "updated_sums", "with_far"]
@@ -163,8 +162,7 @@ def _add(
         return
     # C-contiguous parts (argwhere's rows are not), the layout the kernel was compiled for
     parts = [np.ascontiguousarray(p, dtype=np.int64) for p in np.array_split(blocks, THREADS) if len(p)]
-    with ThreadPoolExecutor(len(parts)) as pool:
-        list(pool.map(lambda p: _add_terms(*sums, gx, gy, gz, scale, p, sign), parts))
+    on_threads(lambda p: _add_terms(*sums, gx, gy, gz, scale, p, sign), parts)
 
 
 def far_sums(grid: Grid, fields: Mapping[str, BlockField], lams: Mapping[str, float]) -> FarSums:
@@ -256,9 +254,7 @@ def _replace(
         terms.append((squared_gaps(field.box, grid), grid.pitch / float(lam), np.ascontiguousarray(~field.kept_blocks)))
     (old_gaps, old_scale, was), (new_gaps, new_scale, now) = terms
     old, new = (*old_gaps, old_scale), (*new_gaps, new_scale)
-    rows = thread_ranges(grid.shape[0])
-    with ThreadPoolExecutor(len(rows)) as pool:
-        list(pool.map(lambda r: _replace_terms(first, second, *out, was, old, now, new, r), rows))
+    on_threads(lambda r: _replace_terms(first, second, *out, was, old, now, new, r), thread_ranges(grid.shape[0]))
     return out
 
 

@@ -18,7 +18,6 @@ far terms of :func:`rfvol.far_field.far_terms`.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,7 +28,7 @@ from numpy.typing import NDArray
 from rfvol.far_field import far_terms, squared_gaps
 from rfvol.fold import r_and_step
 from rfvol.grid import Grid
-from rfvol.lattice import BLOCK, THREADS, thread_ranges
+from rfvol.lattice import BLOCK, THREADS, on_threads, thread_ranges
 from rfvol.sparse import BlockField, axis_weight, trilinear
 
 __all__ = ["GatherInputs", "block_corners", "box_corners", "compile_kernels", "gather_fold"]
@@ -278,8 +277,7 @@ def gather_fold(
             *inputs.gaps, lams, scales, alpha_terms, flags,
         )  # fmt: skip
 
-    with ThreadPoolExecutor(max(1, len(parts))) as pool:
-        list(pool.map(run, parts))
+    on_threads(run, parts)
     return (out if fold else None), (first if sums else None), (second if sums else None)
 
 

@@ -35,7 +35,9 @@ The tests hold both to the per-face numpy reference of :mod:`rfvol.distance`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from typing import TypeVar
 
 import numba
 import numpy as np
@@ -55,6 +57,7 @@ __all__ = [
     "block_distance",
     "compile_kernel",
     "lattice_distance",
+    "on_threads",
     "thread_ranges",
     "tree_distance",
 ]
@@ -74,6 +77,9 @@ THREADS = 2
 _MARGIN = 1e-5
 """Margin on every reach and on the test of a block the surface may cross, as a share of the scale."""
 _SQRT3 = math.sqrt(3.0)
+_POINTS_A_THREAD = 512
+"""Fewer points than this a thread are queried on one (a few hundred microseconds of queries: about a pool's cost)."""
+_Part = TypeVar("_Part")
 
 
 def block_distance(
@@ -171,9 +177,7 @@ def block_distance(
             unsigned,
         )
 
-    parts = [p for p in np.array_split(np.arange(len(parents), dtype=np.int64), max(1, threads)) if len(p)]
-    with ThreadPoolExecutor(len(parts)) as pool:
-        list(pool.map(run, parts))
+    on_threads(run, [p for p in np.array_split(np.arange(len(parents), dtype=np.int64), max(1, threads)) if len(p)])
     offsets = np.indices((BLOCK,) * 3).reshape(3, -1).T
     crowded = np.isnan(unsigned)
     rows = np.flatnonzero(crowded.any(axis=1))  # a crowded block is NaN at every voxel
@@ -183,8 +187,7 @@ def block_distance(
         def fill(part: NDArray[np.int64]) -> None:
             _tree_blocks(o, e, sorted_ids, *arrays, part, slack, unsigned)
 
-        with ThreadPoolExecutor(max(1, threads)) as pool:
-            list(pool.map(fill, [p for p in np.array_split(rows, max(1, threads)) if len(p)]))
+        on_threads(fill, [p for p in np.array_split(rows, max(1, threads)) if len(p)])
     if counts is not None:
         counts["points"] = counts.get("points", 0) + unsigned.size
         counts["crowded"] = counts.get("crowded", 0) + int(crowded.sum())
@@ -200,13 +203,31 @@ def block_distance(
     return out
 
 
-def thread_ranges(n: int, threads: int = THREADS) -> list[NDArray[np.int64]]:
-    """``0 … n − 1`` cut into at most ``threads`` runs of consecutive indices, one a thread: each ``[start, stop]`` (int64)."""
+def thread_ranges(n: int, threads: int = THREADS, *, least: int = 1) -> list[NDArray[np.int64]]:
+    """``0 … n − 1`` cut into at most ``threads`` runs of consecutive indices, one a thread: each ``[start, stop]`` (int64).
+
+    No run is shorter than ``least`` unless there is only one: fewer indices than
+    that a thread are not worth starting one (:func:`on_threads`).
+    """
+    count = max(1, min(threads, n // max(1, least)))
     return [
-        np.array([part[0], part[-1] + 1], dtype=np.int64)
-        for part in np.array_split(np.arange(n), max(1, threads))
-        if len(part)
+        np.array([part[0], part[-1] + 1], dtype=np.int64) for part in np.array_split(np.arange(n), count) if len(part)
     ]
+
+
+def on_threads(run: Callable[[_Part], object], parts: Sequence[_Part]) -> None:
+    """``run(part)`` for each of ``parts``, each on a thread of its own; a single part runs on this thread.
+
+    A pool costs about a quarter of a millisecond to start and join, more than
+    the few points or blocks a single part often is (a move asks many obstacles
+    for a handful of centres each). An exception in any part is raised here.
+    """
+    if len(parts) <= 1:
+        for part in parts:
+            run(part)
+        return
+    with ThreadPoolExecutor(len(parts)) as pool:
+        list(pool.map(run, parts))
 
 
 def tree_distance(
@@ -231,13 +252,11 @@ def tree_distance(
     arrays = mesh.tree.arrays()
     # skip a face only when it cannot win even by rounding (the value does not depend on it)
     slack = 1e-9 * (float(np.abs(pts).max()) + float(np.abs(mesh.vertices).max()))
-    rows = thread_ranges(len(pts), threads)
 
     def run(r: NDArray[np.int64]) -> None:
         _tree_points(pts[r[0] : r[1]], *arrays, slack, out[r[0] : r[1]])
 
-    with ThreadPoolExecutor(max(1, len(rows))) as pool:
-        list(pool.map(run, rows))
+    on_threads(run, thread_ranges(len(pts), threads, least=_POINTS_A_THREAD))
     if signed and mesh.watertight:
         boxed = np.flatnonzero(((pts >= mesh.vertices.min(axis=0)) & (pts <= mesh.vertices.max(axis=0))).all(axis=1))
         if len(boxed):

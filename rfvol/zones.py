@@ -13,15 +13,13 @@ kink); as ``alpha`` falls it thickens.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-
 import numba
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
 from rfvol.errors import InvalidParameterError
-from rfvol.lattice import thread_ranges
+from rfvol.lattice import on_threads, thread_ranges
 
 __all__ = ["FAMILY_LADDER", "compile_kernels", "crest_measure", "laplacian", "medial_zone"]
 
@@ -91,10 +89,8 @@ def medial_zone(field: NDArray[np.floating], *, pitch: float, tau: float) -> NDA
     values.flags.writeable = False  # one compiled variant, whatever the caller's flags
     out = np.empty(values.shape, dtype=np.bool_)
     scale = np.float32(pitch**2)
-    rows = thread_ranges(values.shape[0])
-    with ThreadPoolExecutor(len(rows)) as pool:
-        # compared in float64: a tau beyond float32's range must not overflow, it just selects nothing
-        list(pool.map(lambda r: _zone(values, scale, np.float64(tau), r[0], r[1], out), rows))
+    # compared in float64: a tau beyond float32's range must not overflow, it just selects nothing
+    on_threads(lambda r: _zone(values, scale, np.float64(tau), r[0], r[1], out), thread_ranges(values.shape[0]))
     return out
 
 
