@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from rfvol.block_choice import EXACT, ROUNDS, SMOOTH, BlockChoice, known_list
 from rfvol.block_jobs import CHUNK, POINTS, BlockJob, CentreJob, JobRunner, MeshPayload
 from rfvol.distance import Backend, MeshDistance
 from rfvol.errors import InvalidParameterError
@@ -41,7 +42,7 @@ from rfvol.kept_fold import GatherInputs, block_corners, box_corners, gather_fol
 from rfvol.lattice import BLOCK, block_distance, tree_distance
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import Obstacle, check_bounds_mode, check_weight
-from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape, range_box_gap
+from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape
 from rfvol.tolerance import TOL
 
 __all__ = ["DEFAULT_BAND", "DEFAULT_EXACT_BAND", "Progress", "SceneFields", "boundary_distance", "check_band"]
@@ -142,13 +143,9 @@ class _Bounds:
             np.minimum(profiles[0][:, None, None], profiles[1][None, :, None]), profiles[2][None, None, :]
         )
 
-    def box_gap(self, box: NDArray[np.float64]) -> NDArray[np.float32]:
-        """Distance from each block (its voxel centres' box) to the world box ``box`` (2, 3)."""
-        return range_box_gap(box, self.low, self.high)
-
-    def centre_points(self, where: NDArray[np.bool_]) -> NDArray[np.float64]:
-        """(n, 3) world centres of the blocks ``where`` (C order)."""
-        ijk = np.nonzero(where)
+    def centre_points(self, flat: NDArray[np.int64]) -> NDArray[np.float64]:
+        """(n, 3) world centres of the blocks ``flat`` (indices into the block grid in C order)."""
+        ijk = np.unravel_index(flat, self.shape)
         return np.stack([self.centres[a][ijk[a]] for a in range(3)], axis=1)
 
 
@@ -308,22 +305,13 @@ class SceneFields:
         runner = None if self.executor is None else JobRunner(self.executor, fallback=self.fallback)
         payloads: dict[str, MeshPayload] = {}
         tiers = self._exact_blocks(blocks, runner, payloads)
-        total = max(1, sum(int(e.sum()) for e, _ in tiers.values()))
         wanted: dict[str, NDArray[np.int64]] = {}
         values: dict[str, NDArray[np.float32]] = {}
         jobs: list[tuple[str, NDArray[np.intp]]] = []
         smooth: dict[str, NDArray[np.int64]] = {}
-        for oid in self.obstacles:
+        for oid, tier in tiers.items():
             old = kept.get(oid)
-            if old is not None and np.array_equal(old.tiers == 2, tiers[oid][0]):
-                wanted[oid] = old.blocks  # the same exact blocks (they are the unmoved obstacle's: the same values)
-            else:
-                # sorted, x slowest; C-contiguous, as the scatter kernels were compiled for
-                wanted[oid] = np.ascontiguousarray(np.argwhere(tiers[oid][0]), dtype=np.int64)
-            if old is not None and np.array_equal(old.tiers == 1, tiers[oid][1]):
-                smooth[oid] = old.smooth
-            else:
-                smooth[oid] = np.ascontiguousarray(np.argwhere(tiers[oid][1]), dtype=np.int64)
+            wanted[oid], smooth[oid] = self._tier_blocks(tier, old)
             if old is not None and wanted[oid] is old.blocks:
                 values[oid] = old.values  # the same exact blocks: their values, shared
                 continue
@@ -337,6 +325,7 @@ class SceneFields:
             rows = np.flatnonzero(todo)
             # a chunk at a time: the kernel's float64 temporaries stay small, and a chunk is a job
             jobs += [(oid, rows[first : first + CHUNK]) for first in range(0, len(rows), CHUNK)]
+        total = max(1, sum(len(w) for w in wanted.values()))
         self._compute(jobs, wanted, values, self._nodes(tiers, kept), blocks, runner, payloads, progress, total)
         for oid, obstacle in self.obstacles.items():
             old = kept.get(oid)
@@ -368,6 +357,26 @@ class SceneFields:
         if progress is not None:
             progress(1.0, "distances done")
 
+    @staticmethod
+    def _tier_blocks(tier: NDArray[np.int8], old: BlockField | None) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """The exact and the smooth blocks of ``tier`` (block-grid-shaped), ``old``'s own arrays where it has the same ones.
+
+        An unmoved obstacle's field ``old`` with the same exact blocks has the same values
+        (its blocks array is how :meth:`_build` knows to share them).
+        """
+        if old is not None and np.array_equal(old.tiers, tier):
+            return old.blocks, old.smooth
+        exact, smooth = tier == EXACT, tier == SMOOTH
+        # sorted, x slowest; C-contiguous, as the scatter kernels were compiled for
+        return (
+            old.blocks
+            if old is not None and np.array_equal(old.tiers == EXACT, exact)
+            else np.ascontiguousarray(np.argwhere(exact), dtype=np.int64),
+            old.smooth
+            if old is not None and np.array_equal(old.tiers == SMOOTH, smooth)
+            else np.ascontiguousarray(np.argwhere(smooth), dtype=np.int64),
+        )
+
     def _carry_far(self, previous: SceneFields) -> None:
         """Update ``previous``'s far sums to these fields (:func:`rfvol.far_field.updated_sums`), λ by λ.
 
@@ -391,7 +400,7 @@ class SceneFields:
         jobs: list[tuple[str, NDArray[np.intp]]],
         wanted: dict[str, NDArray[np.int64]],
         values: dict[str, NDArray[np.float32]],
-        nodes: dict[str, NDArray[np.bool_]],
+        nodes: dict[str, NDArray[np.int64]],
         blocks: _Bounds,
         runner: JobRunner | None,
         payloads: dict[str, MeshPayload],
@@ -474,8 +483,8 @@ class SceneFields:
 
     def _exact_blocks(
         self, blocks: _Bounds, runner: JobRunner | None, payloads: dict[str, MeshPayload]
-    ) -> dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]]:
-        """Per obstacle, its exact blocks and its smooth ones (all exact without a band).
+    ) -> dict[str, NDArray[np.int8]]:
+        """Per obstacle, its tier at each block: 2 exact, 1 smooth, 0 stood in (all exact without a band).
 
         Strategy: an obstacle's box distance ``g`` and, once asked, its distance at a
         block's centre ``d_c`` bound its distance over the block: at least
@@ -495,97 +504,63 @@ class SceneFields:
         that may be within the band of the others after the second (each answer may
         save a block's queries). The blocks around every smooth one (its nodes) are
         asked afterwards (:meth:`_nodes`). The choice depends on the obstacles
-        alone, never on an earlier version of the scene nor on where it is computed.
+        alone, never on an earlier version of the scene nor on where it is computed;
+        its bookkeeping is :class:`rfvol.block_choice.BlockChoice`'s.
         """
         if self.band is None:
-            every, none = np.ones(blocks.shape, dtype=bool), np.zeros(blocks.shape, dtype=bool)
-            return {oid: (every, none) for oid in self.obstacles}
-        band, h = self.band, self.grid.pitch
+            every = np.full(blocks.shape, EXACT, dtype=np.int8)
+            return {oid: every for oid in self.obstacles}
         ids = list(self.obstacles)
-        gap = {oid: blocks.box_gap(o.world_bounds()) for oid, o in self.obstacles.items()}
-        low = dict(gap)
-        lowest = blocks.boundary_high.astype(np.float32)
-        second = np.full(blocks.shape, np.inf, dtype=np.float32)
-        holder = np.full(blocks.shape, -1, dtype=np.int32)
-
-        def tighten(k: int, where: NDArray[np.bool_]) -> None:
-            """Tighten obstacle k's bounds at the blocks ``where``, whose centre distances are known."""
-            oid = ids[k]
-            at = np.flatnonzero(where)  # only these blocks change
-            d = self._centre_distance[oid].reshape(-1)[at]
-            radius = np.float32(blocks.radius)
-            up = (d + radius).astype(np.float32)
-            raised = low[oid].copy()  # low[oid] may still be the box gap itself
-            raised.reshape(-1)[at] = np.maximum(raised.reshape(-1)[at], d - radius)
-            low[oid] = raised
-            flat_lowest, flat_second = lowest.reshape(-1), second.reshape(-1)  # views: all made C-contiguous here
-            was = flat_lowest[at]
-            below = up < was
-            flat_second[at] = np.where(below, was, np.minimum(flat_second[at], up))
-            flat_lowest[at] = np.where(below, up, was)
-            holder.reshape(-1)[at[below]] = k
-
-        def ask(wheres: list[NDArray[np.bool_]]) -> None:
-            """One round: know every obstacle's centre distance at its blocks ``wheres[k]``, then tighten in id order."""
-            self._know_centres(blocks, dict(zip(ids, wheres, strict=True)), runner, payloads)
-            for k, where in enumerate(wheres):
-                tighten(k, where)
-
-        def others(k: int) -> NDArray[np.float32]:
-            return np.where(holder == k, second, lowest)
-
+        boxes = np.array([o.world_bounds() for o in self.obstacles.values()], dtype=np.float64).reshape(-1, 2, 3)
+        choice = BlockChoice.start(
+            boxes, blocks.low, blocks.high, blocks.boundary_high, radius=blocks.radius, pitch=self.grid.pitch
+        )
         if ids:
-            nearest_box = np.argmin(np.stack([low[oid] for oid in ids]), axis=0)
-            ask([(nearest_box == k) & (low[oid] < lowest) for k, oid in enumerate(ids)])
-            ask([low[oid] < lowest for oid in ids])
-            ask([low[oid] < band * (np.maximum(others(k), 0) + h) for k, oid in enumerate(ids)])
+            for rule in ROUNDS:
+                known = known_list([self._centre_distance[oid] for oid in ids])
+                asked, missing = choice.wanted(rule, known, self.band)
+                self._know_centres(blocks, dict(zip(ids, missing, strict=True)), runner, payloads)
+                choice.tighten(asked, known_list([self._centre_distance[oid] for oid in ids]))
         # exact where the obstacle may be within exact_band of the others, or where its smooth
         # value, SMOOTH_ERROR·h off at most, might fall below exact_band times them; for a convex
         # obstacle it cannot fall below the exact value, but past the outermost nodes (the blocks
         # on the grid's border) it is the nearest node's
-        near = band if self.exact_band is None else min(band, self.exact_band)
-        border = np.ones(blocks.shape, dtype=bool)
-        border[1:-1, 1:-1, 1:-1] = False
-        margin = np.float32(SMOOTH_ERROR * h)  # float32, as the bounds: the two rules agree on the border
-        convex_margin = np.where(border, margin, np.float32(0.0))
-        tiers = {}
-        for k, oid in enumerate(ids):
-            bound = np.maximum(others(k), 0) + h
-            # kept where it may be within the band, and where the box distance, which is all that
-            # stands in elsewhere, cannot show it is not (the centre's d_c − ρ may have ruled it out)
-            keep = (low[oid] < band * bound) | (gap[oid] < band * bound)
-            below = convex_margin if self.meshes[oid].convex else margin
-            exact = keep if near >= band else keep & (low[oid] < near * bound + below)
-            tiers[oid] = (exact, keep & ~exact)
-        return tiers
+        near = self.band if self.exact_band is None else min(self.band, self.exact_band)
+        # float32, as the bounds: the two rules agree on the border
+        convex = np.array([self.meshes[oid].convex for oid in ids], dtype=np.bool_)
+        tiers = choice.tiers(self.band, near, float(np.float32(SMOOTH_ERROR * self.grid.pitch)), convex)
+        return {oid: tiers[k].reshape(blocks.shape) for k, oid in enumerate(ids)}
 
-    @staticmethod
     def _nodes(
-        tiers: dict[str, tuple[NDArray[np.bool_], NDArray[np.bool_]]], kept: Mapping[str, BlockField]
-    ) -> dict[str, NDArray[np.bool_]]:
-        """Per obstacle, the blocks whose centres its smooth ones interpolate and may not be known: each smooth block and the blocks around it.
+        self, tiers: dict[str, NDArray[np.int8]], kept: Mapping[str, BlockField]
+    ) -> dict[str, NDArray[np.int64]]:
+        """Per obstacle, the blocks whose centres its smooth ones interpolate and are not known (flat, ascending): each smooth block and the blocks around it.
 
         An unmoved obstacle (in ``kept``, its previous field) knows those of its smooth
         blocks of before already, so only the blocks around its new smooth ones are
         asked (what asking the others would have found).
         """
         nodes = {}
-        for oid, (_, smooth) in tiers.items():
+        for oid, tier in tiers.items():
             before = kept.get(oid)
-            nodes[oid] = _around(smooth if before is None else smooth & (before.tiers != 1))
+            if before is not None and np.array_equal(before.tiers, tier):
+                continue  # no new smooth block
+            smooth = tier == SMOOTH
+            around = _around(smooth if before is None else smooth & (before.tiers != SMOOTH))
+            nodes[oid] = np.flatnonzero(around & np.isnan(self._centre_distance[oid]))
         return nodes
 
     def _know_centres(
         self,
         blocks: _Bounds,
-        wanted: dict[str, NDArray[np.bool_]],
+        missing: dict[str, NDArray[np.int64]],
         runner: JobRunner | None,
         payloads: dict[str, MeshPayload],
         *,
         before: Sequence[tuple[MeshPayload, BlockJob]] = (),
         progress: Callable[[int], None] | None = None,
     ) -> list[NDArray[np.float32]]:
-        """Know each obstacle's distance at the centres of its blocks ``wanted``, in one batch.
+        """Know each obstacle's distance at the centres of its blocks ``missing`` (flat, ascending, not known yet), in one batch.
 
         Here without ``runner``; else as :class:`rfvol.block_jobs.CentreJob` s of up to
         ``POINTS`` centres on its executor, after the jobs ``before`` (sent in the same
@@ -596,9 +571,8 @@ class SceneFields:
         list of (n, BLOCK, BLOCK, BLOCK) float32 ndarray
             The values of the jobs ``before``, in their order.
         """
-        missing = {oid: where & np.isnan(self._centre_distance[oid]) for oid, where in wanted.items()}
-        missing = {oid: where for oid, where in missing.items() if where.any()}
-        points = {oid: self.obstacles[oid].to_local(blocks.centre_points(where)) for oid, where in missing.items()}
+        missing = {oid: flat for oid, flat in missing.items() if len(flat)}
+        points = {oid: self.obstacles[oid].to_local(blocks.centre_points(flat)) for oid, flat in missing.items()}
         if runner is None:
             answers = [tree_distance(self.meshes[oid], p, signed=True) for oid, p in points.items()]
             extra: list[NDArray[np.float32]] = []
@@ -609,9 +583,9 @@ class SceneFields:
             extra, chunks = values[: len(before)], iter(values[len(before) :])
             # the chunks come back in the order of ``parts``: each obstacle's together, in order
             answers = [np.concatenate([next(chunks) for _ in range(0, len(p), POINTS)]) for p in points.values()]
-        for (oid, where), answer in zip(missing.items(), answers, strict=True):
-            known = self._centre_distance[oid].copy()
-            known[where] = answer
+        for (oid, flat), answer in zip(missing.items(), answers, strict=True):
+            known = self._centre_distance[oid].copy()  # the one before may be shared with an earlier version
+            known.reshape(-1)[flat] = answer
             self._centre_distance[oid] = known
         return extra
 
