@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from rfvol.grid import Grid
 from rfvol.lattice import BLOCK, THREADS, on_threads, thread_ranges
-from rfvol.sparse import BlockField, block_shape
+from rfvol.sparse import BlockField, block_shape, marked_blocks
 
 __all__ = ["FAR_ONE", "FarSums", "compile_kernels", "far_sums", "far_terms", "squared_gaps", "updated_sums", "with_far"]
 
@@ -177,7 +177,7 @@ def far_sums(grid: Grid, fields: Mapping[str, BlockField], lams: Mapping[str, fl
     """
     sums = (np.zeros(grid.shape, dtype=np.int64), np.zeros(grid.shape, dtype=np.int64))
     for oid, field in fields.items():
-        _add(sums, field, lams[oid], np.argwhere(~field.kept_blocks), 1)
+        _add(sums, field, lams[oid], marked_blocks(~field.kept_blocks), 1)
     return FarSums(*sums)
 
 
@@ -222,8 +222,8 @@ def updated_sums(
         if before is after or np.array_equal(before.kept_blocks, after.kept_blocks):
             continue  # the same stood-in blocks: the same terms
         was, now = ~before.kept_blocks, ~after.kept_blocks
-        _add(out, after, lams[1][oid], np.argwhere(now & ~was), 1)
-        _add(out, after, lams[1][oid], np.argwhere(was & ~now), -1)
+        _add(out, after, lams[1][oid], marked_blocks(now & ~was), 1)
+        _add(out, after, lams[1][oid], marked_blocks(was & ~now), -1)
     return FarSums(*out)
 
 

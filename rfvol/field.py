@@ -42,7 +42,7 @@ from rfvol.kept_fold import GatherInputs, block_corners, box_corners, gather_fol
 from rfvol.lattice import BLOCK, block_distance, tree_distance
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import Obstacle, check_bounds_mode, check_weight
-from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape
+from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape, marked_blocks
 from rfvol.tolerance import TOL
 
 __all__ = ["DEFAULT_BAND", "DEFAULT_EXACT_BAND", "Progress", "SceneFields", "boundary_distance", "check_band"]
@@ -369,12 +369,8 @@ class SceneFields:
         exact, smooth = tier == EXACT, tier == SMOOTH
         # sorted, x slowest; C-contiguous, as the scatter kernels were compiled for
         return (
-            old.blocks
-            if old is not None and np.array_equal(old.tiers == EXACT, exact)
-            else np.ascontiguousarray(np.argwhere(exact), dtype=np.int64),
-            old.smooth
-            if old is not None and np.array_equal(old.tiers == SMOOTH, smooth)
-            else np.ascontiguousarray(np.argwhere(smooth), dtype=np.int64),
+            old.blocks if old is not None and np.array_equal(old.tiers == EXACT, exact) else marked_blocks(exact),
+            old.smooth if old is not None and np.array_equal(old.tiers == SMOOTH, smooth) else marked_blocks(smooth),
         )
 
     def _carry_far(self, previous: SceneFields) -> None:
@@ -960,7 +956,7 @@ def _is_clearance(alpha: float, lam_b: np.float32, lams: Lams) -> bool:
 def _around(blocks: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """The marked ``blocks`` and their 26 neighbours (a dilation, over the marked ones' bounding box alone)."""
     out = np.zeros_like(blocks)
-    marked = np.argwhere(blocks)
+    marked = marked_blocks(blocks)
     if not len(marked):
         return out
     low, high = np.maximum(marked.min(axis=0) - 1, 0), marked.max(axis=0) + 2

@@ -29,7 +29,7 @@ from rfvol.far_field import far_terms, squared_gaps
 from rfvol.fold import r_and_step
 from rfvol.grid import Grid
 from rfvol.lattice import BLOCK, THREADS, on_threads, thread_ranges
-from rfvol.sparse import BlockField, axis_weight, trilinear
+from rfvol.sparse import BlockField, axis_weight, marked_blocks, trilinear
 
 __all__ = ["GatherInputs", "block_corners", "box_corners", "compile_kernels", "gather_fold"]
 
@@ -294,7 +294,7 @@ def block_corners(blocks: NDArray[np.bool_], shape: tuple[int, ...]) -> NDArray[
     (q, 6) int64 ndarray
         As :func:`box_corners`.
     """
-    low = np.argwhere(blocks).astype(np.int64) * BLOCK
+    low = marked_blocks(blocks) * BLOCK
     high = np.minimum(low + BLOCK, np.asarray(shape, dtype=np.int64))
     return np.ascontiguousarray(np.stack([low, high], axis=2).reshape(-1, 6))
 

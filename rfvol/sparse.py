@@ -38,6 +38,7 @@ __all__ = [
     "box_distance",
     "compile_kernels",
     "interpolate",
+    "marked_blocks",
     "range_box_gap",
     "trilinear",
 ]
@@ -51,6 +52,15 @@ SMOOTH_SLOT = -2
 def block_shape(grid: Grid) -> tuple[int, int, int]:
     """Blocks along each axis of ``grid`` (the last ones may stick out of it)."""
     return tuple(-(-n // BLOCK) for n in grid.shape)  # type: ignore[return-value]
+
+
+def marked_blocks(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """The indices of the marked blocks of a block-grid-shaped ``mask``: (n, 3) int64, C-contiguous, in C order.
+
+    ``np.argwhere``'s rows, made from the flat indices (several times faster on a block grid).
+    """
+    flat = np.flatnonzero(mask)
+    return np.stack(np.unravel_index(flat, mask.shape), axis=1).astype(np.int64, copy=False).reshape(-1, mask.ndim)
 
 
 def box_distance(box: NDArray[np.float64], grid: Grid, where: tuple[slice, ...]) -> NDArray[np.float32]:
