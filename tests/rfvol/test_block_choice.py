@@ -4,8 +4,7 @@ Over random boxes, centre distances and block grids, the compiled rounds ask the
 centres and give the same tiers, bit for bit, as the rule spelt in numpy arrays: box
 distances from :func:`rfvol.sparse.range_box_gap`, bounds tightened obstacle by
 obstacle, the least upper bound of the others by ``np.where``. Centres already known
-before the rounds (as an unmoved obstacle's are) are not asked again and change nothing;
-:func:`rfvol.sparse.marked_blocks` lists a mask's blocks as ``np.argwhere`` does.
+before the rounds (as an unmoved obstacle's are) are not asked again and change nothing.
 """
 
 from __future__ import annotations
@@ -16,7 +15,7 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from rfvol.block_choice import EXACT, ROUNDS, SMOOTH, BlockChoice, known_list
-from rfvol.sparse import marked_blocks, range_box_gap
+from rfvol.sparse import range_box_gap
 
 BAND, NEAR, MARGIN, RADIUS, PITCH = 4.0, 1.5, 0.36, 0.25, 0.1
 
@@ -202,16 +201,3 @@ def test_no_obstacle_and_a_single_block() -> None:
         assert listed[1].tolist() == [0] and len(missing[0]) == 0  # asked, but known already
         choice.tighten(listed, known)
     assert choice.tiers(BAND, NEAR, MARGIN, np.ones(1, dtype=bool)).tolist() == [[EXACT]]  # on its surface
-
-
-@settings(max_examples=30)
-@given(
-    shape=st.tuples(st.integers(0, 6), st.integers(0, 6), st.integers(0, 6)),
-    share=st.floats(0.0, 1.0),
-    seed=st.integers(0, 2**31),
-)
-def test_marked_blocks_are_argwhere_rows(shape: tuple[int, int, int], share: float, seed: int) -> None:
-    mask = np.random.default_rng(seed).random(shape) < share
-    blocks = marked_blocks(mask)
-    assert blocks.dtype == np.int64 and blocks.flags.c_contiguous
-    assert np.array_equal(blocks, np.argwhere(mask)) and blocks.shape == (int(mask.sum()), 3)
