@@ -26,8 +26,10 @@ A block whose candidates are too many at nearly one distance (a fine mesh seen
 from far away, or from near its medial axis) is answered voxel by voxel through the
 mesh's triangle tree instead (:mod:`rfvol.triangle_tree`): the minimum over every
 triangle again, so the same value. The sign of a watertight mesh is the block
-centre's where the surface stays farther than ``ρ`` from it, and the mesh's own
-signed query elsewhere.
+centre's where the surface stays farther than ``ρ`` from it, and in the blocks it
+may cross, the centre's again at each voxel whose surface-free ball (of its
+unsigned distance) overlaps the centre's; the mesh's own signed query answers the
+other voxels.
 
 The tests hold both to the per-face numpy reference of :mod:`rfvol.distance`.
 """
@@ -136,8 +138,7 @@ def block_distance(
     # Strategy: sort the blocks by parent (ids // GROUP) so that each parent is a
     # contiguous run; the block and parent centres are fixed by their indices
     # (never by which blocks are asked), so are the reaches and the candidates.
-    parents, parent_of = np.unique(ids // GROUP, axis=0, return_inverse=True)
-    parent_of = parent_of.ravel()
+    parents, parent_of = _parents(ids)
     order = np.argsort(parent_of, kind="stable")
     parent_start = np.searchsorted(parent_of[order], np.arange(len(parents) + 1))
     sorted_ids = ids[order]
@@ -192,15 +193,71 @@ def block_distance(
         counts["points"] = counts.get("points", 0) + unsigned.size
         counts["crowded"] = counts.get("crowded", 0) + int(crowded.sum())
     if mesh.watertight:
-        # a block the surface cannot reach has its centre's side; near blocks ask the mesh voxel by voxel
+        # a block the surface cannot reach has its centre's side; near blocks ask the mesh at the voxels
+        # the centre's side cannot be carried to
         side = np.where(centre_distance < 0, -1.0, 1.0)[:, None].repeat(BLOCK**3, axis=1)
         near = np.flatnonzero(np.abs(centre_distance) <= rho + margin)
         if len(near):
             points = o + (BLOCK * sorted_ids[near][:, None, :] + offsets[None]) @ e
-            side[near] = np.where(mesh.distance(points.reshape(-1, 3)) < 0, -1.0, 1.0).reshape(len(near), -1)
+            asked = ~_joined(points, centres[near], centre_distance[near], unsigned[near], slack, margin)
+            near_side = side[near]
+            near_side[asked] = np.where(mesh.distance(points[asked]) < 0, -1.0, 1.0)
+            side[near] = near_side
         unsigned *= side
     out[order] = unsigned.reshape(len(ids), BLOCK, BLOCK, BLOCK)
     return out
+
+
+def _parents(ids: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The distinct parents of the blocks ``ids`` (n, 3), in C order, and each block's row among them.
+
+    ``np.unique(ids // GROUP, axis=0, return_inverse=True)``, through one int64 key a
+    parent (its flat index in the box from the least to the greatest), which sorts as
+    the rows do; a unique over rows sorts a structured view, several times slower.
+    """
+    rows = ids // GROUP
+    low = rows.min(axis=0)
+    span = rows.max(axis=0) - low + 1
+    keys = np.ravel_multi_index(tuple((rows - low).T), tuple(int(n) for n in span))
+    _, first, parent_of = np.unique(keys, return_index=True, return_inverse=True)
+    return rows[first], parent_of.ravel()
+
+
+def _joined(
+    points: NDArray[np.float64],
+    centres: NDArray[np.float64],
+    centre_distance: NDArray[np.float64],
+    unsigned: NDArray[np.float64],
+    slack: float,
+    trust: float,
+) -> NDArray[np.bool_]:
+    """Whether each voxel is on its block centre's side of a watertight surface, known without asking the mesh.
+
+    A voxel ``p`` at unsigned distance ``u`` and its block's centre ``c`` at ``d_c``
+    each have an open ball that the surface does not meet (radii ``u`` and ``|d_c|``);
+    where the balls overlap, ``|p − c| < u + |d_c|``, their union is a connected set
+    off the surface, so ``p`` is on ``c``'s side. The overlap must exceed ``slack``
+    (the values' rounding), and a centre within ``trust`` of the surface lends no side
+    (the signed query's own rounding there).
+
+    Parameters
+    ----------
+    points : (k, BLOCK³, 3) float64 ndarray
+        The voxels of ``k`` blocks, in the mesh's frame.
+    centres : (k, 3) float64 ndarray
+    centre_distance : (k,) float64 ndarray
+        The centres' signed distances.
+    unsigned : (k, BLOCK³) float64 ndarray
+        The voxels' unsigned distances.
+    slack, trust : float
+
+    Returns
+    -------
+    (k, BLOCK³) bool ndarray
+    """
+    apart = np.sqrt(((points - centres[:, None, :]) ** 2).sum(axis=2))
+    reach = np.abs(centre_distance)
+    return (apart + slack < unsigned + reach[:, None]) & (reach > trust)[:, None]
 
 
 def thread_ranges(n: int, threads: int = THREADS, *, least: int = 1) -> list[NDArray[np.int64]]:

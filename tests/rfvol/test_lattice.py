@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from rfvol.distance import Backend, MeshDistance, open3d_module, point_triangle_distance, winding_number
 from rfvol.errors import InvalidParameterError
 from rfvol.field import SceneFields
-from rfvol.lattice import BLOCK, block_distance, lattice_distance, tree_distance
+from rfvol.lattice import BLOCK, GROUP, _parents, block_distance, lattice_distance, tree_distance
 from rfvol.mesh_io import load_mesh
 from rfvol.scene_file import scene_from_dict
 
@@ -90,6 +90,17 @@ def test_equals_the_per_face_reference_whatever_blocks_are_asked_with_it(
     assert np.array_equal(again, padded[tuple(some.T)])
 
 
+@settings(max_examples=30)
+@given(
+    blocks=st.lists(st.tuples(*[st.integers(-9, 40)] * 3), min_size=1, max_size=60),
+)
+def test_the_parents_are_numpys_unique_rows(blocks: list[tuple[int, int, int]]) -> None:
+    ids = np.array(blocks, dtype=np.int64)
+    parents, parent_of = _parents(ids)
+    expected, inverse = np.unique(ids // GROUP, axis=0, return_inverse=True)
+    assert np.array_equal(parents, expected) and np.array_equal(parent_of, inverse.ravel())
+
+
 class _Counting(MeshDistance):
     """A mesh that counts the points its own query answers."""
 
@@ -112,19 +123,34 @@ def test_an_open_mesh_is_never_asked_the_tree_answers_the_centres() -> None:
     assert np.abs(values - _reference(box, points, False)).max() <= 1e-6 * 4
 
 
-def test_a_watertight_mesh_is_asked_for_signs_at_centres_in_its_box_and_voxels_near_its_surface() -> None:
-    box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
+@pytest.mark.parametrize("half", [0.5, 0.3125], ids=["centres off the surface", "centres on it"])
+def test_a_watertight_mesh_is_asked_for_signs_at_centres_in_its_box_and_near_voxels_its_centre_cannot_reach(
+    half: float,
+) -> None:
+    box = trimesh.creation.box(extents=[2 * half] * 3)
     counting = _Counting(box.vertices, box.faces, watertight=True, backend=BACKENDS[-1])
-    origin = np.array([-1.0, -1.0, -1.0])
-    values = lattice_distance(counting, origin, 0.125 * np.eye(3), (17, 17, 17), scale=4.0)
-    expected = _reference(box, _lattice(origin, 0.125, (17, 17, 17), np.eye(3)), True)
-    assert np.abs(values - expected).max() <= 1e-6 * 4
+    origin, pitch, scale = np.array([-1.0, -1.0, -1.0]), 0.125, 4.0
+    values = lattice_distance(counting, origin, pitch * np.eye(3), (17, 17, 17), scale=scale)
+    expected = _reference(box, _lattice(origin, pitch, (17, 17, 17), np.eye(3)), True)
+    assert np.abs(values - expected).max() <= 1e-6 * scale
     assert (values < 0).sum() == (expected < 0).sum() > 0  # the inside keeps its sign
-    # the 5³ blocks' centres: 2 of 5 along each axis lie in the box; the blocks the surface may
-    # cross (centre within ρ = 1.5·√3·h of it, and the margin) ask at each of their 64 voxels
-    centres = origin + 0.125 * (BLOCK * np.indices((5, 5, 5)).reshape(3, -1).T + 1.5)
-    crossed = np.abs(point_triangle_distance(centres, box.vertices[box.faces])) <= 1.5 * np.sqrt(3) * 0.125 + 4e-5
-    assert counting.asked == 2**3 + BLOCK**3 * int(crossed.sum())
+    # the 5³ blocks' centres: 2 of 5 along each axis lie in the box (in its closure: a face at
+    # ±0.3125 passes through the centres at -0.3125). A block the surface may cross (centre within
+    # ρ = 1.5·√3·h of it, and the margin) asks at the voxels whose surface-free ball misses its
+    # centre's, and at all 64 where the centre is within the margin of the surface
+    triangles, margin, slack = box.vertices[box.faces], 1e-5 * scale, 1e-9 * scale
+    ijk = np.indices((5, 5, 5)).reshape(3, -1).T
+    centres = origin + pitch * (BLOCK * ijk + 1.5)
+    reach = point_triangle_distance(centres, triangles)
+    crossed = reach <= 1.5 * np.sqrt(3) * pitch + margin
+    voxels = origin + pitch * (BLOCK * ijk[crossed][:, None, :] + np.indices((BLOCK,) * 3).reshape(3, -1).T[None])
+    unsigned = point_triangle_distance(voxels.reshape(-1, 3), triangles).reshape(len(voxels), -1)
+    apart = np.linalg.norm(voxels - centres[crossed][:, None, :], axis=2)
+    asked = (apart + slack >= unsigned + reach[crossed][:, None]) | (reach[crossed] <= margin)[:, None]
+    assert counting.asked == 2**3 + int(asked.sum())
+    assert (reach[crossed] <= margin).any() == (half == 0.3125)
+    if half == 0.5:
+        assert counting.asked < BLOCK**3 * int(crossed.sum()) / 3  # most near voxels take their centre's side
 
 
 @pytest.mark.parametrize(
