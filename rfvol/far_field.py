@@ -160,7 +160,7 @@ def _add(
     if len(blocks) < _POOLED_BLOCKS:  # a few blocks where a tier changed: not worth the threads
         _add_terms(*sums, gx, gy, gz, scale, np.ascontiguousarray(blocks, dtype=np.int64), sign)
         return
-    # C-contiguous parts (argwhere's rows are not), the layout the kernel was compiled for
+    # C-contiguous int64 parts, the layout the kernel was compiled for
     parts = [np.ascontiguousarray(p, dtype=np.int64) for p in np.array_split(blocks, THREADS) if len(p)]
     on_threads(lambda p: _add_terms(*sums, gx, gy, gz, scale, p, sign), parts)
 

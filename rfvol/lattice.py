@@ -28,8 +28,8 @@ mesh's triangle tree instead (:mod:`rfvol.triangle_tree`): the minimum over ever
 triangle again, so the same value. The sign of a watertight mesh is the block
 centre's where the surface stays farther than ``ρ`` from it, and in the blocks it
 may cross, the centre's again at each voxel whose surface-free ball (of its
-unsigned distance) overlaps the centre's; the mesh's own signed query answers the
-other voxels.
+unsigned distance) overlaps the centre's, unless the centre is within the margin
+of the surface; the mesh's own signed query answers the other voxels.
 
 The tests hold both to the per-face numpy reference of :mod:`rfvol.distance`.
 """
@@ -214,11 +214,22 @@ def _parents(ids: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int6
     ``np.unique(ids // GROUP, axis=0, return_inverse=True)``, through one int64 key a
     parent (its flat index in the box from the least to the greatest), which sorts as
     the rows do; a unique over rows sorts a structured view, several times slower.
+    Where that box has too many cells for an int64 key (never on a grid the planner
+    accepts), the unique over rows.
+
+    Returns
+    -------
+    parents : (m, 3) int64 ndarray
+    parent_of : (n,) int64 ndarray
+        Each block's row in ``parents``.
     """
     rows = ids // GROUP
     low = rows.min(axis=0)
-    span = rows.max(axis=0) - low + 1
-    keys = np.ravel_multi_index(tuple((rows - low).T), tuple(int(n) for n in span))
+    span = tuple(int(n) for n in rows.max(axis=0) - low + 1)
+    if math.prod(span) >= 2**62:
+        parents, parent_of = np.unique(rows, axis=0, return_inverse=True)
+        return parents, parent_of.ravel()
+    keys = np.ravel_multi_index(tuple((rows - low).T), span)
     _, first, parent_of = np.unique(keys, return_index=True, return_inverse=True)
     return rows[first], parent_of.ravel()
 
@@ -249,7 +260,13 @@ def _joined(
         The centres' signed distances.
     unsigned : (k, BLOCK³) float64 ndarray
         The voxels' unsigned distances.
-    slack, trust : float
+    slack : float
+        The least overlap that counts (``1e-9`` of the block query's ``scale``, far
+        above the float64 rounding of the distances).
+    trust : float
+        The least ``|d_c|`` whose side is lent (the query's margin, ``1e-5`` of its
+        ``scale``, which covers the reach of the mesh's recentred frame: the float32
+        signed query's rounding is about ``1e-7`` of it).
 
     Returns
     -------

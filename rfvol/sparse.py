@@ -55,9 +55,18 @@ def block_shape(grid: Grid) -> tuple[int, int, int]:
 
 
 def marked_blocks(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
-    """The indices of the marked blocks of a block-grid-shaped ``mask``: (n, 3) int64, C-contiguous, in C order.
+    """The indices of the marked blocks of a block-grid-shaped ``mask``, in C order.
 
     ``np.argwhere``'s rows, made from the flat indices (several times faster on a block grid).
+
+    Parameters
+    ----------
+    mask : (bx, by, bz) bool ndarray
+
+    Returns
+    -------
+    (n, 3) int64 ndarray
+        C-contiguous, one row a marked block.
     """
     flat = np.flatnonzero(mask)
     return np.stack(np.unravel_index(flat, mask.shape), axis=1).astype(np.int64, copy=False).reshape(-1, mask.ndim)

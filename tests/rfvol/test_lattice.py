@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import threading
 
 import numpy as np
 import pytest
@@ -14,7 +15,16 @@ from hypothesis import strategies as st
 from rfvol.distance import Backend, MeshDistance, open3d_module, point_triangle_distance, winding_number
 from rfvol.errors import InvalidParameterError
 from rfvol.field import SceneFields
-from rfvol.lattice import BLOCK, GROUP, _parents, block_distance, lattice_distance, tree_distance
+from rfvol.lattice import (
+    BLOCK,
+    GROUP,
+    _parents,
+    block_distance,
+    lattice_distance,
+    on_threads,
+    thread_ranges,
+    tree_distance,
+)
 from rfvol.mesh_io import load_mesh
 from rfvol.scene_file import scene_from_dict
 
@@ -93,9 +103,10 @@ def test_equals_the_per_face_reference_whatever_blocks_are_asked_with_it(
 @settings(max_examples=30)
 @given(
     blocks=st.lists(st.tuples(*[st.integers(-9, 40)] * 3), min_size=1, max_size=60),
+    wide=st.booleans(),
 )
-def test_the_parents_are_numpys_unique_rows(blocks: list[tuple[int, int, int]]) -> None:
-    ids = np.array(blocks, dtype=np.int64)
+def test_the_parents_are_numpys_unique_rows(blocks: list[tuple[int, int, int]], wide: bool) -> None:
+    ids = np.array(blocks + ([(-(2**40), 0, 0), (2**40, 2**40, 2**40)] if wide else []), dtype=np.int64)
     parents, parent_of = _parents(ids)
     expected, inverse = np.unique(ids // GROUP, axis=0, return_inverse=True)
     assert np.array_equal(parents, expected) and np.array_equal(parent_of, inverse.ravel())
@@ -251,7 +262,8 @@ def test_the_tree_distance_is_the_per_face_reference_and_signed_only_when_asked(
     mesh, watertight = _mesh(kind, seed)
     rng = np.random.default_rng(seed + 2)
     low, high = np.asarray(mesh.bounds, dtype=float)
-    inside_box, around = rng.uniform(low, high, (100, 3)), rng.uniform(-2.5, 2.5, (100, 3))
+    # 1,200 points: enough for two and three threads of at least 512 each (thread_ranges' least)
+    inside_box, around = rng.uniform(low, high, (600, 3)), rng.uniform(-2.5, 2.5, (600, 3))
     points = np.concatenate([inside_box, around])
     distance = MeshDistance(mesh.vertices, mesh.faces, watertight=watertight, backend="reference")
     triangles = mesh.vertices[mesh.faces]
@@ -262,3 +274,39 @@ def test_the_tree_distance_is_the_per_face_reference_and_signed_only_when_asked(
     inside = np.abs(winding_number(points, triangles)) > 0.5 if watertight else np.zeros(len(points), bool)
     assert np.array_equal(signed, np.where(inside, -unsigned, unsigned))
     assert not watertight or inside.any() or kind == "soup"
+
+
+@pytest.mark.parametrize(
+    ("n", "threads", "least", "runs"),
+    [
+        (0, 2, 1, []),
+        (1, 2, 1, [[0, 1]]),
+        (7, 2, 1, [[0, 4], [4, 7]]),
+        (5, 8, 1, [[0, 1], [1, 2], [2, 3], [3, 4], [4, 5]]),
+        (1023, 2, 512, [[0, 1023]]),  # two runs would be shorter than the least
+        (1100, 2, 512, [[0, 550], [550, 1100]]),
+    ],
+)
+def test_thread_ranges_are_consecutive_runs_of_at_least_the_least(
+    n: int, threads: int, least: int, runs: list[list[int]]
+) -> None:
+    parts = thread_ranges(n, threads, least=least)
+    assert [p.tolist() for p in parts] == runs and all(p.dtype == np.int64 for p in parts)
+
+
+def test_on_threads_runs_each_part_once_a_single_one_here_and_raises_what_a_part_raises() -> None:
+    seen: list[tuple[int, int]] = []
+    on_threads(lambda part: seen.append((part, threading.get_ident())), [5])
+    assert seen == [(5, threading.get_ident())]  # no pool for one part
+    seen.clear()
+    on_threads(lambda part: seen.append((part, threading.get_ident())), [1, 2, 3])
+    assert sorted(part for part, _ in seen) == [1, 2, 3]
+    on_threads(lambda part: seen.append((part, 0)), [])
+    assert len(seen) == 3
+
+    def fail(part: int) -> None:
+        if part == 2:
+            raise ValueError(f"part {part} failed")
+
+    with pytest.raises(ValueError, match="part 2 failed"):
+        on_threads(fail, [1, 2])
