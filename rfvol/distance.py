@@ -28,6 +28,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rfvol.convex_walk import ConvexWalk, convex_walk
 from rfvol.errors import InvalidParameterError, MeshError
 from rfvol.grid import check_points
 from rfvol.rfunctions import r_and
@@ -301,6 +302,11 @@ class MeshDistance:
     def tree(self) -> TriangleTree:
         """The bounding-box tree of the faces, in the mesh's frame (:mod:`rfvol.triangle_tree`), built once."""
         return triangle_tree(self.triangles)
+
+    @functools.cached_property
+    def walk(self) -> ConvexWalk | None:
+        """The vertices and edges that prove a convex mesh's distances by a plane (:mod:`rfvol.convex_walk`); None when not :attr:`convex`."""
+        return convex_walk(self.vertices, self.faces, self.tree.order) if self.convex else None
 
     def distance(self, points: ArrayLike, threads: int = 0) -> NDArray[np.float64]:
         """Distance from ``points`` to the surface; negative inside a watertight mesh.

@@ -25,7 +25,9 @@ whether its block is computed in a full build or alone in a later update.
 A block whose candidates are too many at nearly one distance (a fine mesh seen
 from far away, or from near its medial axis) is answered voxel by voxel through the
 mesh's triangle tree instead (:mod:`rfvol.triangle_tree`): the minimum over every
-triangle again, so the same value. The sign of a watertight mesh is the block
+triangle again, so the same value. For a convex mesh a plane proves most of those
+voxels' values first (:mod:`rfvol.convex_walk`): the distance to a face that holds
+the nearest point. The sign of a watertight mesh is the block
 centre's where the surface stays farther than ``ρ`` from it, and in the blocks it
 may cross, the centre's again at each voxel whose surface-free ball (of its
 unsigned distance) overlaps the centre's, unless the centre is within the margin
@@ -45,6 +47,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rfvol.convex_walk import convex_blocks
 from rfvol.distance import MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.grid import check_points
@@ -182,16 +185,23 @@ def block_distance(
     offsets = np.indices((BLOCK,) * 3).reshape(3, -1).T
     crowded = np.isnan(unsigned)
     rows = np.flatnonzero(crowded.any(axis=1))  # a crowded block is NaN at every voxel
+    proved = np.zeros(max(1, threads), dtype=np.int64)  # a counter a thread
     if len(rows):
-        arrays = mesh.tree.arrays()
+        arrays, walk = mesh.tree.arrays(), mesh.walk
+        parts = [p for p in np.array_split(rows, max(1, threads)) if len(p)]
 
-        def fill(part: NDArray[np.int64]) -> None:
-            _tree_blocks(o, e, sorted_ids, *arrays, part, slack, unsigned)
+        def fill(n: int) -> None:
+            if walk is None:
+                _tree_blocks(o, e, sorted_ids, *arrays, parts[n], slack, unsigned)
+            else:  # a convex mesh: most voxels are proved by a plane (rfvol.convex_walk)
+                convex_blocks(o, e, sorted_ids, *arrays, *walk.arrays(), parts[n], slack, unsigned, proved[n:])
 
-        on_threads(fill, [p for p in np.array_split(rows, max(1, threads)) if len(p)])
+        on_threads(fill, range(len(parts)))
     if counts is not None:
         counts["points"] = counts.get("points", 0) + unsigned.size
         counts["crowded"] = counts.get("crowded", 0) + int(crowded.sum())
+        if mesh.walk is not None:
+            counts["proved"] = counts.get("proved", 0) + int(proved.sum())
     if mesh.watertight:
         # a block the surface cannot reach has its centre's side; near blocks ask the mesh at the voxels
         # the centre's side cannot be carried to

@@ -28,7 +28,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.errors import InvalidParameterError
 
-__all__ = ["DEPTH", "LEAF", "TriangleTree", "behind_every_face", "compile_kernels", "triangle_tree"]
+__all__ = [
+    "DEPTH",
+    "LEAF",
+    "TriangleTree",
+    "behind_every_face",
+    "closest_offset",
+    "compile_kernels",
+    "nearest",
+    "squared_distance",
+    "triangle_tree",
+]
 
 LEAF = 4
 """Triangles in a leaf, at most."""
@@ -53,6 +63,8 @@ class TriangleTree:
         A node's two children, ``-1`` for a leaf.
     first, count : (m,) int64 ndarray
         A leaf's triangles: ``triangles[first : first + count]``.
+    order : (f,) int64 ndarray
+        Each triangle's index among the ``triangles`` the tree was built from.
     """
 
     triangles: NDArray[np.float64]
@@ -63,6 +75,7 @@ class TriangleTree:
     child: NDArray[np.int64]
     first: NDArray[np.int64]
     count: NDArray[np.int64]
+    order: NDArray[np.int64]
 
     def arrays(
         self,
@@ -91,7 +104,9 @@ def triangle_tree(triangles: ArrayLike) -> TriangleTree:
     centre = ranked.mean(axis=1)
     # a hair over the farthest corner, so that rounding cannot put a corner outside
     radius = np.linalg.norm(ranked - centre[:, None, :], axis=2).max(axis=1) * (1 + 1e-12)
-    return TriangleTree(ranked, centre, radius, low[:nodes], high[:nodes], child[:nodes], first[:nodes], count[:nodes])
+    return TriangleTree(
+        ranked, centre, radius, low[:nodes], high[:nodes], child[:nodes], first[:nodes], count[:nodes], order
+    )
 
 
 @numba.njit(cache=True, nogil=True)
@@ -149,6 +164,13 @@ def _build(tri, leaf):  # type: ignore[no-untyped-def]  # pragma: no cover - com
 @numba.njit(cache=True, nogil=True, inline="always")
 def squared_distance(px, py, pz, tri, t):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Squared distance from a point to triangle ``t`` (Ericson, Real-Time Collision Detection §5.1.5)."""
+    dx, dy, dz = closest_offset(px, py, pz, tri, t)
+    return dx * dx + dy * dy + dz * dz
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def closest_offset(px, py, pz, tri, t):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The point less its nearest point on triangle ``t``: (dx, dy, dz), whose squared length is :func:`squared_distance`."""
     ax, ay, az = tri[t, 0, 0], tri[t, 0, 1], tri[t, 0, 2]
     abx, aby, abz = tri[t, 1, 0] - ax, tri[t, 1, 1] - ay, tri[t, 1, 2] - az
     acx, acy, acz = tri[t, 2, 0] - ax, tri[t, 2, 1] - ay, tri[t, 2, 2] - az
@@ -156,12 +178,12 @@ def squared_distance(px, py, pz, tri, t):  # type: ignore[no-untyped-def]  # pra
     d1 = abx * apx + aby * apy + abz * apz
     d2 = acx * apx + acy * apy + acz * apz
     if d1 <= 0.0 and d2 <= 0.0:
-        return apx * apx + apy * apy + apz * apz  # vertex a
+        return apx, apy, apz  # vertex a
     bpx, bpy, bpz = px - tri[t, 1, 0], py - tri[t, 1, 1], pz - tri[t, 1, 2]
     d3 = abx * bpx + aby * bpy + abz * bpz
     d4 = acx * bpx + acy * bpy + acz * bpz
     if d3 >= 0.0 and d4 <= d3:
-        return bpx * bpx + bpy * bpy + bpz * bpz  # vertex b
+        return bpx, bpy, bpz  # vertex b
     vc = d1 * d4 - d3 * d2
     s = 0.0
     u = 0.0
@@ -172,7 +194,7 @@ def squared_distance(px, py, pz, tri, t):  # type: ignore[no-untyped-def]  # pra
         d5 = abx * cpx + aby * cpy + abz * cpz
         d6 = acx * cpx + acy * cpy + acz * cpz
         if d6 >= 0.0 and d5 <= d6:
-            return cpx * cpx + cpy * cpy + cpz * cpz  # vertex c
+            return cpx, cpy, cpz  # vertex c
         vb = d5 * d2 - d1 * d6
         if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
             u = d2 / (d2 - d6)  # edge ac
@@ -186,10 +208,7 @@ def squared_distance(px, py, pz, tri, t):  # type: ignore[no-untyped-def]  # pra
                 inverse = 1.0 / (va + vb + vc)  # the face
                 s = vb * inverse
                 u = vc * inverse
-    dx = apx - s * abx - u * acx
-    dy = apy - s * aby - u * acy
-    dz = apz - s * abz - u * acz
-    return dx * dx + dy * dy + dz * dz
+    return apx - s * abx - u * acx, apy - s * aby - u * acy, apz - s * abz - u * acz
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

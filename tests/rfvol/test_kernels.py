@@ -14,12 +14,12 @@ _SCRIPT = textwrap.dedent(
     import json, sys
     import numba
     from rfvol import Planner, bottleneck, grid, heap, implicit_graph, lattice, load_scene, render, search
-    from rfvol import block_choice, costs, far_field, fold, joined, kept_fold, sparse, topology, triangle_tree, voxel_walk, zones
+    from rfvol import block_choice, convex_walk, costs, far_field, fold, joined, kept_fold, sparse, topology, triangle_tree, voxel_walk, zones
     from rfvol.kernels import warm_up
 
     modules = (
         search, bottleneck, heap, implicit_graph, lattice, render, grid,
-        block_choice, costs, far_field, fold, joined, kept_fold, sparse, topology, triangle_tree, voxel_walk, zones,
+        block_choice, convex_walk, costs, far_field, fold, joined, kept_fold, sparse, topology, triangle_tree, voxel_walk, zones,
     )
 
     def compiled():
