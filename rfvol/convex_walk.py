@@ -14,8 +14,9 @@ polytope's vertices is its maximum (each step goes to a neighbour farther along
 ``u``; the triangulated surface holds every edge of the polytope).
 
 In a block, each voxel tries the face and the vertex the voxel before it ended
-on; where the plane does not prove it (the nearest face changed, or the voxel is
-inside ``P``) the tree answers, from the same face. The first voxel of a block
+on; where the plane does not prove it, the faces at the vertex its climb ended on
+(where the nearest point has moved to), and where none does (the voxel is inside
+``P``, or its nearest face is farther off) the tree answers, from the same face. The first voxel of a block
 always asks the tree, so a voxel's value depends on its block and the mesh
 alone, never on the other blocks asked with it. A proved value is the computed
 distance to a face that holds the nearest point, within ``slack`` of the least
