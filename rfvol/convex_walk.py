@@ -13,8 +13,8 @@ last one found, since a linear function's local maximum over a convex
 polytope's vertices is its maximum (each step goes to a neighbour farther along
 ``u``; the triangulated surface holds every edge of the polytope).
 
-In a block, each voxel tries the face and the vertex the voxel before it ended
-on; where the plane does not prove it, the faces at the vertex its climb ended on
+In a block (:func:`rfvol.lattice.block_distance`), each voxel tries the face and
+the vertex the voxel before it ended on; where the plane does not prove it, the faces at the vertex its climb ended on
 (where the nearest point has moved to), and where none does (the voxel is inside
 ``P``, or its nearest face is farther off) the tree answers, from the same face. The first voxel of a block
 always asks the tree, so a voxel's value depends on its block and the mesh
@@ -35,9 +35,9 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rfvol.triangle_tree import DEPTH, closest_offset, nearest, triangle_tree
+from rfvol.triangle_tree import closest_offset
 
-__all__ = ["ConvexWalk", "compile_kernels", "convex_blocks", "convex_walk"]
+__all__ = ["ConvexWalk", "convex_walk", "plane_distance"]
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class ConvexWalk:
         NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64],
         NDArray[np.int64],
     ]:  # fmt: skip
-        """The arrays in the order :func:`convex_blocks` takes them."""
+        """The arrays in the order :func:`rfvol.lattice.block_distance`'s walk over a block takes them."""
         return (self.vertices, self.ring_start, self.ring, self.corner, self.fan_start, self.fan)
 
 
@@ -89,8 +89,9 @@ def convex_walk(vertices: ArrayLike, faces: ArrayLike, order: ArrayLike) -> Conv
     ring_start = np.searchsorted(pairs[:, 0], np.arange(len(verts) + 1)).astype(np.int64)
     leaf = tris[np.asarray(order, dtype=np.int64)]  # the faces in the tree's order
     at = leaf.reshape(-1)
-    fan = np.argsort(at, kind="stable") // 3  # each corner's face, grouped by vertex
-    fan_start = np.searchsorted(at[np.argsort(at, kind="stable")], np.arange(len(verts) + 1)).astype(np.int64)
+    by_vertex = np.argsort(at, kind="stable")  # the corners, grouped by vertex
+    fan = by_vertex // 3  # each corner's face
+    fan_start = np.searchsorted(at[by_vertex], np.arange(len(verts) + 1)).astype(np.int64)
     return ConvexWalk(
         verts,
         ring_start,
@@ -102,8 +103,11 @@ def convex_walk(vertices: ArrayLike, faces: ArrayLike, order: ArrayLike) -> Conv
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _proved(px, py, pz, tri, face, vertices, ring_start, ring, top, slack):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    """The point's distance to ``face`` where the plane proves it the least (else -1), and the vertex the climb from ``top`` ended on."""
+def plane_distance(px, py, pz, tri, face, vertices, ring_start, ring, top, slack):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The point's distance to ``face`` where the plane proves it the least (else -1), and the vertex the climb from ``top`` ended on.
+
+    ``tri`` is the triangle tree's (``face`` in its leaf order); the rest as :class:`ConvexWalk` has them.
+    """
     ux, uy, uz = closest_offset(px, py, pz, tri, face)
     length = math.sqrt(ux * ux + uy * uy + uz * uz)
     if length <= slack:
@@ -122,81 +126,3 @@ def _proved(px, py, pz, tri, face, vertices, ring_start, ring, top, slack):  # t
     if best - level <= slack * length:
         return length, w
     return -1.0, w
-
-
-@numba.njit(cache=True, nogil=True)
-def convex_blocks(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    o,
-    e,
-    blocks,
-    tri,
-    centre,
-    radius,
-    low,
-    high,
-    child,
-    first,
-    count,
-    vertices,
-    ring_start,
-    ring,
-    corner,
-    fan_start,
-    fan,
-    part,
-    slack,
-    out,
-    proved,
-):
-    """Unsigned distance of every voxel of the blocks ``part`` into ``out``, proved by a plane where it can be.
-
-    As :func:`rfvol.lattice._tree_blocks` (the same arguments, then the walk's
-    arrays). Each voxel tries the face the voxel before it ended on, then the faces
-    at the vertex its climb ended on (where the nearest point has moved to);
-    ``proved[0]`` counts the voxels a plane answered.
-    """
-    stack, gap = np.empty(DEPTH, dtype=np.int64), np.empty(DEPTH)
-    opened = np.zeros(1, dtype=np.int64)
-    side = 4
-    for q in part:
-        face = -1
-        top = -1
-        for v in range(side * side * side):
-            i = side * blocks[q, 0] + v // (side * side)
-            j = side * blocks[q, 1] + (v // side) % side
-            k = side * blocks[q, 2] + v % side
-            px = o[0] + i * e[0, 0] + j * e[1, 0] + k * e[2, 0]
-            py = o[1] + i * e[0, 1] + j * e[1, 1] + k * e[2, 1]
-            pz = o[2] + i * e[0, 2] + j * e[1, 2] + k * e[2, 2]
-            if face >= 0:
-                length, top = _proved(px, py, pz, tri, face, vertices, ring_start, ring, top, slack)
-                n = fan_start[top]
-                while length < 0.0 and n < fan_start[top + 1]:
-                    if fan[n] != face:
-                        length, w = _proved(px, py, pz, tri, fan[n], vertices, ring_start, ring, top, slack)
-                        if length >= 0.0:
-                            face, top = fan[n], w
-                    n += 1
-                if length >= 0.0:
-                    out[q, v] = length
-                    proved[0] += 1
-                    continue
-            out[q, v], face = nearest(
-                px, py, pz, tri, centre, radius, low, high, child, first, count, face, slack, stack, gap, opened
-            )
-            if top < 0:
-                top = corner[face]
-
-
-def compile_kernels() -> float:
-    """Compile (or load from numba's cache) the walk on one block of a tetrahedron."""
-    vertices = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
-    faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
-    tree = triangle_tree(vertices[faces])
-    walk = convex_walk(vertices, faces, tree.order)
-    out = np.empty((1, 64))
-    proved = np.zeros(1, dtype=np.int64)
-    blocks = np.zeros((1, 3), dtype=np.int64)
-    part = np.zeros(1, dtype=np.int64)
-    convex_blocks(np.full(3, 2.0), 0.1 * np.eye(3), blocks, *tree.arrays(), *walk.arrays(), part, 1e-9, out, proved)
-    return float(out[0, 0])

@@ -2,7 +2,7 @@
 
 The service calls :func:`warm_up` at start-up and the Docker image
 :func:`compile_kernels` at build time, so no request waits for the compiler: the distance
-queries of a scene build (:mod:`rfvol.lattice` through :mod:`rfvol.triangle_tree`, and :mod:`rfvol.convex_walk` for convex meshes) and the choice of the blocks they are asked at (:mod:`rfvol.block_choice`) and the scatter of their blocks (:mod:`rfvol.sparse`), the fold of ``F_alpha`` (:mod:`rfvol.fold`) and the gather of its kept terms and the sums of its far ones (:mod:`rfvol.kept_fold`, :mod:`rfvol.far_field`), the search (:mod:`rfvol.search`) with its cost factors (:mod:`rfvol.costs`) and the
+queries of a scene build (:mod:`rfvol.lattice` through :mod:`rfvol.triangle_tree`, and :mod:`rfvol.convex_walk`'s planes for convex meshes) and the choice of the blocks they are asked at (:mod:`rfvol.block_choice`) and the scatter of their blocks (:mod:`rfvol.sparse`), the fold of ``F_alpha`` (:mod:`rfvol.fold`) and the gather of its kept terms and the sums of its far ones (:mod:`rfvol.kept_fold`, :mod:`rfvol.far_field`), the search (:mod:`rfvol.search`) with its cost factors (:mod:`rfvol.costs`) and the
 bottleneck tree (:mod:`rfvol.bottleneck`) and the search of whether a leg's ends are joined (:mod:`rfvol.joined`) with the heap and neighbour steps they share
 (:mod:`rfvol.heap`, :mod:`rfvol.implicit_graph`), the grid's bounds of the clearance for segment
 checks (:mod:`rfvol.grid`), the walk of a segment's voxels (:mod:`rfvol.voxel_walk`), the medial zone's mask (:mod:`rfvol.zones`), the
@@ -16,7 +16,6 @@ import numpy as np
 from rfvol import (
     block_choice,
     bottleneck,
-    convex_walk,
     costs,
     far_field,
     fold,
@@ -47,7 +46,6 @@ def compile_kernels() -> None:
     lattice.compile_kernel()
     block_choice.compile_kernels()
     triangle_tree.compile_kernels()
-    convex_walk.compile_kernels()
     sparse.compile_kernels()
     fold.compile_kernels()
     far_field.compile_kernels()

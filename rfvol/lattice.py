@@ -47,7 +47,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rfvol.convex_walk import convex_blocks
+from rfvol.convex_walk import convex_walk, plane_distance
 from rfvol.distance import MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.grid import check_points
@@ -194,7 +194,7 @@ def block_distance(
             if walk is None:
                 _tree_blocks(o, e, sorted_ids, *arrays, parts[n], slack, unsigned)
             else:  # a convex mesh: most voxels are proved by a plane (rfvol.convex_walk)
-                convex_blocks(o, e, sorted_ids, *arrays, *walk.arrays(), parts[n], slack, unsigned, proved[n:])
+                _convex_blocks(o, e, sorted_ids, *arrays, *walk.arrays(), parts[n], slack, unsigned, proved[n:])
 
         on_threads(fill, range(len(parts)))
     if counts is not None:
@@ -492,6 +492,65 @@ def _tree_blocks(o, e, blocks, tri, centre, radius, low, high, child, first, cou
 
 
 @numba.njit(cache=True, nogil=True)
+def _convex_blocks(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    o,
+    e,
+    blocks,
+    tri,
+    centre,
+    radius,
+    low,
+    high,
+    child,
+    first,
+    count,
+    vertices,
+    ring_start,
+    ring,
+    corner,
+    fan_start,
+    fan,
+    part,
+    slack,
+    out,
+    proved,
+):
+    """As :func:`_tree_blocks` for a convex mesh (then its walk's arrays), each voxel proved by a plane where it can be.
+
+    Each voxel tries the face the voxel before it ended on, then the faces at the
+    vertex its climb ended on (where the nearest point has moved to), then the tree
+    (:mod:`rfvol.convex_walk`); each block starts afresh, so its values are its own.
+    ``proved[0]`` counts the voxels a plane answered.
+    """
+    stack, gap = np.empty(DEPTH, dtype=np.int64), np.empty(DEPTH)
+    opened = np.zeros(1, dtype=np.int64)
+    side = BLOCK
+    for q in part:
+        face = -1
+        top = -1
+        for v in range(side * side * side):
+            px, py, pz = _voxel_point(o, e, blocks, q, v)
+            if face >= 0:
+                length, top = plane_distance(px, py, pz, tri, face, vertices, ring_start, ring, top, slack)
+                n = fan_start[top]
+                while length < 0.0 and n < fan_start[top + 1]:
+                    if fan[n] != face:
+                        length, w = plane_distance(px, py, pz, tri, fan[n], vertices, ring_start, ring, top, slack)
+                        if length >= 0.0:
+                            face, top = fan[n], w
+                    n += 1
+                if length >= 0.0:
+                    out[q, v] = length
+                    proved[0] += 1
+                    continue
+            out[q, v], face = nearest(
+                px, py, pz, tri, centre, radius, low, high, child, first, count, face, slack, stack, gap, opened
+            )
+            if top < 0:
+                top = corner[face]
+
+
+@numba.njit(cache=True, nogil=True)
 def _tree_points(points, tri, centre, radius, low, high, child, first, count, slack, out):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """The nearest face's distance at each point into ``out``, each search from the face nearest the point before."""
     stack, gap = np.empty(DEPTH, dtype=np.int64), np.empty(DEPTH)
@@ -505,9 +564,21 @@ def _tree_points(points, tri, centre, radius, low, high, child, first, count, sl
 
 
 def compile_kernel() -> NDArray[np.float64]:
-    """Compile (or load from numba's cache) both kernels: on a tiny lattice near a stack of triangles that crowds it."""
+    """Compile (or load from numba's cache) the kernels: on a tiny lattice near a stack of triangles that crowds it, and the walk on a tetrahedron's block."""
     count = CROWDED_CANDIDATES + 1
     corners = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
     vertices = (corners[None] + 1e-3 * np.arange(count)[:, None, None] * np.array([0, 0, 1.0])).reshape(-1, 3)
     mesh = MeshDistance(vertices, np.arange(3 * count).reshape(-1, 3), watertight=False, backend="reference")
-    return lattice_distance(mesh, np.full(3, 3.0), np.eye(3) / 3, (4, 4, 4), scale=5.0)
+    values = lattice_distance(mesh, np.full(3, 3.0), np.eye(3) / 3, (4, 4, 4), scale=5.0)
+    # a tetrahedron crowds no block, so its walk is run on one block directly
+    tetrahedron = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    tree = MeshDistance(tetrahedron, faces, watertight=True, backend="reference").tree
+    walk = convex_walk(tetrahedron, faces, tree.order)
+    out, proved = np.empty((1, BLOCK**3)), np.zeros(1, dtype=np.int64)
+    one = np.zeros(1, dtype=np.int64)
+    _convex_blocks(
+        np.full(3, 2.0), 0.1 * np.eye(3), np.zeros((1, 3), dtype=np.int64), *tree.arrays(), *walk.arrays(), one,
+        1e-9, out, proved,
+    )  # fmt: skip
+    return values

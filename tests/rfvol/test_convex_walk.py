@@ -14,9 +14,8 @@ import trimesh
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from rfvol.convex_walk import convex_blocks
 from rfvol.distance import MeshDistance, point_triangle_distance
-from rfvol.lattice import BLOCK, lattice_distance
+from rfvol.lattice import BLOCK, _convex_blocks, lattice_distance
 
 SLACK = 1e-9
 
@@ -40,7 +39,7 @@ def _walk(distance: MeshDistance, origin: np.ndarray, steps: np.ndarray, blocks:
     out = np.full((len(blocks), BLOCK**3), np.nan)
     proved = np.zeros(1, dtype=np.int64)
     part = np.arange(len(blocks), dtype=np.int64)
-    convex_blocks(
+    _convex_blocks(
         origin, steps, blocks, *distance.tree.arrays(), *distance.walk.arrays(), part, SLACK, out, proved
     )  # fmt: skip
     return out, int(proved[0])
