@@ -77,16 +77,29 @@ class FarSums:
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def far_terms(gx, gy, gz, scale):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    """One stood-in obstacle's two terms at a voxel, in units of ``1 / FAR_ONE``.
+def far_term_floats(squared, scale):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """One stood-in obstacle's two terms at a voxel, in units of ``1 / FAR_ONE``, as whole float64 numbers.
 
-    ``gx + gy + gz`` is the voxel centre's squared distance to the obstacle's box
-    and ``scale`` is ``h / λ``: ``ρ = min(scale / b, 1)``. Every kernel that adds to
-    the sums computes them here, so they agree bit for bit.
+    ``squared`` is the voxel centre's squared distance to the obstacle's box and
+    ``scale`` is ``h / λ``: ``ρ = min(scale / b, 1)``, and the terms are ``ρ`` and ``ρ²``
+    rounded to the nearest unit (``floor(x + 0.5)``: a select and a rounding, which
+    vectorise where an int64 cast does not). Every kernel that adds to the sums
+    computes them here, so they agree bit for bit; their float64 sums are exact
+    below 2⁵³ (the terms of 4,096 obstacles at least).
     """
-    b = np.sqrt(gx + gy + gz)
+    b = np.sqrt(squared)
     ratio = min(scale / b, 1.0) if b > 0.0 else 1.0
-    return np.int64(ratio * FAR_ONE + 0.5), np.int64(ratio * ratio * FAR_ONE + 0.5)
+    return np.floor(ratio * FAR_ONE + 0.5), np.floor(ratio * ratio * FAR_ONE + 0.5)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def far_terms(gx, gy, gz, scale):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """One stood-in obstacle's two int64 terms at a voxel (:func:`far_term_floats`).
+
+    ``gx + gy + gz`` (in that order) is the voxel centre's squared distance to the obstacle's box.
+    """
+    one, two = far_term_floats(gx + gy + gz, scale)
+    return np.int64(one), np.int64(two)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -113,27 +126,34 @@ def _replace_terms(first, second, out_first, out_second, was, old, now, new, row
     ``was`` and ``now`` are block-grid masks of where it stood in before and after;
     ``old`` and ``new`` are tuples ``(gx, gy, gz, scale)`` of its squared gaps and
     ``h / λ`` in each version (:func:`_add_terms`). ``out`` may be the sums themselves.
+
+    Strategy: along each z line, both versions' terms at every voxel (where it did not
+    stand in, multiplied by 0) and their difference, a whole number below 2⁴², in
+    float64 — exact, and what vectorises — then one int64 addition a voxel and sum.
     """
     _, ny, nz = first.shape
     ogx, ogy, ogz, old_scale = old
     ngx, ngy, ngz, new_scale = new
+    was_line = np.empty(nz, dtype=np.float64)
+    now_line = np.empty(nz, dtype=np.float64)
+    one_line = np.empty(nz, dtype=np.float64)
+    two_line = np.empty(nz, dtype=np.float64)
     for i in range(rows[0], rows[1]):
         bi = i // BLOCK
         for j in range(ny):
             bj = j // BLOCK
             for k in range(nz):
-                bk = k // BLOCK
-                one, two = first[i, j, k], second[i, j, k]
-                if was[bi, bj, bk]:
-                    a, b = far_terms(ogx[i], ogy[j], ogz[k], old_scale)
-                    one -= a
-                    two -= b
-                if now[bi, bj, bk]:
-                    a, b = far_terms(ngx[i], ngy[j], ngz[k], new_scale)
-                    one += a
-                    two += b
-                out_first[i, j, k] = one
-                out_second[i, j, k] = two
+                was_line[k] = 1.0 if was[bi, bj, k // BLOCK] else 0.0
+                now_line[k] = 1.0 if now[bi, bj, k // BLOCK] else 0.0
+            old_xy, new_xy = ogx[i] + ogy[j], ngx[i] + ngy[j]
+            for k in range(nz):
+                a, b = far_term_floats(old_xy + ogz[k], old_scale)
+                c, d = far_term_floats(new_xy + ngz[k], new_scale)
+                one_line[k] = now_line[k] * c - was_line[k] * a
+                two_line[k] = now_line[k] * d - was_line[k] * b
+            for k in range(nz):
+                out_first[i, j, k] = first[i, j, k] + np.int64(one_line[k])
+                out_second[i, j, k] = second[i, j, k] + np.int64(two_line[k])
 
 
 def squared_gaps(box: NDArray[np.float64], grid: Grid) -> list[NDArray[np.float64]]:

@@ -19,7 +19,7 @@ from scenes import primitive_obstacle, translate
 from rfvol.far_field import far_sums
 from rfvol.field import SceneFields
 from rfvol.grid import Grid
-from rfvol.kept_fold import GatherInputs
+from rfvol.kept_fold import EXACT_SUMS, GatherInputs, box_corners, gather_fold
 from rfvol.lattice import BLOCK
 from rfvol.rfunctions import r_and
 from rfvol.scene import Obstacle
@@ -143,3 +143,30 @@ def test_a_version_holds_no_inputs_of_one_dropped_and_folds_from_its_own() -> No
     gc.collect()
     assert later._inputs_before is not None and later._inputs_before() is None  # a weak reference: gone with it
     assert np.array_equal(later.kept_fold(alpha=0.7), SceneFields(GRID, moved, band=4.0).kept_fold(alpha=0.7))
+
+
+def test_the_sums_moved_into_int64_a_few_obstacles_at_a_time_are_the_same() -> None:
+    """However many far obstacles a voxel adds in float64 before its int64 sums take them, the sums are the reference's."""
+    rng = np.random.default_rng(13)
+    fields = SceneFields(GRID, scene(rng, 8, weighted=True), band=1.0)
+    lams = {oid: np.float32(o.weight) for oid, o in fields.obstacles.items()}
+    reference = far_sums(GRID, fields.fields, {oid: float(lam) for oid, lam in lams.items()})
+    inputs = GatherInputs.of([fields.fields[oid] for oid in fields.ids])
+    whole = box_corners([tuple(slice(0, n) for n in GRID.shape)])
+    stood_in = (inputs.codes == -1).sum(axis=-1)
+    assert stood_in.max() >= 5  # several chunks of 1 and of 3 obstacles at some voxels
+    for chunk in (1, 3, EXACT_SUMS):
+        _, first, second = gather_fold(
+            whole,
+            inputs,
+            boundary=fields.boundary,
+            lam_b=np.float32(1.0),
+            lams=np.array([lams[oid] for oid in fields.ids], dtype=np.float32),
+            alpha=1.0,
+            pitch=GRID.pitch,
+            fold=False,
+            sums=True,
+            chunk=chunk,
+        )
+        assert first is not None and second is not None
+        assert np.array_equal(first, reference.first) and np.array_equal(second, reference.second), chunk
