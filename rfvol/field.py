@@ -42,7 +42,7 @@ from rfvol.kept_fold import GatherInputs, block_corners, box_corners, gather_fol
 from rfvol.lattice import BLOCK, block_distance, tree_distance
 from rfvol.rfunctions import check_alpha
 from rfvol.scene import Obstacle, check_bounds_mode, check_weight
-from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape, marked_blocks
+from rfvol.sparse import SMOOTH_ERROR, BlockField, block_shape, copy_blocks, marked_blocks
 from rfvol.tolerance import TOL
 
 __all__ = ["DEFAULT_BAND", "DEFAULT_EXACT_BAND", "Progress", "SceneFields", "boundary_distance", "check_band"]
@@ -349,13 +349,40 @@ class SceneFields:
         """Held while ``_far`` is read or changed: plans of one version run on several threads."""
         if same_grid and previous is not None:
             self._carry_far(previous)
-        self.clearance = self.boundary.copy()
-        """Exact clearance at every voxel centre: min over the boundary and all obstacles (float32)."""
-        for field in self.fields.values():
-            field.min_into(self.clearance)
-        self.clearance.flags.writeable = False
+        self.clearance = self._clearance(previous if same_grid else None)
+        """Exact clearance at every voxel centre: min over the boundary and all obstacles (float32, read-only)."""
         if progress is not None:
             progress(1.0, "distances done")
+
+    def _clearance(self, previous: SceneFields | None) -> NDArray[np.float32]:
+        """The least of the boundary and every obstacle's exact values at each voxel, from ``previous``'s where it can be.
+
+        Each version's clearance is the exact least distance, and the obstacle that is
+        nearest is exact where it is (:meth:`_exact_blocks`). Outside the blocks where an
+        obstacle that moved, came or went is exact in either version, the nearest obstacle
+        is an unmoved one, exact there in both versions with the same value: the previous
+        minimum holds bit for bit, whatever tiers the unmoved ones changed. Inside them it
+        is taken anew, in the order of a fresh build.
+        """
+        if previous is None:
+            clearance = self.boundary.copy()
+            for field in self.fields.values():
+                field.min_into(clearance)
+            clearance.flags.writeable = False
+            return clearance
+        changed = np.zeros(block_shape(self.grid), dtype=bool)
+        for oid in set(self.ids) | set(previous.ids):
+            if self.provenance.get(oid) == "reused":
+                continue
+            for version in (previous.fields.get(oid), self.fields.get(oid)):
+                if version is not None:
+                    changed |= version.tiers == EXACT
+        clearance = previous.clearance.copy()
+        copy_blocks(clearance, self.boundary, marked_blocks(changed))
+        for field in self.fields.values():
+            field.min_into(clearance, where=changed)
+        clearance.flags.writeable = False
+        return clearance
 
     @staticmethod
     def _tier_blocks(tier: NDArray[np.int8], old: BlockField | None) -> tuple[NDArray[np.int64], NDArray[np.int64]]:

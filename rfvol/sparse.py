@@ -37,6 +37,7 @@ __all__ = [
     "block_shape",
     "box_distance",
     "compile_kernels",
+    "copy_blocks",
     "interpolate",
     "marked_blocks",
     "range_box_gap",
@@ -230,10 +231,31 @@ class BlockField:
                 out[n] = max(out[n], interpolate(self.nodes, shape, cells[n, 0], cells[n, 1], cells[n, 2]))
         return out
 
-    def min_into(self, out: NDArray[np.float32]) -> None:
-        """``out = min(out, exact values)`` over the grid-shaped ``out``, in place (the box distance is never lower there)."""
-        if len(self.blocks):
-            _scatter_min(out, self.values, self.blocks)
+    def min_into(self, out: NDArray[np.float32], where: NDArray[np.bool_] | None = None) -> None:
+        """``out = min(out, exact values)`` over the grid-shaped ``out``, in place (the box distance is never lower there).
+
+        With ``where`` (block-grid-shaped), only at the exact blocks it marks.
+        """
+        rows = np.arange(len(self.blocks)) if where is None else np.flatnonzero(where[tuple(self.blocks.T)])
+        if len(rows):
+            _scatter_min(out, self.values, self.blocks, rows)
+
+
+def copy_blocks(out: NDArray[np.float32], source: NDArray[np.float32], blocks: NDArray[np.int64]) -> None:
+    """``out = source`` at the voxels of ``blocks`` (k, 3), both grid-shaped, in place."""
+    if len(blocks):
+        _copy_blocks(out, source, np.ascontiguousarray(blocks, dtype=np.int64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _copy_blocks(out, source, blocks):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """``out = source`` at the voxels of every block that lie in the grid."""
+    nx, ny, nz = out.shape
+    for q in range(len(blocks)):
+        for i in range(blocks[q, 0] * BLOCK, min(blocks[q, 0] * BLOCK + BLOCK, nx)):
+            for j in range(blocks[q, 1] * BLOCK, min(blocks[q, 1] * BLOCK + BLOCK, ny)):
+                for k in range(blocks[q, 2] * BLOCK, min(blocks[q, 2] * BLOCK + BLOCK, nz)):
+                    out[i, j, k] = source[i, j, k]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -323,11 +345,11 @@ def _scatter_smooth(out, nodes, shape, blocks, first, last, lo):  # type: ignore
 
 
 @numba.njit(cache=True, nogil=True)
-def _scatter_min(out, values, blocks):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    """``out = min(out, values)`` at the voxels of every block that lie in the grid."""
+def _scatter_min(out, values, blocks, rows):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """``out = min(out, values)`` at the voxels of the blocks ``rows`` that lie in the grid."""
     side = values.shape[1]
     nx, ny, nz = out.shape
-    for q in range(len(blocks)):
+    for q in rows:
         for a in range(side):
             i = blocks[q, 0] * side + a
             if i >= nx:
@@ -354,4 +376,5 @@ def compile_kernels() -> None:
     _scatter(out, values, blocks, 0, 1, np.zeros(3, dtype=np.int64))
     _scatter_smooth(out, nodes, np.full(3, 2, dtype=np.int64), blocks, 0, 1, np.zeros(3, dtype=np.int64))
     interpolate(nodes, np.full(3, 2, dtype=np.int64), 0, 1, 1)
-    _scatter_min(out, values, blocks)
+    _scatter_min(out, values, blocks, np.zeros(1, dtype=np.int64))
+    _copy_blocks(out, out.copy(), np.zeros((1, 3), dtype=np.int64))
