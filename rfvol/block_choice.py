@@ -262,7 +262,8 @@ def _round_mask(rule, low, lowest, second, holder, band, pitch):  # type: ignore
     else:
         for k in range(m):
             for b in range(n):
-                u = second[b] if holder[b] == k else lowest[b]
+                others, least = second[b], lowest[b]  # both read: a select, not a branch
+                u = others if holder[b] == k else least
                 mask[k, b] = low[k, b] < band * (max(u, np.float32(0.0)) + pitch)
     return mask
 
@@ -317,25 +318,35 @@ def _tighten(starts, flat, known, radius, low, lowest, second, holder):  # type:
 
 @numba.njit(cache=True, nogil=True)
 def _tiers(low, gx, gy, gz, lowest, second, holder, band, near, exact_kept, margin, convex, pitch, out):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    """Each obstacle's tier at each block (see :meth:`BlockChoice.tiers`)."""
+    """Each obstacle's tier at each block (see :meth:`BlockChoice.tiers`).
+
+    Per z row of blocks, the margins first (they depend on the row's place on the grid's
+    border alone), then the row's tiers as arithmetic on the comparisons, which vectorises.
+    """
     nx, ny, nz = gx.shape[1], gy.shape[1], gz.shape[1]
+    zero = np.float32(0.0)
+    inner = np.empty(nz, dtype=np.float32)  # the margins of a row off the x and y borders
+    edge = np.empty(nz, dtype=np.float32)  # and of one on them
     for k in range(low.shape[0]):
+        for w in range(nz):
+            edge[w] = margin
+            inner[w] = margin if w == 0 or w == nz - 1 or not convex[k] else zero
         b = 0
         for i in range(nx):
             for j in range(ny):
                 xy = gx[k, i] + gy[k, j]
-                side = i == 0 or j == 0 or i == nx - 1 or j == ny - 1
+                below = edge if i == 0 or j == 0 or i == nx - 1 or j == ny - 1 else inner
                 for w in range(nz):
-                    u = second[b] if holder[b] == k else lowest[b]
-                    bound = max(u, np.float32(0.0)) + pitch
+                    others, least = second[b + w], lowest[b + w]  # both read: a select, not a branch
+                    u = others if holder[b + w] == k else least
+                    bound = max(u, zero) + pitch
                     reach = band * bound
                     gap = np.float32(np.sqrt(xy + gz[k, w]))
-                    border = side or w == 0 or w == nz - 1
-                    below = margin if border or not convex[k] else np.float32(0.0)
-                    exact = exact_kept or low[k, b] < near * bound + below
-                    keep = low[k, b] < reach or gap < reach
-                    out[k, b] = np.int8(2 if exact else 1) if keep else np.int8(0)
-                    b += 1
+                    bottom = low[k, b + w]
+                    exact = exact_kept | (bottom < near * bound + below[w])
+                    keep = (bottom < reach) | (gap < reach)
+                    out[k, b + w] = np.int8(keep) * (np.int8(1) + np.int8(exact))
+                b += nz
 
 
 def compile_kernels() -> None:
