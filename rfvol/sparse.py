@@ -162,8 +162,9 @@ class BlockField:
     @cached_property
     def tiers(self) -> NDArray[np.int8]:
         """Block-grid-shaped tier of each block: 2 exact, 1 smooth, 0 the box distance (read-only)."""
-        table = self._table()
-        tiers = np.where(table >= 0, 2, np.where(table == SMOOTH_SLOT, 1, 0)).astype(np.int8)
+        tiers = np.zeros(block_shape(self.grid), dtype=np.int8)
+        tiers[tuple(self.smooth.T)] = 1
+        tiers[tuple(self.blocks.T)] = 2  # (none of the smooth blocks is exact)
         tiers.flags.writeable = False
         return tiers
 
