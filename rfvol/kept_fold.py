@@ -21,6 +21,7 @@ the terms :func:`rfvol.far_field.far_terms` adds.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Any
 
@@ -416,7 +417,7 @@ def gather_fold(
         parts = [np.array([[box[0] + r[0], box[0] + r[1], *box[2:]]], dtype=np.int64) for r in rows]
     else:
         lo, shape = np.zeros(3, dtype=np.int64), (1, 1, 1)
-        parts = [np.ascontiguousarray(boxes[r[0] : r[1]]) for r in thread_ranges(len(boxes), THREADS)]
+        parts = [np.ascontiguousarray(boxes[first:last]) for first, last in _balanced_runs(boxes, inputs.codes)]
         fold, sums = True, False
     first = np.empty(shape if sums else (1, 1, 1), dtype=np.int64)
     second = np.empty_like(first)
@@ -433,6 +434,25 @@ def gather_fold(
 
     on_threads(run, parts)
     return (out if fold else None), (first if sums else None), (second if sums else None)
+
+
+def _balanced_runs(boxes: NDArray[np.int64], codes: NDArray[np.int32]) -> list[tuple[int, int]]:
+    """``boxes`` cut into one run of consecutive boxes a thread, each about the same work.
+
+    A box's work is taken as its voxels times one more than the obstacles kept at its
+    first block (each kept term is made, sorted in and folded at every voxel): near a
+    moved obstacle the blocks keep twice as many terms as elsewhere, so runs of as many
+    boxes would leave one thread waiting for the other. Runs keep neighbouring blocks
+    together: blocks split between threads in turn write the same cache lines.
+    """
+    first = boxes[:, ::2] // BLOCK
+    kept = (codes[first[:, 0], first[:, 1], first[:, 2]] != -1).sum(axis=1)
+    voxels = (boxes[:, 1] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 2]) * (boxes[:, 5] - boxes[:, 4])
+    work = np.cumsum(voxels * (1 + kept))
+    count = max(1, min(THREADS, len(boxes)))
+    cuts = np.searchsorted(work, work[-1] * np.arange(1, count) / count, side="right") if len(boxes) else []
+    edges = [0, *(int(c) for c in cuts), len(boxes)]
+    return [(a, b) for a, b in itertools.pairwise(edges) if b > a]
 
 
 def box_corners(boxes: list[tuple[slice, ...]]) -> NDArray[np.int64]:

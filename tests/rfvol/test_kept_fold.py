@@ -9,6 +9,7 @@ added block by block (:func:`rfvol.far_field.far_sums`).
 from __future__ import annotations
 
 import gc
+import itertools
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -19,8 +20,8 @@ from scenes import primitive_obstacle, translate
 from rfvol.far_field import far_sums
 from rfvol.field import SceneFields
 from rfvol.grid import Grid
-from rfvol.kept_fold import EXACT_SUMS, GatherInputs, box_corners, gather_fold
-from rfvol.lattice import BLOCK
+from rfvol.kept_fold import EXACT_SUMS, GatherInputs, _balanced_runs, block_corners, box_corners, gather_fold
+from rfvol.lattice import BLOCK, THREADS
 from rfvol.rfunctions import r_and
 from rfvol.scene import Obstacle
 
@@ -170,3 +171,18 @@ def test_the_sums_moved_into_int64_a_few_obstacles_at_a_time_are_the_same() -> N
         )
         assert first is not None and second is not None
         assert np.array_equal(first, reference.first) and np.array_equal(second, reference.second), chunk
+
+
+def test_the_threads_runs_cover_the_blocks_in_order_each_with_about_half_the_work() -> None:
+    """Blocks keeping many obstacles count for more: the runs cut where the work, not the count, is halved."""
+    codes = np.full((6, 6, 6, 5), -1, dtype=np.int32)
+    codes[:2, :, :, :] = 0  # the first third of the blocks keep all five obstacles, the rest none
+    boxes = block_corners(np.ones((6, 6, 6), dtype=bool), (24, 24, 24))
+    runs = _balanced_runs(boxes, codes)
+    assert len(runs) == THREADS and runs[0][0] == 0 and runs[-1][1] == len(boxes)
+    assert all(b == c for (_, b), (c, _) in itertools.pairwise(runs))  # contiguous, in order
+    work = 1 + (codes[tuple((boxes[:, ::2] // BLOCK).T)] != -1).sum(axis=1)
+    shares = np.array([work[a:b].sum() for a, b in runs])
+    assert np.all(np.abs(shares - work.sum() / THREADS) <= work.max())  # within one heavy block of even
+    assert runs[0][1] - runs[0][0] < len(boxes) // THREADS  # fewer blocks in the run of heavy ones
+    assert _balanced_runs(boxes[:1], codes) == [(0, 1)]
