@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.triangle_tree import closest_offset
 
-__all__ = ["ConvexWalk", "convex_walk", "plane_distance"]
+__all__ = ["ConvexWalk", "climb", "convex_walk", "plane_distance"]
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,25 @@ def convex_walk(vertices: ArrayLike, faces: ArrayLike, order: ArrayLike) -> Conv
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
+def climb(vertices, ring_start, ring, w, ux, uy, uz):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """From vertex ``w``, over the mesh's edges to a vertex farthest along ``u``, and how far along it is.
+
+    On a convex polytope a vertex no neighbour of which is farther along ``u`` is a
+    farthest one (a linear function's local top over its vertices is the top).
+    """
+    best = vertices[w, 0] * ux + vertices[w, 1] * uy + vertices[w, 2] * uz
+    climbing = True
+    while climbing:
+        climbing = False
+        for n in range(ring_start[w], ring_start[w + 1]):
+            x = ring[n]
+            along = vertices[x, 0] * ux + vertices[x, 1] * uy + vertices[x, 2] * uz
+            if along > best:
+                w, best, climbing = x, along, True
+    return w, best
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def plane_distance(px, py, pz, tri, face, vertices, ring_start, ring, top, slack):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """The point's distance to ``face`` where the plane proves it the least (else -1), and the vertex the climb from ``top`` ended on.
 
@@ -113,16 +132,7 @@ def plane_distance(px, py, pz, tri, face, vertices, ring_start, ring, top, slack
     if length <= slack:
         return -1.0, top  # on the surface: no plane
     level = (px - ux) * ux + (py - uy) * uy + (pz - uz) * uz  # the nearest point's, along u
-    w = top
-    best = vertices[w, 0] * ux + vertices[w, 1] * uy + vertices[w, 2] * uz
-    climbing = True
-    while climbing:
-        climbing = False
-        for n in range(ring_start[w], ring_start[w + 1]):
-            x = ring[n]
-            reach = vertices[x, 0] * ux + vertices[x, 1] * uy + vertices[x, 2] * uz
-            if reach > best:
-                w, best, climbing = x, reach, True
+    w, best = climb(vertices, ring_start, ring, top, ux, uy, uz)
     if best - level <= slack * length:
         return length, w
     return -1.0, w

@@ -47,7 +47,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rfvol.convex_walk import convex_walk, plane_distance
+from rfvol.convex_walk import climb, convex_walk, plane_distance
 from rfvol.distance import MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.grid import check_points
@@ -320,10 +320,12 @@ def tree_distance(
     """Exact distance from ``points`` (n, 3), in the mesh's frame, to ``mesh``, through its triangle tree.
 
     Each point's search starts from the face nearest the point before it, so points
-    in the order of their blocks are answered fastest. With ``signed``, negative
+    in the order of their blocks are answered fastest; a convex mesh's points are
+    first tried by a plane (:func:`_convex_points`). With ``signed``, negative
     inside a watertight mesh: the side is the mesh's own signed query's, asked only at
     the points within its vertices' box (the inside of a closed surface lies in its
-    hull). The values do not depend on ``threads``.
+    hull) that no plane showed outside. The values do not depend on ``threads``, nor
+    on the other points asked.
 
     Returns
     -------
@@ -337,12 +339,21 @@ def tree_distance(
     # skip a face only when it cannot win even by rounding (the value does not depend on it)
     slack = 1e-9 * (float(np.abs(pts).max()) + float(np.abs(mesh.vertices).max()))
 
+    walk = mesh.walk
+    proved = np.zeros(len(pts), dtype=np.bool_)  # outside, shown by a plane (a convex mesh's points only)
+    lowest, highest = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    middle, reach = 0.5 * (lowest + highest), float(np.abs(mesh.vertices).max())
+
     def run(r: NDArray[np.int64]) -> None:
-        _tree_points(pts[r[0] : r[1]], *arrays, slack, out[r[0] : r[1]])
+        part = slice(r[0], r[1])
+        if walk is None:
+            _tree_points(pts[part], *arrays, slack, out[part])
+        else:
+            _convex_points(pts[part], *arrays, *walk.arrays(), middle, reach, slack, out[part], proved[part])
 
     on_threads(run, thread_ranges(len(pts), threads, least=_POINTS_A_THREAD))
     if signed and mesh.watertight:
-        boxed = np.flatnonzero(((pts >= mesh.vertices.min(axis=0)) & (pts <= mesh.vertices.max(axis=0))).all(axis=1))
+        boxed = np.flatnonzero(((pts >= lowest) & (pts <= highest)).all(axis=1) & ~proved)
         if len(boxed):
             out[boxed[mesh.distance(pts[boxed]) < 0]] *= -1.0
     return out
@@ -563,6 +574,44 @@ def _tree_points(points, tri, centre, radius, low, high, child, first, count, sl
         )  # fmt: skip
 
 
+@numba.njit(cache=True, nogil=True)
+def _convex_points(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    points, tri, centre, radius, low, high, child, first, count, vertices, ring_start, ring, corner, fan_start, fan,
+    middle, reach, slack, out, proved,
+):  # fmt: skip
+    """As :func:`_tree_points` for a convex mesh (then its walk's arrays), each point proved by a plane where it can be.
+
+    A point's start is its own: the vertex farthest from ``middle`` (a point inside the
+    mesh's box) along the point's direction from it, climbed to from vertex 0 (a
+    linear function's top over a convex polytope's vertices, whatever the start but for
+    ties, which the fixed start settles); the faces at that vertex are tried in turn, as
+    :func:`_convex_blocks` tries them, then the tree. A plane's tolerance is the point's
+    own, ``1e-9`` of its largest coordinate plus ``reach`` (the vertices' largest), as
+    ``slack`` is of the batch's for the tree, which it only prunes. So a point's value
+    depends on the point and the mesh alone, not on the points asked with it.
+    ``proved[n]`` marks the points a plane answered: they lie outside the mesh.
+    """
+    stack, gap = np.empty(DEPTH, dtype=np.int64), np.empty(DEPTH)
+    opened = np.zeros(1, dtype=np.int64)
+    start = -1
+    for n in range(len(points)):
+        px, py, pz = points[n, 0], points[n, 1], points[n, 2]
+        w, _ = climb(vertices, ring_start, ring, 0, px - middle[0], py - middle[1], pz - middle[2])
+        own = 1e-9 * (max(abs(px), abs(py), abs(pz)) + reach)
+        length = -1.0
+        m = fan_start[w]
+        while length < 0.0 and m < fan_start[w + 1]:
+            length, _ = plane_distance(px, py, pz, tri, fan[m], vertices, ring_start, ring, w, own)
+            m += 1
+        proved[n] = length >= 0.0
+        if proved[n]:
+            out[n] = length
+            continue
+        out[n], start = nearest(
+            px, py, pz, tri, centre, radius, low, high, child, first, count, start, slack, stack, gap, opened
+        )
+
+
 def compile_kernel() -> NDArray[np.float64]:
     """Compile (or load from numba's cache) the kernels: on a tiny lattice near a stack of triangles that crowds it, and the walk on a tetrahedron's block."""
     count = CROWDED_CANDIDATES + 1
@@ -581,4 +630,7 @@ def compile_kernel() -> NDArray[np.float64]:
         np.full(3, 2.0), 0.1 * np.eye(3), np.zeros((1, 3), dtype=np.int64), *tree.arrays(), *walk.arrays(), one,
         1e-9, out, proved,
     )  # fmt: skip
+    points = np.array([[2.0, 2.0, 2.0], [0.1, 0.1, 0.1]])
+    proved_points = np.zeros(2, dtype=np.bool_)
+    _convex_points(points, *tree.arrays(), *walk.arrays(), np.full(3, 0.5), 1.0, 1e-9, np.empty(2), proved_points)
     return values

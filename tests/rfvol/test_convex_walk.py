@@ -4,7 +4,8 @@ Over random convex meshes — icospheres, boxes (whose coplanar triangle pairs t
 random points — in random poses, every voxel of random blocks, outside and inside, gets the
 least distance over every face to within the walk's slack; most of those outside are proved
 by a plane (on spheres and boxes nearly all); a block gets the same values alone as with others; and the walk's rings and fans
-are the surface's edges and faces.
+are the surface's edges and faces. Scattered points (the blocks' centres) get the signed least distance
+through ``tree_distance``, each the same alone as in any batch, those proved outside.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from rfvol.distance import MeshDistance, point_triangle_distance
-from rfvol.lattice import BLOCK, _convex_blocks, lattice_distance
+from rfvol.lattice import BLOCK, _convex_blocks, _convex_points, lattice_distance, tree_distance
 
 SLACK = 1e-9
 
@@ -97,6 +98,38 @@ def test_the_lattice_routes_a_convex_mesh_s_crowded_blocks_through_the_walk() ->
     counts = {}
     lattice_distance(open_mesh, origin, pitch * np.eye(3), (8, 8, 8), scale=6.0, counts=counts)
     assert "proved" not in counts
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(kind=st.sampled_from(["sphere", "box", "hull"]), seed=st.integers(0, 2**31))
+def test_scattered_points_get_the_signed_least_distance_each_as_alone(kind: str, seed: int) -> None:
+    mesh = _convex(kind, seed)
+    distance = MeshDistance(mesh.vertices, mesh.faces, watertight=True, backend="reference")
+    walk = distance.walk
+    assume(walk is not None)
+    assert walk is not None
+    rng = np.random.default_rng(seed + 2)
+    points = rng.uniform(-2.0, 2.0, (400, 3)) * rng.uniform(0.05, 1.0, (400, 1))  # in and around the mesh
+    values = tree_distance(distance, points, signed=True)
+    expected = point_triangle_distance(points, mesh.vertices[mesh.faces])
+    inside = mesh.contains(points)
+    expected[inside] *= -1.0
+    assert np.abs(values - expected).max() <= 1e-9 * 4.0 + 1e-12
+    assume((~inside).sum() >= 50)
+    # each point's value is its own: alone, or in another order and batch, the same bits
+    order = rng.permutation(len(points))
+    assert np.array_equal(tree_distance(distance, points[order], signed=True), values[order])
+    assert all(tree_distance(distance, points[n : n + 1], signed=True)[0] == values[n] for n in range(0, 400, 37))
+    # the planes answer most of the points outside, and only points outside
+    lowest, highest = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    out, proved = np.empty(len(points)), np.zeros(len(points), dtype=np.bool_)
+    reach = float(np.abs(mesh.vertices).max())
+    _convex_points(
+        points, *distance.tree.arrays(), *walk.arrays(), 0.5 * (lowest + highest), reach, 1e-9 * 4.0, out, proved,
+    )  # fmt: skip
+    assert not (proved & inside).any()
+    # around spheres and boxes nearly all; a hull of random points, with its slivers, fewer
+    assert proved.sum() >= (0.95 if kind != "hull" else 0.3) * (~inside).sum()
 
 
 @settings(max_examples=20, deadline=None)
