@@ -439,6 +439,8 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
             if spread - tri_radii[t] <= radius and math.sqrt(squared_distance(cx, cy, cz, tri, t)) <= radius:
                 superset[m] = t
                 m += 1
+                if m > crowded_parent:
+                    break  # crowded already: the rest cannot make it less so
         if m > crowded_parent:
             continue  # crowded (a fine mesh seen from far, or from near its medial axis): the tree is faster
         for q in range(first, last):
@@ -451,6 +453,8 @@ def _nearest(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled  # 
                     kept[k] = t
                     near[k] = d
                     k += 1
+                    if k > crowded_candidates:
+                        break  # crowded already: the rest cannot make it less so
             if k == 0:
                 continue
             if k > crowded_candidates:  # crowded: the tree will open fewer of them per voxel
