@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rfvol.triangle_tree import closest_offset
 
-__all__ = ["ConvexWalk", "climb", "convex_walk", "plane_distance"]
+__all__ = ["ConvexWalk", "climb", "convex_walk", "fan_distance", "plane_distance"]
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class ConvexWalk:
         NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64],
         NDArray[np.int64],
     ]:  # fmt: skip
-        """The arrays in the order :func:`rfvol.lattice.block_distance`'s walk over a block takes them."""
+        """The arrays in the order the walk's kernels take them (:mod:`rfvol.lattice`, over blocks and over points)."""
         return (self.vertices, self.ring_start, self.ring, self.corner, self.fan_start, self.fan)
 
 
@@ -136,3 +136,17 @@ def plane_distance(px, py, pz, tri, face, vertices, ring_start, ring, top, slack
     if best - level <= slack * length:
         return length, w
     return -1.0, w
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def fan_distance(px, py, pz, tri, w, skip, vertices, ring_start, ring, fan_start, fan, slack):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """The first of the faces at vertex ``w`` (but ``skip``) whose plane proves the point's distance, tried in fan order.
+
+    Each climb starts at ``w``. Returns (the distance or -1, that face or -1, the vertex its climb ended on or ``w``).
+    """
+    for n in range(fan_start[w], fan_start[w + 1]):
+        if fan[n] != skip:
+            length, top = plane_distance(px, py, pz, tri, fan[n], vertices, ring_start, ring, w, slack)
+            if length >= 0.0:
+                return length, fan[n], top
+    return -1.0, -1, w

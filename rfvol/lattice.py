@@ -47,7 +47,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rfvol.convex_walk import climb, convex_walk, plane_distance
+from rfvol.convex_walk import climb, convex_walk, fan_distance, plane_distance
 from rfvol.distance import MeshDistance
 from rfvol.errors import InvalidParameterError
 from rfvol.grid import check_points
@@ -336,13 +336,14 @@ def tree_distance(
     if not len(pts):
         return out
     arrays = mesh.tree.arrays()
+    reach = float(np.abs(mesh.vertices).max())
     # skip a face only when it cannot win even by rounding (the value does not depend on it)
-    slack = 1e-9 * (float(np.abs(pts).max()) + float(np.abs(mesh.vertices).max()))
+    slack = 1e-9 * (float(np.abs(pts).max()) + reach)
 
     walk = mesh.walk
     proved = np.zeros(len(pts), dtype=np.bool_)  # outside, shown by a plane (a convex mesh's points only)
     lowest, highest = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
-    middle, reach = 0.5 * (lowest + highest), float(np.abs(mesh.vertices).max())
+    middle = 0.5 * (lowest + highest)
 
     def run(r: NDArray[np.int64]) -> None:
         part = slice(r[0], r[1])
@@ -547,13 +548,12 @@ def _convex_blocks(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
             px, py, pz = _voxel_point(o, e, blocks, q, v)
             if face >= 0:
                 length, top = plane_distance(px, py, pz, tri, face, vertices, ring_start, ring, top, slack)
-                n = fan_start[top]
-                while length < 0.0 and n < fan_start[top + 1]:
-                    if fan[n] != face:
-                        length, w = plane_distance(px, py, pz, tri, fan[n], vertices, ring_start, ring, top, slack)
-                        if length >= 0.0:
-                            face, top = fan[n], w
-                    n += 1
+                if length < 0.0:
+                    length, other, w = fan_distance(
+                        px, py, pz, tri, top, face, vertices, ring_start, ring, fan_start, fan, slack
+                    )
+                    if length >= 0.0:
+                        face, top = other, w
                 if length >= 0.0:
                     out[q, v] = length
                     proved[0] += 1
@@ -602,11 +602,7 @@ def _convex_points(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
         px, py, pz = points[n, 0], points[n, 1], points[n, 2]
         w, _ = climb(vertices, ring_start, ring, 0, px - middle[0], py - middle[1], pz - middle[2])
         own = 1e-9 * (max(abs(px), abs(py), abs(pz)) + reach)
-        length = -1.0
-        m = fan_start[w]
-        while length < 0.0 and m < fan_start[w + 1]:
-            length, _ = plane_distance(px, py, pz, tri, fan[m], vertices, ring_start, ring, w, own)
-            m += 1
+        length, _, _ = fan_distance(px, py, pz, tri, w, -1, vertices, ring_start, ring, fan_start, fan, own)
         proved[n] = length >= 0.0
         if proved[n]:
             out[n] = length
