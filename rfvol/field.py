@@ -364,21 +364,19 @@ class SceneFields:
         minimum holds bit for bit, whatever tiers the unmoved ones changed. Inside them it
         is taken anew, in the order of a fresh build.
         """
+        changed: NDArray[np.bool_] | None = None  # the blocks taken anew (None: all of them)
         if previous is None:
             clearance = self.boundary.copy()
-            for field in self.fields.values():
-                field.min_into(clearance)
-            clearance.flags.writeable = False
-            return clearance
-        changed = np.zeros(block_shape(self.grid), dtype=bool)
-        for oid in set(self.ids) | set(previous.ids):
-            if self.provenance.get(oid) == "reused":
-                continue
-            for version in (previous.fields.get(oid), self.fields.get(oid)):
-                if version is not None:
-                    changed |= version.tiers == EXACT
-        clearance = previous.clearance.copy()
-        copy_blocks(clearance, self.boundary, marked_blocks(changed))
+        else:
+            changed = np.zeros(block_shape(self.grid), dtype=bool)
+            for oid in set(self.ids) | set(previous.ids):
+                if self.provenance.get(oid) == "reused":
+                    continue
+                for version in (previous.fields.get(oid), self.fields.get(oid)):
+                    if version is not None:
+                        changed |= version.tiers == EXACT
+            clearance = previous.clearance.copy()
+            copy_blocks(clearance, self.boundary, marked_blocks(changed))
         for field in self.fields.values():
             field.min_into(clearance, where=changed)
         clearance.flags.writeable = False
